@@ -1,0 +1,1 @@
+#include "service/eval/dataset.hpp"

@@ -1,0 +1,2 @@
+// placeholder, replaced by the dataset reader
+#pragma once

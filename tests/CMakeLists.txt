@@ -1,0 +1,21 @@
+# One GoogleTest binary per label; each TEST becomes its own CTest entry.
+function(seamtrack_test_binary name label)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${label}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(${name} ${srcs})
+  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_vision GTest::gtest_main GTest::gmock ${ARGN})
+  target_compile_definitions(${name} PRIVATE
+    SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+seamtrack_test_binary(unit_tests unit)
+seamtrack_test_binary(accuracy_tests accuracy)
+seamtrack_test_binary(integration_tests integration)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)
+  add_subdirectory(protocol)
+endif()

@@ -1,0 +1,51 @@
+// Detection of the calibration/groove line pair in one frame, as in the paper:
+// Sobel edges -> ARHT for the shared terms -> MAP Tabu search for the two
+// offsets, coarse to fine (1/4, 1/2, full), then sub-pixel placement and a
+// calibrated confidence per line.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include <opencv2/core/mat.hpp>
+
+#include "vision/camera_geometry.hpp"
+#include "vision/measurement.hpp"
+
+namespace seamtrack::vision {
+
+struct DetectorConfig {
+    CameraGeometry camera;
+    double line_spacing_mm = 35.0;  // prior mu of the paper, on the plate
+    double spacing_sigma_rel = 0.12;  // prior width relative to mu
+    double torch_row = -1;          // image row of the torch; <0 = bottom row
+    std::uint64_t seed = 1;
+};
+
+// Optional narrowing from a tracker's prediction (part 2 plugs in here).
+struct SearchPrior {
+    LinePairModel model;
+    double offset_range_px = 10;   // +- around model.a
+    double shared_range_px = 4;    // how far b, k may move, in px at the image edge
+};
+
+class GrooveDetector {
+public:
+    explicit GrooveDetector(const DetectorConfig& cfg);
+    ~GrooveDetector();
+    GrooveDetector(const GrooveDetector&) = delete;
+    GrooveDetector& operator=(const GrooveDetector&) = delete;
+
+    // gray: CV_8UC1 of the configured size. Deterministic for (seed, frame_id).
+    Measurement detect(const cv::Mat& gray, std::uint64_t frame_id,
+                       const std::optional<SearchPrior>& prior = std::nullopt);
+
+    const DetectorConfig& config() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace seamtrack::vision

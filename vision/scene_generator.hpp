@@ -1,0 +1,58 @@
+// Synthetic plate scenes with exact ground truth, for tests, benchmarks and
+// (later) the simulated camera. Deterministic for (spec, seed, frame index).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "vision/camera_geometry.hpp"
+#include "vision/line_model.hpp"
+
+namespace seamtrack::vision {
+
+enum class GrooveStyle : std::uint8_t { kEngraved = 0, kBevel = 1 };
+
+struct SceneSpec {
+    CameraGeometry camera;           // includes width, height
+    double line_spacing_mm = 35.0;   // calibration -> groove, on the plate
+    double calibration_x_mm = -17.0; // lateral position of the calibration line at Z = 0
+    double heading_deg = 0.0;        // path direction vs travel at Z = 0
+    double curvature_per_m = 0.0;    // path curvature (0 = straight)
+    double drift_mm_per_frame = 0.0; // lateral drift of the path between frames
+    double travel_mm_per_frame = 1.5;
+    GrooveStyle groove = GrooveStyle::kEngraved;
+    bool calibration_bright = true;  // scribed line brighter or darker than the plate
+    double calibration_wear = 0.2;   // 0..1 share of the calibration line worn away
+    double rust = 0.5;               // 0..1 amount of rust patches
+    double scratches = 0.5;          // 0..1 density of scratches (some near-parallel to the lines)
+    double glare = 0.3;              // 0..1 strength of glare blobs
+    double flame = 0.0;              // 0..1 flame glare + sparks near the groove, bottom of image
+    double noise_sigma = 4.0;        // sensor noise, grey levels
+    bool lines_visible = true;       // false: plate without lines (negative frames)
+};
+
+struct SceneFrame {
+    cv::Mat image;                   // CV_8UC1, camera.width x camera.height
+    // Truth x per image row (size = camera.height), per line (index LineId);
+    // NaN where the line is not in view.
+    std::array<std::vector<double>, 2> truth_x;
+    // Fraction of each line's rows where it is visibly rendered (not occluded by flame/wear).
+    std::array<double, 2> visible_fraction{1.0, 1.0};
+};
+
+class SceneGenerator {
+public:
+    SceneGenerator(const SceneSpec& spec, std::uint64_t seed);
+    // Frame number n of the sequence (the camera has travelled n * travel_mm_per_frame).
+    SceneFrame render(std::uint64_t n) const;
+    const SceneSpec& spec() const { return spec_; }
+
+private:
+    SceneSpec spec_;
+    std::uint64_t seed_;
+};
+
+}  // namespace seamtrack::vision

@@ -1,12 +1,279 @@
-// TEMPORARY STUB so other parts link; replaced by the real detector.
 #include "vision/groove_detector.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
+
+#include "vision/arht.hpp"
+#include "vision/edge_image.hpp"
+#include "vision/map_score.hpp"
+#include "vision/random.hpp"
+#include "vision/subpixel_fit.hpp"
+#include "vision/tabu_search.hpp"
+
 namespace seamtrack::vision {
-struct GrooveDetector::Impl { DetectorConfig cfg; };
-GrooveDetector::GrooveDetector(const DetectorConfig& cfg) : impl_(std::make_unique<Impl>(Impl{cfg})) {}
+
+namespace {
+
+double smoothstep(double e0, double e1, double x) {
+    const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+    return t * t * (3 - 2 * t);
+}
+
+}  // namespace
+
+struct GrooveDetector::Impl {
+    DetectorConfig cfg;
+    cv::Mat half, quarter;
+    EdgeImage e4, e2;
+    Arht arht;
+    OffsetProfile profile;
+    std::array<OffsetProfile, 2> prof2;
+    SubpixelFitter fitter;
+    std::vector<std::array<double, 2>> tabu_scratch;
+    std::vector<int> peaks;
+    Rng rng;
+
+    double y0 = 0, mu_px = 0, sigma_px = 1, torch_row = 0;
+
+    explicit Impl(const DetectorConfig& c) : cfg(c) {
+        y0 = 0.5 * (cfg.camera.height - 1);
+        mu_px = cfg.line_spacing_mm / cfg.camera.mm_per_px(y0);
+        sigma_px = std::max(3.0, cfg.spacing_sigma_rel * mu_px);
+        torch_row = cfg.torch_row >= 0 ? cfg.torch_row : cfg.camera.height - 1;
+        tabu_scratch.reserve(64);
+        peaks.reserve(64);
+    }
+
+    // Horizontal spacing of the pair at y0 for a given shared slope.
+    double spacing_for(const LinePairModel& m) const { return mu_px * std::sqrt(1.0 + m.b * m.b); }
+
+    // Least-squares refit of (a0, a1, b, k) to edge pixels near each line (level 1/2).
+    void refit_from_edges(const EdgeImage& e, LinePairModel& m, double R_full, float cap) const {
+        const double h2 = 0.5 * cfg.camera.height;
+        Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
+        Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+        double wsum = 0;
+        const auto& px = e.pixels();
+        const auto& rs = e.row_start();
+        for (int line = 0; line < 2; ++line) {
+            for (size_t r = 0; r + 1 < rs.size(); ++r) {
+                if (rs[r] == rs[r + 1]) continue;
+                const double y = px[rs[r]].y;
+                const double xl = m.x(line, y), s = m.slope(line, y);
+                auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
+                                              [](const EdgePixel& p, double v) { return p.x < v; });
+                for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
+                    const double w = edge_weight(*it, s, cap);
+                    if (w <= 0) continue;
+                    const double t = y - m.y0, d = 1.0 + m.eps * t;
+                    Eigen::Vector4d J(line == 0 ? d : 0.0, line == 1 ? d : 0.0, t, t * t / d / (h2 * h2));
+                    A += w * J * J.transpose();
+                    rhs += w * J * it->x;
+                    wsum += w;
+                }
+            }
+        }
+        if (wsum <= 0) return;
+        const double lam = 1e-4 * wsum;
+        A(0, 0) += lam; rhs(0) += lam * m.a[0];
+        A(1, 1) += lam; rhs(1) += lam * m.a[1];
+        A(2, 2) += lam; rhs(2) += lam * (m.b - m.eps * m.xc);
+        A(3, 3) += lam; rhs(3) += lam * m.k * h2 * h2;
+        const Eigen::Vector4d p = A.ldlt().solve(rhs);
+        if (!p.allFinite()) return;
+        m.a[0] = p(0);
+        m.a[1] = p(1);
+        m.b = p(2) + m.eps * m.xc;
+        m.k = p(3) / (h2 * h2);
+    }
+
+    Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
+};
+
+Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t frame_id,
+                                         const std::optional<SearchPrior>& prior) {
+    Measurement out;
+    out.frame_id = frame_id;
+    out.torch_row = torch_row;
+    const CameraGeometry& cam = cfg.camera;
+    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return out;
+    rng.reseed(cfg.seed, frame_id);
+
+    LinePairModel m = LinePairModel::for_geometry(cam, y0);
+    cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    const double W = cam.width;
+    std::array<double, 2> ambiguity{0, 0};
+
+    if (!prior) {
+        // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
+        cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+        EdgeOptions eo4;
+        eo4.ksize = 5;
+        e4.compute(quarter, 0.25, eo4);
+        const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
+        if (!ar.ok) return out;  // no coherent line evidence at all
+        m.b = ar.b;
+        m.k = ar.k;
+        const float cap = 4.0f * e4.threshold();
+        const double R4 = 3.0;  // level px: S(D) is negligible beyond
+        profile.build(e4, m, -0.25 * W, 1.25 * W, R4, cap);
+        const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
+        const double mu = spacing_for(m);
+        auto E = [&](const std::array<double, 2>& o) {
+            if (o[1] - o[0] < 0.4 * mu) return -1e9;
+            return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
+                   spacing_log_prior(o[0], o[1], mu, sigma_px);
+        };
+        // Starting points: the strongest profile peaks as either line.
+        const auto& v = profile.values();
+        peaks.clear();
+        for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
+            if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
+        std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
+        if (peaks.size() > 4) peaks.resize(4);
+        if (peaks.empty()) return out;
+        TabuOptions to;
+        to.step0 = 0.5 * sigma_px;
+        to.min_step = 0.5 * profile.bin_width();
+        to.tabu_radius = profile.bin_width();
+        TabuResult best;
+        for (int pk : peaks) {
+            const double a = profile.a_min() + pk * profile.bin_width();
+            for (int as_line = 0; as_line < 2; ++as_line) {
+                const std::array<double, 2> st = as_line == 0 ? std::array<double, 2>{a, a + mu}
+                                                                : std::array<double, 2>{a - mu, a};
+                const TabuResult r = tabu_maximize(E, st, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W}, to, rng,
+                                                   tabu_scratch);
+                if (r.best_value > best.best_value) best = r;
+            }
+        }
+        m.a = best.best;
+        // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
+        refit_from_edges(e4, m, 10.0, cap);
+        refit_from_edges(e4, m, 7.0, cap);
+        // The groove's truth is the edge of its structure facing the calibration line: a
+        // bevel edge left of a darker gap. Move to the leftmost coherent edge of the groove
+        // complex (within a few mm) that carries a fair share of the chosen peak's evidence.
+        const double bin = profile.bin_width();
+        const double complex_px = std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
+        const double peak_g = profile.at(m.a[1]) - fl;
+        for (double a = m.a[1] - complex_px; a < m.a[1] - 2 * R4 * bin; a += bin) {
+            const double va = profile.at(a);
+            // ...and that the spacing prior likes at least as well (a bevel edge is where the
+            // nominal spacing puts the groove; a rust edge further left is not).
+            const double mu0 = spacing_for(m);
+            if (std::abs(a - m.a[0] - mu0) > std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px) continue;
+            if (va - fl >= 0.3 * peak_g && va >= profile.at(a - bin) && va >= profile.at(a + bin)) {
+                m.a[1] = a;
+                break;
+            }
+        }
+        // Ambiguity: the best rival peak where the prior would also accept a line,
+        // excluding the groove's own structure to its right.
+        for (int line = 0; line < 2; ++line) {
+            const double own = profile.at(m.a[line]) - fl;
+            double rival = 0;
+            for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
+                const double d = a - m.a[line];
+                if (std::abs(d) <= 2 * R4 * bin) continue;
+                if (line == kGroove && d > 0 && d <= complex_px + 2 * R4 * bin) continue;
+                if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
+                rival = std::max(rival, profile.at(a) - fl);
+            }
+            ambiguity[line] = own > 0 ? rival / own : 1.0;
+        }
+    } else {
+        m = prior->model;
+    }
+
+    // ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
+    e2.compute(half, 0.5, EdgeOptions{});
+    {
+        const float cap = 4.0f * e2.threshold();
+        const double R2 = 3.0;
+        const double mu = spacing_for(m);
+        const double range = prior ? prior->offset_range_px : 8.0;
+        // Eq 11 for each line as a function of its offset, precomputed once over the search
+        // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
+        prof2[0].build(e2, m, m.a[0] - range - 8, m.a[0] + range + 8, R2, cap);
+        prof2[1].build(e2, m, m.a[1] - range - 8, m.a[1] + range + 8, R2, cap);
+        auto E = [&](const std::array<double, 2>& o) {
+            return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
+                   spacing_log_prior(o[0], o[1], mu, sigma_px);
+        };
+        TabuOptions to;
+        to.step0 = 0.5 * range;
+        to.min_step = 0.5;
+        to.max_iterations = 30;
+        to.neighbours = 8;
+        to.tabu_radius = 0.5;
+        const TabuResult r = tabu_maximize(E, m.a, {m.a[0] - range, m.a[1] - range},
+                                           {m.a[0] + range, m.a[1] + range}, to, rng, tabu_scratch);
+        m.a = r.best;
+        // Windows wide enough for both edges of a thin line (a window that clips one edge
+        // would pull the fit onto the other).
+        refit_from_edges(e2, m, 6.0, cap);
+        refit_from_edges(e2, m, 5.0, cap);
+    }
+
+    // ---- Full resolution: sub-pixel placement where each line really is. ----
+    SubpixelOptions so;
+    so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
+    std::array<LineEvidence, 2> ev;
+    if (!fitter.refine(gray, m, so, ev)) return out;
+    fitter.refine(gray, m, so, ev);
+
+    // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
+    out.found = true;
+    out.model = m;
+    const double mu = spacing_for(m);
+    const double z = std::abs((m.a[1] - m.a[0]) - mu) / sigma_px;
+    const double c_spacing = smoothstep(3.0, 2.0, z);
+    for (int line = 0; line < 2; ++line) {
+        const LineEvidence& e = ev[line];
+        const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
+        const double snr = e.contrast / std::max(0.5, e.noise);
+        const double c = smoothstep(0.15, 0.45, f) * smoothstep(1.0, 3.0, snr) *
+                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, ambiguity[line]) * c_spacing;
+        out.confidence[line] = std::clamp(c, 0.0, 1.0);
+    }
+
+    // ---- Plate quantities at the torch row. ----
+    const double yt = torch_row;
+    for (int line = 0; line < 2; ++line) {
+        double X, Z;
+        if (cam.image_to_plate(m.x(line, yt), yt, X, Z)) out.offset_mm[line] = X;
+    }
+    out.spacing_mm = out.offset_mm[kGroove] - out.offset_mm[kCalibration];
+    {
+        // Heading and curvature of the groove path on the plate, from three points around the torch row.
+        const double dy = std::max(4.0, 0.1 * cam.height);
+        double X[3], Z[3];
+        bool ok = true;
+        for (int i = 0; i < 3; ++i) {
+            const double y = std::clamp(yt + (i - 1) * dy, 0.0, cam.height - 1.0);
+            ok = ok && cam.image_to_plate(m.x(kGroove, y), y, X[i], Z[i]);
+        }
+        if (ok && std::abs(Z[0] - Z[2]) > 1e-6) {
+            const double d1 = (X[0] - X[1]) / (Z[0] - Z[1]), d2 = (X[1] - X[2]) / (Z[1] - Z[2]);
+            const double slope = (X[0] - X[2]) / (Z[0] - Z[2]);
+            out.heading_deg = std::atan(slope) * 180.0 / std::numbers::pi;
+            const double xpp = (d1 - d2) / (0.5 * (Z[0] - Z[2]));
+            out.curvature_per_m = 1000.0 * xpp / std::pow(1.0 + slope * slope, 1.5);
+        }
+    }
+    return out;
+}
+
+GrooveDetector::GrooveDetector(const DetectorConfig& cfg) : impl_(std::make_unique<Impl>(cfg)) {}
 GrooveDetector::~GrooveDetector() = default;
 const DetectorConfig& GrooveDetector::config() const { return impl_->cfg; }
-Measurement GrooveDetector::detect(const cv::Mat&, std::uint64_t frame_id, const std::optional<SearchPrior>&) {
-    Measurement m; m.frame_id = frame_id; return m;
+Measurement GrooveDetector::detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior) {
+    return impl_->detect(gray, frame_id, prior);
 }
+
 }  // namespace seamtrack::vision

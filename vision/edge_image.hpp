@@ -1,0 +1,53 @@
+// Sobel edge amplitude and direction (paper eqs 2-5) and the compacted list
+// of edge pixels every later stage works on.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+namespace seamtrack::vision {
+
+struct EdgePixel {
+    float x, y;     // full-resolution image coordinates of the pixel centre
+    float gx, gy;   // Sobel responses (eqs 2-3), per level pixel
+    float amp;      // eq 4: sqrt(gx^2 + gy^2)
+};
+
+struct EdgeOptions {
+    float min_amp = 12.0f;         // absolute floor (grey levels per pixel, Sobel-scaled / 4)
+    float keep_quantile = 0.80f;   // keep pixels above this amplitude quantile...
+    float max_abs_tan = 1.2f;      // ...whose iso-line slope |dx/dy| is at most this (near-vertical lines)
+    bool horizontal_nms = true;    // thin edges to one pixel across the line
+    int ksize = 3;                 // Sobel aperture (3 or 5); responses are normalised to grey levels per 2 px
+};
+
+// Edge pixels of one pyramid level. `scale` = level size / full size (1, 1/2, 1/4):
+// coordinates are mapped back to full resolution, x_full = (x_level + 0.5)/scale - 0.5.
+class EdgeImage {
+public:
+    // gray: CV_8UC1. Reuses its buffers between calls (no per-frame allocation once warm).
+    void compute(const cv::Mat& gray, double scale, const EdgeOptions& opt);
+
+    const std::vector<EdgePixel>& pixels() const { return pixels_; }
+    const cv::Mat& gx() const { return gx_; }    // CV_16S, level resolution
+    const cv::Mat& gy() const { return gy_; }
+    double scale() const { return scale_; }
+    float threshold() const { return threshold_; }
+    // Index of the first pixel of each level row in pixels() (size rows+1).
+    const std::vector<std::uint32_t>& row_start() const { return row_start_; }
+
+    // Eq 5: gradient direction in radians, atan2(gy, gx).
+    static float direction(const EdgePixel& p);
+
+private:
+    cv::Mat gx_, gy_;
+    std::vector<EdgePixel> pixels_;
+    std::vector<std::uint32_t> row_start_;
+    std::vector<std::uint32_t> hist_;
+    double scale_ = 1.0;
+    float threshold_ = 0;
+};
+
+}  // namespace seamtrack::vision

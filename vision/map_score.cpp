@@ -1,0 +1,91 @@
+#include "vision/map_score.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace seamtrack::vision {
+
+namespace {
+// S(D) = exp(-D^2/10) from a table (1/64 px steps up to |D| = 8): the profile's inner loop.
+struct SofD {
+    float t[8 * 64 + 2];
+    SofD() {
+        for (int i = 0; i < 8 * 64 + 2; ++i) t[i] = static_cast<float>(std::exp(-(i / 64.0) * (i / 64.0) / 10.0));
+    }
+};
+const SofD kSofD;
+inline double s_of_d(double D) {
+    const double a = std::min(std::abs(D) * 64.0, 8.0 * 64.0);
+    const int i = static_cast<int>(a);
+    const double f = a - i;
+    return kSofD.t[i] * (1 - f) + kSofD.t[i + 1] * f;
+}
+}  // namespace
+
+float edge_weight(const EdgePixel& p, double s, float amp_cap) {
+    // Line normal for x - s y = const is (1, -s)/sqrt(1 + s^2).
+    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * std::sqrt(1.0 + s * s) + 1e-9);
+    const double c2 = c * c;
+    if (c2 < 0.75) return 0.0f;  // more than 30 degrees off the line direction
+    return static_cast<float>(std::min(p.amp, amp_cap) * c2);
+}
+
+void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max,
+                          double R_level, float amp_cap) {
+    bin_ = 1.0 / edges.scale();
+    a_min_ = a_min;
+    const int n = std::max(1, static_cast<int>(std::ceil((a_max - a_min) / bin_)) + 1);
+    v_.assign(static_cast<size_t>(n), 0.0);
+    const int R = static_cast<int>(std::ceil(R_level));
+    for (const EdgePixel& p : edges.pixels()) {
+        const double a = shape.offset_through(p.x, p.y);
+        const double s = shape.slope(0, p.y) + shape.eps * (a - shape.a[0]);  // slope of the line through p
+        const float w = edge_weight(p, s, amp_cap);
+        if (w <= 0) continue;
+        const double fb = (a - a_min_) / bin_;
+        const int c = static_cast<int>(std::lround(fb));
+        if (c + R < 0 || c - R >= n) continue;
+        for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
+            const double D = j - fb;
+            if (std::abs(D) > R_level) continue;
+            v_[j] += w * s_of_d(D);  // S(D), eq 12
+        }
+    }
+    tmp_ = v_;
+    std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());
+    floor_ = tmp_[tmp_.size() / 2];
+}
+
+double OffsetProfile::at(double a) const {
+    const double fb = (a - a_min_) / bin_;
+    if (fb <= 0) return v_.front();
+    const size_t i = static_cast<size_t>(fb);
+    if (i + 1 >= v_.size()) return v_.back();
+    const double f = fb - static_cast<double>(i);
+    return v_[i] * (1 - f) + v_[i + 1] * f;
+}
+
+double line_likelihood(const EdgeImage& edges, const LinePairModel& m, int line, double R_level, float amp_cap) {
+    const auto& px = edges.pixels();
+    const auto& rs = edges.row_start();
+    const double scale = edges.scale();
+    const double Rf = R_level / scale;  // in full-resolution pixels
+    double sum = 0;
+    for (size_t r = 0; r + 1 < rs.size(); ++r) {
+        const std::uint32_t b = rs[r], e = rs[r + 1];
+        if (b == e) continue;
+        const double y = px[b].y;
+        const double xl = m.x(line, y);
+        const double s = m.slope(line, y);
+        // Pixels of a row are sorted by x: binary search the window [xl - R, xl + R].
+        auto first = std::lower_bound(px.begin() + b, px.begin() + e, xl - Rf,
+                                      [](const EdgePixel& p, double v) { return p.x < v; });
+        for (auto it = first; it != px.begin() + e && it->x <= xl + Rf; ++it) {
+            const double D = (it->x - xl) * scale;
+            sum += edge_weight(*it, s, amp_cap) * std::exp(-D * D / 10.0);
+        }
+    }
+    return sum;
+}
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,49 @@
+// The MAP objective for the two offsets (paper eqs 10-12):
+//   prior      p(o1, o2) = exp(-(o2 - o1 - mu)^2 / sigma^2)           (spacing)
+//   likelihood sum over edge pixels near each line of
+//              amplitude * S(D) * |cos theta|,  S(D) = exp(-D^2/10), 0 beyond R
+// D is the horizontal distance of a pixel to the line (level pixels), theta the
+// angle between its gradient and the line normal.
+#pragma once
+
+#include <vector>
+
+#include "vision/edge_image.hpp"
+#include "vision/line_model.hpp"
+
+namespace seamtrack::vision {
+
+inline double spacing_log_prior(double o1, double o2, double mu, double sigma) {
+    const double d = (o2 - o1 - mu) / sigma;
+    return -d * d;
+}
+
+// Weight of one edge pixel against a line of slope `s` (dx/dy) at its row: |cos theta|^2,
+// gated at 30 degrees, with the amplitude clipped so saturated glare does not dominate.
+float edge_weight(const EdgePixel& p, double s, float amp_cap);
+
+// Likelihood of every offset a at once for fixed shared terms (b, k): each edge
+// pixel votes at the offset its line would have, spread by S(D). Level pixels
+// are `1/scale` full-resolution pixels; bins are one level pixel wide.
+class OffsetProfile {
+public:
+    void build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max, double R_level,
+               float amp_cap);
+    double at(double a) const;          // linear interpolation, full-resolution offset
+    double bin_width() const { return bin_; }
+    double a_min() const { return a_min_; }
+    const std::vector<double>& values() const { return v_; }
+    double noise_floor() const { return floor_; }  // median bin value
+
+private:
+    std::vector<double> v_;
+    std::vector<double> tmp_;
+    double a_min_ = 0, bin_ = 1;
+    double floor_ = 0;
+};
+
+// Eq 11 evaluated pixel by pixel near one line (used at the finer levels, where
+// b and k are fixed from the coarser level and only pixels within R matter).
+double line_likelihood(const EdgeImage& edges, const LinePairModel& m, int line, double R_level, float amp_cap);
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,233 @@
+#include "vision/subpixel_fit.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace seamtrack::vision {
+
+namespace {
+
+inline float sample_row(const std::uint8_t* row, int cols, double x) {
+    if (x <= 0) return row[0];
+    if (x >= cols - 1) return row[cols - 1];
+    const int i = static_cast<int>(x);
+    const float f = static_cast<float>(x - i);
+    return row[i] * (1.0f - f) + row[i + 1] * f;
+}
+
+// Sub-pixel position of an extremum at index i of v (parabola through i-1, i, i+1).
+inline double parabolic(const float* v, int i) {
+    const double l = v[i - 1], c = v[i], r = v[i + 1];
+    const double den = l - 2 * c + r;
+    if (std::abs(den) < 1e-12) return i;
+    return i + std::clamp(0.5 * (l - r) / den, -0.5, 0.5);
+}
+
+}  // namespace
+
+bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m, int line,
+                                    const SubpixelOptions& opt, LineEvidence& ev) {
+    const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
+    const int cols = gray.cols;
+    ev = LineEvidence{};
+    prof_.clear();
+    int rows = 0;
+    for (int y = 0; y < gray.rows; y += opt.row_step) {
+        const double xl = m.x(line, y);
+        if (xl >= 0 && xl < cols) ++ev.rows_in_view;
+        if (xl - S < 0 || xl + S > cols - 1) continue;
+        const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
+        double mean = 0;
+        const size_t base = prof_.size();
+        for (int j = 0; j < n; ++j) {
+            const float v = sample_row(row, cols, xl + (j - S));
+            prof_.push_back(v);
+            if (j >= S - W && j <= S + W) mean += v;
+        }
+        mean /= (2 * W + 1);
+        for (int j = 0; j < n; ++j) prof_[base + j] -= static_cast<float>(mean);
+        ++rows;
+    }
+    auto& T = tmpl_line_[line];
+    T.assign(2 * W + 1, 0.0f);
+    if (rows < 8) return false;
+    // Median across rows per column: robust to flame, sparks, wear and scratches.
+    col_.resize(rows);
+    for (int d = -W; d <= W; ++d) {
+        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (d + S)];
+        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
+        T[d + W] = col_[rows / 2];
+    }
+    // Derivative of the template and its significant extrema.
+    const int nt = 2 * W + 1;
+    tmpl_.assign(nt, 0.0f);
+    float gmax = 0;
+    for (int i = 1; i + 1 < nt; ++i) {
+        tmpl_[i] = 0.5f * (T[i + 1] - T[i - 1]);
+        gmax = std::max(gmax, std::abs(tmpl_[i]));
+    }
+    if (gmax <= 0) return false;
+    int ipos = -1, ineg = -1;
+    for (int i = 2; i + 2 < nt; ++i) {
+        if (tmpl_[i] > 0 && (ipos < 0 || tmpl_[i] > tmpl_[ipos])) ipos = i;
+        if (tmpl_[i] < 0 && (ineg < 0 || tmpl_[i] < tmpl_[ineg])) ineg = i;
+    }
+    const int thin_max = std::max(3, W);  // a scribed or engraved line is narrower than this
+    auto significant = [&](int i) { return i >= 0 && std::abs(tmpl_[i]) >= 0.4f * gmax; };
+
+    if (line == kCalibration) {
+        // A thin scribed line: its two edges, of opposite sign, close together.
+        if (significant(ipos) && significant(ineg) && std::abs(ipos - ineg) <= thin_max) {
+            ev.shape = LineShape::kRidge;
+            ev.feature_d = 0.5 * (parabolic(tmpl_.data(), ipos) + parabolic(tmpl_.data(), ineg)) - W;
+            ev.contrast = std::min(std::abs(tmpl_[ipos]), std::abs(tmpl_[ineg])) * 2.0;
+        } else {
+            const int i = std::abs(tmpl_[std::max(ipos, 0)]) >= std::abs(tmpl_[std::max(ineg, 0)]) ? ipos : ineg;
+            if (i < 0) return false;
+            ev.shape = LineShape::kStep;
+            ev.feature_d = parabolic(tmpl_.data(), i) - W;
+            ev.contrast = std::abs(tmpl_[i]) * 2.0;
+        }
+    } else {
+        // Groove: the structure facing the calibration line (left) decides. The
+        // leftmost significant edge; if an opposite edge follows within a thin
+        // line's width it is an engraved groove (centre), else the bevel edge.
+        int e1 = -1;
+        for (int i = 2; i + 2 < nt; ++i) {
+            const float a = std::abs(tmpl_[i]);
+            if (a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) && a >= std::abs(tmpl_[i + 1])) { e1 = i; break; }
+        }
+        if (e1 < 0) return false;
+        int e2 = -1;
+        for (int i = e1 + 1; i + 2 < nt && i - e1 <= thin_max; ++i) {
+            const float a = std::abs(tmpl_[i]);
+            if ((tmpl_[i] > 0) != (tmpl_[e1] > 0) && a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) &&
+                a >= std::abs(tmpl_[i + 1])) { e2 = i; break; }
+        }
+        if (e2 >= 0) {
+            ev.shape = LineShape::kRidge;
+            ev.feature_d = 0.5 * (parabolic(tmpl_.data(), e1) + parabolic(tmpl_.data(), e2)) - W;
+            ev.contrast = std::min(std::abs(tmpl_[e1]), std::abs(tmpl_[e2])) * 2.0;
+        } else {
+            ev.shape = LineShape::kStep;
+            ev.feature_d = parabolic(tmpl_.data(), e1) - W;
+            ev.contrast = std::abs(tmpl_[e1]) * 2.0;
+        }
+    }
+    return true;
+}
+
+bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt,
+                            std::array<LineEvidence, 2>& ev) {
+    const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
+    obs_.clear();
+    for (int line = 0; line < 2; ++line) {
+        if (!build_template(gray, m, line, opt, ev[line])) continue;
+        const auto& T = tmpl_line_[line];
+        double tm = 0, tn = 0;
+        for (float v : T) tm += v;
+        tm /= T.size();
+        for (float v : T) tn += (v - tm) * (v - tm);
+        if (tn <= 1e-6) continue;
+        // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
+        const int rows = static_cast<int>(prof_.size() / n);
+        int r = 0;
+        std::vector<double> noise;  // small; once per line
+        noise.reserve(rows);
+        float ncc[16];
+        for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
+            const double xl = m.x(line, y);
+            if (xl - S < 0 || xl + S > gray.cols - 1) continue;
+            const float* P = &prof_[static_cast<size_t>(r) * n];
+            ++r;
+            int best = -1;
+            for (int s = -opt.max_shift; s <= opt.max_shift; ++s) {
+                double pm = 0;
+                for (int d = -W; d <= W; ++d) pm += P[S + d + s];
+                pm /= (2 * W + 1);
+                double num = 0, pn = 0;
+                for (int d = -W; d <= W; ++d) {
+                    const double pv = P[S + d + s] - pm;
+                    num += pv * (T[d + W] - tm);
+                    pn += pv * pv;
+                }
+                const int i = s + opt.max_shift;
+                ncc[i] = pn > 1e-9 ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
+                if (best < 0 || ncc[i] > ncc[best]) best = i;
+            }
+            const int ns = 2 * opt.max_shift + 1;
+            if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
+            const double shift = parabolic(ncc, best) - opt.max_shift;
+            // Noise: rms of the row against the template at the matched shift.
+            {
+                const int s = best - opt.max_shift;
+                double pm = 0;
+                for (int d = -W; d <= W; ++d) pm += P[S + d + s];
+                pm /= (2 * W + 1);
+                double e2 = 0;
+                for (int d = -W; d <= W; ++d) {
+                    const double e = (P[S + d + s] - pm) - (T[d + W] - tm);
+                    e2 += e * e;
+                }
+                noise.push_back(std::sqrt(e2 / (2 * W + 1)));
+            }
+            ++ev[line].rows_matched;
+            obs_.push_back({y - m.y0, xl + shift + ev[line].feature_d, static_cast<double>(ncc[best]), line});
+        }
+        if (!noise.empty()) {
+            std::nth_element(noise.begin(), noise.begin() + noise.size() / 2, noise.end());
+            ev[line].noise = std::max(0.5, noise[noise.size() / 2]);
+        }
+    }
+    if (obs_.size() < 10) return false;
+
+    // Robust joint fit: x = a_i (1 + eps t) + beta t + k t^2/(1 + eps t), beta = b - eps xc.
+    // Linear in (a0, a1, beta, kk) with kk = k * h2^2 for conditioning. Weak priors keep a
+    // line without evidence where the coarser levels put it.
+    const double h2 = 0.5 * gray.rows;
+    Eigen::Vector4d p(m.a[0], m.a[1], m.b - m.eps * m.xc, m.k * h2 * h2);
+    res_.resize(obs_.size());
+    double wsum = 0;
+    for (const Obs& o : obs_) wsum += o.w;
+    for (int it = 0; it < 4; ++it) {
+        Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
+        Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+        const double c = it == 0 ? 4.0 : 2.0;  // Tukey scale, px
+        for (size_t i = 0; i < obs_.size(); ++i) {
+            const Obs& o = obs_[i];
+            const double d = 1.0 + m.eps * o.t;
+            Eigen::Vector4d J(o.line == 0 ? d : 0.0, o.line == 1 ? d : 0.0, o.t, o.t * o.t / d / (h2 * h2));
+            const double r = o.x - J.dot(p);
+            res_[i] = r;
+            const double u = r / c;
+            if (std::abs(u) >= 1) continue;
+            const double w = o.w * (1 - u * u) * (1 - u * u);
+            A += w * J * J.transpose();
+            rhs += w * J * o.x;
+        }
+        const double lam = 1e-4 * std::max(1.0, wsum);
+        A(0, 0) += lam; rhs(0) += lam * m.a[0];
+        A(1, 1) += lam; rhs(1) += lam * m.a[1];
+        A(3, 3) += lam; rhs(3) += lam * m.k * h2 * h2;
+        const Eigen::Vector4d np = A.ldlt().solve(rhs);
+        if (!np.allFinite()) return false;
+        p = np;
+    }
+    m.a[0] = p(0);
+    m.a[1] = p(1);
+    m.b = p(2) + m.eps * m.xc;
+    m.k = p(3) / (h2 * h2);
+    // Inliers and residuals against the final fit.
+    std::array<double, 2> ss{0, 0};
+    for (const Obs& o : obs_) {
+        const double r = o.x - m.x(o.line, o.t + m.y0);
+        if (std::abs(r) <= opt.inlier_px) { ++ev[o.line].rows_inlier; ss[o.line] += r * r; }
+    }
+    for (int l = 0; l < 2; ++l)
+        ev[l].residual_rms = ev[l].rows_inlier ? std::sqrt(ss[l] / ev[l].rows_inlier) : 99.0;
+    return true;
+}
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,56 @@
+// Full-resolution placement of each line where it really is (step 6 of the
+// detector): a line-aligned median intensity profile becomes a template; the
+// template says what the line is (a thin scribed/engraved ridge or valley: its
+// centre; a plate/bevel step: the edge facing the calibration line); each row
+// is matched to the template for a sub-pixel position; a robust joint fit of
+// the line-pair model to those positions gives the final parameters.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "vision/line_model.hpp"
+
+namespace seamtrack::vision {
+
+enum class LineShape : unsigned char { kRidge = 0, kStep = 1, kNone = 2 };
+
+struct LineEvidence {
+    LineShape shape = LineShape::kNone;
+    double feature_d = 0;      // feature position inside the template (px from the model line)
+    double contrast = 0;       // grey levels: ridge height or step height
+    double noise = 1;          // robust per-row deviation from the template, grey levels
+    int rows_in_view = 0;      // rows where the line is inside the image
+    int rows_matched = 0;      // rows whose match to the template is good
+    int rows_inlier = 0;       // matched rows within the fit's inlier band
+    double residual_rms = 0;   // px, of inlier rows
+};
+
+struct SubpixelOptions {
+    int half_window = 8;       // template half-width, px
+    int max_shift = 3;         // per-row search, px
+    int row_step = 1;
+    double min_ncc = 0.55;
+    double inlier_px = 1.5;
+};
+
+class SubpixelFitter {
+public:
+    // Refines `m` in place (both lines jointly). Returns false when too little evidence to fit.
+    bool refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt, std::array<LineEvidence, 2>& ev);
+
+private:
+    bool build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                        LineEvidence& ev);
+    std::vector<float> prof_;      // rows x width samples
+    std::vector<float> col_;
+    std::vector<float> tmpl_;
+    std::array<std::vector<float>, 2> tmpl_line_;
+    struct Obs { double t, x, w; int line; };
+    std::vector<Obs> obs_;
+    std::vector<double> res_;
+};
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,87 @@
+// Tabu search over a 2-D box (the MAP search for the two line offsets).
+// Random neighbourhood around the current point, move to its best member even
+// when worse (escapes local maxima), a FIFO tabu list of visited points, and a
+// variable step (eq 13): the step shrinks after non-improving iterations and
+// the search stops on an iteration cap or when the step has converged.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "vision/random.hpp"
+
+namespace seamtrack::vision {
+
+struct TabuOptions {
+    int max_iterations = 60;
+    int neighbours = 12;          // random candidates per iteration
+    int tabu_length = 16;         // FIFO length of the tabu list
+    double tabu_radius = 0.5;     // a candidate this close to a tabu point is refused (units of the box)
+    double step0 = 8.0;           // initial step (half-width of the neighbourhood)
+    double min_step = 0.25;       // convergence: stop when the step falls below
+    double shrink = 0.6;          // step *= shrink after `patience` non-improving iterations
+    int patience = 2;
+};
+
+struct TabuResult {
+    std::array<double, 2> best{0, 0};
+    double best_value = -INFINITY;
+    int iterations = 0;
+    int evaluations = 0;
+};
+
+template <class Objective>
+TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<double, 2> lo,
+                         std::array<double, 2> hi, const TabuOptions& opt, Rng& rng,
+                         std::vector<std::array<double, 2>>& tabu /* scratch, reused */) {
+    auto clampv = [&](std::array<double, 2> p) {
+        for (int i = 0; i < 2; ++i) p[i] = std::fmin(hi[i], std::fmax(lo[i], p[i]));
+        return p;
+    };
+    TabuResult r;
+    std::array<double, 2> cur = clampv(start);
+    double cur_v = f(cur);
+    r.evaluations = 1;
+    r.best = cur;
+    r.best_value = cur_v;
+    tabu.clear();
+    double step = opt.step0;
+    int since_improve = 0;
+    size_t tabu_head = 0;
+    for (r.iterations = 0; r.iterations < opt.max_iterations && step >= opt.min_step; ++r.iterations) {
+        // Tabu list as a ring buffer.
+        if (static_cast<int>(tabu.size()) < opt.tabu_length) tabu.push_back(cur);
+        else { tabu[tabu_head] = cur; tabu_head = (tabu_head + 1) % tabu.size(); }
+        std::array<double, 2> nb_best = cur;
+        double nb_v = -INFINITY;
+        const double tr2 = opt.tabu_radius * opt.tabu_radius * step * step / (opt.step0 * opt.step0);
+        for (int n = 0; n < opt.neighbours; ++n) {
+            std::array<double, 2> c = clampv({cur[0] + rng.uniform(-step, step), cur[1] + rng.uniform(-step, step)});
+            bool is_tabu = false;
+            for (const auto& t : tabu) {
+                const double d0 = c[0] - t[0], d1 = c[1] - t[1];
+                if (d0 * d0 + d1 * d1 < tr2) { is_tabu = true; break; }
+            }
+            if (is_tabu) continue;
+            const double v = f(c);
+            ++r.evaluations;
+            if (v > nb_v) { nb_v = v; nb_best = c; }
+        }
+        if (nb_v == -INFINITY) { step *= opt.shrink; continue; }
+        cur = nb_best;
+        cur_v = nb_v;
+        if (cur_v > r.best_value) {
+            r.best_value = cur_v;
+            r.best = cur;
+            since_improve = 0;
+        } else if (++since_improve >= opt.patience) {
+            step *= opt.shrink;
+            since_improve = 0;
+            cur = r.best;  // intensify around the best so far
+        }
+    }
+    return r;
+}
+
+}  // namespace seamtrack::vision

@@ -223,9 +223,22 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     // ---- Full resolution: sub-pixel placement where each line really is. ----
     SubpixelOptions so;
     so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
+    // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
+    const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     std::array<LineEvidence, 2> ev;
+    {
+        // Bevel groove: the coarse levels may have locked onto the darker gap beside the
+        // bevel; the truth is the bevel's edge facing the calibration line.
+        const double mu0 = spacing_for(m);
+        const int left = static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0])));
+        const double shift = fitter.groove_facing_edge(gray, m, left, so.half_window, 2 * row_base);
+        if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px)
+            m.a[1] += shift;
+    }
+    so.row_step = 2 * row_base;
     if (!fitter.refine(gray, m, so, ev)) return out;
-    fitter.refine(gray, m, so, ev);
+    so.row_step = row_base;
+    if (!fitter.refine(gray, m, so, ev)) return out;
 
     // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
     out.found = true;

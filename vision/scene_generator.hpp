@@ -32,6 +32,18 @@ struct SceneSpec {
     double flame = 0.0;              // 0..1 flame glare + sparks near the groove, bottom of image
     double noise_sigma = 4.0;        // sensor noise, grey levels
     bool lines_visible = true;       // false: plate without lines (negative frames)
+    // Additions (defaults keep the fields above meaning what they did).
+    double texture = 1.0;            // 0..1 strength of the multi-scale plate texture
+    double nicks = 0.3;              // 0..1 density of small dark spots on the plate
+    double blur_px = 0.6;            // optics PSF sigma in px (<= 0: none)
+    // Appearance; a negative value means "drawn from the seed" in the stated range.
+    double plate_level = -1;          // mean plate grey, 80..160
+    double calibration_width_mm = -1; // 0.3..0.6
+    double calibration_contrast = -1; // grey levels, 20..60
+    double groove_width_mm = -1;      // engraved line, 0.5..1.0
+    double groove_contrast = -1;      // engraved line, 40..90
+    double bevel_width_mm = -1;       // bevel band, 2..4
+    double gap_width_mm = -1;         // dark gap right of the bevel, 1..2
 };
 
 struct SceneFrame {
@@ -40,9 +52,25 @@ struct SceneFrame {
     // NaN where the line is not in view.
     std::array<std::vector<double>, 2> truth_x;
     // Fraction of each line's rows where it is visibly rendered (not occluded by flame/wear).
+    // Denominator: rows where the line is in view (0 when it never is).
     std::array<double, 2> visible_fraction{1.0, 1.0};
+    // Additions. Per row and line: 1 where the line is in view and visibly rendered.
+    std::array<std::vector<std::uint8_t>, 2> visible_rows;
+    // The exact truth as the detector's model (y0 = height / 2); equals truth_x
+    // wherever that is finite (paper eq 1 is exact for this path model).
+    LinePairModel truth_model;
+    double travel_mm = 0;             // n * travel_mm_per_frame
+    std::array<double, 2> lateral_mm{0, 0};  // X of each line at Z = 0 in this frame
+    double heading_deg = 0;           // path direction at Z = 0 in this frame
+    double curvature_per_m = 0;
 };
 
+// The path is fixed to the plate and the camera travels straight along Z: in
+// frame n the calibration line's lateral position at Z is
+//   X_cal + n*drift + tan(heading)*(Z + T) + curvature/2*(Z + T)^2,  T = n*travel,
+// so heading or curvature carry the lines sideways over long sequences.
+// Rust, nicks, scratches and wear are on the plate too; glare and flame are in
+// image coordinates and change per frame.
 class SceneGenerator {
 public:
     SceneGenerator(const SceneSpec& spec, std::uint64_t seed);

@@ -119,6 +119,72 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
     return true;
 }
 
+int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,
+                                   int row_step, std::vector<float>& out) {
+    const int n = d_hi - d_lo + 1, cols = gray.cols;
+    prof_.clear();
+    int rows = 0;
+    for (int y = 0; y < gray.rows; y += row_step) {
+        const double xl = m.x(line, y);
+        if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
+        const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
+        double mean = 0;
+        const size_t base = prof_.size();
+        for (int j = 0; j < n; ++j) {
+            const float v = sample_row(row, cols, xl + d_lo + j);
+            prof_.push_back(v);
+            mean += v;
+        }
+        mean /= n;
+        for (int j = 0; j < n; ++j) prof_[base + j] -= static_cast<float>(mean);
+        ++rows;
+    }
+    out.assign(n, 0.0f);
+    if (rows < 8) return rows;
+    col_.resize(rows);
+    for (int j = 0; j < n; ++j) {
+        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + j];
+        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
+        out[j] = col_[rows / 2];
+    }
+    return rows;
+}
+
+double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
+                                          int row_step) {
+    if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_) < 8) return 0.0;
+    const int n = static_cast<int>(wide_.size());
+    // Smoothed derivative (over 2 px each side) of the median profile.
+    grad_.assign(n, 0.0f);
+    float gmax = 0;
+    for (int i = 2; i + 2 < n; ++i) {
+        grad_[i] = 0.25f * ((wide_[i + 1] + wide_[i + 2]) - (wide_[i - 1] + wide_[i - 2]));
+        gmax = std::max(gmax, std::abs(grad_[i]));
+    }
+    // The current position must sit on the structure: one of its strong edges within a
+    // thin line's width.
+    const int here = left_px, thin = right_px;
+    float ghere = 0;
+    for (int i = std::max(2, here - thin); i <= std::min(n - 3, here + thin); ++i) ghere = std::max(ghere, std::abs(grad_[i]));
+    if (gmax <= 0 || ghere < 0.5f * gmax) return 0.0;
+    auto is_edge = [&](int i) {
+        const float a = std::abs(grad_[i]);
+        return a >= 0.3f * gmax && a >= 3.0f && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
+    };
+    // Leftmost coherent edge (a fair share of the strongest, above the median profile's
+    // ripple of a few grey levels). An opposite edge right after it makes it a thin line,
+    // whose centre is the truth; otherwise it is the bevel edge itself.
+    for (int i = 3; i + 3 < n && i <= here + thin; ++i) {
+        if (!is_edge(i)) continue;
+        double pos = i;
+        for (int j = i + 2; j + 3 < n && j - i <= thin; ++j)
+            if (is_edge(j) && (grad_[j] > 0) != (grad_[i] > 0)) { pos = 0.5 * (i + j); break; }
+        const double shift = pos - here;
+        return shift < -2.0 ? shift : 0.0;  // small corrections are the template's job
+    }
+    return 0.0;
+}
+
 bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt,
                             std::array<LineEvidence, 2>& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
@@ -134,8 +200,8 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
         const int rows = static_cast<int>(prof_.size() / n);
         int r = 0;
-        std::vector<double> noise;  // small; once per line
-        noise.reserve(rows);
+        auto& noise = noise_;
+        noise.clear();
         float ncc[16];
         for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
             const double xl = m.x(line, y);

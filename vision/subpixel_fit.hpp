@@ -41,7 +41,15 @@ public:
     // Refines `m` in place (both lines jointly). Returns false when too little evidence to fit.
     bool refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt, std::array<LineEvidence, 2>& ev);
 
+    // The groove's truth is the edge of its structure facing the calibration line (left).
+    // Looks up to `left_px` left of the groove line in the line-aligned median profile for
+    // the leftmost coherent edge; returns how far to move the groove (<= 0), 0 if none.
+    double groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px, int row_step);
+
 private:
+    // Line-aligned median profile over d in [d_lo, d_hi]; returns the number of rows used.
+    int median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi, int row_step,
+                       std::vector<float>& out);
     bool build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
                         LineEvidence& ev);
     std::vector<float> prof_;      // rows x width samples
@@ -51,6 +59,8 @@ private:
     struct Obs { double t, x, w; int line; };
     std::vector<Obs> obs_;
     std::vector<double> res_;
+    std::vector<double> noise_;
+    std::vector<float> wide_, grad_;
 };
 
 }  // namespace seamtrack::vision

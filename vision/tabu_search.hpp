@@ -20,8 +20,9 @@ struct TabuOptions {
     double tabu_radius = 0.5;     // a candidate this close to a tabu point is refused (units of the box)
     double step0 = 8.0;           // initial step (half-width of the neighbourhood)
     double min_step = 0.25;       // convergence: stop when the step falls below
-    double shrink = 0.6;          // step *= shrink after `patience` non-improving iterations
-    int patience = 2;
+    double shrink = 0.7;          // step *= shrink after `patience` non-improving iterations
+    int patience = 3;
+    bool return_to_best = true;   // after a shrink, continue from the best point
 };
 
 struct TabuResult {
@@ -63,9 +64,10 @@ TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<
                 const double d0 = c[0] - t[0], d1 = c[1] - t[1];
                 if (d0 * d0 + d1 * d1 < tr2) { is_tabu = true; break; }
             }
-            if (is_tabu) continue;
             const double v = f(c);
             ++r.evaluations;
+            // Aspiration: a tabu point is still taken when it beats the best so far.
+            if (is_tabu && v <= r.best_value) continue;
             if (v > nb_v) { nb_v = v; nb_best = c; }
         }
         if (nb_v == -INFINITY) { step *= opt.shrink; continue; }
@@ -76,9 +78,9 @@ TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<
             r.best = cur;
             since_improve = 0;
         } else if (++since_improve >= opt.patience) {
-            step *= opt.shrink;
+            step *= opt.shrink;  // eq 13: a variable step, narrowing as the search stalls
             since_improve = 0;
-            cur = r.best;  // intensify around the best so far
+            if (opt.return_to_best) cur = r.best;  // intensify around the best so far
         }
     }
     return r;

@@ -1,0 +1,72 @@
+#include "vision/hough_baseline.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "vision/scene_generator.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+SceneSpec clean_spec(double pitch_deg, GrooveStyle style) {
+    SceneSpec s;
+    s.camera.width = 768;
+    s.camera.height = 576;
+    s.camera.cx = 383.5;
+    s.camera.cy = 287.5;
+    s.camera.focal_px = 2040;
+    s.camera.pitch_deg = pitch_deg;
+    s.heading_deg = 2.0;
+    s.groove = style;
+    s.calibration_wear = 0;
+    s.rust = 0;
+    s.scratches = 0;
+    s.nicks = 0;
+    s.glare = 0;
+    s.flame = 0;
+    s.noise_sigma = 2;
+    return s;
+}
+
+DetectorConfig config_for(const SceneSpec& s) {
+    DetectorConfig c;
+    c.camera = s.camera;
+    c.line_spacing_mm = s.line_spacing_mm;
+    return c;
+}
+
+TEST(HoughBaseline, FindsBothLinesOnCleanScene) {
+    for (double pitch : {0.0, 10.0}) {
+        for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel}) {
+            const SceneSpec s = clean_spec(pitch, style);
+            const SceneFrame f = SceneGenerator(s, 17).render(2);
+            HoughBaseline hb(config_for(s));
+            const Measurement m = hb.detect(f.image, 2);
+            ASSERT_TRUE(m.found) << "pitch " << pitch;
+            EXPECT_EQ(m.frame_id, 2u);
+            // The bevel groove shows three edges; the baseline is allowed to blur them, not to miss the groove.
+            const std::array<double, 2> tol{3.0, style == GrooveStyle::kBevel ? 15.0 : 3.0};
+            for (int y = 30; y < s.camera.height; y += 60)
+                for (int i = 0; i < 2; ++i) {
+                    ASSERT_FALSE(std::isnan(f.truth_x[i][y]));
+                    EXPECT_NEAR(m.model.x(i, y), f.truth_x[i][y], tol[i]) << "line " << i << " row " << y << " pitch " << pitch;
+                }
+            if (style == GrooveStyle::kEngraved) {
+                EXPECT_NEAR(m.spacing_mm, s.line_spacing_mm, 0.5);
+            }
+        }
+    }
+}
+
+TEST(HoughBaseline, NothingOnBlankPlate) {
+    SceneSpec s = clean_spec(0.0, GrooveStyle::kEngraved);
+    s.lines_visible = false;
+    s.texture = 0;
+    const SceneFrame f = SceneGenerator(s, 3).render(0);
+    HoughBaseline hb(config_for(s));
+    EXPECT_FALSE(hb.detect(f.image, 0).found);
+}
+
+}  // namespace
+}  // namespace seamtrack::vision

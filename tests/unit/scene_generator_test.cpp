@@ -1,0 +1,337 @@
+#include "vision/scene_generator.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+namespace seamtrack::vision {
+namespace {
+
+CameraGeometry camera(int w, int h, double pitch_deg = 0.0) {
+    CameraGeometry g;
+    g.width = w;
+    g.height = h;
+    g.cx = (w - 1) / 2.0;
+    g.cy = (h - 1) / 2.0;
+    g.focal_px = 1700.0 * w / 640.0;
+    g.pitch_deg = pitch_deg;
+    return g;
+}
+
+// No distractors, no noise, known plate level: what is left is the lines.
+SceneSpec clean_spec(int w, int h, double pitch_deg = 0.0) {
+    SceneSpec s;
+    s.camera = camera(w, h, pitch_deg);
+    s.calibration_wear = 0;
+    s.rust = 0;
+    s.scratches = 0;
+    s.nicks = 0;
+    s.glare = 0;
+    s.flame = 0;
+    s.noise_sigma = 0;
+    s.texture = 0;
+    s.plate_level = 120;
+    return s;
+}
+
+bool identical(const cv::Mat& a, const cv::Mat& b) {
+    return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+TEST(SceneGenerator, DeterministicPerSeedAndFrame) {
+    SceneSpec s;
+    s.camera = camera(320, 240);
+    s.flame = 0.5;
+    const SceneFrame a = SceneGenerator(s, 7).render(3);
+    const SceneFrame b = SceneGenerator(s, 7).render(3);
+    EXPECT_TRUE(identical(a.image, b.image));
+    for (int i = 0; i < 2; ++i)
+        for (std::size_t y = 0; y < a.truth_x[i].size(); ++y) {
+            const double u = a.truth_x[i][y], v = b.truth_x[i][y];
+            EXPECT_TRUE((std::isnan(u) && std::isnan(v)) || u == v);
+        }
+    EXPECT_EQ(a.visible_fraction, b.visible_fraction);
+    EXPECT_FALSE(identical(a.image, SceneGenerator(s, 8).render(3).image));
+    EXPECT_FALSE(identical(a.image, SceneGenerator(s, 7).render(4).image));
+}
+
+TEST(SceneGenerator, SizesHonoured) {
+    for (auto [w, h] : {std::pair{640, 480}, {1280, 1024}, {97, 61}, {16, 16}, {61, 97}}) {
+        for (double pitch : {0.0, 12.0}) {
+            SceneSpec s;
+            s.camera = camera(w, h, pitch);
+            s.groove = GrooveStyle::kBevel;
+            const SceneFrame f = SceneGenerator(s, 1).render(2);
+            EXPECT_EQ(f.image.cols, w);
+            EXPECT_EQ(f.image.rows, h);
+            EXPECT_EQ(f.image.type(), CV_8UC1);
+            for (int i = 0; i < 2; ++i) {
+                EXPECT_EQ(f.truth_x[i].size(), static_cast<std::size_t>(h));
+                EXPECT_EQ(f.visible_rows[i].size(), static_cast<std::size_t>(h));
+            }
+        }
+    }
+}
+
+TEST(SceneGenerator, StraightDownTruthIsConstantColumn) {
+    SceneSpec s;
+    s.camera = camera(640, 480);
+    s.drift_mm_per_frame = 0;
+    const CameraGeometry& g = s.camera;
+    for (std::uint64_t n : {0u, 5u}) {
+        const SceneFrame f = SceneGenerator(s, 3).render(n);
+        const std::array<double, 2> X{s.calibration_x_mm, s.calibration_x_mm + s.line_spacing_mm};
+        for (int i = 0; i < 2; ++i) {
+            const double expect = g.cx + X[i] * g.focal_px / g.height_mm;
+            for (int y = 0; y < g.height; ++y) ASSERT_NEAR(f.truth_x[i][y], expect, 1e-9) << "line " << i << " row " << y;
+        }
+    }
+}
+
+// Straight path seen by a pitched camera: eq 1 with c = 0, both lines straight
+// in the image and meeting at the horizon row:
+//   S_i = X_i sin p / H - tan h cos p,   td = cx + f tan h / sin p.
+TEST(SceneGenerator, PitchedStraightTruthMatchesEq1) {
+    for (double pitch : {15.0, -10.0}) {
+        SceneSpec s;
+        s.camera = camera(640, 480, pitch);
+        s.heading_deg = 2.0;
+        s.drift_mm_per_frame = 0;
+        const CameraGeometry& g = s.camera;
+        const double p = g.pitch_rad(), th = std::tan(s.heading_deg * std::numbers::pi / 180.0);
+        Eq1Params q;
+        q.hz = g.horizon_row();
+        q.c = 0;
+        q.td = g.cx + g.focal_px * th / std::sin(p);
+        for (int i = 0; i < 2; ++i)
+            q.S[i] = (s.calibration_x_mm + i * s.line_spacing_mm) * std::sin(p) / g.height_mm - th * std::cos(p);
+        const LinePairModel m = LinePairModel::from_eq1(q, g.height / 2.0, g.cx);
+        const SceneFrame f = SceneGenerator(s, 4).render(0);
+        int checked = 0;
+        for (int i = 0; i < 2; ++i)
+            for (int y = 0; y < g.height; ++y) {
+                if (std::isnan(f.truth_x[i][y])) continue;
+                ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << "pitch " << pitch << " line " << i << " row " << y;
+                ++checked;
+            }
+        EXPECT_GT(checked, g.height);  // both lines mostly in view
+        // Exactly linear: second differences vanish.
+        for (int y = 1; y + 1 < g.height; ++y) {
+            const auto& t = f.truth_x[kGroove];
+            if (std::isnan(t[y - 1]) || std::isnan(t[y + 1])) continue;
+            ASSERT_NEAR(t[y - 1] - 2 * t[y] + t[y + 1], 0.0, 1e-9);
+        }
+    }
+}
+
+// Curved path, pitched camera: eq 1 with c != 0, from the projection by hand:
+//   c = kappa H f^2 / (2 sin^3 p),  S_i = X_i sin p / H - tan h cos p + kappa H cos^2 p / (2 sin p),
+//   td = cx + f tan h / sin p - kappa H f cos p / sin^2 p.
+TEST(SceneGenerator, PitchedCurvedTruthMatchesEq1) {
+    SceneSpec s;
+    s.camera = camera(640, 480, 15.0);
+    s.heading_deg = 1.5;
+    s.curvature_per_m = 2.0;
+    const CameraGeometry& g = s.camera;
+    const double p = g.pitch_rad(), th = std::tan(s.heading_deg * std::numbers::pi / 180.0);
+    const double kap = s.curvature_per_m / 1000.0, sp = std::sin(p), cp = std::cos(p);
+    Eq1Params q;
+    q.hz = g.horizon_row();
+    q.c = 0.5 * kap * g.height_mm * g.focal_px * g.focal_px / (sp * sp * sp);
+    q.td = g.cx + g.focal_px * th / sp - kap * g.height_mm * g.focal_px * cp / (sp * sp);
+    for (int i = 0; i < 2; ++i)
+        q.S[i] = (s.calibration_x_mm + i * s.line_spacing_mm) * sp / g.height_mm - th * cp +
+                 0.5 * kap * g.height_mm * cp * cp / sp;
+    const LinePairModel m = LinePairModel::from_eq1(q, g.height / 2.0, g.cx);
+    const SceneFrame f = SceneGenerator(s, 4).render(0);
+    for (int i = 0; i < 2; ++i)
+        for (int y = 0; y < g.height; ++y) {
+            if (std::isnan(f.truth_x[i][y])) continue;
+            ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << "line " << i << " row " << y;
+        }
+}
+
+// The frame's truth_model reproduces truth_x for curved, drifting, travelling paths.
+TEST(SceneGenerator, TruthModelMatchesTruthRows) {
+    for (double pitch : {0.0, 1e-4, 20.0, -8.0}) {
+        SceneSpec s;
+        s.camera = camera(800, 600, pitch);
+        s.heading_deg = -3.0;
+        s.curvature_per_m = 1.5;
+        s.drift_mm_per_frame = 0.2;
+        for (std::uint64_t n : {0u, 7u}) {
+            const SceneFrame f = SceneGenerator(s, 5).render(n);
+            EXPECT_DOUBLE_EQ(f.truth_model.y0, 300.0);
+            for (int i = 0; i < 2; ++i)
+                for (int y = 0; y < s.camera.height; ++y) {
+                    if (std::isnan(f.truth_x[i][y])) continue;
+                    ASSERT_NEAR(f.truth_x[i][y], f.truth_model.x(i, y), 1e-6) << "pitch " << pitch << " n " << n;
+                }
+        }
+    }
+}
+
+// Sub-pixel: the rendered line is where the truth says it is.
+// Calibration: centroid of the contrast profile; engraved groove: centroid;
+// bevel groove: the 50 % crossing of the step from plate to bevel.
+TEST(SceneGenerator, RenderedLinesSitOnTruth) {
+    for (double pitch : {0.0, 12.0}) {
+        for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel}) {
+            for (bool bright : {true, false}) {
+                SceneSpec s = clean_spec(640, 480, pitch);
+                s.heading_deg = 4.0;
+                s.curvature_per_m = 1.0;
+                s.groove = style;
+                s.calibration_bright = bright;
+                const SceneFrame f = SceneGenerator(s, 11).render(3);
+                for (int y : {20, 120, 240, 360, 460}) {
+                    const auto* row = f.image.ptr<std::uint8_t>(y);
+                    for (int i = 0; i < 2; ++i) {
+                        const double xt = f.truth_x[i][y];
+                        ASSERT_FALSE(std::isnan(xt));
+                        const int xr = static_cast<int>(std::lround(xt));
+                        ASSERT_TRUE(xr >= 10 && xr < 630);
+                        if (i == kCalibration || style == GrooveStyle::kEngraved) {
+                            double sw = 0, swx = 0;
+                            for (int x = xr - 8; x <= xr + 8; ++x) {
+                                const double w = std::abs(row[x] - 120.0);
+                                sw += w, swx += w * x;
+                            }
+                            ASSERT_GT(sw, 20.0);
+                            EXPECT_NEAR(swx / sw, xt, 0.2) << "line " << i << " row " << y << " pitch " << pitch;
+                        } else {
+                            // Bevel level at the edge, extrapolated from just inside the band.
+                            const double l2 = row[xr + 3], l5 = row[xr + 6];
+                            const double edge_level = l2 - (l5 - l2) * (xr + 3 - xt) / 3.0;
+                            const double mid = 0.5 * (120.0 + edge_level);
+                            double cross = std::nan("");
+                            for (int x = xr - 4; x < xr + 3; ++x) {
+                                const double a = row[x] - mid, b = row[x + 1] - mid;
+                                if ((a <= 0 && b > 0) || (a >= 0 && b < 0)) {
+                                    cross = x + a / (a - b);
+                                    break;
+                                }
+                            }
+                            ASSERT_FALSE(std::isnan(cross)) << "row " << y;
+                            EXPECT_NEAR(cross, xt, 0.2) << "bevel edge row " << y << " pitch " << pitch;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+// Groove left of the calibration line: the bevel band turns round with it.
+TEST(SceneGenerator, BevelFacesTheCalibrationLine) {
+    SceneSpec s = clean_spec(640, 480);
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_x_mm = 17.0;
+    s.line_spacing_mm = -35.0;
+    const SceneFrame f = SceneGenerator(s, 12).render(0);
+    for (int y : {50, 240, 430}) {
+        const int xt = static_cast<int>(std::lround(f.truth_x[kGroove][y]));
+        const auto* row = f.image.ptr<std::uint8_t>(y);
+        EXPECT_EQ(row[xt + 3], 120) << "plate side";
+        EXPECT_GT(std::abs(row[xt - 3] - 120), 10) << "bevel side";
+    }
+}
+
+TEST(SceneGenerator, NegativeFramesHaveNoTruthAndNoLines) {
+    SceneSpec s = clean_spec(320, 240);
+    s.lines_visible = false;
+    const SceneFrame f = SceneGenerator(s, 2).render(1);
+    for (int i = 0; i < 2; ++i) {
+        for (double x : f.truth_x[i]) EXPECT_TRUE(std::isnan(x));
+        EXPECT_EQ(f.visible_fraction[i], 0.0);
+    }
+    // Clean plate without lines: flat.
+    double mn = 0, mx = 0;
+    cv::minMaxLoc(f.image, &mn, &mx);
+    EXPECT_EQ(mn, 120.0);
+    EXPECT_EQ(mx, 120.0);
+}
+
+TEST(SceneGenerator, FlameReducesGrooveVisibility) {
+    for (std::uint64_t seed : {1u, 2u, 3u}) {
+        SceneSpec s;
+        s.camera = camera(640, 480);
+        s.glare = 0;
+        s.flame = 0;
+        const SceneFrame calm = SceneGenerator(s, seed).render(4);
+        s.flame = 1.0;
+        const SceneFrame hot = SceneGenerator(s, seed).render(4);
+        EXPECT_GT(calm.visible_fraction[kGroove], 0.99);
+        EXPECT_LT(hot.visible_fraction[kGroove], calm.visible_fraction[kGroove] - 0.05) << "seed " << seed;
+        // The flame sits at the bottom: rows near the top stay visible.
+        EXPECT_EQ(hot.visible_rows[kGroove][5], 1);
+    }
+}
+
+TEST(SceneGenerator, WearReducesCalibrationVisibility) {
+    SceneSpec s = clean_spec(640, 480);
+    s.calibration_wear = 0;
+    EXPECT_DOUBLE_EQ(SceneGenerator(s, 9).render(0).visible_fraction[kCalibration], 1.0);
+    s.calibration_wear = 0.6;
+    double sum = 0;
+    for (std::uint64_t n = 0; n < 10; ++n) sum += SceneGenerator(s, 9).render(n * 40).visible_fraction[kCalibration];
+    EXPECT_LT(sum / 10, 0.85);
+    EXPECT_GT(sum / 10, 0.1);
+}
+
+// Plate-bound content (texture, rust, nicks, scratches, wear) moves with the
+// plate: with travel of exactly 8 px per frame the next frame is the previous
+// one shifted down by 8 rows.
+TEST(SceneGenerator, PlateContentMovesWithTravel) {
+    SceneSpec s;
+    s.camera = camera(320, 240);
+    s.glare = 0;
+    s.flame = 0;
+    s.noise_sigma = 0;
+    s.rust = 0.8;
+    s.scratches = 1.0;
+    s.nicks = 1.0;
+    s.calibration_wear = 0.5;
+    s.drift_mm_per_frame = 0;
+    s.travel_mm_per_frame = 8 * s.camera.mm_per_px(0);
+    const SceneGenerator gen(s, 21);
+    const SceneFrame a = gen.render(10), b = gen.render(11);
+    const cv::Rect ra(0, 4, 320, 220), rb(0, 12, 320, 220);  // away from the blur's borders
+    cv::Mat diff;
+    cv::absdiff(a.image(ra), b.image(rb), diff);
+    EXPECT_LE(cv::norm(diff, cv::NORM_INF), 2.0);
+    EXPECT_LT(cv::mean(diff)[0], 0.05);
+    for (int y = 0; y + 8 < 240; ++y) EXPECT_EQ(a.visible_rows[kCalibration][y], b.visible_rows[kCalibration][y + 8]);
+}
+
+TEST(SceneGenerator, ExtremeSettingsStaySane) {
+    for (double pitch : {0.0, 25.0, -25.0}) {
+        SceneSpec s;
+        s.camera = camera(257, 193, pitch);
+        s.rust = 1;
+        s.scratches = 1;
+        s.nicks = 1;
+        s.glare = 1;
+        s.flame = 1;
+        s.calibration_wear = 1;
+        s.noise_sigma = 25;
+        s.heading_deg = 20;
+        s.curvature_per_m = 5;
+        s.groove = GrooveStyle::kBevel;
+        const SceneFrame f = SceneGenerator(s, 13).render(1000);
+        ASSERT_EQ(f.image.type(), CV_8UC1);
+        double mx = 0;
+        cv::minMaxLoc(f.image, nullptr, &mx);
+        EXPECT_EQ(mx, 255.0);  // flame saturates
+        for (int i = 0; i < 2; ++i) {
+            for (double x : f.truth_x[i]) EXPECT_TRUE(std::isnan(x) || (x >= -0.5 && x <= 256.5));
+            EXPECT_GE(f.visible_fraction[i], 0.0);
+            EXPECT_LE(f.visible_fraction[i], 1.0);
+        }
+    }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision

@@ -1,0 +1,134 @@
+// The whole detector on generated scenes with known truth, and on frames
+// without lines, which must not produce confident inventions.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "vision/groove_detector.hpp"
+#include "vision/scene_generator.hpp"
+
+using namespace seamtrack::vision;
+
+namespace {
+
+CameraGeometry camera(int w, int h, double pitch) {
+    CameraGeometry g;
+    g.width = w; g.height = h; g.cx = (w - 1) / 2.0; g.cy = (h - 1) / 2.0;
+    g.focal_px = 1700.0 * w / 640.0; g.pitch_deg = pitch; g.height_mm = 260;
+    return g;
+}
+
+DetectorConfig config_for(const SceneSpec& s) {
+    DetectorConfig c;
+    c.camera = s.camera;
+    c.line_spacing_mm = s.line_spacing_mm;
+    return c;
+}
+
+// Mean |x - truth| over the rows where the truth is in the image (the scorer's metric).
+double mean_error(const Measurement& m, const SceneFrame& f, int line) {
+    double s = 0;
+    int n = 0;
+    for (size_t y = 0; y < f.truth_x[line].size(); ++y) {
+        const double t = f.truth_x[line][y];
+        if (!std::isfinite(t) || t < 0 || t >= f.image.cols) continue;
+        s += std::abs(m.model.x(line, static_cast<double>(y)) - t);
+        ++n;
+    }
+    return n ? s / n : INFINITY;
+}
+
+}  // namespace
+
+TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
+    for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel})
+        for (double pitch : {0.0, 10.0}) {
+            SceneSpec s;
+            s.camera = camera(640, 480, pitch);
+            s.groove = style;
+            s.rust = 0; s.scratches = 0; s.glare = 0; s.calibration_wear = 0; s.noise_sigma = 2;
+            SceneGenerator gen(s, 3);
+            GrooveDetector det(config_for(s));
+            const SceneFrame f = gen.render(0);
+            const Measurement m = det.detect(f.image, 0);
+            ASSERT_TRUE(m.found);
+            EXPECT_LT(mean_error(m, f, kCalibration), 0.3) << "pitch " << pitch << " style " << int(style);
+            EXPECT_LT(mean_error(m, f, kGroove), 0.3) << "pitch " << pitch << " style " << int(style);
+            EXPECT_GT(m.confidence[kCalibration], 0.8);
+            EXPECT_GT(m.confidence[kGroove], 0.8);
+        }
+}
+
+TEST(GrooveDetector, CurvedPathAndHighResolution) {
+    SceneSpec s;
+    s.camera = camera(1280, 1024, 8);
+    s.curvature_per_m = 3.0;
+    s.heading_deg = 4;
+    SceneGenerator gen(s, 11);
+    GrooveDetector det(config_for(s));
+    const SceneFrame f = gen.render(5);
+    const Measurement m = det.detect(f.image, 5);
+    ASSERT_TRUE(m.found);
+    EXPECT_LT(mean_error(m, f, kCalibration), 1.0);
+    EXPECT_LT(mean_error(m, f, kGroove), 1.0);
+}
+
+TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
+    SceneSpec s;
+    s.camera = camera(640, 480, 0);
+    s.rust = 0; s.scratches = 0; s.glare = 0;
+    s.line_spacing_mm = 35;
+    s.calibration_x_mm = -17;
+    SceneGenerator gen(s, 5);
+    DetectorConfig c = config_for(s);
+    c.torch_row = 479;
+    GrooveDetector det(c);
+    const SceneFrame f = gen.render(0);
+    const Measurement m = det.detect(f.image, 0);
+    ASSERT_TRUE(m.found);
+    EXPECT_NEAR(m.offset_mm[kCalibration], f.lateral_mm[kCalibration], 0.1);
+    EXPECT_NEAR(m.spacing_mm, 35.0, 0.1);
+    EXPECT_NEAR(m.heading_deg, f.heading_deg, 0.5);
+}
+
+TEST(GrooveDetector, NoLinesMeansLowConfidence) {
+    SceneSpec s;
+    s.camera = camera(640, 480, 5);
+    s.lines_visible = false;
+    s.rust = 0.8; s.scratches = 0.8; s.glare = 0.5;
+    SceneGenerator gen(s, 9);
+    GrooveDetector det(config_for(s));
+    for (std::uint64_t n = 0; n < 5; ++n) {
+        const Measurement m = det.detect(gen.render(n).image, n);
+        EXPECT_LT(std::min(m.confidence[0], m.confidence[1]), 0.5) << "blank plate frame " << n;
+    }
+    for (int v : {0, 255, 128}) {
+        const cv::Mat flat(480, 640, CV_8UC1, cv::Scalar(v));
+        const Measurement m = det.detect(flat, 1);
+        EXPECT_LT(m.confidence[0], 0.5) << "flat " << v;
+        EXPECT_LT(m.confidence[1], 0.5) << "flat " << v;
+    }
+}
+
+TEST(GrooveDetector, WrongInputIsRefusedNotCrashed) {
+    SceneSpec s;
+    s.camera = camera(640, 480, 0);
+    GrooveDetector det(config_for(s));
+    EXPECT_FALSE(det.detect(cv::Mat(), 0).found);
+    EXPECT_FALSE(det.detect(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), 0).found);
+    EXPECT_FALSE(det.detect(cv::Mat(480, 640, CV_8UC3, cv::Scalar(0)), 0).found);
+}
+
+TEST(GrooveDetector, DeterministicForSeedAndFrame) {
+    SceneSpec s;
+    s.camera = camera(640, 480, 12);
+    s.curvature_per_m = 2;
+    SceneGenerator gen(s, 4);
+    const SceneFrame f = gen.render(2);
+    GrooveDetector d1(config_for(s)), d2(config_for(s));
+    d2.detect(gen.render(7).image, 7);  // different history must not matter
+    const Measurement a = d1.detect(f.image, 2), b = d2.detect(f.image, 2);
+    EXPECT_EQ(a.model.a, b.model.a);
+    EXPECT_EQ(a.model.b, b.model.b);
+    EXPECT_EQ(a.confidence, b.confidence);
+}

@@ -1,1 +1,213 @@
-int main() { return 0; }
+// seamtrack command-line tool.
+//   seamtrack eval DATASET [--predictions FILE] [--mode detect|track] [--threads N] ...
+//   seamtrack score DATASET PREDICTIONS [--tol PX] [--conf C]
+//   seamtrack synth OUTDIR --frames N --seed S [scene options]
+// Exit status: 0 ok, 2 bad input (bad dataset, bad arguments), 1 other failure.
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <iostream>
+#include <stdexcept>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/utils/logger.hpp>
+
+#include "service/eval/dataset.hpp"
+#include "service/eval/evaluator.hpp"
+#include "service/eval/synth.hpp"
+
+namespace fs = std::filesystem;
+using namespace seamtrack;
+
+namespace {
+
+constexpr int kExitBadInput = 2;
+constexpr int kExitFailure = 1;
+
+struct EvalArgs {
+    std::string dataset;
+    std::string predictions;
+    bool no_predictions = false;
+    std::string mode = "detect";
+    int threads = 0;
+    std::uint64_t seed = 1;
+    int frames = 0;
+    bool quiet = false;
+};
+
+struct SynthArgs {
+    std::string outdir;
+    eval::SynthOptions opt;
+    std::string groove = "engraved";
+    double focal = 0;  // 0 = 1700 px scaled by width / 640 (the samples' field of view)
+    double cx = -1, cy = -1;  // <0 = image centre
+    bool calibration_dark = false;
+    bool no_lines = false;
+};
+
+// The default prediction file goes to the current directory: a name from
+// meta.json must not be able to point anywhere else.
+std::string safe_file_name(const std::string& name) {
+    std::string out;
+    for (char c : name) {
+        const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' ||
+                        c == '_' || (c == '.' && !out.empty());
+        out += ok ? c : '_';
+    }
+    return out.empty() ? "dataset" : out;
+}
+
+int run_eval_cmd(const EvalArgs& a) {
+    eval::EvalOptions opt;
+    opt.mode = a.mode;
+    opt.threads = a.threads;
+    opt.seed = a.seed;
+    if (a.frames > 0) opt.max_frames = a.frames;
+    opt.progress = !a.quiet && ::isatty(STDERR_FILENO) == 1;
+    if (a.mode == "track" && !a.quiet)
+        std::cerr << "seamtrack eval: note: track mode is not implemented yet; running detect on every frame\n";
+
+    const eval::EvalResult r = eval::run_eval(a.dataset, opt);
+    nlohmann::json j = eval::summary_json(r);
+    if (!a.no_predictions) {
+        const fs::path out =
+            a.predictions.empty() ? fs::path(safe_file_name(r.meta.name) + ".predictions.csv") : fs::path(a.predictions);
+        eval::write_table(out, r.predictions);
+        j["predictions"] = out.string();
+    } else {
+        j["predictions"] = nullptr;
+    }
+    // replace: a folder name that is not UTF-8 must not make dump() throw.
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+    return 0;
+}
+
+int run_synth_cmd(SynthArgs a) {
+    auto& cam = a.opt.spec.camera;
+    cam.focal_px = a.focal > 0 ? a.focal : 1700.0 * cam.width / 640.0;
+    cam.cx = a.cx >= 0 ? a.cx : (cam.width - 1) / 2.0;
+    cam.cy = a.cy >= 0 ? a.cy : (cam.height - 1) / 2.0;
+    a.opt.spec.groove = a.groove == "bevel" ? vision::GrooveStyle::kBevel : vision::GrooveStyle::kEngraved;
+    a.opt.spec.calibration_bright = !a.calibration_dark;
+    a.opt.spec.lines_visible = !a.no_lines;
+    eval::write_synth_dataset(a.outdir, a.opt);
+    nlohmann::json j{{"dataset", a.outdir}, {"frames", a.opt.frames}, {"width", cam.width}, {"height", cam.height}};
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    // Our errors name the file; OpenCV's own decoder warnings would add stray stderr lines.
+    cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+
+    CLI::App app{"seamtrack: calibration/groove line detection for the plate-cutting robot"};
+    app.require_subcommand(1);
+
+    EvalArgs ea;
+    auto* ev = app.add_subcommand("eval", "Run the engine over a dataset (shared/datasets/FORMAT.md), write "
+                                          "predictions, print one JSON line of scores (score.py semantics)");
+    ev->add_option("DATASET", ea.dataset, "dataset folder (meta.json, truth.csv, frames/)")->required();
+    ev->add_option("--predictions", ea.predictions,
+                   "prediction CSV to write (default: ./<dataset name>.predictions.csv)");
+    ev->add_flag("--no-predictions", ea.no_predictions, "score in memory only, write no prediction file");
+    ev->add_option("--mode", ea.mode, "detect | track (track falls back to detect until tracking exists)")
+        ->check(CLI::IsMember({"detect", "track"}));
+    ev->add_option("--threads", ea.threads, "cores the engine and OpenCV may use (0 = all)")
+        ->check(CLI::Range(0, 1024));
+    ev->add_option("--seed", ea.seed, "detector seed (default 1)");
+    ev->add_option("--frames", ea.frames,
+                   "evaluate only the first N frames; scores then cover those frames only")
+        ->check(CLI::Range(1, 100000000));
+    ev->add_flag("--quiet", ea.quiet, "no progress counter or notes on stderr");
+
+    SynthArgs sa;
+    auto& spec = sa.opt.spec;
+    auto* sy = app.add_subcommand("synth", "Write a synthetic dataset from the scene generator");
+    sy->add_option("OUTDIR", sa.outdir, "output folder (created; must be empty unless --force)")->required();
+    sy->add_option("--frames", sa.opt.frames, "number of frames")->check(CLI::Range(1, 1000000));
+    sy->add_option("--seed", sa.opt.seed, "scene seed");
+    sy->add_option("--width", spec.camera.width, "frame width px")->check(CLI::Range(16, 8192));
+    sy->add_option("--height", spec.camera.height, "frame height px")->check(CLI::Range(16, 8192));
+    sy->add_option("--focal", sa.focal, "focal length px (default 1700 * width / 640)");
+    sy->add_option("--cx", sa.cx, "principal point x (default image centre)");
+    sy->add_option("--cy", sa.cy, "principal point y (default image centre)");
+    sy->add_option("--camera-height", spec.camera.height_mm, "lens to plate, mm");
+    sy->add_option("--pitch", spec.camera.pitch_deg, "camera pitch, degrees");
+    sy->add_option("--fps", sa.opt.fps, "nominal frame rate");
+    sy->add_option("--spacing", spec.line_spacing_mm, "calibration -> groove spacing on the plate, mm");
+    sy->add_option("--calibration-x", spec.calibration_x_mm, "lateral calibration line position at Z=0, mm");
+    sy->add_option("--heading", spec.heading_deg, "path heading vs travel, degrees");
+    sy->add_option("--curvature", spec.curvature_per_m, "path curvature, 1/m");
+    sy->add_option("--drift", spec.drift_mm_per_frame, "lateral drift per frame, mm");
+    sy->add_option("--travel", spec.travel_mm_per_frame, "travel per frame, mm");
+    sy->add_option("--groove", sa.groove, "engraved | bevel")->check(CLI::IsMember({"engraved", "bevel"}));
+    sy->add_flag("--calibration-dark", sa.calibration_dark, "scribed line darker than the plate");
+    sy->add_option("--wear", spec.calibration_wear, "0..1 share of the calibration line worn away");
+    sy->add_option("--rust", spec.rust, "0..1 rust");
+    sy->add_option("--scratches", spec.scratches, "0..1 scratch density");
+    sy->add_option("--glare", spec.glare, "0..1 glare strength");
+    sy->add_option("--flame", spec.flame, "0..1 flame glare and sparks");
+    sy->add_option("--noise", spec.noise_sigma, "sensor noise sigma, grey levels");
+    sy->add_option("--texture", spec.texture, "0..1 plate texture strength");
+    sy->add_option("--nicks", spec.nicks, "0..1 density of small dark spots");
+    sy->add_option("--blur", spec.blur_px, "optics blur sigma, px (<= 0: none)");
+    sy->add_option("--plate-level", spec.plate_level, "mean plate grey (<0: from the seed)");
+    sy->add_flag("--no-lines", sa.no_lines, "plate without lines (negative frames)");
+    sy->add_option("--row-step", sa.opt.row_step, "truth row spacing, px")->check(CLI::Range(1, 8192));
+    sy->add_option("--name", sa.opt.name, "dataset name (default: OUTDIR's folder name)");
+    sy->add_option("--description", sa.opt.description, "free text for meta.json");
+    sy->add_flag("--force", sa.opt.force, "write into a non-empty OUTDIR");
+
+    std::string sc_dataset, sc_pred;
+    double sc_tol = 0, sc_conf = 0.5;
+    auto* sc = app.add_subcommand("score", "Score a prediction CSV against DATASET/truth.csv (same output as score.py)");
+    sc->add_option("DATASET", sc_dataset, "dataset folder")->required();
+    sc->add_option("PREDICTIONS", sc_pred, "prediction CSV")->required();
+    sc->add_option("--tol", sc_tol, "px (default 2 px per 768 px of width)")->check(CLI::PositiveNumber);
+    sc->add_option("--conf", sc_conf, "confidence at which a result counts as asserted");
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int rc = app.exit(e);  // prints help or the parse error
+        return rc == 0 ? 0 : kExitBadInput;
+    }
+
+    const char* cmd = ev->parsed() ? "seamtrack eval" : sy->parsed() ? "seamtrack synth" : "seamtrack score";
+    try {
+        if (ev->parsed()) return run_eval_cmd(ea);
+        if (sc->parsed()) {
+            // Unlike eval, scores every truth frame, exactly as score.py does.
+            const eval::DatasetMeta meta = eval::load_meta(sc_dataset);
+            const eval::SeamTable truth = eval::load_truth(sc_dataset, meta);
+            const eval::SeamTable pred = eval::read_table(sc_pred);
+            eval::ScoreOptions so;
+            if (sc_tol > 0) so.tol_px = sc_tol;
+            so.conf = sc_conf;
+            const auto s = eval::score(truth, pred, meta.width, meta.mm_per_px_at_ref, so);
+            std::cout << eval::to_json(s).dump() << std::endl;
+            return 0;
+        }
+        if (sy->parsed()) return run_synth_cmd(sa);
+        return kExitBadInput;
+    } catch (const eval::DatasetError& e) {
+        std::cerr << cmd << ": error: " << e.what() << "\n";
+        return kExitBadInput;
+    } catch (const std::invalid_argument& e) {
+        std::cerr << cmd << ": error: " << e.what() << "\n";
+        return kExitBadInput;
+    } catch (const std::exception& e) {
+        std::cerr << cmd << ": failure: " << e.what() << "\n";
+        return kExitFailure;
+    } catch (...) {
+        std::cerr << cmd << ": failure: unknown exception\n";
+        return kExitFailure;
+    }
+}

@@ -1,0 +1,140 @@
+#include "service/eval/evaluator.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include <opencv2/core.hpp>
+
+#include "vision/groove_detector.hpp"
+#include "vision/measurement.hpp"
+
+namespace seamtrack::eval {
+
+namespace {
+
+// Restores OpenCV's thread count so in-process callers (tests) are not affected.
+struct ThreadScope {
+    int saved = cv::getNumThreads();
+    explicit ThreadScope(int n) {
+        // cv::setNumThreads(0) would mean "no threading"; negative resets to all cores.
+        cv::setNumThreads(n > 0 ? n : -1);
+    }
+    ~ThreadScope() { cv::setNumThreads(saved); }
+    ThreadScope(const ThreadScope&) = delete;
+    ThreadScope& operator=(const ThreadScope&) = delete;
+};
+
+nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+}  // namespace
+
+EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt) {
+    if (opt.mode != "detect" && opt.mode != "track")
+        throw std::invalid_argument("unknown mode '" + opt.mode + "' (detect|track)");
+    EvalResult r;
+    r.meta = load_meta(dataset);
+    const SeamTable truth = load_truth(dataset, r.meta);
+    check_frame_files(dataset, r.meta);
+    const DatasetMeta& meta = r.meta;
+
+    int n = meta.frames;
+    if (opt.max_frames) {
+        if (*opt.max_frames < 1) throw std::invalid_argument("--frames must be >= 1");
+        n = std::min(n, *opt.max_frames);
+    }
+    r.frames_evaluated = n;
+    r.frames_limited = n < meta.frames;
+    r.seed = opt.seed;
+
+    // No tracker exists yet: track mode runs the per-frame detector.
+    r.mode_run = "detect";
+    if (opt.mode == "track") r.mode_note = "track mode not implemented yet; ran detect on every frame";
+
+    const ThreadScope threads(opt.threads);
+    r.threads = cv::getNumThreads();
+
+    vision::DetectorConfig cfg;
+    cfg.camera = meta.camera;
+    cfg.line_spacing_mm = meta.line_spacing_mm;
+    cfg.torch_row = meta.ref_row;
+    cfg.seed = opt.seed;
+    vision::GrooveDetector detector(cfg);
+
+    r.predictions.columns = row_columns(meta.rows);
+    r.predictions.has_confidence = true;
+    r.engine_ms.reserve(static_cast<std::size_t>(n));
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const int step = std::max(1, n / 200);
+
+    for (int i = 0; i < n; ++i) {
+        const auto frame_id = static_cast<std::uint64_t>(i);
+        const cv::Mat img = load_frame(dataset, meta, frame_id);  // decoding is not engine time
+        vision::Measurement m;
+        const auto t0 = std::chrono::steady_clock::now();
+        try {
+            m = detector.detect(img, frame_id);
+        } catch (const std::exception& e) {
+            throw std::runtime_error("engine failed on " + frame_path(dataset, frame_id).string() + ": " + e.what());
+        }
+        const auto t1 = std::chrono::steady_clock::now();
+        r.engine_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+
+        for (int line = 0; line < 2; ++line) {
+            SeamEntry e;
+            const double c = m.confidence[static_cast<std::size_t>(line)];
+            // A NaN confidence would count as asserted in score.py (min() ignores it): write 0.
+            e.confidence = std::isnan(c) ? 0.0 : std::clamp(c, 0.0, 1.0);
+            e.x.reserve(meta.rows.size());
+            for (int row : meta.rows) {
+                const double x = m.found ? m.model.x(line, row) : nan;
+                e.x.push_back(std::isfinite(x) ? x : nan);
+            }
+            r.predictions.entries[{static_cast<std::int64_t>(i), line}] = std::move(e);
+        }
+        if (opt.progress && (i % step == 0 || i + 1 == n)) {
+            std::fprintf(stderr, "\r%s: frame %d/%d  %.2f ms   ", meta.name.c_str(), i + 1, n, r.engine_ms.back());
+            std::fflush(stderr);
+        }
+    }
+    if (opt.progress) std::fputc('\n', stderr);
+
+    if (r.frames_limited) {
+        SeamTable part;
+        part.columns = truth.columns;
+        for (const auto& [key, e] : truth.entries)
+            if (key.first < n) part.entries.emplace(key, e);
+        r.score = score(part, r.predictions, meta.width, meta.mm_per_px_at_ref);
+    } else {
+        r.score = score(truth, r.predictions, meta.width, meta.mm_per_px_at_ref);
+    }
+    return r;
+}
+
+nlohmann::json summary_json(const EvalResult& r) {
+    nlohmann::json j = to_json(r.score);
+    j["dataset"] = r.meta.name;
+    j["mode"] = r.mode_run;
+    if (!r.mode_note.empty()) {
+        j["mode_requested"] = "track";
+        j["mode_note"] = r.mode_note;
+    }
+    j["threads"] = r.threads;
+    j["seed"] = r.seed;
+    j["frames_evaluated"] = r.frames_evaluated;
+    j["frames_limited"] = r.frames_limited;
+    const double sum = std::accumulate(r.engine_ms.begin(), r.engine_ms.end(), 0.0);
+    const double mean = r.engine_ms.empty() ? 0.0 : sum / static_cast<double>(r.engine_ms.size());
+    j["engine_ms_p50"] = num(percentile(r.engine_ms, 0.5));
+    j["engine_ms_p99"] = num(percentile(r.engine_ms, 0.99));
+    j["engine_ms_mean"] = num(mean);
+    j["engine_ms_max"] = num(r.engine_ms.empty() ? 0.0 : *std::max_element(r.engine_ms.begin(), r.engine_ms.end()));
+    j["engine_fps"] = num(mean > 0 ? 1000.0 / mean : std::numeric_limits<double>::infinity());
+    return j;
+}
+
+}  // namespace seamtrack::eval

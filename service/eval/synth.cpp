@@ -1,0 +1,114 @@
+#include "service/eval/synth.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "service/eval/dataset.hpp"
+
+namespace seamtrack::eval {
+
+namespace fs = std::filesystem;
+
+void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
+    const vision::SceneSpec& spec = opt.spec;
+    const auto& cam = spec.camera;
+    if (const char* why = cam.invalid_reason(); why && *why)
+        throw std::invalid_argument(std::string("camera: ") + why);
+    if (opt.frames < 1 || opt.frames > 1000000) throw std::invalid_argument("--frames must be 1..1000000");
+    if (opt.row_step < 1) throw std::invalid_argument("row step must be >= 1");
+    if (!(opt.fps > 0)) throw std::invalid_argument("--fps must be > 0");
+    if (!(spec.line_spacing_mm > 0)) throw std::invalid_argument("--spacing must be > 0");
+
+    std::error_code ec;
+    if (fs::exists(outdir, ec)) {
+        if (!fs::is_directory(outdir, ec)) throw std::invalid_argument(outdir.string() + ": exists and is not a directory");
+        if (!fs::is_empty(outdir, ec) && !opt.force)
+            throw std::invalid_argument(outdir.string() + ": not empty (use --force to overwrite)");
+    }
+    const fs::path fdir = outdir / "frames";
+    fs::create_directories(fdir, ec);
+    if (ec) throw std::runtime_error(fdir.string() + ": cannot create: " + ec.message());
+    // Stale frames from an earlier, longer run would break the frame count check.
+    for (fs::directory_iterator it(fdir, ec), end; !ec && it != end; it.increment(ec))
+        if (it->path().extension() == ".png") fs::remove(it->path(), ec);
+
+    std::vector<int> rows;
+    for (int y = 0; y < cam.height; y += opt.row_step) rows.push_back(y);
+    const int ref_row = cam.height - 1;
+
+    SeamTable truth;
+    truth.columns = row_columns(rows);
+    const vision::SceneGenerator gen(spec, opt.seed);
+    for (int n = 0; n < opt.frames; ++n) {
+        const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
+        if (f.image.empty() || f.image.type() != CV_8UC1 || f.image.cols != cam.width || f.image.rows != cam.height)
+            throw std::runtime_error("scene generator returned a frame of the wrong size/type");
+        const fs::path p = frame_path(outdir, static_cast<std::uint64_t>(n));
+        if (!cv::imwrite(p.string(), f.image)) throw std::runtime_error(p.string() + ": cannot write");
+        for (int line = 0; line < 2; ++line) {
+            const auto& tx = f.truth_x[static_cast<std::size_t>(line)];
+            SeamEntry e;
+            for (int y : rows) {
+                const double v = static_cast<std::size_t>(y) < tx.size() ? tx[static_cast<std::size_t>(y)]
+                                                                         : std::numeric_limits<double>::quiet_NaN();
+                e.x.push_back(std::isfinite(v) ? v : std::numeric_limits<double>::quiet_NaN());
+            }
+            truth.entries[{n, line}] = std::move(e);
+        }
+    }
+    write_table(outdir / "truth.csv", truth, 3);
+
+    fs::path norm = outdir.lexically_normal();
+    if (norm.filename().empty()) norm = norm.parent_path();
+    nlohmann::json meta;
+    meta["format"] = "seam-dataset/1";
+    meta["name"] = opt.name.empty() ? norm.filename().string() : opt.name;
+    meta["width"] = cam.width;
+    meta["height"] = cam.height;
+    meta["fps"] = opt.fps;
+    meta["frames"] = opt.frames;
+    meta["rows"] = rows;
+    meta["lines"] = {"calibration", "groove"};
+    meta["camera"] = {{"focal_px", cam.focal_px}, {"cx", cam.cx}, {"cy", cam.cy},
+                      {"height_mm", cam.height_mm}, {"pitch_deg", cam.pitch_deg}};
+    meta["travel_mm_per_frame"] = spec.travel_mm_per_frame;
+    meta["line_spacing_mm"] = spec.line_spacing_mm;
+    meta["ref_row"] = ref_row;
+    meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
+    if (!opt.description.empty()) meta["description"] = opt.description;
+    // Extra keys (ignored by readers) make the sequence reproducible.
+    meta["generator"] = {
+        {"seed", opt.seed},
+        {"groove", spec.groove == vision::GrooveStyle::kBevel ? "bevel" : "engraved"},
+        {"calibration_x_mm", spec.calibration_x_mm},
+        {"heading_deg", spec.heading_deg},
+        {"curvature_per_m", spec.curvature_per_m},
+        {"drift_mm_per_frame", spec.drift_mm_per_frame},
+        {"calibration_bright", spec.calibration_bright},
+        {"calibration_wear", spec.calibration_wear},
+        {"rust", spec.rust},
+        {"scratches", spec.scratches},
+        {"glare", spec.glare},
+        {"flame", spec.flame},
+        {"noise_sigma", spec.noise_sigma},
+        {"texture", spec.texture},
+        {"nicks", spec.nicks},
+        {"blur_px", spec.blur_px},
+        {"plate_level", spec.plate_level},
+        {"lines_visible", spec.lines_visible},
+    };
+    const fs::path mp = outdir / "meta.json";
+    std::ofstream out(mp, std::ios::trunc);
+    if (!out) throw std::runtime_error(mp.string() + ": cannot open for writing");
+    out << meta.dump(1) << "\n";
+    out.close();
+    if (!out) throw std::runtime_error(mp.string() + ": write failed");
+}
+
+}  // namespace seamtrack::eval

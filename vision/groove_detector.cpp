@@ -118,7 +118,7 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         if (!ar.ok) return out;  // no coherent line evidence at all
         m.b = ar.b;
         m.k = ar.k;
-        const float cap = 4.0f * e4.threshold();
+        const float cap = 1.5f * e4.threshold();
         const double R4 = 3.0;  // level px: S(D) is negligible beyond
         profile.build(e4, m, -0.25 * W, 1.25 * W, R4, cap);
         const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
@@ -232,7 +232,8 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         const double mu0 = spacing_for(m);
         const int left = static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0])));
         const double shift = fitter.groove_facing_edge(gray, m, left, so.half_window, 2 * row_base);
-        if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px)
+        // Spacing sanity only: the calibration offset itself may still be wrong at this point.
+        if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
     }
     so.row_step = 2 * row_base;

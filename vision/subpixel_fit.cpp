@@ -167,12 +167,17 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
     float ghere = 0;
     for (int i = std::max(2, here - thin); i <= std::min(n - 3, here + thin); ++i) ghere = std::max(ghere, std::abs(grad_[i]));
     if (gmax <= 0 || ghere < 0.5f * gmax) return 0.0;
+    // Ripple of the median profile: the typical |gradient| where there is no structure.
+    col_.assign(grad_.begin() + 2, grad_.end() - 2);
+    for (float& v : col_) v = std::abs(v);
+    std::nth_element(col_.begin(), col_.begin() + col_.size() / 2, col_.end());
+    const float ripple = col_[col_.size() / 2];
+    const float floor_g = std::max({0.15f * gmax, 3.0f, 6.0f * ripple});
     auto is_edge = [&](int i) {
         const float a = std::abs(grad_[i]);
-        return a >= 0.3f * gmax && a >= 3.0f && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
+        return a >= floor_g && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
     };
-    // Leftmost coherent edge (a fair share of the strongest, above the median profile's
-    // ripple of a few grey levels). An opposite edge right after it makes it a thin line,
+    // Leftmost coherent edge (a share of the strongest, well above the ripple). An opposite edge right after it makes it a thin line,
     // whose centre is the truth; otherwise it is the bevel edge itself.
     for (int i = 3; i + 3 < n && i <= here + thin; ++i) {
         if (!is_edge(i)) continue;

@@ -1,0 +1,259 @@
+// seam_bench: speed of each detector stage and of the whole detection at three
+// resolutions, with the plain OpenCV Hough pipeline measured in the same run as
+// the baseline (speed and accuracy both reported against it).
+//
+//   build/bin/seam_bench [--threads=N] [benchmark flags]   (default: one thread)
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "vision/arht.hpp"
+#include "vision/edge_image.hpp"
+#include "vision/groove_detector.hpp"
+#include "vision/hough_baseline.hpp"
+#include "vision/map_score.hpp"
+#include "vision/scene_generator.hpp"
+#include "vision/subpixel_fit.hpp"
+#include "vision/tabu_search.hpp"
+
+using namespace seamtrack::vision;
+
+namespace {
+
+constexpr int kFrames = 24;
+
+struct Sequence {
+    SceneSpec spec;
+    std::vector<SceneFrame> frames;
+};
+
+// A realistic mix: pitched camera, rust, scratches, glare, a little flame; bevel groove.
+const Sequence& sequence(int w, int h) {
+    static std::map<int, Sequence> cache;
+    auto it = cache.find(w);
+    if (it != cache.end()) return it->second;
+    Sequence s;
+    s.spec.camera.width = w;
+    s.spec.camera.height = h;
+    s.spec.camera.cx = (w - 1) / 2.0;
+    s.spec.camera.cy = (h - 1) / 2.0;
+    s.spec.camera.focal_px = 1700.0 * w / 640.0;
+    s.spec.camera.pitch_deg = 6;
+    s.spec.groove = GrooveStyle::kBevel;
+    s.spec.curvature_per_m = 1.0;
+    s.spec.flame = 0.3;
+    SceneGenerator gen(s.spec, 2026);
+    for (int n = 0; n < kFrames; ++n) s.frames.push_back(gen.render(n));
+    return cache.emplace(w, std::move(s)).first->second;
+}
+
+DetectorConfig config_for(const Sequence& s) {
+    DetectorConfig c;
+    c.camera = s.spec.camera;
+    c.line_spacing_mm = s.spec.line_spacing_mm;
+    return c;
+}
+
+// Share of frames with both lines within the scorer's tolerance, and mean groove error.
+void accuracy_counters(benchmark::State& state, const Sequence& s, const std::vector<Measurement>& ms) {
+    const int w = s.spec.camera.width;
+    const double tol = 2.0 * std::max(1.0, w / 768.0);
+    int good = 0;
+    double gerr = 0;
+    int gn = 0;
+    for (size_t i = 0; i < ms.size(); ++i) {
+        bool ok = ms[i].found;
+        for (int line = 0; line < 2; ++line) {
+            double e = 0;
+            int k = 0;
+            for (size_t y = 0; y < s.frames[i].truth_x[line].size(); y += 4) {
+                const double t = s.frames[i].truth_x[line][y];
+                if (!std::isfinite(t) || t < 0 || t >= w) continue;
+                e += std::abs(ms[i].model.x(line, static_cast<double>(y)) - t);
+                ++k;
+            }
+            e = (ms[i].found && k) ? e / k : 1e3;
+            ok = ok && e <= tol;
+            if (line == kGroove) { gerr += std::min(e, 100.0); ++gn; }
+        }
+        good += ok;
+    }
+    state.counters["acc_both"] = static_cast<double>(good) / static_cast<double>(ms.size());
+    state.counters["groove_err_px"] = gn ? gerr / gn : 0;
+}
+
+void BM_Detect(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    GrooveDetector det(config_for(s));
+    std::vector<Measurement> ms(kFrames);
+    size_t i = 0;
+    for (auto _ : state) {
+        ms[i % kFrames] = det.detect(s.frames[i % kFrames].image, i % kFrames);
+        benchmark::DoNotOptimize(ms[i % kFrames]);
+        ++i;
+    }
+    for (int n = 0; n < kFrames; ++n) ms[n] = det.detect(s.frames[n].image, n);
+    accuracy_counters(state, s, ms);
+    state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void BM_HoughBaseline(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    HoughBaseline det(config_for(s));
+    std::vector<Measurement> ms(kFrames);
+    size_t i = 0;
+    for (auto _ : state) {
+        ms[i % kFrames] = det.detect(s.frames[i % kFrames].image, i % kFrames);
+        benchmark::DoNotOptimize(ms[i % kFrames]);
+        ++i;
+    }
+    for (int n = 0; n < kFrames; ++n) ms[n] = det.detect(s.frames[n].image, n);
+    accuracy_counters(state, s, ms);
+    state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+// ---- Stages (inputs prepared outside the timed loop). ----
+
+void BM_Stage_Pyramid(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    cv::Mat half, quarter;
+    size_t i = 0;
+    for (auto _ : state) {
+        cv::resize(s.frames[i++ % kFrames].image, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+        cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+        benchmark::DoNotOptimize(quarter.data);
+    }
+}
+
+void BM_Stage_SobelEdges(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    const double scale = 1.0 / static_cast<double>(state.range(2));
+    std::vector<cv::Mat> lv;
+    for (const auto& f : s.frames) {
+        cv::Mat m;
+        cv::resize(f.image, m, cv::Size(), scale, scale, cv::INTER_AREA);
+        lv.push_back(m);
+    }
+    EdgeImage e;
+    EdgeOptions eo;
+    if (state.range(2) == 4) eo.ksize = 5;
+    size_t i = 0, n = 0;
+    for (auto _ : state) {
+        e.compute(lv[i++ % kFrames], scale, eo);
+        n += e.pixels().size();
+    }
+    state.counters["edge_px"] = static_cast<double>(n) / static_cast<double>(state.iterations());
+}
+
+void BM_Stage_Arht(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    std::vector<EdgeImage> es(kFrames);
+    std::vector<int> rows(kFrames);
+    EdgeOptions eo;
+    eo.ksize = 5;
+    for (int n = 0; n < kFrames; ++n) {
+        cv::Mat q;
+        cv::resize(s.frames[n].image, q, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+        es[n].compute(q, 0.25, eo);
+        rows[n] = q.rows;
+    }
+    const LinePairModel base = LinePairModel::for_geometry(s.spec.camera, 0.5 * (s.spec.camera.height - 1));
+    Arht arht;
+    Rng rng(1);
+    size_t i = 0;
+    for (auto _ : state) {
+        const int n = static_cast<int>(i++ % kFrames);
+        benchmark::DoNotOptimize(arht.run(es[n].pixels(), base, s.spec.camera.height, rows[n], rng, ArhtOptions{}));
+    }
+}
+
+void BM_Stage_ProfileAndTabu(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    std::vector<EdgeImage> es(kFrames);
+    for (int n = 0; n < kFrames; ++n) {
+        cv::Mat q;
+        cv::resize(s.frames[n].image, q, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+        EdgeOptions eo;
+        eo.ksize = 5;
+        es[n].compute(q, 0.25, eo);
+    }
+    const double W = s.spec.camera.width;
+    OffsetProfile prof;
+    std::vector<std::array<double, 2>> scratch;
+    Rng rng(1);
+    size_t i = 0;
+    const double mu = s.spec.line_spacing_mm / s.spec.camera.mm_per_px(0.5 * (s.spec.camera.height - 1));
+    for (auto _ : state) {
+        const int n = static_cast<int>(i++ % kFrames);
+        const LinePairModel& shape = s.frames[n].truth_model;
+        prof.build(es[n], shape, -0.25 * W, 1.25 * W, 3.0, 4.0f * es[n].threshold());
+        auto E = [&](const std::array<double, 2>& o) {
+            return std::log1p(prof.at(o[0])) + std::log1p(prof.at(o[1])) + spacing_log_prior(o[0], o[1], mu, 0.12 * mu);
+        };
+        TabuOptions to;
+        to.step0 = 0.06 * mu;
+        benchmark::DoNotOptimize(tabu_maximize(E, {0.3 * W, 0.3 * W + mu}, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W},
+                                               to, rng, scratch));
+    }
+}
+
+void BM_Stage_SubpixelFit(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    SubpixelFitter fit;
+    SubpixelOptions so;
+    so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / s.spec.camera.mm_per_px(s.spec.camera.height / 2.0))), 5, 16);
+    so.row_step = std::max(1, static_cast<int>(std::lround(s.spec.camera.height / 480.0)));
+    std::array<LineEvidence, 2> ev;
+    size_t i = 0;
+    for (auto _ : state) {
+        const int n = static_cast<int>(i++ % kFrames);
+        LinePairModel m = s.frames[n].truth_model;
+        m.a[0] += 0.7;  // start slightly off, as after the 1/2 level
+        benchmark::DoNotOptimize(fit.refine(s.frames[n].image, m, so, ev));
+    }
+}
+
+void Resolutions(benchmark::internal::Benchmark* b) {
+    b->Args({640, 480})->Args({768, 576})->Args({1280, 1024})->Unit(benchmark::kMillisecond)->MinTime(0.5);
+}
+void ResolutionsLevels(benchmark::internal::Benchmark* b) {
+    for (auto [w, h] : {std::pair{640, 480}, std::pair{768, 576}, std::pair{1280, 1024}})
+        for (int lv : {4, 2}) b->Args({w, h, lv});
+    b->Unit(benchmark::kMicrosecond)->MinTime(0.3);
+}
+void ResolutionsUs(benchmark::internal::Benchmark* b) {
+    b->Args({640, 480})->Args({768, 576})->Args({1280, 1024})->Unit(benchmark::kMicrosecond)->MinTime(0.3);
+}
+
+BENCHMARK(BM_Detect)->Apply(Resolutions);
+BENCHMARK(BM_HoughBaseline)->Apply(Resolutions);
+BENCHMARK(BM_Stage_Pyramid)->Apply(ResolutionsUs);
+BENCHMARK(BM_Stage_SobelEdges)->Apply(ResolutionsLevels);
+BENCHMARK(BM_Stage_Arht)->Apply(ResolutionsUs);
+BENCHMARK(BM_Stage_ProfileAndTabu)->Apply(ResolutionsUs);
+BENCHMARK(BM_Stage_SubpixelFit)->Apply(ResolutionsUs);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    int threads = 1;
+    std::vector<char*> rest;
+    for (int i = 0; i < argc; ++i) {
+        if (std::strncmp(argv[i], "--threads=", 10) == 0) threads = std::atoi(argv[i] + 10);
+        else rest.push_back(argv[i]);
+    }
+    cv::setNumThreads(threads);
+    benchmark::AddCustomContext("threads", std::to_string(threads));
+    int n = static_cast<int>(rest.size());
+    benchmark::Initialize(&n, rest.data());
+    benchmark::RunSpecifiedBenchmarks();
+    benchmark::Shutdown();
+    return 0;
+}

@@ -1,0 +1,32 @@
+// The plain measurement the vision engine hands to the Modbus layer.
+// protocol/ deliberately knows nothing about OpenCV or vision/.
+#pragma once
+
+#include <cstdint>
+
+#include "protocol/clock.hpp"
+
+namespace protocol {
+
+enum class Mode : std::uint16_t { detecting = 0, tracking = 1, lost = 2 };
+
+struct Measurement {
+    std::uint64_t sequence = 0;      // engine sequence; must change with every new measurement
+    std::uint32_t frame_id = 0;      // camera frame id
+    SteadyTime capture_time{};       // steady-clock time the frame was captured (drives the age)
+    bool found = false;              // lines found in this frame
+    Mode mode = Mode::detecting;
+    double groove_offset_mm = 0.0;       // at the torch row
+    double calibration_offset_mm = 0.0;  // at the torch row
+    double spacing_mm = 0.0;
+    double heading_deg = 0.0;
+    double curvature_per_m = 0.0;
+    double confidence_groove = 0.0;       // 0..1
+    double confidence_calibration = 0.0;  // 0..1
+    double fps = 0.0;
+    double latency_ms = 0.0;
+    bool camera_connected = false;
+    bool fault = false;
+};
+
+}  // namespace protocol

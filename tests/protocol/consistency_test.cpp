@@ -1,0 +1,141 @@
+// 16 mock PLCs poll concurrently while the publisher updates at 500 Hz; every
+// read is checked for consistency (one measurement per request, no torn values).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include "protocol/server.hpp"
+#include "test_support.hpp"
+
+using namespace protocol;
+using namespace std::chrono_literals;
+
+namespace {
+
+// Float block only (32..54): the sequence copy and the floats must agree.
+std::string check_float_block(const std::uint16_t* f, WordOrder order) {
+    const std::uint32_t seq = get_u32(f);
+    const Measurement m = ptest::make_measurement(seq, {});
+    const bool valid = m.found && !m.fault;
+    const float g = get_f32(f + (reg::f_groove_offset_mm - reg::float_block), order);
+    const float c = get_f32(f + (reg::f_calibration_offset_mm - reg::float_block), order);
+    const float conf = get_f32(f + (reg::f_confidence_groove - reg::float_block), order);
+    if (conf != static_cast<float>(m.confidence_groove)) return "float confidence";
+    if (valid) {
+        if (g != static_cast<float>(m.groove_offset_mm)) return "float groove";
+        if (c != static_cast<float>(m.calibration_offset_mm)) return "float calibration";
+    } else if (!std::isnan(g) || !std::isnan(c)) {
+        return "float sentinel";
+    }
+    return {};
+}
+
+}  // namespace
+
+TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
+    ServerConfig cfg;
+    cfg.bind_address = "127.0.0.1";
+    cfg.port = 0;
+    cfg.stale_limit = 60s;  // staleness is tested elsewhere; keep validity a function of the sequence
+    cfg.float_word_order = WordOrder::cdab;
+    Server server(cfg);
+    server.publish(ptest::make_measurement(1, std::chrono::steady_clock::now()));
+    server.start();
+
+    constexpr int kClients = 16;
+    constexpr auto kDuration = 2500ms;
+    constexpr long kMaxReadsPerClient = 200000;
+    std::atomic<bool> stop{false};
+    std::atomic<std::uint64_t> published{1};
+
+    std::thread publisher([&] {
+        auto next = std::chrono::steady_clock::now();
+        for (std::uint64_t seq = 2; !stop.load() && seq < 100000; ++seq) {
+            next += 2ms;  // 500 Hz
+            std::this_thread::sleep_until(next);
+            server.publish(ptest::make_measurement(seq, std::chrono::steady_clock::now()));
+            published.store(seq);
+        }
+    });
+
+    struct Result {
+        long reads = 0, torn = 0, errors = 0, backwards = 0;
+        std::uint32_t first_seq = 0, last_seq = 0;
+        std::string first_problem;
+    };
+    std::vector<Result> results(kClients);
+    std::vector<std::thread> clients;
+    const auto deadline = std::chrono::steady_clock::now() + kDuration;
+    for (int i = 0; i < kClients; ++i) {
+        clients.emplace_back([&, i] {
+            Result& res = results[static_cast<std::size_t>(i)];
+            ptest::Client c(server.port());
+            if (!c.connect()) {
+                res.errors = 1;
+                return;
+            }
+            std::mt19937 rng(static_cast<unsigned>(i));
+            std::uint16_t r[125];
+            for (long n = 0; n < kMaxReadsPerClient && std::chrono::steady_clock::now() < deadline; ++n) {
+                const int kind = static_cast<int>(rng() % 4);
+                std::string problem;
+                std::uint32_t seq = 0;
+                if (kind == 3) {  // float block alone
+                    if (c.read(reg::float_block, 23, r) != 23) {
+                        ++res.errors;
+                        continue;
+                    }
+                    problem = check_float_block(r, WordOrder::cdab);
+                    seq = get_u32(r);
+                } else {
+                    const int rc = kind == 1 ? c.read_input(0, reg::count, r) : c.read(0, reg::count, r);
+                    if (rc != reg::count) {
+                        ++res.errors;
+                        continue;
+                    }
+                    problem = ptest::check_consistent(r, reg::count, WordOrder::cdab);
+                    if (problem.empty() && !check_float_block(r + reg::float_block, WordOrder::cdab).empty())
+                        problem = "float block of full read";
+                    if (problem.empty() && get_u32(r + reg::f_sequence) != get_u32(r + reg::sequence))
+                        problem = "two sequences";
+                    seq = get_u32(r + reg::sequence);
+                }
+                ++res.reads;
+                if (!problem.empty()) {
+                    if (res.torn++ == 0) res.first_problem = problem + " seq " + std::to_string(seq);
+                }
+                if (seq < res.last_seq) ++res.backwards;
+                if (res.first_seq == 0) res.first_seq = seq;
+                res.last_seq = seq;
+            }
+        });
+    }
+    for (auto& t : clients) t.join();
+    stop.store(true);
+    publisher.join();
+
+    long reads = 0, torn = 0, errors = 0, backwards = 0;
+    for (const auto& r : results) {
+        reads += r.reads;
+        torn += r.torn;
+        errors += r.errors;
+        backwards += r.backwards;
+        if (!r.first_problem.empty()) ADD_FAILURE() << r.first_problem;
+    }
+    const auto s = server.counters();
+    std::printf("[ consistency ] clients=%d reads=%ld torn=%ld errors=%ld published=%llu requests=%llu\n", kClients,
+                reads, torn, errors, static_cast<unsigned long long>(published.load()),
+                static_cast<unsigned long long>(s.requests_total));
+    RecordProperty("reads", std::to_string(reads));
+    RecordProperty("torn_reads", std::to_string(torn));
+    EXPECT_EQ(torn, 0);
+    EXPECT_EQ(errors, 0);
+    EXPECT_EQ(backwards, 0);
+    EXPECT_GT(reads, kClients);
+    EXPECT_GT(published.load(), 10u);
+    for (const auto& r : results) EXPECT_GT(r.last_seq, r.first_seq);  // every client saw updates
+    server.stop();
+}

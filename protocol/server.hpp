@@ -1,6 +1,6 @@
 // Modbus TCP server for the robot PLC.
 //
-//   protocol::ServerConfig cfg;            // bind 0.0.0.0:502, stale 200 ms, 16 connections ...
+//   protocol::ServerConfig cfg;            // bind 127.0.0.1:1502, stale 200 ms, 16 connections ...
 //   protocol::Server server(cfg);          // optional 2nd arg: std::shared_ptr<const Clock>
 //   server.set_command_callback(cb);       // before start(); runs on the server thread
 //   server.start();                        // binds (throws std::system_error) + starts the thread
@@ -36,8 +36,8 @@ namespace protocol {
 class RequestHandler;
 
 struct ServerConfig {
-    std::string bind_address = "0.0.0.0";  // IPv4 literal
-    std::uint16_t port = 502;              // 0 = ephemeral (see Server::port())
+    std::string bind_address = "127.0.0.1";  // IPv4 literal; loopback unless configured
+    std::uint16_t port = 1502;             // 0 = ephemeral (see Server::port())
     std::chrono::milliseconds stale_limit{200};
     WordOrder float_word_order = WordOrder::abcd;
     std::size_t max_connections = 16;

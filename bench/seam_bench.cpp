@@ -104,9 +104,12 @@ void BM_Detect(benchmark::State& state) {
     state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+// range(2): Canny thresholds, 0 = low (finds faint lines), 1 = textbook 50/150.
 void BM_HoughBaseline(benchmark::State& state) {
     const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
-    HoughBaseline det(config_for(s));
+    HoughOptions ho;
+    if (state.range(2) == 1) { ho.canny_low = 50; ho.canny_high = 150; }
+    HoughBaseline det(config_for(s), ho);
     std::vector<Measurement> ms(kFrames);
     size_t i = 0;
     for (auto _ : state) {
@@ -233,7 +236,12 @@ void ResolutionsUs(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK(BM_Detect)->Apply(Resolutions);
-BENCHMARK(BM_HoughBaseline)->Apply(Resolutions);
+BENCHMARK(BM_HoughBaseline)
+    ->ArgsProduct({{640}, {480}, {0, 1}})
+    ->ArgsProduct({{768}, {576}, {0, 1}})
+    ->ArgsProduct({{1280}, {1024}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.5);
 BENCHMARK(BM_Stage_Pyramid)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_SobelEdges)->Apply(ResolutionsLevels);
 BENCHMARK(BM_Stage_Arht)->Apply(ResolutionsUs);

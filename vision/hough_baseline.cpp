@@ -55,7 +55,7 @@ bool fit(const std::vector<Point>& pts, LinePairModel& m, bool with_k) {
 
 }  // namespace
 
-HoughBaseline::HoughBaseline(const DetectorConfig& cfg) : cfg_(cfg) {}
+HoughBaseline::HoughBaseline(const DetectorConfig& cfg, const HoughOptions& opt) : cfg_(cfg), opt_(opt) {}
 
 Measurement HoughBaseline::detect(const cv::Mat& gray, std::uint64_t frame_id) {
     Measurement out;
@@ -69,7 +69,7 @@ Measurement HoughBaseline::detect(const cv::Mat& gray, std::uint64_t frame_id) {
 
     cv::Mat blurred, edges;
     cv::GaussianBlur(gray, blurred, cv::Size(5, 5), 1.2);
-    cv::Canny(blurred, edges, 15, 45, 3, true);  // low: scribed lines can be only ~20 grey levels
+    cv::Canny(blurred, edges, opt_.canny_low, opt_.canny_high, 3, true);
     std::vector<cv::Vec4i> raw;
     cv::HoughLinesP(edges, raw, 1.0, std::numbers::pi / 180.0, std::max(15, H / 16), std::max(10.0, H / 10.0),
                     std::max(3.0, H / 60.0));

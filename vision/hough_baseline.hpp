@@ -13,9 +13,15 @@
 
 namespace seamtrack::vision {
 
+struct HoughOptions {
+    // Low thresholds find faint scribed lines (~20 grey levels) but pass plate
+    // texture too; {50, 150} is the textbook choice: faster, misses faint lines.
+    double canny_low = 15, canny_high = 45;
+};
+
 class HoughBaseline {
 public:
-    explicit HoughBaseline(const DetectorConfig& cfg);
+    explicit HoughBaseline(const DetectorConfig& cfg, const HoughOptions& opt = {});
 
     // gray: CV_8UC1. found = false when no line pair with a plausible spacing is seen.
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id);
@@ -24,6 +30,7 @@ public:
 
 private:
     DetectorConfig cfg_;
+    HoughOptions opt_;
 };
 
 }  // namespace seamtrack::vision

@@ -92,6 +92,13 @@ struct GrooveDetector::Impl {
     }
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
+    void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl);
+    Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
+                       const std::optional<SearchPrior>& prior, Measurement out);
+
+    static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
+    static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
+    std::vector<TabuResult> hypotheses;
 };
 
 Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t frame_id,
@@ -105,93 +112,127 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
 
     LinePairModel m = LinePairModel::for_geometry(cam, y0);
     cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    const double W = cam.width;
-    std::array<double, 2> ambiguity{0, 0};
-
-    if (!prior) {
-        // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
-        cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        EdgeOptions eo4;
-        eo4.ksize = 5;
-        e4.compute(quarter, 0.25, eo4);
-        const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
-        if (!ar.ok) return out;  // no coherent line evidence at all
-        m.b = ar.b;
-        m.k = ar.k;
-        const float cap = 1.5f * e4.threshold();
-        const double R4 = 3.0;  // level px: S(D) is negligible beyond
-        profile.build(e4, m, -0.25 * W, 1.25 * W, R4, cap);
-        const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
-        const double mu = spacing_for(m);
-        auto E = [&](const std::array<double, 2>& o) {
-            if (o[1] - o[0] < 0.4 * mu) return -1e9;
-            return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
-                   spacing_log_prior(o[0], o[1], mu, sigma_px);
-        };
-        // Starting points: the strongest profile peaks as either line.
-        const auto& v = profile.values();
-        peaks.clear();
-        for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
-            if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
-        std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
-        if (peaks.size() > 4) peaks.resize(4);
-        if (peaks.empty()) return out;
-        TabuOptions to;
-        to.step0 = 0.5 * sigma_px;
-        to.min_step = 0.5 * profile.bin_width();
-        to.tabu_radius = profile.bin_width();
-        TabuResult best;
-        for (int pk : peaks) {
-            const double a = profile.a_min() + pk * profile.bin_width();
-            for (int as_line = 0; as_line < 2; ++as_line) {
-                const std::array<double, 2> st = as_line == 0 ? std::array<double, 2>{a, a + mu}
-                                                                : std::array<double, 2>{a - mu, a};
-                const TabuResult r = tabu_maximize(E, st, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W}, to, rng,
-                                                   tabu_scratch);
-                if (r.best_value > best.best_value) best = r;
-            }
-        }
-        m.a = best.best;
-        // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
-        refit_from_edges(e4, m, 10.0, cap);
-        refit_from_edges(e4, m, 7.0, cap);
-        // The groove's truth is the edge of its structure facing the calibration line: a
-        // bevel edge left of a darker gap. Move to the leftmost coherent edge of the groove
-        // complex (within a few mm) that carries a fair share of the chosen peak's evidence.
-        const double bin = profile.bin_width();
-        const double complex_px = std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
-        const double peak_g = profile.at(m.a[1]) - fl;
-        for (double a = m.a[1] - complex_px; a < m.a[1] - 2 * R4 * bin; a += bin) {
-            const double va = profile.at(a);
-            // ...and that the spacing prior likes at least as well (a bevel edge is where the
-            // nominal spacing puts the groove; a rust edge further left is not).
-            const double mu0 = spacing_for(m);
-            if (std::abs(a - m.a[0] - mu0) > std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px) continue;
-            if (va - fl >= 0.3 * peak_g && va >= profile.at(a - bin) && va >= profile.at(a + bin)) {
-                m.a[1] = a;
-                break;
-            }
-        }
-        // Ambiguity: the best rival peak where the prior would also accept a line,
-        // excluding the groove's own structure to its right.
-        for (int line = 0; line < 2; ++line) {
-            const double own = profile.at(m.a[line]) - fl;
-            double rival = 0;
-            for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
-                const double d = a - m.a[line];
-                if (std::abs(d) <= 2 * R4 * bin) continue;
-                if (line == kGroove && d > 0 && d <= complex_px + 2 * R4 * bin) continue;
-                if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
-                rival = std::max(rival, profile.at(a) - fl);
-            }
-            ambiguity[line] = own > 0 ? rival / own : 1.0;
-        }
-    } else {
-        m = prior->model;
-    }
-
-    // ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
     e2.compute(half, 0.5, EdgeOptions{});
+    if (prior) return finish(gray, prior->model, {0.0, 0.0}, prior, out);
+
+    const double W = cam.width;
+    // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
+    cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    EdgeOptions eo4;
+    eo4.ksize = 5;
+    e4.compute(quarter, 0.25, eo4);
+    const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
+    if (!ar.ok) return out;  // no coherent line evidence at all
+    m.b = ar.b;
+    m.k = ar.k;
+    const float cap = 1.5f * e4.threshold();
+    profile.build(e4, m, -0.25 * W, 1.25 * W, kR4, cap);
+    const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
+    const double mu = spacing_for(m);
+    auto E = [&](const std::array<double, 2>& o) {
+        if (o[1] - o[0] < 0.4 * mu) return -1e9;
+        return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
+               spacing_log_prior(o[0], o[1], mu, sigma_px);
+    };
+    // Starting points: the strongest profile peaks as either line.
+    const auto& v = profile.values();
+    peaks.clear();
+    for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
+        if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
+    std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
+    if (peaks.size() > 4) peaks.resize(4);
+    if (peaks.empty()) return out;
+    TabuOptions to;
+    to.step0 = 0.5 * sigma_px;
+    to.min_step = 0.5 * profile.bin_width();
+    to.tabu_radius = profile.bin_width();
+    hypotheses.clear();
+    for (int pk : peaks) {
+        const double a = profile.a_min() + pk * profile.bin_width();
+        for (int as_line = 0; as_line < 2; ++as_line) {
+            const std::array<double, 2> st = as_line == 0 ? std::array<double, 2>{a, a + mu}
+                                                            : std::array<double, 2>{a - mu, a};
+            hypotheses.push_back(tabu_maximize(E, st, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W}, to, rng,
+                                               tabu_scratch));
+        }
+    }
+    // Distinct local optima, best first. The MAP winner is verified at full resolution; when
+    // its evidence is poor (a bright scratch or rust edge can outscore a worn line at 1/4),
+    // the runners-up are verified too and the best-supported pair is kept.
+    std::sort(hypotheses.begin(), hypotheses.end(),
+              [](const TabuResult& a, const TabuResult& b) { return a.best_value > b.best_value; });
+    const double sep = 3.0 * profile.bin_width();
+    size_t kept = 0;
+    for (size_t i = 0; i < hypotheses.size(); ++i) {
+        bool dup = false;
+        for (size_t j = 0; j < kept && !dup; ++j)
+            dup = std::abs(hypotheses[i].best[0] - hypotheses[j].best[0]) < sep &&
+                  std::abs(hypotheses[i].best[1] - hypotheses[j].best[1]) < sep;
+        if (!dup) hypotheses[kept++] = hypotheses[i];
+    }
+    hypotheses.resize(std::min<size_t>(kept, kMaxHypotheses));
+
+    Measurement best;
+    double best_score = -1;
+    for (const TabuResult& h : hypotheses) {
+        LinePairModel mh = m;
+        mh.a = h.best;
+        std::array<double, 2> ambiguity{0, 0};
+        coarse_post(mh, ambiguity, cap, fl);
+        const Measurement r = finish(gray, mh, ambiguity, std::nullopt, out);
+        const double score = r.found ? std::min(r.confidence[0], r.confidence[1]) : -0.5;
+        if (score > best_score) { best = r; best_score = score; }
+        if (best_score >= 0.5) break;
+    }
+    return best_score > -1 ? best : out;
+}
+
+// After the 1/4-level search: refit, groove-complex check and ambiguity for one hypothesis.
+void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) {
+    const CameraGeometry& cam = cfg.camera;
+    const double R4 = kR4;
+    const double mu = spacing_for(m);
+    // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
+    refit_from_edges(e4, m, 10.0, cap);
+    refit_from_edges(e4, m, 7.0, cap);
+    // The groove's truth is the edge of its structure facing the calibration line: a
+    // bevel edge left of a darker gap. Move to the leftmost coherent edge of the groove
+    // complex (within a few mm) that carries a fair share of the chosen peak's evidence.
+    const double bin = profile.bin_width();
+    const double complex_px = std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
+    const double peak_g = profile.at(m.a[1]) - fl;
+    for (double a = m.a[1] - complex_px; a < m.a[1] - 2 * R4 * bin; a += bin) {
+        const double va = profile.at(a);
+        // ...and that the spacing prior likes at least as well (a bevel edge is where the
+        // nominal spacing puts the groove; a rust edge further left is not).
+        const double mu0 = spacing_for(m);
+        if (std::abs(a - m.a[0] - mu0) > std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px) continue;
+        if (va - fl >= 0.3 * peak_g && va >= profile.at(a - bin) && va >= profile.at(a + bin)) {
+            m.a[1] = a;
+            break;
+        }
+    }
+    // Ambiguity: the best rival peak where the prior would also accept a line,
+    // excluding the groove's own structure to its right.
+    for (int line = 0; line < 2; ++line) {
+        const double own = profile.at(m.a[line]) - fl;
+        double rival = 0;
+        for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
+            const double d = a - m.a[line];
+            if (std::abs(d) <= 2 * R4 * bin) continue;
+            if (line == kGroove && d > 0 && d <= complex_px + 2 * R4 * bin) continue;
+            if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
+            rival = std::max(rival, profile.at(a) - fl);
+        }
+        ambiguity[line] = own > 0 ? rival / own : 1.0;
+    }
+}
+
+// Levels 1/2 and full for one hypothesis, then confidence and plate quantities.
+Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
+                                         const std::optional<SearchPrior>& prior, Measurement out) {
+    const CameraGeometry& cam = cfg.camera;
+    // ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
     {
         const float cap = 4.0f * e2.threshold();
         const double R2 = 3.0;
@@ -251,7 +292,7 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         const LineEvidence& e = ev[line];
         const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
         const double snr = e.contrast / std::max(0.5, e.noise);
-        const double c = smoothstep(0.15, 0.45, f) * smoothstep(1.0, 3.0, snr) *
+        const double c = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) *
                          smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, ambiguity[line]) * c_spacing;
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
     }
@@ -282,6 +323,7 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     }
     return out;
 }
+
 
 GrooveDetector::GrooveDetector(const DetectorConfig& cfg) : impl_(std::make_unique<Impl>(cfg)) {}
 GrooveDetector::~GrooveDetector() = default;

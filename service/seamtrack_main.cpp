@@ -69,8 +69,6 @@ int run_eval_cmd(const EvalArgs& a) {
     opt.seed = a.seed;
     if (a.frames > 0) opt.max_frames = a.frames;
     opt.progress = !a.quiet && ::isatty(STDERR_FILENO) == 1;
-    if (a.mode == "track" && !a.quiet)
-        std::cerr << "seamtrack eval: note: track mode is not implemented yet; running detect on every frame\n";
 
     const eval::EvalResult r = eval::run_eval(a.dataset, opt);
     nlohmann::json j = eval::summary_json(r);
@@ -117,7 +115,7 @@ int main(int argc, char** argv) {
     ev->add_option("--predictions", ea.predictions,
                    "prediction CSV to write (default: ./<dataset name>.predictions.csv)");
     ev->add_flag("--no-predictions", ea.no_predictions, "score in memory only, write no prediction file");
-    ev->add_option("--mode", ea.mode, "detect | track (track falls back to detect until tracking exists)")
+    ev->add_option("--mode", ea.mode, "detect (detection alone on every frame) | track (particle-filter tracking)")
         ->check(CLI::IsMember({"detect", "track"}));
     ev->add_option("--threads", ea.threads, "cores the engine and OpenCV may use (0 = all)")
         ->check(CLI::Range(0, 1024));

@@ -99,6 +99,8 @@ struct GrooveDetector::Impl {
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
     static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
     std::vector<TabuResult> hypotheses;
+    bool prepared = false;
+    std::uint64_t prepared_frame = 0;
 };
 
 Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t frame_id,
@@ -111,8 +113,11 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     rng.reseed(cfg.seed, frame_id);
 
     LinePairModel m = LinePairModel::for_geometry(cam, y0);
-    cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    e2.compute(half, 0.5, EdgeOptions{});
+    if (prepared_frame != frame_id || !prepared) {
+        cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+        e2.compute(half, 0.5, EdgeOptions{});
+    }
+    prepared = false;
     if (prior) return finish(gray, prior->model, {0.0, 0.0}, prior, out);
 
     const double W = cam.width;
@@ -277,8 +282,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
     }
-    so.row_step = 2 * row_base;
-    if (!fitter.refine(gray, m, so, ev)) return out;
+    if (!(prior && prior->single_pass)) {
+        so.row_step = 2 * row_base;
+        if (!fitter.refine(gray, m, so, ev)) return out;
+    }
     so.row_step = row_base;
     if (!fitter.refine(gray, m, so, ev)) return out;
 
@@ -329,6 +336,23 @@ GrooveDetector::GrooveDetector(const DetectorConfig& cfg) : impl_(std::make_uniq
 GrooveDetector::~GrooveDetector() = default;
 const DetectorConfig& GrooveDetector::config() const { return impl_->cfg; }
 Measurement GrooveDetector::detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior) {
+    impl_->prepared = false;
+    return impl_->detect(gray, frame_id, prior);
+}
+bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id) {
+    Impl& d = *impl_;
+    d.prepared = false;
+    const CameraGeometry& cam = d.cfg.camera;
+    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
+    cv::resize(gray, d.half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    d.e2.compute(d.half, 0.5, EdgeOptions{});
+    d.prepared = true;
+    d.prepared_frame = frame_id;
+    return true;
+}
+const EdgeImage& GrooveDetector::half_edges() const { return impl_->e2; }
+Measurement GrooveDetector::detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,
+                                            const std::optional<SearchPrior>& prior) {
     return impl_->detect(gray, frame_id, prior);
 }
 

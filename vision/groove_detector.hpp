@@ -11,6 +11,7 @@
 #include <opencv2/core/mat.hpp>
 
 #include "vision/camera_geometry.hpp"
+#include "vision/edge_image.hpp"
 #include "vision/measurement.hpp"
 
 namespace seamtrack::vision {
@@ -27,7 +28,7 @@ struct DetectorConfig {
 struct SearchPrior {
     LinePairModel model;
     double offset_range_px = 10;   // +- around model.a
-    double shared_range_px = 4;    // how far b, k may move, in px at the image edge
+    bool single_pass = true;       // one full-resolution fit pass (the prediction is already close)
 };
 
 class GrooveDetector {
@@ -40,6 +41,14 @@ public:
     // gray: CV_8UC1 of the configured size. Deterministic for (seed, frame_id).
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id,
                        const std::optional<SearchPrior>& prior = std::nullopt);
+
+    // The same in two steps, so a tracker can score its particles on this frame's
+    // 1/2-level edges before the narrowed search: prepare() builds the pyramid and
+    // those edges (false when the frame is unusable), detect_prepared() runs the rest.
+    bool prepare(const cv::Mat& gray, std::uint64_t frame_id);
+    const EdgeImage& half_edges() const;
+    Measurement detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,
+                                const std::optional<SearchPrior>& prior = std::nullopt);
 
     const DetectorConfig& config() const;
 

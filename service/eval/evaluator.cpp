@@ -12,6 +12,7 @@
 
 #include "vision/groove_detector.hpp"
 #include "vision/measurement.hpp"
+#include "vision/tracking_engine.hpp"
 
 namespace seamtrack::eval {
 
@@ -51,9 +52,7 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
     r.frames_limited = n < meta.frames;
     r.seed = opt.seed;
 
-    // No tracker exists yet: track mode runs the per-frame detector.
-    r.mode_run = "detect";
-    if (opt.mode == "track") r.mode_note = "track mode not implemented yet; ran detect on every frame";
+    r.mode_run = opt.mode;
 
     const ThreadScope threads(opt.threads);
     r.threads = cv::getNumThreads();
@@ -64,6 +63,11 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
     cfg.torch_row = meta.ref_row;
     cfg.seed = opt.seed;
     vision::GrooveDetector detector(cfg);
+    // Track mode: the particle-filter engine, its motion driven by the dataset's travel per frame.
+    vision::TrackingConfig tcfg;
+    if (meta.travel_mm_per_frame > 0) tcfg.travel_mm_per_frame = meta.travel_mm_per_frame;
+    vision::TrackingEngine tracker(cfg, tcfg);
+    const bool track = opt.mode == "track";
 
     r.predictions.columns = row_columns(meta.rows);
     r.predictions.has_confidence = true;
@@ -77,7 +81,7 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
         vision::Measurement m;
         const auto t0 = std::chrono::steady_clock::now();
         try {
-            m = detector.detect(img, frame_id);
+            m = track ? tracker.process(img, frame_id) : detector.detect(img, frame_id);
         } catch (const std::exception& e) {
             throw std::runtime_error("engine failed on " + frame_path(dataset, frame_id).string() + ": " + e.what());
         }
@@ -102,6 +106,13 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
         }
     }
     if (opt.progress) std::fputc('\n', stderr);
+    if (track) {
+        const auto& st = tracker.stats();
+        const double nf = std::max<double>(1.0, static_cast<double>(st.frames));
+        r.mode_share = {st.frames_detecting / nf, st.frames_tracking / nf, st.frames_lost / nf};
+        r.redetections = static_cast<int>(st.redetections);
+        r.relocks = static_cast<int>(st.relocks);
+    }
 
     if (r.frames_limited) {
         SeamTable part;
@@ -122,6 +133,13 @@ nlohmann::json summary_json(const EvalResult& r) {
     if (!r.mode_note.empty()) {
         j["mode_requested"] = "track";
         j["mode_note"] = r.mode_note;
+    }
+    if (r.mode_run == "track") {
+        j["share_detecting"] = r.mode_share[0];
+        j["share_tracking"] = r.mode_share[1];
+        j["share_lost"] = r.mode_share[2];
+        j["redetections"] = r.redetections;
+        j["relocks"] = r.relocks;
     }
     j["threads"] = r.threads;
     j["seed"] = r.seed;

@@ -2,6 +2,7 @@
 // call, turns each Measurement into prediction rows and scores them.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -16,7 +17,7 @@
 namespace seamtrack::eval {
 
 struct EvalOptions {
-    std::string mode = "detect";    // "detect" | "track" (track falls back to detect for now)
+    std::string mode = "detect";    // "detect" (detection alone) | "track" (particle-filter engine)
     int threads = 0;                // 0 = all cores; sets cv::setNumThreads
     std::uint64_t seed = 1;
     std::optional<int> max_frames;  // evaluate only frames [0, max_frames)
@@ -34,6 +35,8 @@ struct EvalResult {
     std::uint64_t seed = 1;
     int frames_evaluated = 0;
     bool frames_limited = false;    // scoring restricted to the evaluated frames
+    std::array<double, 3> mode_share{0, 0, 0};  // track mode: share of frames detecting, tracking, lost
+    int redetections = 0, relocks = 0;          // track mode
 };
 
 // Throws DatasetError on bad input, std::runtime_error on other failures.

@@ -15,9 +15,9 @@ namespace {
 
 const fs::path kDatasets = fs::path(SEAMTRACK_SOURCE_DIR) / ".." / "shared" / "datasets";
 
-nlohmann::json run_eval(const std::string& name) {
+nlohmann::json run_eval(const std::string& name, const std::string& mode = "detect") {
     const std::string cmd = std::string(SEAMTRACK_BIN_DIR) + "/seamtrack eval '" + (kDatasets / name).string() +
-                            "' --mode detect --no-predictions --quiet 2>/dev/null";
+                            "' --mode " + mode + " --no-predictions --quiet 2>/dev/null";
     FILE* p = ::popen(cmd.c_str(), "r");
     if (!p) return {};
     std::string out, last;
@@ -46,6 +46,20 @@ TEST_P(SampleDataset, DetectionAloneMeetsTheAcceptanceFigures) {
     EXPECT_LE(j.at("confident_wrong").get<double>(), 0.01);
     ASSERT_TRUE(j.at("groove_err_px_p95").is_number());
     EXPECT_LE(j.at("groove_err_px_p95").get<double>(), 1.0);
+}
+
+// Tracking (issue 4): acc_both >= 0.99 and confident_wrong <= 0.005 on each sample.
+TEST_P(SampleDataset, TrackingMeetsTheAcceptanceFigures) {
+    if (!fs::exists(kDatasets / GetParam() / "meta.json")) GTEST_SKIP() << "sample dataset not found at " << kDatasets;
+    const nlohmann::json j = run_eval(GetParam(), "track");
+    ASSERT_TRUE(j.is_object()) << "no JSON summary from seamtrack eval";
+    std::printf("%s track: acc_both %.4f confident_wrong %.4f asserted %.4f share_tracking %.3f redetections %d\n",
+                GetParam(), j.value("acc_both", -1.0), j.value("confident_wrong", -1.0), j.value("asserted", -1.0),
+                j.value("share_tracking", -1.0), j.value("redetections", -1));
+    EXPECT_EQ(j.value("mode", ""), "track");
+    EXPECT_GE(j.at("acc_both").get<double>(), 0.99);
+    EXPECT_LE(j.at("confident_wrong").get<double>(), 0.005);
+    EXPECT_GE(j.at("acc_groove").get<double>(), 0.99);  // d3: the groove is held through the flame
 }
 
 INSTANTIATE_TEST_SUITE_P(Samples, SampleDataset,

@@ -270,15 +270,17 @@ TEST(EvalCli, FramesLimitScoresOnlyEvaluatedFrames) {
     EXPECT_EQ(read_table(pred).entries.size(), 8u);
 }
 
-TEST(EvalCli, TrackModeFallsBackToDetectAndSaysSo) {
+TEST(EvalCli, TrackModeRunsTheTrackerAndReportsModes) {
     REQUIRE_SAMPLES();
     const Proc p = run(quote(kTool) + " eval " + quote((kDatasets / kSamples[0]).string()) +
-                       " --mode track --frames 2 --no-predictions");
+                       " --mode track --frames 10 --no-predictions");
     ASSERT_EQ(p.status, 0) << p.err;
     const json j = last_json_line(p.out);
-    EXPECT_EQ(j.value("mode", ""), "detect");
-    EXPECT_TRUE(j.contains("mode_note"));
-    EXPECT_NE(p.err.find("track"), std::string::npos) << p.err;
+    EXPECT_EQ(j.value("mode", ""), "track");
+    EXPECT_FALSE(j.contains("mode_note"));
+    for (const char* k : {"share_detecting", "share_tracking", "share_lost", "redetections"}) EXPECT_TRUE(j.contains(k)) << k;
+    EXPECT_NEAR(j.value("share_detecting", 0.0) + j.value("share_tracking", 0.0) + j.value("share_lost", 0.0), 1.0, 1e-9);
+    EXPECT_GT(j.value("share_tracking", 0.0), 0.5);  // locks on the first frames of an easy sample
 }
 
 TEST(EvalCli, SmallCopyEvaluates) {

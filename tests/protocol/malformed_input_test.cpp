@@ -20,7 +20,8 @@ namespace {
 
 // Under AddressSanitizer freed memory sits in ASan's quarantine, so RSS grows
 // without a leak; there LeakSanitizer (at exit) is the memory check instead.
-#if defined(__SANITIZE_ADDRESS__)
+// ThreadSanitizer's shadow memory grows with every new thread and address too.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 constexpr bool kRssMeaningful = false;
 #elif defined(__has_feature)
 #if __has_feature(address_sanitizer)

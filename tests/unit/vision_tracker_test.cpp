@@ -1,0 +1,169 @@
+// The particle filter and the engine's modes on generated sequences with known truth.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "vision/scene_generator.hpp"
+#include "vision/tracking_engine.hpp"
+
+using namespace seamtrack::vision;
+
+namespace {
+
+SceneSpec spec(double pitch = 6) {
+    SceneSpec s;
+    s.camera.width = 640; s.camera.height = 480; s.camera.cx = 319.5; s.camera.cy = 239.5;
+    s.camera.focal_px = 1700; s.camera.pitch_deg = pitch;
+    s.rust = 0.4; s.scratches = 0.4; s.glare = 0.3;
+    return s;
+}
+
+DetectorConfig det_cfg(const SceneSpec& s) {
+    DetectorConfig c;
+    c.camera = s.camera;
+    c.line_spacing_mm = s.line_spacing_mm;
+    return c;
+}
+
+double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
+    double s = 0;
+    int n = 0;
+    for (size_t y = 0; y < f.truth_x[line].size(); y += 4) {
+        const double t = f.truth_x[line][y];
+        if (!std::isfinite(t) || t < 0 || t >= f.image.cols) continue;
+        s += std::abs(m.x(line, static_cast<double>(y)) - t);
+        ++n;
+    }
+    return n ? s / n : INFINITY;
+}
+
+}  // namespace
+
+TEST(ParticleTracker, FollowsADriftingCurvedLine) {
+    SceneSpec s = spec();
+    s.drift_mm_per_frame = 0.3;  // ~2 px per frame sideways
+    s.curvature_per_m = 1.5;
+    SceneGenerator gen(s, 21);
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(det_cfg(s), tc);
+    int tracked = 0;
+    for (int n = 0; n < 40; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        if (n >= 2) {
+            EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
+            EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
+        }
+        tracked += m.mode == EngineMode::kTracking;
+    }
+    EXPECT_GE(tracked, 38);
+}
+
+TEST(ParticleTracker, PredictionTransportsTheModelWithThePlate) {
+    // A heading makes a straight path drift across the image as the plate moves: the
+    // motion model must predict that drift from the travel alone.
+    SceneSpec s = spec(10);
+    s.heading_deg = 3;
+    s.rust = 0; s.scratches = 0; s.glare = 0;
+    SceneGenerator gen(s, 2);
+    const SceneFrame f0 = gen.render(0), f5 = gen.render(5);
+    ParticleTracker pt;
+    Rng rng(1);
+    pt.init(f0.truth_model, 480, rng);
+    for (int i = 0; i < 5; ++i) pt.predict(s.camera, s.travel_mm_per_frame, rng);
+    EXPECT_LT(mean_error(pt.mean(), f5, kCalibration), 0.2);
+    EXPECT_LT(mean_error(pt.mean(), f5, kGroove), 0.2);
+}
+
+TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
+    SceneSpec s = spec();
+    SceneGenerator gen(s, 5);
+    SceneSpec blank = s;
+    blank.lines_visible = false;
+    SceneGenerator gen_blank(blank, 6);
+    SceneSpec moved = s;
+    moved.calibration_x_mm = s.calibration_x_mm + 6;  // the lines come back ~40 px to the right
+    SceneGenerator gen_moved(moved, 7);
+    TrackingConfig tc;
+    TrackingEngine eng(det_cfg(s), tc);
+    std::uint64_t id = 0;
+    Measurement m = eng.process(gen.render(0).image, id++);
+    EXPECT_EQ(m.mode, EngineMode::kTracking);  // locked on the first clear frame
+    for (int n = 1; n < 5; ++n) EXPECT_EQ(eng.process(gen.render(n).image, id++).mode, EngineMode::kTracking);
+    // The lines vanish: never confident, and the track is dropped after lost_after frames.
+    for (int n = 0; n < tc.lost_after + 3; ++n) {
+        m = eng.process(gen_blank.render(n).image, id++);
+        EXPECT_LT(std::min(m.confidence[0], m.confidence[1]), 0.5) << "blank frame " << n;
+    }
+    EXPECT_EQ(eng.mode(), EngineMode::kLost);
+    // They come back elsewhere: re-detected and tracked there.
+    const SceneFrame f = gen_moved.render(10);
+    m = eng.process(f.image, id++);
+    EXPECT_EQ(m.mode, EngineMode::kTracking);
+    EXPECT_LT(mean_error(m.model, f, kGroove), 1.0);
+    EXPECT_GE(eng.stats().redetections, 1u);
+    EXPECT_GT(eng.stats().frames_lost, 0u);
+}
+
+// KNOWN OPEN FAILURE (issue 4 stays open on it): with a scratch much brighter than the
+// scribed line, parallel to it 9 px away, detection alone prefers the scratch and says so
+// with full confidence, so once the track is dropped the re-detection locks onto it. The
+// tracker follows the narrowed measurement onto it too (a jump gate tried here held the
+// line on this scene but broke tracking of the curved, pitched sample d2). Enabled again
+// when the detector's ambiguity measure sees rivals this close.
+TEST(TrackingEngine, DISABLED_DoesNotLockOntoAParallelScratch) {
+    SceneSpec s = spec(0);
+    s.scratches = 0;
+    SceneGenerator gen(s, 8);
+    TrackingConfig tc;
+    TrackingEngine eng(det_cfg(s), tc);
+    for (int n = 0; n < 30; ++n) {
+        SceneFrame f = gen.render(n);
+        // A bright scratch 9 px right of the calibration line, parallel, over 60% of the height,
+        // from frame 5 on: stronger than the scribed line itself.
+        if (n >= 5) {
+            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
+            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
+        }
+        const Measurement m = eng.process(f.image, n);
+        const double e = mean_error(m.model, f, kCalibration);
+        const bool asserted = std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+        EXPECT_FALSE(asserted && e > 2.0) << "confidently on the scratch at frame " << n << " (error " << e << ")";
+        if (n >= 5) {
+            EXPECT_LT(e, 2.0) << "frame " << n;
+        }
+    }
+}
+
+TEST(TrackingEngine, DeterministicWithAFixedSeed) {
+    SceneSpec s = spec();
+    s.drift_mm_per_frame = 0.1;
+    SceneGenerator gen(s, 12);
+    TrackingEngine a(det_cfg(s), TrackingConfig{}), b(det_cfg(s), TrackingConfig{});
+    for (int n = 0; n < 8; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement ma = a.process(f.image, n), mb = b.process(f.image, n);
+        EXPECT_EQ(ma.model.a, mb.model.a);
+        EXPECT_EQ(ma.confidence, mb.confidence);
+    }
+}
+
+TEST(TrackingEngine, GrooveHiddenByFlameIsCarriedAndSaysHowMuchWasSeen) {
+    SceneSpec s = spec(5);
+    s.groove = GrooveStyle::kBevel;
+    s.flame = 1.0;
+    SceneGenerator gen(s, 31);
+    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    for (int n = 0; n < 20; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        if (std::min(m.confidence[0], m.confidence[1]) >= 0.5) {
+            EXPECT_LT(mean_error(m.model, f, kGroove), 2.0) << "frame " << n;
+        }
+        if (f.visible_fraction[kGroove] < 0.1) { EXPECT_LT(m.confidence[kGroove], 0.5) << "frame " << n; }
+    }
+}

@@ -1,0 +1,182 @@
+#include "vision/particle_tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+#include "vision/map_score.hpp"
+
+namespace seamtrack::vision {
+
+namespace {
+double gauss(Rng& rng) {
+    // Box-Muller; two uniforms per draw keeps the stream simple and deterministic.
+    const double u1 = std::max(1e-12, rng.uniform()), u2 = rng.uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+}
+}  // namespace
+
+void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height,
+                          float amp_cap) {
+    scale_ = e.scale();
+    w_ = static_cast<int>(std::ceil(full_width * scale_));
+    h_ = static_cast<int>(std::ceil(full_height * scale_));
+    map_.assign(static_cast<size_t>(w_) * h_, 0.0f);
+    const float inv = static_cast<float>(1.0 / scale_);
+    for (const EdgePixel& p : e.pixels()) {
+        const double a = shape.offset_through(p.x, p.y);
+        const double s = shape.slope(0, p.y) + shape.eps * (a - shape.a[0]);
+        const float wt = edge_weight(p, s, amp_cap);
+        if (wt <= 0) continue;
+        const int yl = static_cast<int>(std::lround((p.y + 0.5f) / inv - 0.5f));
+        const int xl = static_cast<int>(std::lround((p.x + 0.5f) / inv - 0.5f));
+        if (yl < 0 || yl >= h_) continue;
+        float* row = &map_[static_cast<size_t>(yl) * w_];
+        for (int d = -3; d <= 3; ++d) {
+            const int x = xl + d;
+            if (x >= 0 && x < w_) row[x] += wt * static_cast<float>(std::exp(-d * d / 10.0));  // S(D), eq 12
+        }
+    }
+}
+
+double LikelihoodMap::line_score(const LinePairModel& m, int line) const {
+    double s = 0;
+    const double inv = 1.0 / scale_;
+    for (int yl = 1; yl < h_ - 1; ++yl) {
+        const double y = (yl + 0.5) * inv - 0.5;
+        const double xl = (m.x(line, y) + 0.5) * scale_ - 0.5;
+        const int i = static_cast<int>(std::floor(xl));
+        if (i < 0 || i + 1 >= w_) continue;
+        const double f = xl - i;
+        const float* row = &map_[static_cast<size_t>(yl) * w_];
+        s += row[i] * (1 - f) + row[i + 1] * f;
+    }
+    return s;
+}
+
+LinePairModel ParticleTracker::to_model(const P& p) const {
+    LinePairModel m = mean_;
+    m.a = {p.u - 0.5 * p.w, p.u + 0.5 * p.w};  // eq 15
+    m.b = p.b;
+    m.k = p.k / (h2_ * h2_);
+    return m;
+}
+
+ParticleTracker::P ParticleTracker::from_model(const LinePairModel& m) const {
+    return P{m.k * h2_ * h2_, m.a[1] - m.a[0], 0.5 * (m.a[0] + m.a[1]), m.b};
+}
+
+void ParticleTracker::init(const LinePairModel& m, double image_height, Rng& rng) {
+    h2_ = 0.5 * image_height;
+    mean_ = m;
+    const P c = from_model(m);
+    p_.resize(opt_.particles);
+    for (P& p : p_)
+        p = P{c.k + opt_.init_bend_px * gauss(rng), c.w + opt_.init_w_px * gauss(rng), c.u + opt_.init_u_px * gauss(rng),
+              c.b + opt_.init_b * gauss(rng)};
+    logw_.assign(p_.size(), 0.0);
+    w_.assign(p_.size(), 1.0 / p_.size());
+}
+
+void ParticleTracker::predict(const CameraGeometry& cam, double travel_mm, Rng& rng) {
+    if (p_.empty()) return;
+    // Transport the mean model with the plate: image points -> plate, Z - travel -> image,
+    // then refit the four parameters (exact for eq 1 paths).
+    const double ys[3] = {0.1 * cam.height, 0.5 * cam.height, 0.9 * cam.height};
+    Eigen::Matrix<double, 6, 4> A;
+    Eigen::Matrix<double, 6, 1> rhs;
+    int n = 0;
+    for (int line = 0; line < 2; ++line)
+        for (double y : ys) {
+            double X, Z, x2, y2;
+            if (!cam.image_to_plate(mean_.x(line, y), y, X, Z) || !cam.plate_to_image(X, Z - travel_mm, x2, y2)) continue;
+            const double t = y2 - mean_.y0, d = 1.0 + mean_.eps * t;
+            A.row(n) << (line == 0 ? d : 0.0), (line == 1 ? d : 0.0), t, t * t / d / (h2_ * h2_);
+            rhs(n) = x2;
+            ++n;
+        }
+    if (n == 6) {
+        const Eigen::Vector4d q = A.colPivHouseholderQr().solve(rhs);
+        if (q.allFinite()) {
+            LinePairModel moved = mean_;
+            moved.a = {q(0), q(1)};
+            moved.b = q(2) + mean_.eps * mean_.xc;
+            moved.k = q(3) / (h2_ * h2_);
+            recentre(moved);
+        }
+    }
+    for (P& p : p_) {
+        p.u += opt_.diff_u_px * gauss(rng);
+        p.w += opt_.diff_w_px * gauss(rng);
+        p.b += opt_.diff_b * gauss(rng);
+        p.k += opt_.diff_bend_px * gauss(rng);
+    }
+}
+
+TrackEstimate ParticleTracker::update(const LikelihoodMap& map, double mu_px, double sigma_px, Rng& rng) {
+    TrackEstimate est;
+    if (p_.empty()) return est;
+    const size_t n = p_.size();
+    double mx = -INFINITY;
+    for (size_t i = 0; i < n; ++i) {
+        const LinePairModel m = to_model(p_[i]);
+        // Same MAP score as the detector: log-likelihood of both lines plus the spacing prior.
+        logw_[i] = (std::log1p(map.line_score(m, 0)) + std::log1p(map.line_score(m, 1)) +
+                    spacing_log_prior(m.a[0], m.a[1], mu_px, sigma_px)) /
+                   opt_.temperature;
+        mx = std::max(mx, logw_[i]);
+    }
+    // Sequential importance weights: previous weight times this frame's likelihood.
+    double sw = 0;
+    for (size_t i = 0; i < n; ++i) sw += (w_[i] = w_[i] * std::exp(logw_[i] - mx));
+    if (!(sw > 0)) {
+        std::fill(w_.begin(), w_.end(), 1.0);
+        sw = static_cast<double>(n);
+    }
+    double s2 = 0;
+    P mean{0, 0, 0, 0};
+    for (size_t i = 0; i < n; ++i) {
+        w_[i] /= sw;  // normalisation
+        s2 += w_[i] * w_[i];
+        mean.k += w_[i] * p_[i].k; mean.w += w_[i] * p_[i].w; mean.u += w_[i] * p_[i].u; mean.b += w_[i] * p_[i].b;
+    }
+    double vu = 0, vw = 0;
+    for (size_t i = 0; i < n; ++i) {
+        vu += w_[i] * (p_[i].u - mean.u) * (p_[i].u - mean.u);
+        vw += w_[i] * (p_[i].w - mean.w) * (p_[i].w - mean.w);
+    }
+    mean_ = to_model(mean);
+    est.model = mean_;
+    est.sd_u_px = std::sqrt(vu);
+    est.sd_w_px = std::sqrt(vw);
+    est.ess_share = 1.0 / (s2 * static_cast<double>(n));
+    if (est.ess_share < opt_.resample_ess) {
+        // Systematic resampling.
+        tmp_.resize(n);
+        const double step = 1.0 / static_cast<double>(n);
+        double u = rng.uniform() * step, c = w_[0];
+        size_t j = 0;
+        for (size_t i = 0; i < n; ++i) {
+            while (u > c && j + 1 < n) c += w_[++j];
+            tmp_[i] = p_[j];
+            u += step;
+        }
+        p_.swap(tmp_);
+        std::fill(w_.begin(), w_.end(), step);
+    }
+    return est;
+}
+
+void ParticleTracker::recentre(const LinePairModel& m) {
+    const P to = from_model(m), from = from_model(mean_);
+    for (P& p : p_) {
+        p.k += to.k - from.k;
+        p.w += to.w - from.w;
+        p.u += to.u - from.u;
+        p.b += to.b - from.b;
+    }
+    mean_ = m;
+}
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,75 @@
+// Particle filter over the line pair (paper eqs 14-15, Fig. 3).
+//
+// State per particle (eq 14 of the paper is [c, w, u, td]; here the same four
+// degrees of freedom in the well-conditioned model of line_model.hpp):
+//   k  bend (<-> c = k u0^3),  w  spacing a2 - a1 at y0,  u  centre (a1 + a2)/2,
+//   b  shared slope term (<-> td, with k and u).
+// Eq 15 is then a1 = u - w/2, a2 = u + w/2, and LinePairModel::to_eq1 gives the
+// paper's c, S1, S2, td through the camera geometry.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "vision/camera_geometry.hpp"
+#include "vision/edge_image.hpp"
+#include "vision/line_model.hpp"
+#include "vision/random.hpp"
+
+namespace seamtrack::vision {
+
+struct ParticleOptions {
+    int particles = 96;
+    // Initial spread around a detection and per-frame diffusion (1 sigma).
+    double init_u_px = 1.5, init_w_px = 1.0, init_b = 0.004, init_bend_px = 1.0;
+    double diff_u_px = 0.8, diff_w_px = 0.3, diff_b = 0.002, diff_bend_px = 0.4;
+    double temperature = 1.0;     // weights = exp(score / T)
+    double resample_ess = 0.5;    // resample when ESS < this share of N (systematic)
+};
+
+struct TrackEstimate {
+    LinePairModel model;
+    double sd_u_px = 0, sd_w_px = 0;  // spread of the cloud
+    double ess_share = 1;             // effective sample size / N after weighting
+};
+
+// Eq 11 at the 1/2 level as a lookup image: each edge pixel's weight spread by S(D)
+// along its row, so a particle's likelihood is one lookup per row and line.
+class LikelihoodMap {
+public:
+    void build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height, float amp_cap);
+    double line_score(const LinePairModel& m, int line) const;
+
+private:
+    std::vector<float> map_;
+    int w_ = 0, h_ = 0;
+    double scale_ = 0.5;
+};
+
+class ParticleTracker {
+public:
+    explicit ParticleTracker(const ParticleOptions& opt = {}) : opt_(opt) {}
+
+    void init(const LinePairModel& m, double image_height, Rng& rng);
+    // Motion model: the plate moves `travel_mm` under the camera; the mean model is
+    // transported exactly through the geometry, every particle by the same change, plus diffusion.
+    void predict(const CameraGeometry& cam, double travel_mm, Rng& rng);
+    // Observation (eq 11 + the spacing prior of eq 10), weight normalisation, estimate, resampling.
+    TrackEstimate update(const LikelihoodMap& map, double mu_px, double sigma_px, Rng& rng);
+    // Moves the cloud so that its mean is `m` (after the narrowed search refined it).
+    void recentre(const LinePairModel& m);
+    bool initialised() const { return !p_.empty(); }
+    const LinePairModel& mean() const { return mean_; }
+
+private:
+    struct P { double k, w, u, b; };
+    LinePairModel to_model(const P& p) const;
+    P from_model(const LinePairModel& m) const;
+    ParticleOptions opt_;
+    std::vector<P> p_, tmp_;
+    std::vector<double> logw_, w_;
+    LinePairModel mean_;
+    double h2_ = 240;
+};
+
+}  // namespace seamtrack::vision

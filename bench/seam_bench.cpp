@@ -5,6 +5,8 @@
 //   build/bin/seam_bench [--threads=N] [benchmark flags]   (default: one thread)
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -22,6 +24,7 @@
 #include "vision/scene_generator.hpp"
 #include "vision/subpixel_fit.hpp"
 #include "vision/tabu_search.hpp"
+#include "vision/tracking_engine.hpp"
 
 using namespace seamtrack::vision;
 
@@ -35,9 +38,9 @@ struct Sequence {
 };
 
 // A realistic mix: pitched camera, rust, scratches, glare, a little flame; bevel groove.
-const Sequence& sequence(int w, int h) {
-    static std::map<int, Sequence> cache;
-    auto it = cache.find(w);
+const Sequence& sequence(int w, int h, int frames = kFrames) {
+    static std::map<std::pair<int, int>, Sequence> cache;
+    auto it = cache.find({w, frames});
     if (it != cache.end()) return it->second;
     Sequence s;
     s.spec.camera.width = w;
@@ -50,8 +53,8 @@ const Sequence& sequence(int w, int h) {
     s.spec.curvature_per_m = 1.0;
     s.spec.flame = 0.3;
     SceneGenerator gen(s.spec, 2026);
-    for (int n = 0; n < kFrames; ++n) s.frames.push_back(gen.render(n));
-    return cache.emplace(w, std::move(s)).first->second;
+    for (int n = 0; n < frames; ++n) s.frames.push_back(gen.render(n));
+    return cache.emplace(std::make_pair(w, frames), std::move(s)).first->second;
 }
 
 DetectorConfig config_for(const Sequence& s) {
@@ -102,6 +105,44 @@ void BM_Detect(benchmark::State& state) {
     for (int n = 0; n < kFrames; ++n) ms[n] = det.detect(s.frames[n].image, n);
     accuracy_counters(state, s, ms);
     state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+// The tracking engine over a 120-frame sequence in order: it locks on frame 0, then
+// tracks, with its periodic full re-detection (every 30 frames) inside the timed frames,
+// so ms_p99 includes those. At the wrap the engine restarts (untimed).
+constexpr int kTrackFrames = 120;
+void BM_Track(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)), kTrackFrames);
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.spec.travel_mm_per_frame;
+    TrackingEngine eng(config_for(s), tc);
+    std::vector<double> per_frame;
+    std::uint64_t id = 0;
+    for (auto _ : state) {
+        const int n = static_cast<int>(id % kTrackFrames);
+        if (n == 0) {
+            state.PauseTiming();
+            eng.reset();
+            eng.process(s.frames[0].image, id++);
+            state.ResumeTiming();
+            continue;
+        }
+        const auto t0 = std::chrono::steady_clock::now();
+        Measurement m = eng.process(s.frames[n].image, id++);
+        per_frame.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        benchmark::DoNotOptimize(m);
+    }
+    eng.reset();
+    std::vector<Measurement> ms(kTrackFrames);
+    for (int n = 0; n < kTrackFrames; ++n) ms[n] = eng.process(s.frames[n].image, 1000000 + n);
+    accuracy_counters(state, s, ms);
+    std::sort(per_frame.begin(), per_frame.end());
+    if (!per_frame.empty()) {
+        state.counters["ms_p50"] = per_frame[per_frame.size() / 2];
+        state.counters["ms_p99"] = per_frame[std::min(per_frame.size() - 1, static_cast<size_t>(0.99 * per_frame.size()))];
+    }
+    state.counters["tracking_share"] =
+        static_cast<double>(eng.stats().frames_tracking) / static_cast<double>(std::max<std::uint64_t>(1, eng.stats().frames));
 }
 
 // range(2): Canny thresholds, 0 = low (finds faint lines), 1 = textbook 50/150.
@@ -236,6 +277,7 @@ void ResolutionsUs(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK(BM_Detect)->Apply(Resolutions);
+BENCHMARK(BM_Track)->Args({640, 480})->Args({768, 576})->Args({1280, 1024})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_HoughBaseline)
     ->ArgsProduct({{640}, {480}, {0, 1}})
     ->ArgsProduct({{768}, {576}, {0, 1}})

@@ -10,6 +10,12 @@ namespace seamtrack::vision {
 float EdgeImage::direction(const EdgePixel& p) { return std::atan2(p.gy, p.gx); }
 
 void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& opt) {
+    full_band_.assign(1, {1, gray.cols - 1});
+    compute(gray, scale, opt, full_band_);
+}
+
+void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& opt,
+                        const std::vector<std::pair<int, int>>& bands) {
     scale_ = scale;
     // Eqs 2-3: 3x3 Sobel; /4 keeps the response in grey levels per pixel.
     // ksize 5 smooths direction noise on the small coarse level; 1/16 rescales it to the 3x3 range
@@ -21,12 +27,15 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
 
     // Amplitude quantile from a histogram of |gx| (the lines are near-vertical,
     // so their energy is in gx): a threshold that adapts to contrast and texture.
+    // (Every other row: the quantile of ~50k samples is as good as of 100k.)
     hist_.assign(1024, 0);
-    for (int y = 1; y < rows - 1; ++y) {
+    std::uint64_t total = 0;
+    for (int y = 1; y < rows - 1; y += 2) {
         const short* px = gx_.ptr<short>(y);
         for (int x = 1; x < cols - 1; ++x) ++hist_[std::min(1023, std::abs(px[x]) / 4)];
+        total += static_cast<std::uint64_t>(cols - 2);
     }
-    const std::uint64_t total = static_cast<std::uint64_t>(std::max(1, (rows - 2) * (cols - 2)));
+    total = std::max<std::uint64_t>(total, 1);
     std::uint64_t acc = 0;
     int q = 0;
     for (; q < 1023; ++q) {
@@ -45,7 +54,8 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
         if (y == 0 || y == rows - 1) continue;
         const short* px = gx_.ptr<short>(y);
         const short* py = gy_.ptr<short>(y);
-        for (int x = 1; x < cols - 1; ++x) {
+        for (const auto& [bx0, bx1] : bands)
+        for (int x = std::max(1, bx0); x < std::min(cols - 1, bx1); ++x) {
             const float ax = std::abs(static_cast<float>(px[x]));
             if (ax < thr4) continue;
             const float ay = std::abs(static_cast<float>(py[x]));

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
@@ -29,6 +30,11 @@ class EdgeImage {
 public:
     // gray: CV_8UC1. Reuses its buffers between calls (no per-frame allocation once warm).
     void compute(const cv::Mat& gray, double scale, const EdgeOptions& opt);
+    // The same, keeping only pixels inside the given column bands [x0, x1) of the level
+    // (a tracker's prediction: the lines are known to within a few pixels). The threshold
+    // still comes from the whole frame, so it does not depend on the bands.
+    void compute(const cv::Mat& gray, double scale, const EdgeOptions& opt,
+                 const std::vector<std::pair<int, int>>& bands);
 
     const std::vector<EdgePixel>& pixels() const { return pixels_; }
     const cv::Mat& gx() const { return gx_; }    // CV_16S, level resolution
@@ -46,6 +52,7 @@ private:
     std::vector<EdgePixel> pixels_;
     std::vector<std::uint32_t> row_start_;
     std::vector<std::uint32_t> hist_;
+    std::vector<std::pair<int, int>> full_band_;
     double scale_ = 1.0;
     float threshold_ = 0;
 };

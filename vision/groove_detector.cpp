@@ -101,6 +101,7 @@ struct GrooveDetector::Impl {
     std::vector<TabuResult> hypotheses;
     bool prepared = false;
     std::uint64_t prepared_frame = 0;
+    std::vector<std::pair<int, int>> bands;
 };
 
 Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t frame_id,
@@ -272,9 +273,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     std::array<LineEvidence, 2> ev;
-    {
+    if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
-        // bevel; the truth is the bevel's edge facing the calibration line.
+        // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
+        // prior already sits on that edge.)
         const double mu0 = spacing_for(m);
         const int left = static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0])));
         const double shift = fitter.groove_facing_edge(gray, m, left, so.half_window, 2 * row_base);
@@ -282,12 +284,16 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
     }
-    if (!(prior && prior->single_pass)) {
+    if (prior && prior->single_pass) {
+        // Tracking: the prediction is close; one pass on every other row (still hundreds of rows).
         so.row_step = 2 * row_base;
         if (!fitter.refine(gray, m, so, ev)) return out;
+    } else {
+        so.row_step = 2 * row_base;
+        if (!fitter.refine(gray, m, so, ev)) return out;
+        so.row_step = row_base;
+        if (!fitter.refine(gray, m, so, ev)) return out;
     }
-    so.row_step = row_base;
-    if (!fitter.refine(gray, m, so, ev)) return out;
 
     // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
     out.found = true;
@@ -346,6 +352,36 @@ bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id) {
     if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
     cv::resize(gray, d.half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
     d.e2.compute(d.half, 0.5, EdgeOptions{});
+    d.prepared = true;
+    d.prepared_frame = frame_id;
+    return true;
+}
+bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& around,
+                             double margin_px) {
+    Impl& d = *impl_;
+    d.prepared = false;
+    const CameraGeometry& cam = d.cfg.camera;
+    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
+    cv::resize(gray, d.half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    // Column band of each line over the whole height, at the 1/2 level, merged when they touch.
+    d.bands.clear();
+    for (int line = 0; line < 2; ++line) {
+        double lo = 1e18, hi = -1e18;
+        for (int i = 0; i <= 8; ++i) {
+            const double x = around.x(line, (cam.height - 1) * i / 8.0);
+            lo = std::min(lo, x);
+            hi = std::max(hi, x);
+        }
+        const int x0 = static_cast<int>(std::floor((lo - margin_px + 0.5) * 0.5 - 0.5));
+        const int x1 = static_cast<int>(std::ceil((hi + margin_px + 0.5) * 0.5 - 0.5)) + 1;
+        d.bands.push_back({std::clamp(x0, 0, d.half.cols), std::clamp(x1, 0, d.half.cols)});
+    }
+    std::sort(d.bands.begin(), d.bands.end());
+    if (d.bands.size() == 2 && d.bands[1].first <= d.bands[0].second) {
+        d.bands[0].second = std::max(d.bands[0].second, d.bands[1].second);
+        d.bands.pop_back();
+    }
+    d.e2.compute(d.half, 0.5, EdgeOptions{}, d.bands);
     d.prepared = true;
     d.prepared_frame = frame_id;
     return true;

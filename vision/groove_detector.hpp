@@ -46,6 +46,8 @@ public:
     // 1/2-level edges before the narrowed search: prepare() builds the pyramid and
     // those edges (false when the frame is unusable), detect_prepared() runs the rest.
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id);
+    // Tracking: only edges within `margin_px` of the predicted lines are compacted.
+    bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& around, double margin_px);
     const EdgeImage& half_edges() const;
     Measurement detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,
                                 const std::optional<SearchPrior>& prior = std::nullopt);

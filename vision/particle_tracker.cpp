@@ -33,9 +33,11 @@ void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int fu
         const int xl = static_cast<int>(std::lround((p.x + 0.5f) / inv - 0.5f));
         if (yl < 0 || yl >= h_) continue;
         float* row = &map_[static_cast<size_t>(yl) * w_];
+        static constexpr float kS[7] = {0.40656966f, 0.67032005f, 0.90483742f, 1.0f,
+                                        0.90483742f, 0.67032005f, 0.40656966f};  // S(D) = exp(-D^2/10), eq 12
         for (int d = -3; d <= 3; ++d) {
             const int x = xl + d;
-            if (x >= 0 && x < w_) row[x] += wt * static_cast<float>(std::exp(-d * d / 10.0));  // S(D), eq 12
+            if (x >= 0 && x < w_) row[x] += wt * kS[d + 3];
         }
     }
 }
@@ -43,7 +45,9 @@ void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int fu
 double LikelihoodMap::line_score(const LinePairModel& m, int line) const {
     double s = 0;
     const double inv = 1.0 / scale_;
-    for (int yl = 1; yl < h_ - 1; ++yl) {
+    // Every other level row: the particles differ by a pixel or two, which 1/4 of the
+    // full-resolution rows resolve as well as all of them.
+    for (int yl = 1; yl < h_ - 1; yl += 2) {
         const double y = (yl + 0.5) * inv - 0.5;
         const double xl = (m.x(line, y) + 0.5) * scale_ - 0.5;
         const int i = static_cast<int>(std::floor(xl));

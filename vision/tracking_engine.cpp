@@ -31,7 +31,9 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     // Fig. 3: predict, weigh on this frame's edges, estimate, resample; then the narrowed search.
     rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
     tracker_.predict(det_cfg_.camera, travel_mm, rng_);
-    if (!detector_.prepare(gray, frame_id)) return Measurement{};
+    // Edges only near the prediction: the search range, the refit windows and the
+    // likelihood kernel all stay within this margin.
+    if (!detector_.prepare(gray, frame_id, tracker_.mean(), cfg_.max_search_px + 24.0)) return Measurement{};
     const EdgeImage& e2 = detector_.half_edges();
     map_.build(e2, tracker_.mean(), det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
     const TrackEstimate est = tracker_.update(map_, mu_px_ * std::sqrt(1 + tracker_.mean().b * tracker_.mean().b),
@@ -55,24 +57,38 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
     ++stats_.frames;
     Measurement out;
     if (mode_ == EngineMode::kTracking) {
-        out = from_track(gray, frame_id, travel_mm);
         ++since_redetect_;
-        // Periodic full re-detection: a disagreeing confident one must repeat before it wins
-        // over a healthy track; over a poor track it wins at once.
         if (since_redetect_ >= cfg_.redetect_every) {
+            // Periodic full re-detection, in place of the narrowed search on this frame (so it
+            // costs one detection, not two). One that agrees with the prediction is the
+            // measurement; a confident one that disagrees must repeat before it wins over a
+            // healthy track; over a poor track it wins at once.
             since_redetect_ = 0;
             ++stats_.redetections;
+            rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
+            tracker_.predict(det_cfg_.camera, travel_mm, rng_);
             const Measurement d = detector_.detect(gray, frame_id);
-            if (seen(d) && !agrees(d.model, out.model)) {
-                if (!seen(out) || ++disagree_ >= cfg_.disagree_to_switch) {
-                    out = d;
-                    tracker_.init(d.model, det_cfg_.camera.height, rng_);
-                    ++stats_.relocks;
-                    disagree_ = 0;
-                }
-            } else {
+            const bool track_healthy = poor_ == 0;
+            if (!seen(d) || agrees(d.model, tracker_.mean())) {
                 disagree_ = 0;
+                out = d;
+                if (!seen(d)) {  // nothing better than the prediction this frame
+                    out.found = true;
+                    out.model = tracker_.mean();
+                    out.confidence = {std::min(d.confidence[0], 0.3), std::min(d.confidence[1], 0.3)};
+                }
+            } else if (!track_healthy || ++disagree_ >= cfg_.disagree_to_switch) {
+                out = d;
+                tracker_.init(d.model, det_cfg_.camera.height, rng_);
+                ++stats_.relocks;
+                disagree_ = 0;
+            } else {
+                out.found = true;  // keep the track, but do not claim it this frame
+                out.model = tracker_.mean();
+                out.confidence = {0.3, 0.3};
             }
+        } else {
+            out = from_track(gray, frame_id, travel_mm);
         }
         if (seen(out)) {
             tracker_.recentre(out.model);

@@ -262,9 +262,12 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
                                            {m.a[0] + range, m.a[1] + range}, to, rng, tabu_scratch);
         m.a = r.best;
         // Windows wide enough for both edges of a thin line (a window that clips one edge
-        // would pull the fit onto the other).
-        refit_from_edges(e2, m, 6.0, cap);
-        refit_from_edges(e2, m, 5.0, cap);
+        // would pull the fit onto the other). A tracked prior is already within a pixel or
+        // two: there the refit would only let a strong neighbour (a parallel scratch) pull.
+        if (!prior) {
+            refit_from_edges(e2, m, 6.0, cap);
+            refit_from_edges(e2, m, 5.0, cap);
+        }
     }
 
     // ---- Full resolution: sub-pixel placement where each line really is. ----
@@ -285,8 +288,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
             m.a[1] += shift;
     }
     if (prior && prior->single_pass) {
-        // Tracking: the prediction is close; one pass on every other row (still hundreds of rows).
+        // Tracking: the prediction is close; one pass on every other row (still hundreds of
+        // rows), with a smaller per-row search.
         so.row_step = 2 * row_base;
+        so.max_shift = 2;
         if (!fitter.refine(gray, m, so, ev)) return out;
     } else {
         so.row_step = 2 * row_base;
@@ -294,6 +299,13 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         so.row_step = row_base;
         if (!fitter.refine(gray, m, so, ev)) return out;
     }
+
+    // A long parallel structure close to a line (within ~3 mm) is a rival the coarse
+    // profile cannot separate from the line itself.
+    std::array<double, 2> amb = ambiguity;
+    const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), so.half_window + 4, 48);
+    for (int line = 0; line < 2; ++line)
+        amb[line] = std::max(amb[line], fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base));
 
     // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
     out.found = true;
@@ -306,7 +318,7 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
         const double snr = e.contrast / std::max(0.5, e.noise);
         const double c = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) *
-                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, ambiguity[line]) * c_spacing;
+                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, amb[line]) * c_spacing;
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
     }
 

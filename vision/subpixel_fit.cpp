@@ -75,14 +75,32 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
         if (tmpl_[i] < 0 && (ineg < 0 || tmpl_[i] < tmpl_[ineg])) ineg = i;
     }
     const int thin_max = std::max(3, W);  // a scribed or engraved line is narrower than this
-    auto significant = [&](int i) { return i >= 0 && std::abs(tmpl_[i]) >= 0.4f * gmax; };
 
     if (line == kCalibration) {
-        // A thin scribed line: its two edges, of opposite sign, close together.
-        if (significant(ipos) && significant(ineg) && std::abs(ipos - ineg) <= thin_max) {
+        // A thin scribed line: two significant edges of opposite sign, close together. Of
+        // all such pairs, the one centred nearest the model line (a bright parallel scratch
+        // a few pixels away must not be paired with the line's own edge).
+        auto is_extremum = [&](int i) {
+            const float a = std::abs(tmpl_[i]);
+            return a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) && a >= std::abs(tmpl_[i + 1]);
+        };
+        int bi = -1, bj = -1;
+        double best = 1e9;
+        for (int i = 2; i + 2 < nt; ++i) {
+            if (!is_extremum(i)) continue;
+            for (int j = i + 1; j + 2 < nt && j - i <= thin_max; ++j) {
+                if (!is_extremum(j) || (tmpl_[j] > 0) == (tmpl_[i] > 0)) continue;
+                const double dist = std::abs(0.5 * (i + j) - W);
+                if (dist < best) { best = dist; bi = i; bj = j; }
+                break;  // the nearest opposite edge to the right pairs with i
+            }
+        }
+        if (bi >= 0) {
             ev.shape = LineShape::kRidge;
-            ev.feature_d = 0.5 * (parabolic(tmpl_.data(), ipos) + parabolic(tmpl_.data(), ineg)) - W;
-            ev.contrast = std::min(std::abs(tmpl_[ipos]), std::abs(tmpl_[ineg])) * 2.0;
+            const double p1 = parabolic(tmpl_.data(), bi), p2 = parabolic(tmpl_.data(), bj);
+            ev.feature_d = 0.5 * (p1 + p2) - W;
+            ev.half_width = 0.5 * (p2 - p1);
+            ev.contrast = std::min(std::abs(tmpl_[bi]), std::abs(tmpl_[bj])) * 2.0;
         } else {
             const int i = std::abs(tmpl_[std::max(ipos, 0)]) >= std::abs(tmpl_[std::max(ineg, 0)]) ? ipos : ineg;
             if (i < 0) return false;
@@ -109,6 +127,7 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
         if (e2 >= 0) {
             ev.shape = LineShape::kRidge;
             ev.feature_d = 0.5 * (parabolic(tmpl_.data(), e1) + parabolic(tmpl_.data(), e2)) - W;
+            ev.half_width = 0.5 * (parabolic(tmpl_.data(), e2) - parabolic(tmpl_.data(), e1));
             ev.contrast = std::min(std::abs(tmpl_[e1]), std::abs(tmpl_[e2])) * 2.0;
         } else {
             ev.shape = LineShape::kStep;
@@ -188,6 +207,25 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
         return shift < -2.0 ? shift : 0.0;  // small corrections are the template's job
     }
     return 0.0;
+}
+
+double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, int line, const LineEvidence& ev,
+                                   int reach_px, int row_step) {
+    if (median_profile(gray, m, line, -reach_px, reach_px, row_step, wide_) < 8) return 0.0;
+    const int n = static_cast<int>(wide_.size());
+    grad_.assign(n, 0.0f);
+    for (int i = 1; i + 1 < n; ++i) grad_[i] = 0.5f * (wide_[i + 1] - wide_[i - 1]);
+    // The line's own edges lie within its half-width (+2 px) of its feature.
+    const double own_lo = ev.feature_d - ev.half_width - 2.0, own_hi = ev.feature_d + ev.half_width + 2.0;
+    float own = 0, rival = 0;
+    for (int i = 2; i + 2 < n; ++i) {
+        const double d = i - reach_px;
+        const float a = std::abs(grad_[i]);
+        if (d >= own_lo && d <= own_hi) { own = std::max(own, a); continue; }
+        if (line == kGroove && d > own_hi) continue;  // the groove's own bevel/gap lies to its right
+        if (a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1])) rival = std::max(rival, a);
+    }
+    return own > 0 ? static_cast<double>(rival) / own : 1.0;
 }
 
 bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt,

@@ -20,6 +20,7 @@ enum class LineShape : unsigned char { kRidge = 0, kStep = 1, kNone = 2 };
 struct LineEvidence {
     LineShape shape = LineShape::kNone;
     double feature_d = 0;      // feature position inside the template (px from the model line)
+    double half_width = 0;     // ridge: half the distance between its two edges; step: 0
     double contrast = 0;       // grey levels: ridge height or step height
     double noise = 1;          // robust per-row deviation from the template, grey levels
     int rows_in_view = 0;      // rows where the line is inside the image
@@ -45,6 +46,12 @@ public:
     // Looks up to `left_px` left of the groove line in the line-aligned median profile for
     // the leftmost coherent edge; returns how far to move the groove (<= 0), 0 if none.
     double groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px, int row_step);
+
+    // A second coherent structure close to a fitted line (a long parallel scratch a few
+    // pixels away): strongest edge of the median profile within `reach_px` outside the
+    // line's own edges, relative to the line's own strongest edge.
+    double close_rival(const cv::Mat& gray, const LinePairModel& m, int line, const LineEvidence& ev, int reach_px,
+                       int row_step);
 
 private:
     // Line-aligned median profile over d in [d_lo, d_hi]; returns the number of rows used.

@@ -43,6 +43,21 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     prior.offset_range_px =
         std::clamp(3.0 * std::max(est.sd_u_px, est.sd_w_px), cfg_.min_search_px, cfg_.max_search_px);
     Measurement m = detector_.detect_prepared(gray, frame_id, prior);
+    // A line that moved further than the motion model allows while its own evidence is poor
+    // is not followed (it slid onto something else): report the prediction, unsure.
+    if (m.found) {
+        const double H = det_cfg_.camera.height;
+        for (int line = 0; line < 2; ++line) {
+            double jump = 0;
+            for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
+                jump = std::max(jump, std::abs(m.model.x(line, y) - est.model.x(line, y)));
+            if (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px) {
+                m.model = est.model;
+                m.confidence = {std::min(m.confidence[0], 0.3), std::min(m.confidence[1], 0.3)};
+                break;
+            }
+        }
+    }
     if (!m.found) {
         // Nothing could be placed: report the prediction, honestly unsure.
         m.found = true;

@@ -26,6 +26,7 @@ struct TrackingConfig {
     double agree_px = 3.0;             // re-detection agrees when both offsets are within this
     double max_search_px = 8.0;        // bounds of the narrowed search range
     double min_search_px = 2.5;
+    double jump_px = 2.5;              // a poorly seen line moving more than this is not followed
 };
 
 struct EngineStats {

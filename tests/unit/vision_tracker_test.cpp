@@ -108,12 +108,12 @@ TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
     EXPECT_GT(eng.stats().frames_lost, 0u);
 }
 
-// KNOWN OPEN FAILURE (issue 4 stays open on it): with a scratch much brighter than the
-// scribed line, parallel to it 9 px away, detection alone prefers the scratch and says so
-// with full confidence, so once the track is dropped the re-detection locks onto it. The
-// tracker follows the narrowed measurement onto it too (a jump gate tried here held the
-// line on this scene but broke tracking of the curved, pitched sample d2). Enabled again
-// when the detector's ambiguity measure sees rivals this close.
+// KNOWN OPEN FAILURE (issue 4 stays open on it): a scratch much brighter than the scribed
+// line, parallel to it 9 px away over 60% of the height. The tracker now holds the line and
+// says it is unsure (the close-rival ambiguity), never confidently wrong; but its estimate
+// creeps towards the scratch (~0.2 px a frame) and, after lost_after unsure frames, the
+// re-detection takes the scratch. Enabled again when ambiguous-but-well-seen frames keep
+// the track instead of dropping it.
 TEST(TrackingEngine, DISABLED_DoesNotLockOntoAParallelScratch) {
     SceneSpec s = spec(0);
     s.scratches = 0;

@@ -302,10 +302,11 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
 
     // A long parallel structure close to a line (within ~3 mm) is a rival the coarse
     // profile cannot separate from the line itself.
-    std::array<double, 2> amb = ambiguity;
+    // Even a weaker one: which of two coherent parallel lines is the scribed one cannot be
+    // told from one frame, so any rival well above the texture lowers the confidence.
+    std::array<double, 2> close{0, 0};
     const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), so.half_window + 4, 48);
-    for (int line = 0; line < 2; ++line)
-        amb[line] = std::max(amb[line], fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base));
+    for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base);
 
     // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
     out.found = true;
@@ -318,7 +319,8 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
         const double snr = e.contrast / std::max(0.5, e.noise);
         const double c = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) *
-                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, amb[line]) * c_spacing;
+                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, ambiguity[line]) *
+                         smoothstep(0.3, 0.15, close[line]) * c_spacing;
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
     }
 

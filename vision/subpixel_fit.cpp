@@ -215,15 +215,24 @@ double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, 
     const int n = static_cast<int>(wide_.size());
     grad_.assign(n, 0.0f);
     for (int i = 1; i + 1 < n; ++i) grad_[i] = 0.5f * (wide_[i + 1] - wide_[i - 1]);
-    // The line's own edges lie within its half-width (+2 px) of its feature.
+    // The line's own edges lie within its half-width (+2 px) of its feature. A rival must
+    // stand well above the profile's ripple (texture the median did not remove).
     const double own_lo = ev.feature_d - ev.half_width - 2.0, own_hi = ev.feature_d + ev.half_width + 2.0;
+    col_.resize(n > 4 ? n - 4 : 0);
+    for (int i = 2; i + 2 < n; ++i) col_[i - 2] = std::abs(grad_[i]);
+    float ripple = 0;
+    if (!col_.empty()) {
+        std::nth_element(col_.begin(), col_.begin() + col_.size() / 2, col_.end());
+        ripple = col_[col_.size() / 2];
+    }
+    const float min_rival = std::max(3.0f, 6.0f * ripple);
     float own = 0, rival = 0;
     for (int i = 2; i + 2 < n; ++i) {
         const double d = i - reach_px;
         const float a = std::abs(grad_[i]);
         if (d >= own_lo && d <= own_hi) { own = std::max(own, a); continue; }
         if (line == kGroove && d > own_hi) continue;  // the groove's own bevel/gap lies to its right
-        if (a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1])) rival = std::max(rival, a);
+        if (a >= min_rival && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1])) rival = std::max(rival, a);
     }
     return own > 0 ? static_cast<double>(rival) / own : 1.0;
 }

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "vision/groove_detector.hpp"
 #include "vision/scene_generator.hpp"
 
@@ -131,4 +133,27 @@ TEST(GrooveDetector, DeterministicForSeedAndFrame) {
     EXPECT_EQ(a.model.a, b.model.a);
     EXPECT_EQ(a.model.b, b.model.b);
     EXPECT_EQ(a.confidence, b.confidence);
+}
+
+TEST(GrooveDetector, ParallelScratchBesideTheLineIsNotAssertedAsTheLine) {
+    // A scratch brighter than the scribed line, parallel to it 9 px away over 60% of the
+    // height: from one frame either could be the line, so the detector may pick either,
+    // but it must not claim the wrong one with confidence.
+    SceneSpec s;
+    s.camera = camera(640, 480, 0);
+    s.scratches = 0;
+    s.rust = 0.4;
+    s.glare = 0.3;
+    SceneGenerator gen(s, 8);
+    GrooveDetector det(config_for(s));
+    for (std::uint64_t n = 5; n < 15; ++n) {
+        SceneFrame f = gen.render(n);
+        const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
+        const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+        cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
+        const Measurement m = det.detect(f.image, n);
+        if (mean_error(m, f, kCalibration) > 2.0) {
+            EXPECT_LT(m.confidence[kCalibration], 0.5) << "frame " << n;
+        }
+    }
 }

@@ -318,9 +318,9 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         const LineEvidence& e = ev[line];
         const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
         const double snr = e.contrast / std::max(0.5, e.noise);
-        const double c = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) *
-                         smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.9, 0.6, ambiguity[line]) *
-                         smoothstep(0.3, 0.15, close[line]) * c_spacing;
+        const double seen = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) * smoothstep(1.2, 0.5, e.residual_rms);
+        const double c = seen * smoothstep(0.9, 0.6, ambiguity[line]) * smoothstep(0.3, 0.15, close[line]) * c_spacing;
+        out.support[line] = std::clamp(seen, 0.0, 1.0);
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
     }
 

@@ -16,6 +16,9 @@ struct Measurement {
     bool found = false;                   // a line pair was placed at all
     LinePairModel model;                  // both lines in the image
     std::array<double, 2> confidence{0, 0};  // per line: chance it lies within 2 px (index LineId)
+    // Per line: how well the line itself was seen (coverage, contrast, fit), leaving out
+    // rivals and the spacing. Low confidence with high support = seen, but ambiguous.
+    std::array<double, 2> support{0, 0};
     std::array<double, 2> offset_mm{0, 0};   // lateral plate position at the torch row, + = right of cx
     double spacing_mm = 0;                // groove minus calibration at the torch row
     double heading_deg = 0;               // groove direction on the plate vs travel, + = drifting right

@@ -31,6 +31,7 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     // Fig. 3: predict, weigh on this frame's edges, estimate, resample; then the narrowed search.
     rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
     tracker_.predict(det_cfg_.camera, travel_mm, rng_);
+    const LinePairModel moved = tracker_.mean();  // motion model alone
     // Edges only near the prediction: the search range, the refit windows and the
     // likelihood kernel all stay within this margin.
     if (!detector_.prepare(gray, frame_id, tracker_.mean(), cfg_.max_search_px + 24.0)) return Measurement{};
@@ -58,6 +59,15 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
             }
         }
     }
+    // Seen well but ambiguous (a coherent rival right beside a line): the measurement cannot
+    // say which is the line, the track can. Hold the line where the motion model puts it,
+    // without letting this frame's evidence pull the cloud towards the rival.
+    if (m.found && std::min(m.support[0], m.support[1]) >= cfg_.accept_conf &&
+        std::min(m.confidence[0], m.confidence[1]) < cfg_.accept_conf) {
+        tracker_.recentre(moved);
+        m.model = moved;
+        held_ = true;
+    }
     if (!m.found) {
         // Nothing could be placed: report the prediction, honestly unsure.
         m.found = true;
@@ -69,6 +79,7 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
 
 Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm) {
     if (travel_mm < 0) travel_mm = cfg_.travel_mm_per_frame;
+    held_ = false;
     ++stats_.frames;
     Measurement out;
     if (mode_ == EngineMode::kTracking) {
@@ -107,6 +118,9 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
         }
         if (seen(out)) {
             tracker_.recentre(out.model);
+            poor_ = 0;
+        } else if (held_) {
+            ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
             poor_ = 0;
         } else if (++poor_ >= cfg_.lost_after) {
             mode_ = EngineMode::kLost;

@@ -34,6 +34,7 @@ struct EngineStats {
     std::uint64_t frames_detecting = 0, frames_tracking = 0, frames_lost = 0;
     std::uint64_t redetections = 0;        // full detections run after the first lock
     std::uint64_t relocks = 0;             // tracks replaced by a disagreeing re-detection
+    std::uint64_t held = 0;                // frames held on the motion model (ambiguous evidence)
 };
 
 class TrackingEngine {
@@ -61,6 +62,7 @@ private:
     EngineMode mode_ = EngineMode::kDetecting;
     EngineStats stats_;
     int poor_ = 0, since_redetect_ = 0, disagree_ = 0;
+    bool held_ = false;  // this frame: line seen but ambiguous, track held
     double mu_px_ = 0, sigma_px_ = 1;
 };
 

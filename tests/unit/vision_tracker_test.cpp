@@ -108,13 +108,10 @@ TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
     EXPECT_GT(eng.stats().frames_lost, 0u);
 }
 
-// KNOWN OPEN FAILURE (issue 4 stays open on it): a scratch much brighter than the scribed
-// line, parallel to it 9 px away over 60% of the height. The tracker now holds the line and
-// says it is unsure (the close-rival ambiguity), never confidently wrong; but its estimate
-// creeps towards the scratch (~0.2 px a frame) and, after lost_after unsure frames, the
-// re-detection takes the scratch. Enabled again when ambiguous-but-well-seen frames keep
-// the track instead of dropping it.
-TEST(TrackingEngine, DISABLED_DoesNotLockOntoAParallelScratch) {
+// A scratch much brighter than the scribed line, parallel to it 9 px away over 60% of the
+// height, appears at frame 5: the track must stay on the line (held, and unsure while
+// the two cannot be told apart), never claiming the scratch.
+TEST(TrackingEngine, DoesNotLockOntoAParallelScratch) {
     SceneSpec s = spec(0);
     s.scratches = 0;
     SceneGenerator gen(s, 8);

@@ -164,3 +164,46 @@ TEST(TrackingEngine, GrooveHiddenByFlameIsCarriedAndSaysHowMuchWasSeen) {
         if (f.visible_fraction[kGroove] < 0.1) { EXPECT_LT(m.confidence[kGroove], 0.5) << "frame " << n; }
     }
 }
+
+TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTrack) {
+    // The track follows pair A; from frame 1 a second, stronger pair B (same spacing)
+    // appears 100 px to the right, which a fresh detection prefers. Re-detections run every
+    // 3 frames; a confident disagreeing one must repeat 3 times before it replaces the
+    // healthy track on A.
+    SceneSpec s = spec();
+    SceneGenerator gen(s, 5);
+    TrackingConfig tc;
+    tc.redetect_every = 3;
+    tc.disagree_to_switch = 3;
+    TrackingEngine eng(det_cfg(s), tc);
+    GrooveDetector det(det_cfg(s));
+    auto with_pair_b = [](SceneFrame f) {
+        for (int line = 0; line < 2; ++line) {
+            const cv::Point p0(static_cast<int>(std::lround(f.truth_x[line][0] + 100)), 0);
+            const cv::Point p1(static_cast<int>(std::lround(f.truth_x[line][479] + 100)), 479);
+            cv::line(f.image, p0, p1, cv::Scalar(15), 4, cv::LINE_AA);
+        }
+        return f;
+    };
+    std::uint64_t n0 = 0;
+    while (n0 < 5 && eng.process(gen.render(n0).image, n0).mode != EngineMode::kTracking) ++n0;
+    ASSERT_LT(n0, 5u) << "no lock on pair A";
+    {
+        const SceneFrame f = with_pair_b(gen.render(n0 + 1));
+        const Measurement d = det.detect(f.image, n0 + 1);
+        ASSERT_GT(mean_error(d.model, f, kCalibration), 50.0) << "precondition: detection alone prefers pair B";
+        ASSERT_GE(std::min(d.confidence[0], d.confidence[1]), 0.5) << "precondition: and is confident";
+    }
+    for (std::uint64_t k = 1; k <= 9; ++k) {
+        const std::uint64_t n = n0 + k;
+        const SceneFrame f = with_pair_b(gen.render(n));
+        const Measurement m = eng.process(f.image, n);
+        if (k < 9) {
+            EXPECT_EQ(eng.stats().relocks, 0u) << "frame " << n;
+            EXPECT_LT(mean_error(m.model, f, kCalibration), 2.0) << "frame " << n;
+        } else {
+            EXPECT_EQ(eng.stats().relocks, 1u) << "third disagreeing re-detection replaces the track";
+        }
+    }
+    EXPECT_EQ(eng.stats().redetections, 3u);
+}

@@ -92,6 +92,7 @@ struct GrooveDetector::Impl {
     }
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
+    bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
     void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl);
     Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
                        const std::optional<SearchPrior>& prior, Measurement out);
@@ -110,15 +111,11 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     out.frame_id = frame_id;
     out.torch_row = torch_row;
     const CameraGeometry& cam = cfg.camera;
-    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return out;
+    if (!(prepared && prepared_frame == frame_id) && !prepare(gray, frame_id, nullptr, 0)) return out;
+    prepared = false;
     rng.reseed(cfg.seed, frame_id);
 
     LinePairModel m = LinePairModel::for_geometry(cam, y0);
-    if (prepared_frame != frame_id || !prepared) {
-        cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        e2.compute(half, 0.5, EdgeOptions{});
-    }
-    prepared = false;
     if (prior) return finish(gray, prior->model, {0.0, 0.0}, prior, out);
 
     const double W = cam.width;
@@ -355,50 +352,52 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
 GrooveDetector::GrooveDetector(const DetectorConfig& cfg) : impl_(std::make_unique<Impl>(cfg)) {}
 GrooveDetector::~GrooveDetector() = default;
 const DetectorConfig& GrooveDetector::config() const { return impl_->cfg; }
+// The pyramid's 1/2 level and its edges for this frame (all columns, or only bands
+// around `around` when a tracker supplies it); false when the frame is unusable.
+bool GrooveDetector::Impl::prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around,
+                                   double margin_px) {
+    prepared = false;
+    const CameraGeometry& cam = cfg.camera;
+    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
+    cv::resize(gray, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    if (around) {
+        // Column band of each line over the whole height, at the 1/2 level, merged when they touch.
+        bands.clear();
+        for (int line = 0; line < 2; ++line) {
+            double lo = 1e18, hi = -1e18;
+            for (int i = 0; i <= 8; ++i) {
+                const double x = around->x(line, (cam.height - 1) * i / 8.0);
+                lo = std::min(lo, x);
+                hi = std::max(hi, x);
+            }
+            const int x0 = static_cast<int>(std::floor((lo - margin_px + 0.5) * 0.5 - 0.5));
+            const int x1 = static_cast<int>(std::ceil((hi + margin_px + 0.5) * 0.5 - 0.5)) + 1;
+            bands.push_back({std::clamp(x0, 0, half.cols), std::clamp(x1, 0, half.cols)});
+        }
+        std::sort(bands.begin(), bands.end());
+        if (bands.size() == 2 && bands[1].first <= bands[0].second) {
+            bands[0].second = std::max(bands[0].second, bands[1].second);
+            bands.pop_back();
+        }
+        e2.compute(half, 0.5, EdgeOptions{}, bands);
+    } else {
+        e2.compute(half, 0.5, EdgeOptions{});
+    }
+    prepared = true;
+    prepared_frame = frame_id;
+    return true;
+}
+
 Measurement GrooveDetector::detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior) {
     impl_->prepared = false;
     return impl_->detect(gray, frame_id, prior);
 }
 bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id) {
-    Impl& d = *impl_;
-    d.prepared = false;
-    const CameraGeometry& cam = d.cfg.camera;
-    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
-    cv::resize(gray, d.half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    d.e2.compute(d.half, 0.5, EdgeOptions{});
-    d.prepared = true;
-    d.prepared_frame = frame_id;
-    return true;
+    return impl_->prepare(gray, frame_id, nullptr, 0);
 }
 bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& around,
                              double margin_px) {
-    Impl& d = *impl_;
-    d.prepared = false;
-    const CameraGeometry& cam = d.cfg.camera;
-    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return false;
-    cv::resize(gray, d.half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    // Column band of each line over the whole height, at the 1/2 level, merged when they touch.
-    d.bands.clear();
-    for (int line = 0; line < 2; ++line) {
-        double lo = 1e18, hi = -1e18;
-        for (int i = 0; i <= 8; ++i) {
-            const double x = around.x(line, (cam.height - 1) * i / 8.0);
-            lo = std::min(lo, x);
-            hi = std::max(hi, x);
-        }
-        const int x0 = static_cast<int>(std::floor((lo - margin_px + 0.5) * 0.5 - 0.5));
-        const int x1 = static_cast<int>(std::ceil((hi + margin_px + 0.5) * 0.5 - 0.5)) + 1;
-        d.bands.push_back({std::clamp(x0, 0, d.half.cols), std::clamp(x1, 0, d.half.cols)});
-    }
-    std::sort(d.bands.begin(), d.bands.end());
-    if (d.bands.size() == 2 && d.bands[1].first <= d.bands[0].second) {
-        d.bands[0].second = std::max(d.bands[0].second, d.bands[1].second);
-        d.bands.pop_back();
-    }
-    d.e2.compute(d.half, 0.5, EdgeOptions{}, d.bands);
-    d.prepared = true;
-    d.prepared_frame = frame_id;
-    return true;
+    return impl_->prepare(gray, frame_id, &around, margin_px);
 }
 const EdgeImage& GrooveDetector::half_edges() const { return impl_->e2; }
 Measurement GrooveDetector::detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,

@@ -92,9 +92,9 @@ void accuracy_counters(benchmark::State& state, const Sequence& s, const std::ve
     state.counters["groove_err_px"] = gn ? gerr / gn : 0;
 }
 
-void BM_Detect(benchmark::State& state) {
-    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
-    GrooveDetector det(config_for(s));
+// Per-frame detection over the sequence (timed), then accuracy over one untimed pass.
+template <class Detector>
+void run_detector(benchmark::State& state, const Sequence& s, Detector& det) {
     std::vector<Measurement> ms(kFrames);
     size_t i = 0;
     for (auto _ : state) {
@@ -105,6 +105,12 @@ void BM_Detect(benchmark::State& state) {
     for (int n = 0; n < kFrames; ++n) ms[n] = det.detect(s.frames[n].image, n);
     accuracy_counters(state, s, ms);
     state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void BM_Detect(benchmark::State& state) {
+    const Sequence& s = sequence(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+    GrooveDetector det(config_for(s));
+    run_detector(state, s, det);
 }
 
 // The tracking engine over a 120-frame sequence in order: it locks on frame 0, then
@@ -151,16 +157,7 @@ void BM_HoughBaseline(benchmark::State& state) {
     HoughOptions ho;
     if (state.range(2) == 1) { ho.canny_low = 50; ho.canny_high = 150; }
     HoughBaseline det(config_for(s), ho);
-    std::vector<Measurement> ms(kFrames);
-    size_t i = 0;
-    for (auto _ : state) {
-        ms[i % kFrames] = det.detect(s.frames[i % kFrames].image, i % kFrames);
-        benchmark::DoNotOptimize(ms[i % kFrames]);
-        ++i;
-    }
-    for (int n = 0; n < kFrames; ++n) ms[n] = det.detect(s.frames[n].image, n);
-    accuracy_counters(state, s, ms);
-    state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+    run_detector(state, s, det);
 }
 
 // ---- Stages (inputs prepared outside the timed loop). ----

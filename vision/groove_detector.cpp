@@ -69,8 +69,7 @@ struct GrooveDetector::Impl {
                 for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
                     const double w = edge_weight(*it, s, cap);
                     if (w <= 0) continue;
-                    const double t = y - m.y0, d = 1.0 + m.eps * t;
-                    Eigen::Vector4d J(line == 0 ? d : 0.0, line == 1 ? d : 0.0, t, t * t / d / (h2 * h2));
+                    const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                     A += w * J * J.transpose();
                     rhs += w * J * it->x;
                     wsum += w;

@@ -42,6 +42,13 @@ struct LinePairModel {
         const double d = 1.0 + eps * t;
         return b + eps * (a[line] - xc) + k * t * (2.0 + eps * t) / (d * d);
     }
+    // The model is linear in (a0, a1, b - eps*xc, k*bend_scale): x_i(t) = row . params.
+    // Every fit of the four parameters uses this row; bend_scale (e.g. (h/2)^2) keeps
+    // the bend parameter of the same order as the others.
+    std::array<double, 4> design_row(int line, double t, double bend_scale) const {
+        const double d = 1.0 + eps * t;
+        return {line == 0 ? d : 0.0, line == 1 ? d : 0.0, t, t * t / d / bend_scale};
+    }
     // Offset a that a line through (x, y) would have with this model's b, k.
     double offset_through(double x, double y) const {
         const double t = y - y0;

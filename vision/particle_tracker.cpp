@@ -95,8 +95,7 @@ void ParticleTracker::predict(const CameraGeometry& cam, double travel_mm, Rng& 
         for (double y : ys) {
             double X, Z, x2, y2;
             if (!cam.image_to_plate(mean_.x(line, y), y, X, Z) || !cam.plate_to_image(X, Z - travel_mm, x2, y2)) continue;
-            const double t = y2 - mean_.y0, d = 1.0 + mean_.eps * t;
-            A.row(n) << (line == 0 ? d : 0.0), (line == 1 ? d : 0.0), t, t * t / d / (h2_ * h2_);
+            A.row(n) = Eigen::RowVector4d(mean_.design_row(line, y2 - mean_.y0, h2_ * h2_).data());
             rhs(n) = x2;
             ++n;
         }

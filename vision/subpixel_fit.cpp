@@ -315,8 +315,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         const double c = it == 0 ? 4.0 : 2.0;  // Tukey scale, px
         for (size_t i = 0; i < obs_.size(); ++i) {
             const Obs& o = obs_[i];
-            const double d = 1.0 + m.eps * o.t;
-            Eigen::Vector4d J(o.line == 0 ? d : 0.0, o.line == 1 ? d : 0.0, o.t, o.t * o.t / d / (h2 * h2));
+            const Eigen::Vector4d J(m.design_row(o.line, o.t, h2 * h2).data());
             const double r = o.x - J.dot(p);
             res_[i] = r;
             const double u = r / c;

@@ -6,3 +6,33 @@ target_link_libraries(seamtrack_eval PUBLIC seamtrack_vision opencv_imgcodecs nl
 
 add_executable(seamtrack seamtrack_main.cpp)
 target_link_libraries(seamtrack PRIVATE seamtrack_eval CLI11::CLI11)
+
+# --- seamtrackd: one static library per room, so a change recompiles one room.
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+find_package(Boost 1.81 REQUIRED CONFIG)
+find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+
+function(seamtrack_room name dir)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  add_library(${name} STATIC ${srcs})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PUBLIC ${ARGN})
+endfunction()
+
+# Frame sources: Aravis GigE camera, the simulated GigE camera, files.
+seamtrack_room(seamtrack_sources sources
+  seamtrack_vision seamtrack_eval PkgConfig::ARAVIS opencv_videoio opencv_imgcodecs spdlog::spdlog Threads::Threads)
+# HTTP (Beast + Asio compile slowly: they stay in this room only).
+seamtrack_room(seamtrack_http http Boost::headers Threads::Threads)
+# Configuration: YAML file + command line.
+seamtrack_room(seamtrack_config config seamtrack_vision yaml-cpp CLI11::CLI11)
+# The daemon's pipeline: engine thread, publishers, metrics, snapshot, status.
+seamtrack_room(seamtrack_daemon daemon
+  seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision
+  prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs)
+
+add_executable(seamtrackd seamtrackd_main.cpp)
+target_link_libraries(seamtrackd PRIVATE seamtrack_daemon)
+target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -12,9 +12,9 @@ function(seamtrack_test_binary name label)
   gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-seamtrack_test_binary(unit_tests unit)
+seamtrack_test_binary(unit_tests unit seamtrack_daemon)
 seamtrack_test_binary(accuracy_tests accuracy)
-seamtrack_test_binary(integration_tests integration)
+seamtrack_test_binary(integration_tests integration seamtrack_daemon)
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)
   add_subdirectory(protocol)

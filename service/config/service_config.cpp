@@ -1,0 +1,2 @@
+// Placeholder until the configuration loader lands.
+#include "service/config/service_config.hpp"

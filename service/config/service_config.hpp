@@ -1,0 +1,123 @@
+// Everything seamtrackd can be told, with its defaults. Filled from a YAML
+// file (deploy/seamtrack.yaml documents every key) and then overridden by
+// command-line flags. validate() refuses bad values with a message naming the
+// key ("geometry.focal_px: must be > 0, got -3").
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "vision/camera_geometry.hpp"
+#include "vision/scene_generator.hpp"
+
+namespace seamtrack::service {
+
+class ConfigError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+struct ListenAddress {
+    std::string host = "127.0.0.1";  // IPv4 literal (or "localhost")
+    std::uint16_t port = 0;
+};
+
+enum class CameraKind : std::uint8_t { kSimulated, kGigE, kFiles };
+
+// camera: in YAML, `camera.source` is "sim", an IPv4 address, a device id, or
+// "file:PATH"; the same string as --camera.
+struct CameraConfig {
+    CameraKind kind = CameraKind::kSimulated;
+    std::string source = "sim";       // as given
+    std::string address;              // GigE: IPv4 address or Aravis device id
+    std::string path;                 // files: dataset folder, image folder or video file
+    std::string pixel_format = "Mono8";
+    double exposure_us = -1;          // <0: leave the camera's value
+    double gain = -1;                 // <0: leave the camera's value
+    double frame_rate_hz = -1;        // <0: leave the camera's value (sim / files: their own default)
+    int roi_x = 0, roi_y = 0, roi_width = 0, roi_height = 0;  // width/height 0: full sensor
+    int packet_size = 0;              // 0: negotiate (Aravis auto packet size)
+    int buffers = 8;                  // Aravis stream buffers
+    std::chrono::milliseconds frame_timeout{500};   // no frame for this long while streaming = lost
+    std::chrono::milliseconds reconnect_initial{250};
+    std::chrono::milliseconds reconnect_max{4000};
+    bool loop = true;                 // files: start again at the end
+};
+
+// The simulated GigE camera: an Aravis fake GigE Vision camera inside the
+// process on 127.0.0.1 serving scene-generator frames (the geometry below).
+struct SimulationConfig {
+    double frame_rate_hz = 30;
+    std::string interface_address = "127.0.0.1";
+    std::string serial = "SEAMTRACK-SIM";
+    int ring_frames = 48;             // frames rendered at start and served in a loop
+    double wobble_mm = 1.5;           // lateral sway of the path over one ring (0 = still)
+    std::uint64_t seed = 7;
+    // The scene (camera geometry comes from `geometry`).
+    double line_spacing_mm = 35.0;
+    double calibration_x_mm = -17.0;
+    double heading_deg = 0;
+    vision::GrooveStyle groove = vision::GrooveStyle::kEngraved;
+    double rust = 0.5, scratches = 0.5, glare = 0.3, flame = 0.0, noise_sigma = 4.0;
+};
+
+struct EngineConfig {
+    double expected_spacing_mm = 35.0;  // prior mu (the PLC may override it)
+    double spacing_sigma_rel = 0.12;
+    double torch_row = -1;              // image row of the torch; <0: bottom row
+    double travel_mm_per_frame = 1.5;   // when the PLC gives no travel speed
+    std::uint64_t seed = 1;
+    int threads = 1;                    // OpenCV threads for the engine
+    std::chrono::milliseconds stall_limit{500};  // engine busy on one frame longer = stalled (fault)
+};
+
+struct ModbusConfig {
+    ListenAddress listen{"127.0.0.1", 1502};
+    std::chrono::milliseconds stale_limit{200};
+    std::size_t max_connections = 16;
+    std::string float_word_order = "abcd";  // abcd | cdab | badc | dcba
+    std::vector<std::string> allowed_clients;  // IPv4 literals; empty = everyone
+};
+
+struct HttpConfig {
+    ListenAddress listen{"127.0.0.1", 8080};
+    std::size_t max_connections = 32;
+    std::chrono::milliseconds request_timeout{5000};
+    std::size_t max_request_bytes = 8192;
+    int snapshot_quality = 80;          // JPEG quality 1..100
+};
+
+struct ServiceConfig {
+    std::string config_file;            // "" = defaults only
+    CameraConfig camera;
+    SimulationConfig simulation;
+    vision::CameraGeometry geometry{1700.0, 383.5, 287.5, 260.0, 0.0, 768, 576};
+    EngineConfig engine;
+    ModbusConfig modbus;
+    HttpConfig http;
+    std::string log_level = "info";     // trace debug info warn error critical off
+};
+
+// Parses YAML text; `origin` names the file in messages. Unknown keys are refused.
+ServiceConfig parse_config_yaml(const std::string& text, const std::string& origin);
+ServiceConfig load_config_file(const std::string& path);
+// Interprets a --camera / camera.source string ("sim", "file:PATH", IPv4, device id).
+void set_camera_source(CameraConfig& camera, const std::string& source);
+// Throws ConfigError naming the first bad key.
+void validate(const ServiceConfig& cfg);
+// "HOST:PORT" -> ListenAddress; throws ConfigError naming `key`.
+ListenAddress parse_listen(const std::string& text, const std::string& key);
+
+// The command line: --config FILE then the flag overrides. Returns nullopt when
+// --help or --version was printed (exit 0). Throws ConfigError on a bad flag,
+// file or value.
+std::optional<ServiceConfig> parse_command_line(int argc, const char* const* argv);
+
+// The effective configuration as YAML (for --print-config and the logs).
+std::string to_yaml(const ServiceConfig& cfg);
+
+}  // namespace seamtrack::service

@@ -1,0 +1,71 @@
+// A small HTTP/1.1 server (Boost.Beast) on one port for /metrics, /snapshot.jpg,
+// /status, /healthz and the live page. Defensive by default: a connection cap,
+// a deadline on every read and write, small header and body limits; GET and
+// HEAD only. The handler runs on the server's own I/O thread.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace seamtrack::service::http {
+
+struct Request {
+    std::string method;   // "GET" or "HEAD" (others are answered 405 before the handler)
+    std::string path;     // target without the query, e.g. "/status"
+    std::string query;    // after '?', "" when none
+};
+
+struct Response {
+    int status = 200;
+    std::string content_type = "text/plain; charset=utf-8";
+    std::string body;
+    std::vector<std::pair<std::string, std::string>> headers;  // extra headers
+};
+
+using Handler = std::function<Response(const Request&)>;
+
+struct ServerConfig {
+    std::string host = "127.0.0.1";    // IPv4 literal
+    std::uint16_t port = 8080;         // 0 = ephemeral, see HttpServer::port()
+    std::size_t max_connections = 32;  // further connections are closed at once (503 if possible)
+    std::chrono::milliseconds request_timeout{5000};  // whole request must arrive within this
+    std::chrono::milliseconds write_timeout{10000};
+    std::chrono::milliseconds keepalive_timeout{15000};  // idle between requests
+    std::size_t max_request_bytes = 8192;  // header + body
+};
+
+struct ServerStats {
+    std::uint64_t connections_accepted = 0;
+    std::uint64_t connections_open = 0;
+    std::uint64_t connections_refused = 0;  // over the cap
+    std::uint64_t requests = 0;
+    std::uint64_t bad_requests = 0;         // parse errors, too large, bad method
+    std::uint64_t timeouts = 0;             // deadlines hit (slow clients)
+};
+
+class HttpServer {
+public:
+    HttpServer(ServerConfig cfg, Handler handler);
+    ~HttpServer();  // stops
+    HttpServer(const HttpServer&) = delete;
+    HttpServer& operator=(const HttpServer&) = delete;
+
+    void start();   // binds (throws std::system_error naming host:port) and starts the I/O thread
+    void stop();    // closes the listener and every connection, joins; idempotent
+    std::uint16_t port() const;  // bound port, after start()
+    ServerStats stats() const;   // thread-safe
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// The maintenance page served at "/" (self-contained HTML + JS, no external assets).
+const std::string& live_page_html();
+
+}  // namespace seamtrack::service::http

@@ -1,0 +1,21 @@
+// One camera frame as the service passes it from a source to the engine.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+
+#include <opencv2/core/mat.hpp>
+
+namespace seamtrack::service {
+
+using SteadyTime = std::chrono::steady_clock::time_point;
+
+struct Frame {
+    cv::Mat gray;                        // CV_8UC1, owns its pixels (never a view into a camera buffer)
+    std::uint64_t sequence = 0;          // the source's own count of delivered frames, 1, 2, ... never wraps
+    std::uint64_t camera_frame_id = 0;   // the camera's number, unwrapped to 64 bits (GigE ids are 16-bit)
+    SteadyTime capture_time{};           // best estimate of when the frame was captured, steady clock
+    std::uint64_t missing_before = 0;    // frames the camera/stream lost just before this one (id gaps)
+};
+
+}  // namespace seamtrack::service

@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "vision/line_model.hpp"
+#include "vision/stage_clock.hpp"
 
 namespace seamtrack::vision {
 
@@ -24,6 +25,7 @@ struct Measurement {
     double heading_deg = 0;               // groove direction on the plate vs travel, + = drifting right
     double curvature_per_m = 0;           // groove path curvature on the plate, 1/m
     double torch_row = 0;                 // image row the mm figures refer to
+    StageTimes stage_ms{};                // per stage, when the caller passed a StageClock
 };
 
 }  // namespace seamtrack::vision

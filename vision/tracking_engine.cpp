@@ -27,23 +27,38 @@ bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b) cons
     return std::abs(a.x(0, y) - b.x(0, y)) <= cfg_.agree_px && std::abs(a.x(1, y) - b.x(1, y)) <= cfg_.agree_px;
 }
 
-Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm) {
+Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
+                                       StageTimes& times) {
     // Fig. 3: predict, weigh on this frame's edges, estimate, resample; then the narrowed search.
     rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
-    tracker_.predict(det_cfg_.camera, travel_mm, rng_);
-    const LinePairModel moved = tracker_.mean();  // motion model alone
+    LinePairModel moved;
+    {
+        StageSpan span(clock_, times, Stage::kFilter);
+        tracker_.predict(det_cfg_.camera, travel_mm, rng_);
+        moved = tracker_.mean();  // motion model alone
+    }
     // Edges only near the prediction: the search range, the refit windows and the
     // likelihood kernel all stay within this margin.
-    if (!detector_.prepare(gray, frame_id, tracker_.mean(), cfg_.max_search_px + 24.0)) return Measurement{};
-    const EdgeImage& e2 = detector_.half_edges();
-    map_.build(e2, tracker_.mean(), det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
-    const TrackEstimate est = tracker_.update(map_, mu_px_ * std::sqrt(1 + tracker_.mean().b * tracker_.mean().b),
-                                              sigma_px_, rng_);
+    {
+        StageSpan span(clock_, times, Stage::kEdges);
+        if (!detector_.prepare(gray, frame_id, tracker_.mean(), cfg_.max_search_px + 24.0)) return Measurement{};
+    }
+    TrackEstimate est;
+    {
+        StageSpan span(clock_, times, Stage::kFilter);
+        const EdgeImage& e2 = detector_.half_edges();
+        map_.build(e2, tracker_.mean(), det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
+        est = tracker_.update(map_, mu_px_ * std::sqrt(1 + tracker_.mean().b * tracker_.mean().b), sigma_px_, rng_);
+    }
     SearchPrior prior;
     prior.model = est.model;
     prior.offset_range_px =
         std::clamp(3.0 * std::max(est.sd_u_px, est.sd_w_px), cfg_.min_search_px, cfg_.max_search_px);
-    Measurement m = detector_.detect_prepared(gray, frame_id, prior);
+    Measurement m;
+    {
+        StageSpan span(clock_, times, Stage::kSearch);
+        m = detector_.detect_prepared(gray, frame_id, prior);
+    }
     // A line that moved further than the motion model allows while its own evidence is poor
     // is not followed (it slid onto something else): report the prediction, unsure.
     if (m.found) {
@@ -77,7 +92,10 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     return m;
 }
 
-Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm) {
+Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
+                                    const StageClock* clock) {
+    clock_ = clock;
+    StageTimes times{};
     if (travel_mm < 0) travel_mm = cfg_.travel_mm_per_frame;
     held_ = false;
     ++stats_.frames;
@@ -93,7 +111,11 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
             ++stats_.redetections;
             rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
             tracker_.predict(det_cfg_.camera, travel_mm, rng_);
-            const Measurement d = detector_.detect(gray, frame_id);
+            Measurement d;
+            {
+                StageSpan span(clock_, times, Stage::kDetect);
+                d = detector_.detect(gray, frame_id);
+            }
             const bool track_healthy = poor_ == 0;
             if (!seen(d) || agrees(d.model, tracker_.mean())) {
                 disagree_ = 0;
@@ -114,7 +136,7 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
                 out.confidence = {0.3, 0.3};
             }
         } else {
-            out = from_track(gray, frame_id, travel_mm);
+            out = from_track(gray, frame_id, travel_mm, times);
         }
         if (seen(out)) {
             tracker_.recentre(out.model);
@@ -131,7 +153,10 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
         }
     } else {
         if (mode_ == EngineMode::kLost) ++stats_.redetections;
-        out = detector_.detect(gray, frame_id);
+        {
+            StageSpan span(clock_, times, Stage::kDetect);
+            out = detector_.detect(gray, frame_id);
+        }
         if (seen(out)) {
             tracker_.init(out.model, det_cfg_.camera.height, rng_);
             mode_ = EngineMode::kTracking;
@@ -139,6 +164,8 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
         }
     }
     out.mode = mode_;
+    out.stage_ms = times;
+    clock_ = nullptr;
     switch (mode_) {
         case EngineMode::kDetecting: ++stats_.frames_detecting; break;
         case EngineMode::kTracking: ++stats_.frames_tracking; break;

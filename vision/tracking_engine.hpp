@@ -42,14 +42,16 @@ public:
     TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk);
 
     // travel_mm: plate travel since the previous frame (<0: the configured default).
-    Measurement process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm = -1);
+    // clock: optional, only to fill Measurement::stage_ms.
+    Measurement process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm = -1,
+                        const StageClock* clock = nullptr);
     void reset();  // forget the track (a PLC "force re-detect")
 
     EngineMode mode() const { return mode_; }
     const EngineStats& stats() const { return stats_; }
 
 private:
-    Measurement from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm);
+    Measurement from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm, StageTimes& times);
     bool seen(const Measurement& m) const;
     bool agrees(const LinePairModel& a, const LinePairModel& b) const;
 
@@ -64,6 +66,7 @@ private:
     int poor_ = 0, since_redetect_ = 0, disagree_ = 0;
     bool held_ = false;  // this frame: line seen but ambiguous, track held
     double mu_px_ = 0, sigma_px_ = 1;
+    const StageClock* clock_ = nullptr;  // this frame's, may be null
 };
 
 }  // namespace seamtrack::vision

@@ -207,3 +207,41 @@ TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTra
     }
     EXPECT_EQ(eng.stats().redetections, 3u);
 }
+
+namespace {
+// Advances 0.25 ms on every reading, so each stage that runs gets a positive time.
+class SteppingClock : public StageClock {
+public:
+    double now_ms() const override { return t_ += 0.25; }
+
+private:
+    mutable double t_ = 0;
+};
+}  // namespace
+
+TEST(TrackingEngine, StageTimesComeFromTheInjectedClockAndChangeNothing) {
+    const SceneSpec s = spec();
+    SceneGenerator gen(s, 5);
+    TrackingConfig tc;
+    TrackingEngine timed(det_cfg(s), tc), plain(det_cfg(s), tc);
+    SteppingClock clock;
+    bool saw_detect = false, saw_tracking = false;
+    for (int n = 0; n < 6; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement a = timed.process(f.image, n, -1, &clock);
+        const Measurement b = plain.process(f.image, n);
+        EXPECT_EQ(a.model.a[0], b.model.a[0]) << "frame " << n;  // a clock never changes results
+        EXPECT_EQ(a.confidence[1], b.confidence[1]) << "frame " << n;
+        for (double t : b.stage_ms) EXPECT_EQ(t, 0.0);  // no clock, no times
+        const auto ms = [&](Stage st) { return a.stage_ms[static_cast<size_t>(st)]; };
+        if (n == 0) {
+            saw_detect = ms(Stage::kDetect) > 0;
+            EXPECT_EQ(ms(Stage::kSearch), 0.0);
+        } else if (a.mode == EngineMode::kTracking) {
+            saw_tracking = ms(Stage::kEdges) > 0 && ms(Stage::kFilter) > 0 && ms(Stage::kSearch) > 0;
+            EXPECT_EQ(ms(Stage::kDetect), 0.0);
+        }
+    }
+    EXPECT_TRUE(saw_detect);
+    EXPECT_TRUE(saw_tracking);
+}

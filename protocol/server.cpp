@@ -73,7 +73,8 @@ void Server::start() {
     if (::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa) != 0 || ::listen(fd, 128) != 0) {
         const int e = errno;
         ::close(fd);
-        throw std::system_error(e, std::generic_category(), "bind/listen " + config_.bind_address);
+        throw std::system_error(e, std::generic_category(),
+                                "Modbus TCP bind/listen " + config_.bind_address + ":" + std::to_string(config_.port));
     }
     socklen_t sl = sizeof sa;
     ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &sl);

@@ -328,12 +328,14 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     }
     out.spacing_mm = out.offset_mm[kGroove] - out.offset_mm[kCalibration];
     {
-        // Heading and curvature of the groove path on the plate, from three points around the torch row.
+        // Heading and curvature of the groove path on the plate, from three distinct rows around
+        // the torch row (moved inwards when the torch row is at an image border).
         const double dy = std::max(4.0, 0.1 * cam.height);
+        const double yc = std::clamp(yt, dy, cam.height - 1.0 - dy);
         double X[3], Z[3];
         bool ok = true;
         for (int i = 0; i < 3; ++i) {
-            const double y = std::clamp(yt + (i - 1) * dy, 0.0, cam.height - 1.0);
+            const double y = yc + (i - 1) * dy;
             ok = ok && cam.image_to_plate(m.x(kGroove, y), y, X[i], Z[i]);
         }
         if (ok && std::abs(Z[0] - Z[2]) > 1e-6) {

@@ -91,6 +91,9 @@ TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
     EXPECT_NEAR(m.offset_mm[kCalibration], f.lateral_mm[kCalibration], 0.1);
     EXPECT_NEAR(m.spacing_mm, 35.0, 0.1);
     EXPECT_NEAR(m.heading_deg, f.heading_deg, 0.5);
+    // The torch on the bottom row must not collapse the three rows the curvature is taken from.
+    ASSERT_TRUE(std::isfinite(m.curvature_per_m));
+    EXPECT_NEAR(m.curvature_per_m, 0.0, 3.0);
 }
 
 TEST(GrooveDetector, NoLinesMeansLowConfidence) {

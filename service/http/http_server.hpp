@@ -40,12 +40,12 @@ struct ServerConfig {
 };
 
 struct ServerStats {
-    std::uint64_t connections_accepted = 0;
+    std::uint64_t connections_accepted = 0;  // sessions started (refused ones not included)
     std::uint64_t connections_open = 0;
     std::uint64_t connections_refused = 0;  // over the cap
     std::uint64_t requests = 0;
     std::uint64_t bad_requests = 0;         // parse errors, too large, bad method
-    std::uint64_t timeouts = 0;             // deadlines hit (slow clients)
+    std::uint64_t timeouts = 0;             // request/write deadlines hit (not idle keep-alive)
 };
 
 class HttpServer {
@@ -55,8 +55,12 @@ public:
     HttpServer(const HttpServer&) = delete;
     HttpServer& operator=(const HttpServer&) = delete;
 
-    void start();   // binds (throws std::system_error naming host:port) and starts the I/O thread
-    void stop();    // closes the listener and every connection, joins; idempotent
+    // Binds (throws std::system_error naming host:port, e.g. address in use) and
+    // starts the I/O thread. Once per instance (again: std::logic_error).
+    void start();
+    // Closes the listener and every connection, joins (forces after ~1 s);
+    // idempotent. Not from the handler (std::logic_error: it would join itself).
+    void stop();
     std::uint16_t port() const;  // bound port, after start()
     ServerStats stats() const;   // thread-safe
 

@@ -9,6 +9,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "vision/camera_geometry.hpp"
@@ -23,8 +24,11 @@ public:
 
 struct ListenAddress {
     std::string host = "127.0.0.1";  // IPv4 literal (or "localhost")
-    std::uint16_t port = 0;
+    std::uint16_t port = 0;           // 0 = ephemeral (the OS picks one; for tests)
+    bool operator==(const ListenAddress&) const = default;
 };
+// "HOST:PORT".
+std::string to_string(const ListenAddress& address);
 
 enum class CameraKind : std::uint8_t { kSimulated, kGigE, kFiles };
 
@@ -46,6 +50,7 @@ struct CameraConfig {
     std::chrono::milliseconds reconnect_initial{250};
     std::chrono::milliseconds reconnect_max{4000};
     bool loop = true;                 // files: start again at the end
+    bool operator==(const CameraConfig&) const = default;
 };
 
 // The simulated GigE camera: an Aravis fake GigE Vision camera inside the
@@ -63,6 +68,7 @@ struct SimulationConfig {
     double heading_deg = 0;
     vision::GrooveStyle groove = vision::GrooveStyle::kEngraved;
     double rust = 0.5, scratches = 0.5, glare = 0.3, flame = 0.0, noise_sigma = 4.0;
+    bool operator==(const SimulationConfig&) const = default;
 };
 
 struct EngineConfig {
@@ -73,14 +79,16 @@ struct EngineConfig {
     std::uint64_t seed = 1;
     int threads = 1;                    // OpenCV threads for the engine
     std::chrono::milliseconds stall_limit{500};  // engine busy on one frame longer = stalled (fault)
+    bool operator==(const EngineConfig&) const = default;
 };
 
 struct ModbusConfig {
     ListenAddress listen{"127.0.0.1", 1502};
     std::chrono::milliseconds stale_limit{200};
     std::size_t max_connections = 16;
-    std::string float_word_order = "abcd";  // abcd | cdab | badc | dcba
+    std::string float_word_order = "abcd";  // abcd | cdab
     std::vector<std::string> allowed_clients;  // IPv4 literals; empty = everyone
+    bool operator==(const ModbusConfig&) const = default;
 };
 
 struct HttpConfig {
@@ -89,6 +97,7 @@ struct HttpConfig {
     std::chrono::milliseconds request_timeout{5000};
     std::size_t max_request_bytes = 8192;
     int snapshot_quality = 80;          // JPEG quality 1..100
+    bool operator==(const HttpConfig&) const = default;
 };
 
 struct ServiceConfig {
@@ -101,21 +110,48 @@ struct ServiceConfig {
     HttpConfig http;
     std::string log_level = "info";     // trace debug info warn error critical off
 };
+// Every setting equal, config_file included (geometry compared field by field).
+bool operator==(const ServiceConfig& a, const ServiceConfig& b);
 
-// Parses YAML text; `origin` names the file in messages. Unknown keys are refused.
+// Parses YAML text; `origin` names the file in messages and becomes
+// config_file. Unknown keys, duplicate keys and wrong types are refused; values
+// are not range-checked here (validate() does that). Empty text = defaults.
 ServiceConfig parse_config_yaml(const std::string& text, const std::string& origin);
+// Reads and parses `path` (not validated); ConfigError naming the path when unreadable.
 ServiceConfig load_config_file(const std::string& path);
-// Interprets a --camera / camera.source string ("sim", "file:PATH", IPv4, device id).
+// Interprets a --camera / camera.source string ("sim", "file:PATH", IPv4, device id):
+// sets source, kind, address (GigE) and path (files); never throws (validate()
+// refuses an empty source, "file:" without a path, a malformed dotted address).
 void set_camera_source(CameraConfig& camera, const std::string& source);
-// Throws ConfigError naming the first bad key.
+// Throws ConfigError naming the first bad key, prefixed with cfg.config_file
+// when set: "seamtrack.yaml: geometry.focal_px: must be > 0 (got -3)".
 void validate(const ServiceConfig& cfg);
-// "HOST:PORT" -> ListenAddress; throws ConfigError naming `key`.
+// "HOST:PORT" -> ListenAddress (HOST: IPv4 literal or "localhost", PORT 0..65535,
+// 0 = ephemeral); throws ConfigError "KEY: expected HOST:PORT ... (got "...")".
 ListenAddress parse_listen(const std::string& text, const std::string& key);
 
 // The command line: --config FILE then the flag overrides. Returns nullopt when
-// --help or --version was printed (exit 0). Throws ConfigError on a bad flag,
-// file or value.
-std::optional<ServiceConfig> parse_command_line(int argc, const char* const* argv);
+// --help, --version or --print-config was printed on stdout (exit 0). Throws
+// ConfigError on a bad flag, file or value. `version` is what --version prints
+// ("seamtrackd <version>"): pass SEAMTRACK_VERSION from seamtrackd's main.
+std::optional<ServiceConfig> parse_command_line(int argc, const char* const* argv,
+                                                std::string_view version = "unknown");
+
+// The same without printing: what the command line asks for and the text to
+// print. parse_command_line() is this plus `std::cout << output`.
+enum class CommandLineAction : std::uint8_t {
+    kRun,          // config: the validated effective configuration
+    kHelp,         // output: the --help text
+    kVersion,      // output: "seamtrackd <version>\n" (no file read, nothing validated)
+    kPrintConfig,  // output: to_yaml(config); config validated as for kRun
+};
+struct CommandLine {
+    CommandLineAction action = CommandLineAction::kRun;
+    ServiceConfig config;
+    std::string output;
+};
+CommandLine interpret_command_line(int argc, const char* const* argv,
+                                   std::string_view version = "unknown");
 
 // The effective configuration as YAML (for --print-config and the logs).
 std::string to_yaml(const ServiceConfig& cfg);

@@ -1,0 +1,282 @@
+#include "service/sources/file_source.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <stdexcept>
+#include <system_error>
+#include <utility>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <spdlog/spdlog.h>
+
+namespace seamtrack::service {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool is_image_file(const fs::path& p) {
+    std::string ext = p.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif" || ext == ".tiff";
+}
+
+// Any decoded image to 8-bit single channel; empty Mat when impossible.
+cv::Mat to_gray8(const cv::Mat& in) {
+    if (in.empty()) return {};
+    cv::Mat m = in;
+    if (m.depth() != CV_8U) {
+        cv::Mat t;
+        double scale = 1.0;
+        if (m.depth() == CV_16U) scale = 1.0 / 256.0;
+        else if (m.depth() == CV_8S || m.depth() == CV_16S || m.depth() == CV_32S) scale = 1.0;
+        else if (m.depth() == CV_32F || m.depth() == CV_64F) scale = 255.0;  // assume 0..1
+        m.convertTo(t, CV_8U, scale);
+        m = t;
+    }
+    if (m.channels() == 3) {
+        cv::Mat g;
+        cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+        m = g;
+    } else if (m.channels() == 4) {
+        cv::Mat g;
+        cv::cvtColor(m, g, cv::COLOR_BGRA2GRAY);
+        m = g;
+    } else if (m.channels() != 1) {
+        return {};
+    }
+    if (m.data == in.data) m = m.clone();  // own the pixels
+    return m;
+}
+
+}  // namespace
+
+FileSource::FileSource(FileSourceConfig cfg) : cfg_(std::move(cfg)) {}
+
+FileSource::~FileSource() { stop(); }
+
+void FileSource::start(Sink sink) {
+    if (thread_.joinable()) throw std::runtime_error("file source " + cfg_.path + ": already started");
+    if (!(cfg_.frame_rate_hz >= 0) || !std::isfinite(cfg_.frame_rate_hz))
+        throw std::runtime_error("file source " + cfg_.path + ": frame rate must be >= 0");
+    const fs::path p(cfg_.path);
+    std::error_code ec;
+    if (cfg_.path.empty() || !fs::exists(p, ec))
+        throw std::runtime_error("file source: no such file or folder: '" + cfg_.path + "'");
+    files_.clear();
+    video_.reset();
+    count_ = 0;
+    std::string desc;
+    if (fs::is_directory(p, ec)) {
+        dir_ = p;
+        if (fs::exists(p / "meta.json", ec)) {
+            kind_ = Kind::kDataset;
+            try {
+                meta_ = eval::load_meta(p);
+            } catch (const std::exception& e) {
+                throw std::runtime_error("file source " + cfg_.path + ": " + e.what());
+            }
+            if (meta_.frames <= 0) throw std::runtime_error("file source " + cfg_.path + ": dataset has no frames");
+            count_ = static_cast<std::uint64_t>(meta_.frames);
+            desc = "Dataset " + cfg_.path + " (" + meta_.name + ", " + std::to_string(meta_.frames) + " frames, " +
+                   std::to_string(meta_.width) + "x" + std::to_string(meta_.height) + ")";
+        } else {
+            kind_ = Kind::kImages;
+            fs::directory_iterator it(p, ec);
+            if (ec) throw std::runtime_error("file source: cannot read folder '" + cfg_.path + "': " + ec.message());
+            for (const auto& e : it) {
+                std::error_code ec2;
+                if (e.is_regular_file(ec2) && is_image_file(e.path())) files_.push_back(e.path());
+            }
+            std::sort(files_.begin(), files_.end(),
+                      [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
+            if (files_.empty())
+                throw std::runtime_error("file source: no images (png, jpg, bmp, tiff) in folder '" + cfg_.path + "'");
+            count_ = files_.size();
+            desc = "Images " + cfg_.path + " (" + std::to_string(count_) + " files)";
+        }
+    } else if (is_image_file(p)) {
+        kind_ = Kind::kImages;
+        files_.push_back(p);
+        count_ = 1;
+        desc = "Image " + cfg_.path;
+    } else {
+        kind_ = Kind::kVideo;
+        // File backends only: with CAP_ANY, OpenCV also offers the path to its
+        // camera backends (Aravis, V4L2, ...), which is wrong for a file and
+        // leaks inside libaravis/libusb when the file is not a video.
+        video_ = std::make_unique<cv::VideoCapture>();
+        for (const int api : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER, cv::CAP_OPENCV_MJPEG}) {
+            try {
+                if (video_->open(cfg_.path, api)) break;
+            } catch (const cv::Exception&) {
+            }
+        }
+        if (!video_->isOpened()) {
+            video_.reset();
+            throw std::runtime_error("file source: cannot open video '" + cfg_.path + "'");
+        }
+        const double n = video_->get(cv::CAP_PROP_FRAME_COUNT);
+        count_ = n > 0 && std::isfinite(n) ? static_cast<std::uint64_t>(n) : 0;
+        desc = "Video " + cfg_.path + " (" +
+               std::to_string(static_cast<int>(video_->get(cv::CAP_PROP_FRAME_WIDTH))) + "x" +
+               std::to_string(static_cast<int>(video_->get(cv::CAP_PROP_FRAME_HEIGHT))) + ")";
+    }
+    sink_ = std::move(sink);
+    {
+        std::lock_guard lk(wait_mu_);
+        stop_requested_ = false;
+    }
+    {
+        std::lock_guard lk(mu_);
+        stats_ = SourceStats{};
+        stats_.state = SourceState::kStreaming;
+        stats_.connected = true;
+        stats_.description = desc;
+        rate_window_start_ = std::chrono::steady_clock::now();
+        rate_window_frames_ = 0;
+    }
+    thread_ = std::thread([this] { run(); });
+}
+
+void FileSource::stop() {
+    if (!thread_.joinable()) return;
+    {
+        std::lock_guard lk(wait_mu_);
+        stop_requested_ = true;
+    }
+    wait_cv_.notify_all();
+    thread_.join();
+    sink_ = nullptr;
+    video_.reset();
+    std::lock_guard lk(mu_);
+    if (stats_.state != SourceState::kFinished) stats_.state = SourceState::kStopped;
+    stats_.connected = false;
+    stats_.frame_rate_hz = 0;
+}
+
+SourceStats FileSource::stats() const {
+    std::lock_guard lk(mu_);
+    SourceStats s = stats_;
+    if (s.state != SourceState::kStreaming ||
+        std::chrono::steady_clock::now() - last_frame_time_ > std::chrono::seconds(2))
+        s.frame_rate_hz = 0;
+    return s;
+}
+
+bool FileSource::wait_until(std::chrono::steady_clock::time_point t) {
+    std::unique_lock lk(wait_mu_);
+    return !wait_cv_.wait_until(lk, t, [this] { return stop_requested_; });
+}
+
+void FileSource::reject(const std::string& why) {
+    spdlog::warn("file source: {}", why);
+    std::lock_guard lk(mu_);
+    ++stats_.rejected_frames;
+    stats_.last_error = why;
+}
+
+void FileSource::run() {
+    using clock = std::chrono::steady_clock;
+    const bool paced = cfg_.frame_rate_hz > 0;
+    const auto period = paced ? std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(1.0 / cfg_.frame_rate_hz))
+                              : clock::duration::zero();
+    auto t0 = clock::now();
+    std::uint64_t slot = 0;       // delivery slots used (pacing schedule)
+    std::uint64_t sequence = 0;
+    std::uint64_t skipped = 0;    // rejected since the last delivered frame
+    std::uint64_t pass_count = count_;
+    cv::Size first_size;
+    for (std::uint64_t pass = 0;; ++pass) {
+        std::uint64_t n = 0;
+        for (;; ++n) {
+            {
+                std::lock_guard lk(wait_mu_);
+                if (stop_requested_) return;
+            }
+            if (kind_ != Kind::kVideo && n >= count_) break;
+            cv::Mat img;
+            std::string why;
+            if (kind_ == Kind::kDataset) {
+                try {
+                    img = eval::load_frame(dir_, meta_, n);
+                } catch (const std::exception& e) {
+                    why = e.what();
+                }
+            } else if (kind_ == Kind::kImages) {
+                const std::string f = files_[n].string();
+                try {
+                    img = to_gray8(cv::imread(f, cv::IMREAD_UNCHANGED));
+                } catch (const cv::Exception& e) {
+                    img.release();
+                }
+                if (img.empty()) why = "cannot decode image " + f;
+            } else {
+                cv::Mat raw;
+                if (!video_->read(raw)) break;  // end of the video
+                img = to_gray8(raw);
+                if (img.empty()) why = cfg_.path + ": cannot convert video frame " + std::to_string(n);
+            }
+            if (img.empty()) {
+                reject(why.empty() ? "unreadable frame " + std::to_string(n) : why);
+                ++skipped;
+                continue;
+            }
+            if (first_size.area() == 0) first_size = img.size();
+            if (img.size() != first_size) {
+                reject(cfg_.path + ": frame " + std::to_string(n) + " is " + std::to_string(img.cols) + "x" +
+                       std::to_string(img.rows) + ", expected " + std::to_string(first_size.width) + "x" +
+                       std::to_string(first_size.height));
+                ++skipped;
+                continue;
+            }
+            if (paced) {
+                // Absolute schedule (no drift); after a stall of more than two
+                // periods (slow sink or disk) re-anchor instead of bursting.
+                const auto due = t0 + period * static_cast<clock::rep>(slot);
+                const auto now = clock::now();
+                if (now > due + 2 * period) t0 = now - period * static_cast<clock::rep>(slot);
+                else if (!wait_until(due)) return;
+            }
+            ++slot;
+            Frame f;
+            f.gray = std::move(img);
+            f.sequence = ++sequence;
+            f.camera_frame_id = pass * pass_count + n;
+            f.missing_before = skipped;
+            skipped = 0;
+            const auto now = clock::now();
+            f.capture_time = now;
+            {
+                std::lock_guard lk(mu_);
+                ++stats_.frames_delivered;
+                last_frame_time_ = now;
+                ++rate_window_frames_;
+                if (now - rate_window_start_ >= std::chrono::seconds(1)) {
+                    stats_.frame_rate_hz = static_cast<double>(rate_window_frames_) /
+                                           std::chrono::duration<double>(now - rate_window_start_).count();
+                    rate_window_start_ = now;
+                    rate_window_frames_ = 0;
+                }
+            }
+            if (sink_) sink_(std::move(f));
+        }
+        if (kind_ == Kind::kVideo) {
+            if (pass == 0) pass_count = std::max<std::uint64_t>(n, pass_count);
+            if (cfg_.loop && n > 0) {
+                video_->set(cv::CAP_PROP_POS_FRAMES, 0);
+                continue;
+            }
+        } else if (cfg_.loop && sequence > 0) {
+            continue;
+        }
+        break;  // done (a loop that delivered nothing would spin forever: finish instead)
+    }
+    std::lock_guard lk(mu_);
+    stats_.state = SourceState::kFinished;
+    stats_.connected = false;
+}
+
+}  // namespace seamtrack::service

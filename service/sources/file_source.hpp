@@ -1,0 +1,87 @@
+// Frames from disk: a seam dataset folder (meta.json + frames/NNNNNN.png, see
+// shared/datasets/FORMAT.md), a plain folder of images (png, jpg/jpeg, bmp,
+// tif/tiff; sorted by file name), a single image file, or a video file
+// (cv::VideoCapture). Frames are converted to 8-bit grey (colour -> grey,
+// 16-bit -> the high byte) and delivered at `frame_rate_hz` on the source's
+// own thread, paced against an absolute steady-clock schedule (no drift);
+// frame_rate_hz == 0 delivers as fast as the sink takes them.
+//
+// Frame numbering: camera_frame_id is the frame's index in the input (dataset
+// frame n, n-th image of the folder, n-th video frame), continued across loops
+// (loop k, index n -> k * count + n; for video the count is learnt on the first
+// pass). A frame that cannot be decoded, or whose size differs from the first
+// frame's, is counted in rejected_frames (last_error says why) and skipped;
+// the next delivered frame's missing_before says how many were skipped.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "service/eval/dataset.hpp"
+#include "service/sources/frame_source.hpp"
+
+namespace cv {
+class VideoCapture;
+}
+
+namespace seamtrack::service {
+
+struct FileSourceConfig {
+    std::string path;
+    double frame_rate_hz = 10;  // 0 = as fast as possible
+    bool loop = false;
+};
+
+class FileSource : public FrameSource {
+public:
+    enum class Kind : std::uint8_t { kDataset, kImages, kVideo };
+
+    explicit FileSource(FileSourceConfig cfg);
+    ~FileSource() override;
+    FileSource(const FileSource&) = delete;
+    FileSource& operator=(const FileSource&) = delete;
+
+    // Throws std::runtime_error (one line naming the path) when the path does
+    // not exist, is not readable, holds no images, or the video cannot be opened.
+    void start(Sink sink) override;
+    void stop() override;
+    SourceStats stats() const override;
+
+    // Valid after a successful start().
+    Kind kind() const { return kind_; }
+    // Frames in one pass (0 for a video whose length is unknown).
+    std::uint64_t frame_count() const { return count_; }
+
+private:
+    void run();
+    bool wait_until(std::chrono::steady_clock::time_point t);  // false when stopping
+    void reject(const std::string& why);
+
+    FileSourceConfig cfg_;
+    Kind kind_ = Kind::kImages;
+    std::filesystem::path dir_;
+    std::vector<std::filesystem::path> files_;  // kImages
+    std::uint64_t count_ = 0;
+    eval::DatasetMeta meta_;                    // kDataset
+    std::unique_ptr<cv::VideoCapture> video_;   // kVideo
+    Sink sink_;
+    std::thread thread_;
+    std::mutex wait_mu_;
+    std::condition_variable wait_cv_;
+    bool stop_requested_ = false;  // guarded by wait_mu_
+
+    mutable std::mutex mu_;
+    SourceStats stats_;
+    std::chrono::steady_clock::time_point last_frame_time_{};
+    std::chrono::steady_clock::time_point rate_window_start_{};
+    std::uint64_t rate_window_frames_ = 0;
+};
+
+}  // namespace seamtrack::service

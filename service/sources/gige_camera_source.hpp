@@ -1,0 +1,143 @@
+// A GigE Vision camera through Aravis: one grab thread opens the camera by IP
+// address, configures it, streams, detects loss (control-lost or no frame for
+// `frame_timeout`) and reconnects with exponential backoff until stop().
+//
+// Loss detection: Aravis' control-lost signal (heartbeat thread; only sets a
+// flag), or no good frame for max(frame_timeout, 3 frame periods) while
+// streaming (2 s grace for the first frame after a (re)connect). Then state
+// kDisconnected, teardown, and re-open after reconnect_initial; failed opens
+// back off reconnect_initial * 2^n up to reconnect_max (state kConnecting).
+// Before calling arv_camera_new() on an IPv4 address the grab thread sends one
+// GVCP discovery (<= 300 ms): an absent camera then costs no 2.5 s Aravis
+// timeout and stop() stays quick. A camera that no longer answers is released
+// on a background thread (aravis_reap_async), since each GVCP command to it
+// waits out Aravis' retries.
+// stats().timeouts counts sessions ended by the frame timeout.
+//
+// Pixel formats: Mono8 is copied as is; the unpacked 16-bit containers Mono10,
+// Mono12 and Mono16 (little endian) are converted to 8 bit by a right shift of
+// 2, 4 or 8 bits. Every other format (packed, Bayer, colour) is refused at
+// configure time with a clear last_error (counted as a connect failure), and a
+// buffer that arrives in a format other than the configured one is rejected.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <condition_variable>
+
+#include "service/sources/frame_source.hpp"
+
+namespace seamtrack::service {
+
+struct GigECameraConfig {
+    std::string address;                 // IPv4 (e.g. "127.0.0.1") or Aravis device id
+    std::string pixel_format = "Mono8";  // Mono8 | Mono10 | Mono12 | Mono16
+    double exposure_us = -1, gain = -1, frame_rate_hz = -1;  // < 0: leave as is
+    int roi_x = 0, roi_y = 0, roi_width = 0, roi_height = 0; // w/h 0 = full (max at the offset)
+    int packet_size = 0;                 // 0 = auto negotiate (arv_camera_gv_auto_packet_size)
+    int buffers = 8;
+    // Aravis receives GVSP through a raw packet socket when the process may
+    // (root / CAP_NET_RAW), else through a plain UDP socket; false forces the
+    // UDP socket (what a service without CAP_NET_RAW always gets).
+    bool packet_socket = true;
+    std::chrono::milliseconds frame_timeout{500}, reconnect_initial{250}, reconnect_max{4000};
+};
+
+namespace gige_detail {
+
+// Unwraps the camera's frame ids to 64 bits and finds gaps.
+// GigE Vision 1.x block ids are 16-bit, 0 is invalid and skipped after the
+// wrap (65535 -> 1); a camera that does send 0 is detected (the first 0 seen)
+// and from then on 0 counts as a regular id. Ids above 0xFFFF (GEV 2 extended
+// ids) are taken as 64-bit as they are.
+// Unwrapped id = epoch * 65536 + raw, so 65535 is followed by 65537.
+class FrameIdUnwrapper {
+public:
+    struct Result {
+        std::uint64_t id = 0;       // unwrapped
+        std::uint64_t missing = 0;  // frames lost between the previous id and this one
+        bool duplicate = false;     // same or older id than the previous one (within half a cycle)
+    };
+    Result next(std::uint64_t raw);
+    // A new session (reconnect, the camera may have restarted its count):
+    // the next id is re-based above every id returned so far, missing = 0.
+    void new_session();
+    std::uint64_t last() const { return last_; }
+
+private:
+    bool have_last_ = false;
+    bool rebase_ = false;
+    bool zero_seen_ = false;
+    int backward_count_ = 0;
+    std::uint64_t last_raw_ = 0;
+    std::uint64_t last_ = 0;       // last unwrapped id
+    std::uint64_t epoch_base_ = 0; // multiple of 65536 added to raw 16-bit ids
+};
+
+// Delay before connect attempt number `failures` (0 = after the first failure):
+// initial * 2^failures, capped at max_delay. Never below 1 ms.
+std::chrono::milliseconds backoff_delay(std::uint64_t failures, std::chrono::milliseconds initial,
+                                        std::chrono::milliseconds max_delay);
+
+// Host realtime ns (arv_buffer_get_system_timestamp) to the steady clock:
+// steady_now - (realtime_now - system_ns), never later than steady_now;
+// steady_now when system_ns is 0 or more than 10 s away from realtime_now.
+SteadyTime realtime_ns_to_steady(std::uint64_t system_ns, SteadyTime steady_now, std::int64_t realtime_now_ns);
+
+}  // namespace gige_detail
+
+class GigECameraSource : public FrameSource {
+public:
+    explicit GigECameraSource(GigECameraConfig cfg);
+    ~GigECameraSource() override;
+    GigECameraSource(const GigECameraSource&) = delete;
+    GigECameraSource& operator=(const GigECameraSource&) = delete;
+
+    // Throws std::runtime_error on a bad config (empty address, unsupported
+    // pixel format, buffers < 1, negative ROI) or when already started.
+    void start(Sink sink) override;
+    void stop() override;
+    SourceStats stats() const override;
+
+    const GigECameraConfig& config() const { return cfg_; }
+
+    struct Session;  // Aravis objects of one connection (grab thread only)
+
+private:
+    void run();
+    bool open_session(Session& s, std::string& err);
+    void close_session(Session& s);
+    void stream_session(Session& s);
+    void handle_buffer(Session& s, void* buffer);  // ArvBuffer*
+    void set_state(SourceState st);
+    void note_error(const std::string& msg);
+    bool wait_for(std::chrono::milliseconds d);  // false when stop was requested
+
+    GigECameraConfig cfg_;
+    Sink sink_;
+    std::thread thread_;
+    std::atomic<bool> stop_requested_{false};
+    std::atomic<bool> control_lost_{false};
+    std::mutex wait_mu_;
+    std::condition_variable wait_cv_;
+
+    mutable std::mutex mu_;          // guards stats_ and the fields below
+    SourceStats stats_;
+    std::uint64_t arv_completed_base_ = 0, arv_failures_base_ = 0, arv_underruns_base_ = 0;
+    std::uint64_t arv_failures_now_ = 0;
+    SteadyTime last_frame_time_{};
+    SteadyTime rate_window_start_{};
+    std::uint64_t rate_window_frames_ = 0;
+    bool running_ = false;
+
+    // Grab-thread only.
+    gige_detail::FrameIdUnwrapper unwrapper_;
+    std::uint64_t sequence_ = 0;
+    bool ever_streamed_ = false;
+};
+
+}  // namespace seamtrack::service

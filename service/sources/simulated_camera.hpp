@@ -1,0 +1,93 @@
+// The service's default camera: an Aravis fake GigE Vision camera served
+// inside this process on `interface_address` (GVCP port 3956, real GVSP over
+// loopback), showing pre-rendered synthetic plate scenes, plus a
+// GigECameraSource that connects to it by IP, so the default run takes the
+// same Aravis path as a real camera.
+//
+// Sizing and pacing: before any client connects, the fake camera's registers
+// are written directly (SensorWidth/Height if the scene is larger than the
+// 2048x2048 default sensor, Width, Height, PixelFormat = Mono8, and the frame
+// period = 1e6 / frame_rate_hz us); the client additionally sets the same ROI
+// and AcquisitionFrameRate through GenICam, and packet size 8192 on loopback
+// (unless camera.packet_size says otherwise). The fake camera's own thread
+// paces frames on the realtime clock (period aligned) and bursts each frame's
+// packets.
+//
+// Ring: `ring_frames` frames are rendered at start() on 2 threads. Ring frame
+// i is SceneGenerator(spec_i, seed).render(0) with
+//   spec_i.calibration_x_mm = scene.calibration_x_mm + wobble_mm * sin(2 pi i / ring_frames),
+// so the plate texture is the same in every ring frame, the lines sway
+// smoothly and the loop is seamless. The k-th frame the fake camera emits
+// after start() (k = 0, 1, ...) carries ring frame k % ring_frames; frames lost
+// on the way still advance k. ring_index() maps a delivered frame's camera id
+// back to its ring frame.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "service/sources/frame_source.hpp"
+#include "service/sources/gige_camera_source.hpp"
+#include "vision/scene_generator.hpp"
+
+namespace seamtrack::service {
+
+struct SimulatedCameraConfig {
+    vision::SceneSpec scene;   // includes camera geometry incl. width/height
+    std::uint64_t seed = 7;
+    double frame_rate_hz = 30;
+    int ring_frames = 48;
+    double wobble_mm = 1.5;
+    std::string interface_address = "127.0.0.1";
+    std::string serial = "SEAMTRACK-SIM";
+    GigECameraConfig camera;   // address, ROI, frame rate filled in by the source when unset
+};
+
+class SimulatedCameraSource : public FrameSource {
+public:
+    explicit SimulatedCameraSource(SimulatedCameraConfig cfg);
+    ~SimulatedCameraSource() override;
+    SimulatedCameraSource(const SimulatedCameraSource&) = delete;
+    SimulatedCameraSource& operator=(const SimulatedCameraSource&) = delete;
+
+    // Renders the ring, starts the fake camera (retrying for up to ~3 s while
+    // the GVCP port is busy), then the client. Throws std::runtime_error on a
+    // bad config or when the fake camera cannot be served.
+    void start(Sink sink) override;
+    void stop() override;
+    SourceStats stats() const override;
+
+    // The spec ring frame `ring_index` is rendered from.
+    static vision::SceneSpec ring_spec(const SimulatedCameraConfig& cfg, int ring_index);
+    // Lateral position (mm, at Z = 0) of {calibration, groove} in ring frame `ring_index`:
+    // calibration_x_mm + wobble * sin(2 pi i / N), and that + line_spacing_mm.
+    static std::array<double, 2> truth_lateral_mm(const SimulatedCameraConfig& cfg, int ring_index);
+
+    // Valid after start() (kept after stop() until the next start()).
+    int ring_size() const { return static_cast<int>(ring_.size()); }
+    const cv::Mat& ring_image(int i) const { return ring_.at(static_cast<std::size_t>(i)).image; }
+    const vision::SceneFrame& ring_frame(int i) const { return ring_.at(static_cast<std::size_t>(i)); }
+    // Ring frame a delivered frame carries (from its camera_frame_id), -1 if unknown.
+    int ring_index(std::uint64_t camera_frame_id) const;
+
+    const SimulatedCameraConfig& config() const { return cfg_; }
+
+    struct FakeState;  // shared with the fake camera's fill callback
+
+private:
+    SimulatedCameraConfig cfg_;
+    std::vector<vision::SceneFrame> ring_;
+    std::unique_ptr<FakeState> fake_;
+    mutable std::mutex client_mu_;                // guards the client_ pointer (stats() vs start/stop)
+    std::shared_ptr<GigECameraSource> client_;
+    void* gv_fake_ = nullptr;  // ArvGvFakeCamera*
+};
+
+}  // namespace seamtrack::service

@@ -1,0 +1,207 @@
+#include "service/daemon/daemon.hpp"
+
+#include <cmath>
+
+#include <spdlog/spdlog.h>
+
+#include "service/daemon/metrics.hpp"
+#include "service/daemon/snapshot_render.hpp"
+#include "service/daemon/status_json.hpp"
+#include "service/http/http_server.hpp"
+#include "service/sources/file_source.hpp"
+#include "service/sources/gige_camera_source.hpp"
+#include "service/sources/simulated_camera.hpp"
+
+namespace seamtrack::service {
+
+namespace {
+
+GigECameraConfig gige_config(const CameraConfig& c) {
+    GigECameraConfig g;
+    g.address = c.address;
+    g.pixel_format = c.pixel_format;
+    g.exposure_us = c.exposure_us;
+    g.gain = c.gain;
+    g.frame_rate_hz = c.frame_rate_hz;
+    g.roi_x = c.roi_x;
+    g.roi_y = c.roi_y;
+    g.roi_width = c.roi_width;
+    g.roi_height = c.roi_height;
+    g.packet_size = c.packet_size;
+    g.buffers = c.buffers;
+    g.frame_timeout = c.frame_timeout;
+    g.reconnect_initial = c.reconnect_initial;
+    g.reconnect_max = c.reconnect_max;
+    return g;
+}
+
+const char* kind_name(CameraKind k) {
+    switch (k) {
+        case CameraKind::kGigE: return "gige";
+        case CameraKind::kFiles: return "file";
+        default: return "sim";
+    }
+}
+
+}  // namespace
+
+std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg) {
+    switch (cfg.camera.kind) {
+        case CameraKind::kGigE: return std::make_unique<GigECameraSource>(gige_config(cfg.camera));
+        case CameraKind::kFiles: {
+            FileSourceConfig f;
+            f.path = cfg.camera.path;
+            f.frame_rate_hz = cfg.camera.frame_rate_hz > 0 ? cfg.camera.frame_rate_hz : 10.0;
+            f.loop = cfg.camera.loop;
+            return std::make_unique<FileSource>(f);
+        }
+        case CameraKind::kSimulated: break;
+    }
+    const SimulationConfig& s = cfg.simulation;
+    SimulatedCameraConfig sim;
+    sim.scene.camera = cfg.geometry;
+    sim.scene.line_spacing_mm = s.line_spacing_mm;
+    sim.scene.calibration_x_mm = s.calibration_x_mm;
+    sim.scene.heading_deg = s.heading_deg;
+    sim.scene.groove = s.groove;
+    sim.scene.rust = s.rust;
+    sim.scene.scratches = s.scratches;
+    sim.scene.glare = s.glare;
+    sim.scene.flame = s.flame;
+    sim.scene.noise_sigma = s.noise_sigma;
+    sim.scene.travel_mm_per_frame = cfg.engine.travel_mm_per_frame;
+    sim.seed = s.seed;
+    sim.frame_rate_hz = cfg.camera.frame_rate_hz > 0 ? cfg.camera.frame_rate_hz : s.frame_rate_hz;
+    sim.ring_frames = s.ring_frames;
+    sim.wobble_mm = s.wobble_mm;
+    sim.interface_address = s.interface_address;
+    sim.serial = s.serial;
+    sim.camera = gige_config(cfg.camera);
+    sim.camera.address = s.interface_address;
+    sim.camera.frame_rate_hz = sim.frame_rate_hz;
+    return std::make_unique<SimulatedCameraSource>(sim);
+}
+
+PipelineConfig make_pipeline_config(const ServiceConfig& cfg) {
+    PipelineConfig p;
+    p.detector.camera = cfg.geometry;
+    p.detector.line_spacing_mm = cfg.engine.expected_spacing_mm;
+    p.detector.spacing_sigma_rel = cfg.engine.spacing_sigma_rel;
+    p.detector.torch_row = cfg.engine.torch_row;
+    p.detector.seed = cfg.engine.seed;
+    p.tracking.travel_mm_per_frame = cfg.engine.travel_mm_per_frame;
+    p.stall_limit = cfg.engine.stall_limit;
+    p.stale_limit = cfg.modbus.stale_limit;
+    return p;
+}
+
+Daemon::Daemon(ServiceConfig cfg, std::string version) : cfg_(std::move(cfg)), version_(std::move(version)) {}
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+    if (running_) return;
+    started_ = std::chrono::steady_clock::now();
+    source_ = make_frame_source(cfg_);
+
+    protocol::ServerConfig mc;
+    mc.bind_address = cfg_.modbus.listen.host == "localhost" ? "127.0.0.1" : cfg_.modbus.listen.host;
+    mc.port = cfg_.modbus.listen.port;
+    mc.stale_limit = cfg_.modbus.stale_limit;
+    mc.max_connections = cfg_.modbus.max_connections;
+    mc.float_word_order = cfg_.modbus.float_word_order == "cdab" ? protocol::WordOrder::cdab : protocol::WordOrder::abcd;
+    mc.allowed_clients = cfg_.modbus.allowed_clients;
+    modbus_ = std::make_unique<protocol::Server>(mc);
+    metrics_ = std::make_unique<Metrics>(version_);
+    pipeline_ = std::make_unique<Pipeline>(make_pipeline_config(cfg_), *source_, *modbus_, *metrics_);
+    Pipeline* pipeline = pipeline_.get();
+    modbus_->set_command_callback([pipeline](const protocol::Command& c) { pipeline->on_command(c); });
+
+    http::ServerConfig hc;
+    hc.host = cfg_.http.listen.host == "localhost" ? "127.0.0.1" : cfg_.http.listen.host;
+    hc.port = cfg_.http.listen.port;
+    hc.max_connections = cfg_.http.max_connections;
+    hc.request_timeout = cfg_.http.request_timeout;
+    hc.max_request_bytes = cfg_.http.max_request_bytes;
+    http_ = std::make_unique<http::HttpServer>(hc, [this](const http::Request& r) {
+        metrics_->http_request();
+        const double uptime = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+        if (r.path == "/metrics") {
+            // Counters fed by the supervisor; uptime set now.
+            return http::Response{200, "text/plain; version=0.0.4; charset=utf-8", metrics_->text(uptime), {}};
+        }
+        if (r.path == "/status") {
+            StatusContext ctx{version_, uptime, kind_name(cfg_.camera.kind), modbus_->counters(),
+                              modbus_->command_state()};
+            return http::Response{200, "application/json", status_json(pipeline_->status(), ctx).dump(), {}};
+        }
+        if (r.path == "/snapshot.jpg") {
+            const std::shared_ptr<const SnapshotData> snap = pipeline_->snapshot();
+            if (!snap) return http::Response{503, "text/plain; charset=utf-8", "no frame yet\n", {}};
+            const PipelineStatus s = pipeline_->status();
+            SnapshotContext ctx;
+            ctx.valid = s.valid;
+            ctx.age_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
+                                                                   snap->published.capture_time)
+                             .count();
+            ctx.camera_state = to_string(s.camera.state);
+            ctx.stalled = s.stalled;
+            ctx.fault = s.fault;
+            ctx.quality = cfg_.http.snapshot_quality;
+            std::string body;
+            {
+                // Encoded on request; a valid frame already encoded is served again as it was.
+                std::lock_guard lock(jpeg_mutex_);
+                if (ctx.valid && jpeg_sequence_ == snap->published.sequence && !jpeg_.empty()) {
+                    body = jpeg_;
+                } else {
+                    const std::vector<unsigned char> jpg = render_snapshot_jpeg(*snap, ctx);
+                    body.assign(jpg.begin(), jpg.end());
+                    jpeg_sequence_ = ctx.valid ? snap->published.sequence : 0;
+                    jpeg_ = ctx.valid ? body : std::string();
+                }
+            }
+            return http::Response{200,
+                                  "image/jpeg",
+                                  std::move(body),
+                                  {{"X-Seamtrack-Frame-Id", std::to_string(snap->published.frame_id)},
+                                   {"X-Seamtrack-Frame-Age-Ms", std::to_string(std::lround(ctx.age_ms))},
+                                   {"X-Seamtrack-Valid", s.valid ? "1" : "0"}}};
+        }
+        if (r.path == "/healthz") {
+            const PipelineStatus s = pipeline_->status();
+            const bool ok = pipeline_->healthy();
+            std::string body = ok ? "ok" : "engine stalled";
+            body += std::string("\ncamera ") + to_string(s.camera.state) + (s.valid ? "\nresult valid\n" : "\nresult not valid\n");
+            return http::Response{ok ? 200 : 503, "text/plain; charset=utf-8", body, {}};
+        }
+        if (r.path == "/" || r.path == "/index.html")
+            return http::Response{200, "text/html; charset=utf-8", http::live_page_html(), {}};
+        return http::Response{404, "text/plain; charset=utf-8", "not found\n", {}};
+    });
+
+    modbus_->start();  // throws std::system_error naming the address
+    try {
+        http_->start();
+        pipeline_->start();
+    } catch (...) {
+        http_->stop();
+        modbus_->stop();
+        throw;
+    }
+    running_ = true;
+}
+
+void Daemon::stop() {
+    if (!running_) return;
+    pipeline_->stop();  // source first, then the engine
+    http_->stop();
+    modbus_->stop();
+    running_ = false;
+}
+
+std::uint16_t Daemon::modbus_port() const { return modbus_ ? modbus_->port() : 0; }
+std::uint16_t Daemon::http_port() const { return http_ ? http_->port() : 0; }
+bool Daemon::healthy() const { return pipeline_ && pipeline_->healthy(); }
+
+}  // namespace seamtrack::service

@@ -1,0 +1,201 @@
+#include "service/daemon/metrics.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include <prometheus/counter.h>
+#include <prometheus/gauge.h>
+#include <prometheus/histogram.h>
+#include <prometheus/registry.h>
+#include <prometheus/text_serializer.h>
+
+namespace seamtrack::service {
+
+namespace {
+
+using prometheus::BuildCounter;
+using prometheus::BuildGauge;
+using prometheus::BuildHistogram;
+
+// A counter that follows a monotonic count kept elsewhere (source, engine, Modbus server).
+struct Mirrored {
+    prometheus::Counter* counter = nullptr;
+    std::uint64_t last = 0;
+    void follow(std::uint64_t now) {
+        if (now > last) counter->Increment(static_cast<double>(now - last));
+        last = now;  // a count that restarted (new source) is followed from its new value
+    }
+};
+
+// Around the frame budget: 0.5 ms .. 250 ms.
+prometheus::Histogram::BucketBoundaries time_buckets() {
+    return {0.0005, 0.001, 0.002, 0.003, 0.005, 0.0075, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.25};
+}
+
+}  // namespace
+
+struct Metrics::Impl {
+    std::shared_ptr<prometheus::Registry> registry = std::make_shared<prometheus::Registry>();
+    prometheus::Gauge* uptime = nullptr;
+    prometheus::Counter* frames = nullptr;
+    Mirrored dropped_superseded, dropped_camera;
+    prometheus::Gauge *rate_camera = nullptr, *rate_engine = nullptr;
+    prometheus::Histogram* stage_total = nullptr;
+    std::array<prometheus::Histogram*, vision::kStageCount> stage{};
+    prometheus::Histogram* latency = nullptr;
+    std::array<prometheus::Gauge*, 2> confidence{}, offset{};  // index vision::LineId
+    prometheus::Gauge* valid = nullptr;
+    std::array<prometheus::Gauge*, 3> mode{};
+    Mirrored redetections, relocks;
+    prometheus::Gauge* stalled = nullptr;
+    prometheus::Gauge* camera_connected = nullptr;
+    Mirrored reconnects, err_timeout, err_stream, err_rejected, err_underrun, err_connect, err_missing;
+    prometheus::Gauge* modbus_clients = nullptr;
+    Mirrored modbus_requests, modbus_exceptions, modbus_accepted, modbus_refused;
+    prometheus::Gauge* plc_heartbeat_age = nullptr;
+    prometheus::Counter* http_requests = nullptr;
+};
+
+Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
+    auto& r = *impl_->registry;
+    auto& I = *impl_;
+    BuildGauge().Name("seamtrack_build_info").Help("Build information; always 1").Register(r)
+        .Add({{"version", version}}).Set(1);
+    I.uptime = &BuildGauge().Name("seamtrack_uptime_seconds").Help("Seconds since the service started")
+                    .Register(r).Add({});
+    I.frames = &BuildCounter().Name("seamtrack_frames_processed_total")
+                    .Help("Frames the engine processed").Register(r).Add({});
+    auto& dropped = BuildCounter().Name("seamtrack_frames_dropped_total")
+                        .Help("Frames not processed: superseded = a newer frame arrived while the engine was "
+                              "busy; camera = lost, incomplete or rejected before the engine")
+                        .Register(r);
+    I.dropped_superseded.counter = &dropped.Add({{"reason", "superseded"}});
+    I.dropped_camera.counter = &dropped.Add({{"reason", "camera"}});
+    auto& rate = BuildGauge().Name("seamtrack_frame_rate_hz").Help("Recent frame rate").Register(r);
+    I.rate_camera = &rate.Add({{"stage", "camera"}});
+    I.rate_engine = &rate.Add({{"stage", "engine"}});
+    auto& stage = BuildHistogram().Name("seamtrack_engine_stage_seconds")
+                      .Help("Engine time per frame by stage (total = the whole frame)").Register(r);
+    I.stage_total = &stage.Add({{"stage", "total"}}, time_buckets());
+    for (std::size_t s = 0; s < vision::kStageCount; ++s)
+        I.stage[s] = &stage.Add({{"stage", vision::kStageNames[s]}}, time_buckets());
+    I.latency = &BuildHistogram().Name("seamtrack_capture_to_registers_seconds")
+                     .Help("From frame capture to the result in the Modbus registers").Register(r)
+                     .Add({}, time_buckets());
+    auto& conf = BuildGauge().Name("seamtrack_confidence").Help("Confidence per line of the newest result (0..1)")
+                     .Register(r);
+    auto& off = BuildGauge().Name("seamtrack_offset_mm")
+                    .Help("Lateral offset per line at the torch row, mm (NaN when not valid)").Register(r);
+    I.confidence[0] = &conf.Add({{"line", "calibration"}});
+    I.confidence[1] = &conf.Add({{"line", "groove"}});
+    I.offset[0] = &off.Add({{"line", "calibration"}});
+    I.offset[1] = &off.Add({{"line", "groove"}});
+    I.valid = &BuildGauge().Name("seamtrack_result_valid")
+                   .Help("1 when the newest result is valid to steer by (as the Modbus valid bit)").Register(r).Add({});
+    auto& mode = BuildGauge().Name("seamtrack_mode").Help("Engine mode of the newest result (1 = active)").Register(r);
+    I.mode[0] = &mode.Add({{"mode", "detecting"}});
+    I.mode[1] = &mode.Add({{"mode", "tracking"}});
+    I.mode[2] = &mode.Add({{"mode", "lost"}});
+    I.redetections.counter = &BuildCounter().Name("seamtrack_redetections_total")
+                                  .Help("Full detections run after the first lock").Register(r).Add({});
+    I.relocks.counter = &BuildCounter().Name("seamtrack_relocks_total")
+                             .Help("Tracks replaced by a disagreeing re-detection").Register(r).Add({});
+    I.stalled = &BuildGauge().Name("seamtrack_engine_stalled")
+                     .Help("1 while the engine is stuck on one frame longer than its stall limit").Register(r).Add({});
+    I.camera_connected = &BuildGauge().Name("seamtrack_camera_connected")
+                              .Help("1 while the camera delivers frames").Register(r).Add({});
+    I.reconnects.counter = &BuildCounter().Name("seamtrack_camera_reconnects_total")
+                                .Help("Camera re-opened after a loss").Register(r).Add({});
+    auto& err = BuildCounter().Name("seamtrack_camera_errors_total").Help("Camera and stream problems by kind")
+                    .Register(r);
+    I.err_timeout.counter = &err.Add({{"kind", "timeout"}});
+    I.err_stream.counter = &err.Add({{"kind", "stream"}});
+    I.err_rejected.counter = &err.Add({{"kind", "rejected"}});
+    I.err_underrun.counter = &err.Add({{"kind", "underrun"}});
+    I.err_connect.counter = &err.Add({{"kind", "connect"}});
+    I.err_missing.counter = &err.Add({{"kind", "missing"}});
+    I.modbus_clients = &BuildGauge().Name("seamtrack_modbus_clients").Help("Open Modbus TCP connections")
+                            .Register(r).Add({});
+    I.modbus_requests.counter = &BuildCounter().Name("seamtrack_modbus_requests_total")
+                                     .Help("Well-formed Modbus requests").Register(r).Add({});
+    I.modbus_exceptions.counter = &BuildCounter().Name("seamtrack_modbus_exceptions_total")
+                                       .Help("Modbus exception replies").Register(r).Add({});
+    auto& conns = BuildCounter().Name("seamtrack_modbus_connections_total").Help("Modbus TCP connections by result")
+                      .Register(r);
+    I.modbus_accepted.counter = &conns.Add({{"result", "accepted"}});
+    I.modbus_refused.counter = &conns.Add({{"result", "refused"}});
+    I.plc_heartbeat_age = &BuildGauge().Name("seamtrack_plc_heartbeat_age_seconds")
+                               .Help("Seconds since the PLC heartbeat register last changed (+Inf: never)")
+                               .Register(r).Add({});
+    I.http_requests = &BuildCounter().Name("seamtrack_http_requests_total").Help("HTTP requests served")
+                           .Register(r).Add({});
+    I.offset[0]->Set(NAN);
+    I.offset[1]->Set(NAN);
+    I.plc_heartbeat_age->Set(INFINITY);
+}
+
+Metrics::~Metrics() = default;
+
+void Metrics::frame_processed(const vision::StageTimes& stage_ms, double engine_ms, double latency_s) {
+    impl_->frames->Increment();
+    impl_->stage_total->Observe(engine_ms / 1000.0);
+    for (std::size_t s = 0; s < vision::kStageCount; ++s)
+        if (stage_ms[s] > 0) impl_->stage[s]->Observe(stage_ms[s] / 1000.0);
+    impl_->latency->Observe(latency_s);
+}
+
+void Metrics::set_result(bool valid, vision::EngineMode mode, const std::array<double, 2>& confidence,
+                         const std::array<double, 2>& offset_mm) {
+    impl_->valid->Set(valid ? 1 : 0);
+    for (std::size_t m = 0; m < 3; ++m) impl_->mode[m]->Set(static_cast<std::size_t>(mode) == m ? 1 : 0);
+    for (int line = 0; line < 2; ++line) {
+        impl_->confidence[line]->Set(confidence[line]);
+        impl_->offset[line]->Set(valid ? offset_mm[line] : NAN);
+    }
+}
+
+void Metrics::update_engine(const vision::EngineStats& s, bool stalled, std::uint64_t superseded) {
+    impl_->redetections.follow(s.redetections);
+    impl_->relocks.follow(s.relocks);
+    impl_->stalled->Set(stalled ? 1 : 0);
+    impl_->dropped_superseded.follow(superseded);
+}
+
+void Metrics::update_camera(const SourceStats& s) {
+    auto& I = *impl_;
+    I.camera_connected->Set(s.connected ? 1 : 0);
+    I.reconnects.follow(s.reconnects);
+    I.err_timeout.follow(s.timeouts);
+    I.err_stream.follow(s.stream_errors);
+    I.err_rejected.follow(s.rejected_frames);
+    I.err_underrun.follow(s.underruns);
+    I.err_connect.follow(s.connect_failures);
+    I.err_missing.follow(s.missing_frames);
+    I.dropped_camera.follow(s.missing_frames + s.rejected_frames + s.stream_errors);
+}
+
+void Metrics::update_modbus(const protocol::CountersSnapshot& c, double plc_heartbeat_age_s) {
+    auto& I = *impl_;
+    I.modbus_clients->Set(static_cast<double>(c.connections_open));
+    I.modbus_requests.follow(c.requests_total);
+    I.modbus_exceptions.follow(c.exceptions_total);
+    I.modbus_accepted.follow(c.connections_accepted);
+    I.modbus_refused.follow(c.connections_refused);
+    I.plc_heartbeat_age->Set(plc_heartbeat_age_s);
+}
+
+void Metrics::set_rates(double camera_hz, double engine_hz) {
+    impl_->rate_camera->Set(camera_hz);
+    impl_->rate_engine->Set(engine_hz);
+}
+
+void Metrics::http_request() { impl_->http_requests->Increment(); }
+
+std::string Metrics::text(double uptime_s) {
+    impl_->uptime->Set(uptime_s);
+    std::ostringstream os;
+    prometheus::TextSerializer().Serialize(os, impl_->registry->Collect());
+    return os.str();
+}
+
+}  // namespace seamtrack::service

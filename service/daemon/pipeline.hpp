@@ -1,0 +1,157 @@
+// The real-time pipeline: the source's acquisition thread hands the newest
+// frame to one engine thread (a slow engine drops old frames, never queues
+// them); the engine thread runs the vision engine and publishes each result,
+// stamped with capture and processing time, to the Modbus register bank, the
+// metrics and the snapshot/status views; a supervisor thread watches the
+// engine (stall = fault) and the camera (lost = not connected, not valid) so a
+// stopped flow never leaves an old value looking fresh. PLC commands arrive
+// from the Modbus thread through on_command().
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "protocol/commands.hpp"
+#include "protocol/measurement.hpp"
+#include "protocol/server.hpp"
+#include "service/daemon/latest_frame_slot.hpp"
+#include "service/daemon/metrics.hpp"
+#include "service/sources/frame_source.hpp"
+#include "vision/groove_detector.hpp"
+#include "vision/tracking_engine.hpp"
+
+namespace seamtrack::service {
+
+struct PipelineConfig {
+    vision::DetectorConfig detector;
+    vision::TrackingConfig tracking;
+    double min_confidence = 0.5;                   // both lines at least this for "found" (valid)
+    std::chrono::milliseconds stall_limit{500};    // one frame longer than this = engine stalled (fault)
+    std::chrono::milliseconds stale_limit{200};    // as the Modbus server's: older results are not valid
+    std::chrono::milliseconds supervisor_period{10};
+    std::chrono::milliseconds history_period{100};
+    std::size_t history_size = 300;                // 30 s at 10 Hz
+    std::size_t latency_window = 1000;             // results kept for the p50/p99 in /status
+};
+
+// The newest frame with what the engine made of it (for /snapshot.jpg).
+struct SnapshotData {
+    cv::Mat gray;
+    vision::Measurement result;
+    protocol::Measurement published;
+    double processing_ms = 0;
+};
+
+struct HistorySample {
+    std::chrono::steady_clock::time_point t;
+    double groove_mm = 0, calibration_mm = 0;  // NaN when not valid
+    double confidence = 0;                      // the lower of the two lines
+    bool valid = false;
+};
+
+// Everything /status shows, copied at one moment.
+struct PipelineStatus {
+    std::optional<protocol::Measurement> last;  // newest published result
+    bool valid = false;                         // as the Modbus valid bit now
+    double age_ms = -1;                         // of the newest result; -1 = none yet
+    bool enabled = true;
+    bool stalled = false;
+    double camera_fps = 0, engine_fps = 0;
+    double latency_last_ms = 0, latency_p50_ms = 0, latency_p99_ms = 0;
+    std::uint64_t frames_processed = 0, frames_superseded = 0;
+    std::uint64_t frames_rejected = 0;          // frames the engine refused (wrong size or type)
+    std::uint64_t plc_redetects = 0;            // PLC "force re-detect" pulses applied
+    double expected_spacing_mm = 0;             // the engine's spacing prior now
+    std::string fault;                          // why results are flagged as fault now ("" = none)
+    vision::EngineStats engine;
+    SourceStats camera;
+    std::vector<HistorySample> history;
+};
+
+class Pipeline {
+public:
+    Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics);
+    ~Pipeline();
+    Pipeline(const Pipeline&) = delete;
+    Pipeline& operator=(const Pipeline&) = delete;
+
+    void start();  // starts the engine and supervisor threads, then the source
+    void stop();   // stops the source, then the threads; idempotent
+
+    void on_command(const protocol::Command& c);  // any thread; must not block
+
+    std::shared_ptr<const SnapshotData> snapshot() const;
+    PipelineStatus status() const;
+    bool healthy() const;  // engine thread alive and not stalled (the systemd watchdog pings on this)
+
+    // Fault injection for tests: the engine thread sleeps this long on its next frame.
+    void inject_engine_stall(std::chrono::milliseconds d) { stall_injection_ms_.store(d.count()); }
+
+private:
+    void engine_loop();
+    void supervisor_loop();
+    void process(Frame& f);
+    void reject(const Frame& f, const std::string& why);
+    void rebuild_engine(double spacing_mm);
+    bool result_valid(const protocol::Measurement& m, std::chrono::steady_clock::time_point now) const;
+
+    PipelineConfig cfg_;
+    FrameSource& source_;
+    protocol::Server& server_;
+    Metrics& metrics_;
+    LatestFrameSlot slot_;
+
+    // Engine thread only.
+    std::unique_ptr<vision::TrackingEngine> engine_;
+    double engine_spacing_mm_ = 0;
+    std::uint32_t seen_redetect_ = 0, seen_reset_ = 0;
+    std::optional<std::chrono::steady_clock::time_point> prev_capture_;
+    std::chrono::steady_clock::time_point prev_processed_capture_{};
+    double interval_ema_s_ = 0;
+    std::uint64_t sequence_ = 0;
+    vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
+
+    // PLC commands (Modbus thread -> engine thread).
+    std::atomic<bool> enabled_{true};
+    std::atomic<std::uint32_t> redetect_requests_{0}, reset_requests_{0};
+    std::atomic<std::uint32_t> travel_speed_mm_s_{0};
+    std::atomic<std::uint32_t> expected_spacing_x100_{0};
+
+    // Engine health.
+    std::atomic<std::int64_t> busy_since_ns_{0};  // steady ns when the current frame began; 0 = idle
+    std::atomic<bool> engine_alive_{false};
+    std::atomic<bool> stalled_{false};
+    std::atomic<std::int64_t> stall_injection_ms_{0};
+
+    // Shared views (guarded by view_mutex_).
+    mutable std::mutex view_mutex_;
+    std::shared_ptr<const SnapshotData> snapshot_;
+    std::optional<protocol::Measurement> last_;
+    std::deque<double> latencies_ms_;
+    std::deque<HistorySample> history_;
+    double engine_fps_ = 0;
+    std::uint64_t frames_processed_ = 0;
+    std::uint64_t frames_rejected_ = 0;
+    std::atomic<std::uint64_t> plc_redetects_{0};
+    std::atomic<double> spacing_now_mm_{0};
+    std::string fault_;  // frame fault reason of the newest frame
+    vision::EngineStats engine_stats_{};
+    SourceStats camera_stats_;
+
+    std::atomic<bool> stop_{false};
+    std::thread engine_thread_, supervisor_thread_;
+    bool running_ = false;
+};
+
+}  // namespace seamtrack::service

@@ -1,0 +1,213 @@
+// Helpers for tests that run seamtrackd (or a camera) as a real child process
+// and talk to it as a PLC and a browser would: on 127.0.0.1 only, every wait
+// bounded in time, every child killed and reaped even when a test fails.
+#pragma once
+
+#include <modbus/modbus.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "protocol/register_map.hpp"
+#include "../unit/http_test_client.hpp"
+
+namespace seamtrack::test {
+
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+inline std::string bin_dir() { return SEAMTRACK_BIN_DIR; }
+inline std::string source_dir() { return SEAMTRACK_SOURCE_DIR; }
+
+// A port nobody listens on right now (bound once to port 0, then released).
+inline std::uint16_t free_port() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = 0;
+    socklen_t len = sizeof a;
+    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    ::close(fd);
+    return ntohs(a.sin_port);
+}
+
+inline bool wait_for(const std::function<bool()>& pred, std::chrono::milliseconds timeout,
+                     std::chrono::milliseconds step = 20ms) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+        if (pred()) return true;
+        std::this_thread::sleep_for(step);
+    }
+    return pred();
+}
+
+// A child process with stdout+stderr to a log file; killed (SIGKILL) and reaped
+// by the destructor if still running.
+class ChildProcess {
+public:
+    ChildProcess() = default;
+    ChildProcess(const std::vector<std::string>& argv, const std::string& log_path) { start(argv, log_path); }
+    ~ChildProcess() { kill_now(); }
+    ChildProcess(const ChildProcess&) = delete;
+    ChildProcess& operator=(const ChildProcess&) = delete;
+
+    void start(const std::vector<std::string>& argv, const std::string& log_path) {
+        log_ = log_path;
+        pid_ = ::fork();
+        if (pid_ == 0) {
+            const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+            if (fd >= 0) {
+                ::dup2(fd, 1);
+                ::dup2(fd, 2);
+            }
+            std::vector<char*> args;
+            for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+            args.push_back(nullptr);
+            ::execvp(args[0], args.data());
+            ::_exit(127);
+        }
+    }
+    pid_t pid() const { return pid_; }
+    bool running() {
+        if (pid_ <= 0) return false;
+        int st = 0;
+        const pid_t r = ::waitpid(pid_, &st, WNOHANG);
+        if (r == pid_) {
+            status_ = st;
+            pid_ = -1;
+            return false;
+        }
+        return true;
+    }
+    // Sends `sig` (0: none) and waits up to `timeout` for the exit; the wait status, or nullopt on timeout.
+    std::optional<int> stop(int sig, std::chrono::milliseconds timeout) {
+        if (pid_ <= 0) return status_;
+        if (sig != 0) ::kill(pid_, sig);  // 0: only wait
+        const auto end = std::chrono::steady_clock::now() + timeout;
+        while (std::chrono::steady_clock::now() < end) {
+            int st = 0;
+            if (::waitpid(pid_, &st, WNOHANG) == pid_) {
+                pid_ = -1;
+                status_ = st;
+                return st;
+            }
+            std::this_thread::sleep_for(10ms);
+        }
+        return std::nullopt;
+    }
+    void kill_now() {
+        if (pid_ > 0) {
+            ::kill(pid_, SIGKILL);
+            int st = 0;
+            ::waitpid(pid_, &st, 0);
+            pid_ = -1;
+        }
+    }
+    std::string log() const {
+        std::ifstream in(log_);
+        std::stringstream ss;
+        ss << in.rdbuf();
+        return ss.str();
+    }
+
+private:
+    pid_t pid_ = -1;
+    std::optional<int> status_;
+    std::string log_;
+};
+
+// A mock PLC: one libmodbus TCP connection.
+class MockPlc {
+public:
+    explicit MockPlc(std::uint16_t port) : ctx_(modbus_new_tcp("127.0.0.1", port)) {
+        if (ctx_) {
+            modbus_set_response_timeout(ctx_, 1, 0);
+            modbus_set_slave(ctx_, 1);
+        }
+    }
+    ~MockPlc() {
+        if (ctx_) {
+            modbus_close(ctx_);
+            modbus_free(ctx_);
+        }
+    }
+    MockPlc(const MockPlc&) = delete;
+    MockPlc& operator=(const MockPlc&) = delete;
+    bool connect() { return ctx_ && modbus_connect(ctx_) == 0; }
+    // Registers 0..69 in one request (one consistent image), or nullopt.
+    std::optional<std::vector<std::uint16_t>> read_all() {
+        std::vector<std::uint16_t> r(protocol::reg::count);
+        if (modbus_read_registers(ctx_, 0, protocol::reg::count, r.data()) != protocol::reg::count) return std::nullopt;
+        return r;
+    }
+    bool write(int addr, std::uint16_t v) { return modbus_write_register(ctx_, addr, v) == 1; }
+
+private:
+    modbus_t* ctx_;
+};
+
+inline std::int32_t i32(const std::vector<std::uint16_t>& r, int addr) {
+    return static_cast<std::int32_t>((static_cast<std::uint32_t>(r[addr]) << 16) | r[addr + 1]);
+}
+inline std::uint32_t u32(const std::vector<std::uint16_t>& r, int addr) {
+    return (static_cast<std::uint32_t>(r[addr]) << 16) | r[addr + 1];
+}
+inline bool bit(const std::vector<std::uint16_t>& r, std::uint16_t mask) { return (r[protocol::reg::status] & mask) != 0; }
+
+inline std::string temp_dir(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("seamtrack-" + name + "-" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d.string();
+}
+inline void write_file(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+// Where tests leave files worth keeping (screenshots, fetched metrics).
+inline std::string artifact_dir() {
+    const fs::path d = fs::path(bin_dir()) / ".." / "test-artifacts";
+    fs::create_directories(d);
+    return fs::weakly_canonical(d).string();
+}
+
+// seamtrackd as a child on free ports, with a config file written from `yaml`.
+struct Daemon {
+    std::uint16_t modbus_port = free_port();
+    std::uint16_t http_port = free_port();
+    std::string dir;
+    ChildProcess proc;
+
+    Daemon(const std::string& name, const std::string& yaml, const std::vector<std::string>& extra = {}) {
+        dir = temp_dir(name);
+        write_file(dir + "/seamtrack.yaml", yaml);
+        std::vector<std::string> argv{bin_dir() + "/seamtrackd", "--config", dir + "/seamtrack.yaml",
+                                      "--modbus-listen", "127.0.0.1:" + std::to_string(modbus_port),
+                                      "--http-listen", "127.0.0.1:" + std::to_string(http_port)};
+        argv.insert(argv.end(), extra.begin(), extra.end());
+        proc.start(argv, dir + "/seamtrackd.log");
+    }
+    std::optional<test::http::ParsedResponse> get(const std::string& target) {
+        return test::http::fetch(http_port, target);
+    }
+    bool wait_http(std::chrono::milliseconds timeout) {
+        return wait_for([&] { return proc.running() && get("/healthz").has_value(); }, timeout, 50ms);
+    }
+};
+
+}  // namespace seamtrack::test

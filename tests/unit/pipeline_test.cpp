@@ -1,0 +1,223 @@
+// The pipeline without a camera: a fake source pushes generated frames (with
+// known truth) from the test thread, the engine thread publishes to a real
+// Modbus server object; checked through what /status and the registers use.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "service/daemon/latest_frame_slot.hpp"
+#include "service/daemon/metrics.hpp"
+#include "service/daemon/pipeline.hpp"
+#include "vision/scene_generator.hpp"
+
+using namespace seamtrack;
+using namespace seamtrack::service;
+using namespace std::chrono_literals;
+
+namespace {
+
+class FakeSource : public FrameSource {
+public:
+    void start(Sink sink) override {
+        std::lock_guard lock(mu_);
+        sink_ = std::move(sink);
+        stats_.state = SourceState::kStreaming;
+        stats_.connected = true;
+    }
+    void stop() override {
+        std::lock_guard lock(mu_);
+        sink_ = nullptr;
+        stats_.state = SourceState::kStopped;
+        stats_.connected = false;
+    }
+    SourceStats stats() const override {
+        std::lock_guard lock(mu_);
+        return stats_;
+    }
+    void push(const cv::Mat& img) {
+        Frame f;
+        f.gray = img.clone();
+        f.sequence = ++seq_;
+        f.camera_frame_id = seq_;
+        f.capture_time = std::chrono::steady_clock::now();
+        Sink s;
+        {
+            std::lock_guard lock(mu_);
+            s = sink_;
+            ++stats_.frames_delivered;
+        }
+        if (s) s(std::move(f));
+    }
+    void set_connected(bool c) {
+        std::lock_guard lock(mu_);
+        stats_.connected = c;
+        stats_.state = c ? SourceState::kStreaming : SourceState::kDisconnected;
+    }
+
+private:
+    mutable std::mutex mu_;
+    Sink sink_;
+    SourceStats stats_;
+    std::uint64_t seq_ = 0;
+};
+
+vision::SceneSpec scene() {
+    vision::SceneSpec s;
+    s.camera.width = 640; s.camera.height = 480; s.camera.cx = 319.5; s.camera.cy = 239.5;
+    s.rust = 0.3; s.scratches = 0.3; s.glare = 0.2;
+    return s;
+}
+
+struct Rig {
+    vision::SceneSpec spec = scene();
+    vision::SceneGenerator gen{spec, 3};
+    FakeSource source;
+    protocol::Server server{[] {
+        protocol::ServerConfig c;
+        c.port = 0;
+        return c;
+    }()};
+    Metrics metrics{"test"};
+    std::unique_ptr<Pipeline> pipeline;
+    int n = 0;
+
+    explicit Rig(std::chrono::milliseconds stall_limit = 500ms) {
+        PipelineConfig pc;
+        pc.detector.camera = spec.camera;
+        pc.detector.line_spacing_mm = spec.line_spacing_mm;
+        pc.stall_limit = stall_limit;
+        pc.stale_limit = 1000ms;
+        pipeline = std::make_unique<Pipeline>(pc, source, server, metrics);
+        server.start();
+        pipeline->start();
+    }
+    ~Rig() {
+        pipeline->stop();
+        server.stop();
+    }
+    // Pushes one frame and waits until the engine published it.
+    bool step() {
+        const auto before = pipeline->status().frames_processed;
+        source.push(gen.render(static_cast<std::uint64_t>(n++)).image);
+        return wait([&] { return pipeline->status().frames_processed > before; }, 3s);
+    }
+    static bool wait(const std::function<bool()>& pred, std::chrono::milliseconds t) {
+        const auto end = std::chrono::steady_clock::now() + t;
+        while (std::chrono::steady_clock::now() < end) {
+            if (pred()) return true;
+            std::this_thread::sleep_for(5ms);
+        }
+        return pred();
+    }
+};
+
+}  // namespace
+
+TEST(LatestFrameSlot, KeepsOnlyTheNewestAndCountsTheRest) {
+    LatestFrameSlot slot;
+    for (std::uint64_t i = 1; i <= 3; ++i) {
+        Frame f;
+        f.sequence = i;
+        slot.put(std::move(f));
+    }
+    auto f = slot.take(10ms);
+    ASSERT_TRUE(f);
+    EXPECT_EQ(f->sequence, 3u);
+    EXPECT_EQ(slot.superseded(), 2u);
+    EXPECT_FALSE(slot.take(10ms));  // nothing new: no frame twice
+    slot.close();
+    EXPECT_FALSE(slot.take(1000ms));  // closed: returns at once
+}
+
+TEST(Pipeline, PublishesTrackedResultsAgainstTheTruth) {
+    Rig rig;
+    for (int i = 0; i < 8; ++i) ASSERT_TRUE(rig.step());
+    const PipelineStatus s = rig.pipeline->status();
+    ASSERT_TRUE(s.last);
+    EXPECT_TRUE(s.valid);
+    EXPECT_TRUE(s.last->found);
+    EXPECT_EQ(s.last->mode, protocol::Mode::tracking);
+    const vision::SceneFrame truth = rig.gen.render(static_cast<std::uint64_t>(rig.n - 1));
+    EXPECT_NEAR(s.last->groove_offset_mm, truth.lateral_mm[vision::kGroove], 0.1);
+    EXPECT_NEAR(s.last->calibration_offset_mm, truth.lateral_mm[vision::kCalibration], 0.1);
+    EXPECT_EQ(s.last->sequence, 8u);
+    EXPECT_GE(s.latency_p99_ms, s.latency_p50_ms);
+    EXPECT_GT(s.latency_p50_ms, 0);
+    EXPECT_FALSE(s.stalled);
+    ASSERT_TRUE(rig.pipeline->snapshot());
+    EXPECT_EQ(rig.pipeline->snapshot()->gray.cols, 640);
+}
+
+TEST(Pipeline, AFrameOfTheWrongSizeIsAFaultNotACrash) {
+    Rig rig;
+    ASSERT_TRUE(rig.step());
+    const auto before = rig.pipeline->status();
+    rig.source.push(cv::Mat(100, 100, CV_8UC1, cv::Scalar(7)));
+    ASSERT_TRUE(Rig::wait([&] { return rig.pipeline->status().frames_rejected == 1; }, 3s));
+    const PipelineStatus s = rig.pipeline->status();
+    ASSERT_TRUE(s.last);
+    EXPECT_TRUE(s.last->fault);
+    EXPECT_FALSE(s.last->found);
+    EXPECT_FALSE(s.valid);
+    EXPECT_GT(s.last->sequence, before.last->sequence);  // a fresh "fault", not silence
+    EXPECT_NE(s.fault.find("100x100"), std::string::npos) << s.fault;
+    ASSERT_TRUE(rig.step());  // a good frame clears it
+    EXPECT_TRUE(rig.pipeline->status().fault.empty());
+    EXPECT_FALSE(rig.pipeline->status().last->fault);
+}
+
+TEST(Pipeline, AStalledEngineIsFlaggedAndTheResultIsNotValid) {
+    Rig rig(100ms);
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    ASSERT_TRUE(rig.pipeline->status().valid);
+    rig.pipeline->inject_engine_stall(600ms);
+    rig.source.push(rig.gen.render(static_cast<std::uint64_t>(rig.n++)).image);
+    ASSERT_TRUE(Rig::wait([&] { return rig.pipeline->status().stalled; }, 400ms)) << "stall not noticed";
+    const PipelineStatus s = rig.pipeline->status();
+    EXPECT_FALSE(rig.pipeline->healthy());
+    EXPECT_FALSE(s.valid);
+    ASSERT_TRUE(s.last);
+    EXPECT_TRUE(s.last->fault);  // re-published with the fault bit for the PLC
+    EXPECT_EQ(s.fault, "engine stalled");
+    // The engine comes back: healthy again, fresh results valid again.
+    ASSERT_TRUE(Rig::wait([&] { return !rig.pipeline->status().stalled; }, 2s));
+    ASSERT_TRUE(rig.step());
+    EXPECT_TRUE(rig.pipeline->healthy());
+    EXPECT_TRUE(rig.pipeline->status().valid);
+}
+
+TEST(Pipeline, ALostCameraClearsTheConnectedBitOfTheLastResult) {
+    Rig rig;
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    ASSERT_TRUE(rig.pipeline->status().valid);
+    rig.source.set_connected(false);
+    ASSERT_TRUE(Rig::wait([&] { return !rig.pipeline->status().last->camera_connected; }, 1s));
+    EXPECT_FALSE(rig.pipeline->status().valid);
+}
+
+TEST(Pipeline, PlcDisableAndSpacingCommandsReachTheEngine) {
+    Rig rig;
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    ASSERT_TRUE(rig.pipeline->status().valid);
+    rig.pipeline->on_command({protocol::CommandKind::enable, 0});
+    ASSERT_TRUE(rig.step());
+    EXPECT_FALSE(rig.pipeline->status().last->found) << "disabled: nothing to steer by";
+    EXPECT_FALSE(rig.pipeline->status().valid);
+    rig.pipeline->on_command({protocol::CommandKind::enable, 1});
+    // A new expected spacing restarts the engine with that prior: it detects again.
+    rig.pipeline->on_command({protocol::CommandKind::expected_spacing, 3480});
+    ASSERT_TRUE(rig.step());
+    EXPECT_DOUBLE_EQ(rig.pipeline->status().expected_spacing_mm, 34.8);
+    EXPECT_EQ(rig.pipeline->status().engine.frames, 1u) << "a new engine with the new prior";
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    EXPECT_TRUE(rig.pipeline->status().valid);
+    rig.pipeline->on_command({protocol::CommandKind::expected_spacing, 0});  // 0 = back to the configured one
+    ASSERT_TRUE(rig.step());
+    EXPECT_DOUBLE_EQ(rig.pipeline->status().expected_spacing_mm, rig.spec.line_spacing_mm);
+    rig.pipeline->on_command({protocol::CommandKind::force_redetect, 1});
+    ASSERT_TRUE(rig.step());
+    EXPECT_EQ(rig.pipeline->status().plc_redetects, 1u);
+    EXPECT_TRUE(rig.pipeline->status().valid) << "re-detected at once on a clean frame";
+}

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Set up and run the main job. Until the service exists: evaluate detection on
-# every dataset in ../shared/datasets (or the folders given), printing one JSON
-# summary line per dataset.
+# Set up, then evaluate the engine on every dataset in ../shared/datasets (or
+# the folders given), printing one JSON summary line per dataset.
+# MODE=track scripts/eval_samples.sh runs the tracking engine instead of detection alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh release
@@ -15,5 +15,5 @@ if ((${#datasets[@]} == 0)); then
 fi
 mkdir -p build/predictions
 for d in "${datasets[@]}"; do
-  build/bin/seamtrack eval "$d" --mode detect --predictions "build/predictions/$(basename "$d").csv"
+  build/bin/seamtrack eval "$d" --mode "${MODE:-detect}" --predictions "build/predictions/$(basename "$d").csv"
 done

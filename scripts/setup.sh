@@ -12,7 +12,8 @@ pkgs=(cmake ninja-build g++ pkg-config
   libgtest-dev libgmock-dev libbenchmark-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
   mbpoll python3-pymodbus python3-serial-asyncio prometheus
-  python3-opencv python3-numpy)
+  python3-opencv python3-numpy
+  chromium)
 
 missing=()
 for p in "${pkgs[@]}"; do

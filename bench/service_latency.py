@@ -92,17 +92,19 @@ log_level: warn
     processed = last["engine"]["frames"] - first["engine"]["frames"]
     dropped = last["camera"]["dropped"] - first["camera"]["dropped"]
     superseded = last["engine"]["superseded"] - first["engine"]["superseded"]
+    # Camera frame ids span the frames the camera sent in the window: any id not processed was lost.
+    id_span = last["frame_id"] - first["frame_id"]
     p50 = statistics.median(s["latency_ms"]["p50"] for s in samples)
     p99 = max(s["latency_ms"]["p99"] for s in samples)
     print(f"seamtrackd {a.width}x{a.height} at {a.fps:g} frames/s for {dur:.0f} s "
           f"(after {a.warmup:g} s warm-up), exit code {rc}")
-    print(f"  frames delivered {delivered} (expected ~{a.fps * dur:.0f}), processed {processed}, "
-          f"camera drops {dropped}, superseded in the hand-off {superseded}")
+    print(f"  camera sent {id_span} frames (frame-id span), delivered {delivered}, processed {processed}; "
+          f"camera drops {dropped}, superseded in the hand-off {superseded}, never processed {id_span - processed}")
     print(f"  capture -> registers latency: p50 {p50:.2f} ms (median of {len(samples)} windows), "
           f"p99 {p99:.2f} ms (worst window)")
     print(f"  engine fps {last['fps']['engine']:.2f}, camera fps {last['fps']['camera']:.2f}, "
           f"process CPU {cpu}% (of one core, over its life)")
-    print(json.dumps({"fps": a.fps, "seconds": round(dur, 1), "delivered": delivered, "processed": processed,
+    print(json.dumps({"fps": a.fps, "seconds": round(dur, 1), "id_span": id_span, "delivered": delivered, "processed": processed,
                       "camera_drops": dropped, "superseded": superseded, "p50_ms": p50, "p99_ms": p99,
                       "windows": [[s["latency_ms"]["p50"], s["latency_ms"]["p99"]] for s in samples]}))
     return 0 if rc == 0 else 1

@@ -19,9 +19,11 @@ camera:
   # Acquisition frame rate in Hz, (0, 1000]; -1 leaves the camera's value
   # (file: sources then play at their own rate). --fps sets this for cameras and files.
   frame_rate_hz: -1
-  # Sensor region of interest in sensor pixels; width and height 0 = full
-  # sensor (x, y must then be 0). When set, width x height must equal
-  # geometry.width x geometry.height (the engine sees ROI-sized frames).
+  # Sensor region of interest in sensor pixels. width and height 0 = the
+  # geometry's frame size (geometry.width x geometry.height) at the sensor's
+  # top-left corner (x, y must then be 0). When set, width x height must equal
+  # geometry.width x geometry.height (the engine is calibrated for that image).
+  # A frame of any other size is refused as a fault.
   roi: {x: 0, y: 0, width: 0, height: 0}
   # GigE stream packet size in bytes, 576..16384; 0 negotiates it automatically.
   packet_size: 0

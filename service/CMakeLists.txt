@@ -5,7 +5,7 @@ target_include_directories(seamtrack_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(seamtrack_eval PUBLIC seamtrack_vision opencv_imgcodecs nlohmann_json::nlohmann_json)
 
 add_executable(seamtrack seamtrack_main.cpp)
-target_link_libraries(seamtrack PRIVATE seamtrack_eval CLI11::CLI11)
+target_link_libraries(seamtrack PRIVATE seamtrack_eval seamtrack_daemon CLI11::CLI11)
 
 # --- seamtrackd: one static library per room, so a change recompiles one room.
 pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)

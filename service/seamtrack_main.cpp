@@ -2,6 +2,7 @@
 //   seamtrack eval DATASET [--predictions FILE] [--mode detect|track] [--threads N] ...
 //   seamtrack score DATASET PREDICTIONS [--tol PX] [--conf C]
 //   seamtrack synth OUTDIR --frames N --seed S [scene options]
+//   seamtrack simcam [--config FILE] [--fps HZ]   the simulated GigE camera alone, until SIGINT/SIGTERM
 // Exit status: 0 ok, 2 bad input (bad dataset, bad arguments), 1 other failure.
 #include <unistd.h>
 
@@ -20,6 +21,11 @@
 #include "service/eval/dataset.hpp"
 #include "service/eval/evaluator.hpp"
 #include "service/eval/synth.hpp"
+#include "service/config/service_config.hpp"
+#include "service/daemon/daemon.hpp"
+#include "service/sources/aravis_runtime.hpp"
+
+#include <csignal>
 
 namespace fs = std::filesystem;
 using namespace seamtrack;
@@ -171,6 +177,16 @@ int main(int argc, char** argv) {
     sc->add_option("--tol", sc_tol, "px (default 2 px per 768 px of width)")->check(CLI::PositiveNumber);
     sc->add_option("--conf", sc_conf, "confidence at which a result counts as asserted");
 
+    std::string sm_config;
+    double sm_fps = -1;
+    auto* sm = app.add_subcommand(
+        "simcam",
+        "Serve seamtrackd's simulated GigE camera alone, as a separate camera process on its "
+        "simulation.interface_address (for seamtrackd --camera 127.0.0.1 or any GigE Vision client); "
+        "runs until SIGINT/SIGTERM");
+    sm->add_option("--config", sm_config, "seamtrackd YAML file: its simulation and geometry sections");
+    sm->add_option("--fps", sm_fps, "frame rate (default simulation.frame_rate_hz)")->check(CLI::Range(0.1, 1000.0));
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -178,7 +194,10 @@ int main(int argc, char** argv) {
         return rc == 0 ? 0 : kExitBadInput;
     }
 
-    const char* cmd = ev->parsed() ? "seamtrack eval" : sy->parsed() ? "seamtrack synth" : "seamtrack score";
+    const char* cmd = ev->parsed()   ? "seamtrack eval"
+                      : sy->parsed() ? "seamtrack synth"
+                      : sm->parsed() ? "seamtrack simcam"
+                                     : "seamtrack score";
     try {
         if (ev->parsed()) return run_eval_cmd(ea);
         if (sc->parsed()) {
@@ -194,6 +213,43 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (sy->parsed()) return run_synth_cmd(sa);
+        if (sm->parsed()) {
+            service::ServiceConfig cfg;
+            try {
+                if (!sm_config.empty()) cfg = service::load_config_file(sm_config);
+                if (sm_fps > 0) cfg.simulation.frame_rate_hz = sm_fps;
+                service::validate(cfg);
+            } catch (const service::ConfigError& e) {
+                std::cerr << "seamtrack simcam: error: " << e.what() << "\n";
+                return kExitBadInput;
+            }
+            // Signals taken by this thread only: blocked before the camera's threads exist.
+            sigset_t stop_signals;
+            sigemptyset(&stop_signals);
+            sigaddset(&stop_signals, SIGINT);
+            sigaddset(&stop_signals, SIGTERM);
+            pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+            int rc = 0;
+            {
+                service::SimulatedCameraSource camera(service::make_simulated_camera_config(cfg));
+                try {
+                    camera.serve();
+                } catch (const std::exception& e) {
+                    std::cerr << "seamtrack simcam: cannot serve: " << e.what() << "\n";
+                    rc = kExitFailure;
+                }
+                if (rc == 0) {
+                    std::cout << "seamtrack simcam: serving " << cfg.simulation.serial << " on "
+                              << cfg.simulation.interface_address << " (" << cfg.geometry.width << "x"
+                              << cfg.geometry.height << " at " << cfg.simulation.frame_rate_hz << " fps)" << std::endl;
+                    int sig = 0;
+                    sigwait(&stop_signals, &sig);
+                    camera.stop();
+                }
+            }
+            service::aravis_shutdown_at_exit();
+            return rc;
+        }
         return kExitBadInput;
     } catch (const eval::DatasetError& e) {
         std::cerr << cmd << ": error: " << e.what() << "\n";

@@ -9,7 +9,13 @@ function(seamtrack_test_binary name label)
   target_compile_definitions(${name} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+  if(label STREQUAL "integration")
+    # Integration tests share fixed loopback resources (a GigE camera's GVCP port
+    # 3956 on 127.0.0.1, real or simulated): one at a time, even under ctest -j.
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} RESOURCE_LOCK loopback_gige DISCOVERY_TIMEOUT 60)
+  else()
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 seamtrack_test_binary(unit_tests unit seamtrack_daemon)

@@ -113,10 +113,10 @@ void validate_with_origins(const ServiceConfig& cfg, const FlagOrigins& flags) {
     k.int_range(c.roi_height, 0, 8192, "camera.roi.height");
     if ((c.roi_width == 0) != (c.roi_height == 0)) {
         k.fail(c.roi_width == 0 ? "camera.roi.width" : "camera.roi.height",
-               "roi.width and roi.height are both 0 (full sensor) or both > 0", std::to_string(0));
+               "roi.width and roi.height are both 0 (the geometry's size) or both > 0", std::to_string(0));
     }
     if (c.roi_width == 0 && (c.roi_x != 0 || c.roi_y != 0)) {
-        k.fail(c.roi_x != 0 ? "camera.roi.x" : "camera.roi.y", "must be 0 when the ROI is the full sensor (width 0)",
+        k.fail(c.roi_x != 0 ? "camera.roi.x" : "camera.roi.y", "must be 0 when the ROI is the geometry's size (width 0)",
                std::to_string(c.roi_x != 0 ? c.roi_x : c.roi_y));
     }
     if (c.roi_width > 0) {

@@ -43,7 +43,7 @@ struct CameraConfig {
     double exposure_us = -1;          // <0: leave the camera's value
     double gain = -1;                 // <0: leave the camera's value
     double frame_rate_hz = -1;        // <0: leave the camera's value (sim / files: their own default)
-    int roi_x = 0, roi_y = 0, roi_width = 0, roi_height = 0;  // width/height 0: full sensor
+    int roi_x = 0, roi_y = 0, roi_width = 0, roi_height = 0;  // width/height 0: the geometry's size
     int packet_size = 0;              // 0: negotiate (Aravis auto packet size)
     int buffers = 8;                  // Aravis stream buffers
     std::chrono::milliseconds frame_timeout{500};   // no frame for this long while streaming = lost

@@ -1,10 +1,12 @@
 #include "service/daemon/daemon.hpp"
 
 #include <cmath>
+#include <filesystem>
 
 #include <spdlog/spdlog.h>
 
 #include "service/daemon/metrics.hpp"
+#include "service/eval/dataset.hpp"
 #include "service/daemon/snapshot_render.hpp"
 #include "service/daemon/status_json.hpp"
 #include "service/http/http_server.hpp"
@@ -16,7 +18,9 @@ namespace seamtrack::service {
 
 namespace {
 
-GigECameraConfig gige_config(const CameraConfig& c) {
+// ROI width/height 0 in the configuration: the geometry's frame size (the
+// engine is calibrated for exactly that image), at the configured offset.
+GigECameraConfig gige_config(const CameraConfig& c, const vision::CameraGeometry& geometry) {
     GigECameraConfig g;
     g.address = c.address;
     g.pixel_format = c.pixel_format;
@@ -25,8 +29,8 @@ GigECameraConfig gige_config(const CameraConfig& c) {
     g.frame_rate_hz = c.frame_rate_hz;
     g.roi_x = c.roi_x;
     g.roi_y = c.roi_y;
-    g.roi_width = c.roi_width;
-    g.roi_height = c.roi_height;
+    g.roi_width = c.roi_width > 0 ? c.roi_width : geometry.width;
+    g.roi_height = c.roi_height > 0 ? c.roi_height : geometry.height;
     g.packet_size = c.packet_size;
     g.buffers = c.buffers;
     g.frame_timeout = c.frame_timeout;
@@ -47,7 +51,7 @@ const char* kind_name(CameraKind k) {
 
 std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg) {
     switch (cfg.camera.kind) {
-        case CameraKind::kGigE: return std::make_unique<GigECameraSource>(gige_config(cfg.camera));
+        case CameraKind::kGigE: return std::make_unique<GigECameraSource>(gige_config(cfg.camera, cfg.geometry));
         case CameraKind::kFiles: {
             FileSourceConfig f;
             f.path = cfg.camera.path;
@@ -57,6 +61,10 @@ std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg) {
         }
         case CameraKind::kSimulated: break;
     }
+    return std::make_unique<SimulatedCameraSource>(make_simulated_camera_config(cfg));
+}
+
+SimulatedCameraConfig make_simulated_camera_config(const ServiceConfig& cfg) {
     const SimulationConfig& s = cfg.simulation;
     SimulatedCameraConfig sim;
     sim.scene.camera = cfg.geometry;
@@ -76,10 +84,10 @@ std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg) {
     sim.wobble_mm = s.wobble_mm;
     sim.interface_address = s.interface_address;
     sim.serial = s.serial;
-    sim.camera = gige_config(cfg.camera);
+    sim.camera = gige_config(cfg.camera, cfg.geometry);
     sim.camera.address = s.interface_address;
     sim.camera.frame_rate_hz = sim.frame_rate_hz;
-    return std::make_unique<SimulatedCameraSource>(sim);
+    return sim;
 }
 
 PipelineConfig make_pipeline_config(const ServiceConfig& cfg) {
@@ -99,9 +107,26 @@ Daemon::Daemon(ServiceConfig cfg, std::string version) : cfg_(std::move(cfg)), v
 
 Daemon::~Daemon() { stop(); }
 
+void adopt_dataset_geometry(ServiceConfig& cfg) {
+    if (cfg.camera.kind != CameraKind::kFiles) return;
+    const std::filesystem::path meta = std::filesystem::path(cfg.camera.path) / "meta.json";
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(meta, ec)) return;
+    // A dataset folder says how it was taken: its camera, frame size, spacing and torch row win.
+    const eval::DatasetMeta m = eval::load_meta(cfg.camera.path);  // throws DatasetError naming the file
+    cfg.geometry = m.camera;
+    if (m.line_spacing_mm > 0) cfg.engine.expected_spacing_mm = m.line_spacing_mm;
+    cfg.engine.torch_row = m.ref_row;
+    if (m.travel_mm_per_frame > 0) cfg.engine.travel_mm_per_frame = m.travel_mm_per_frame;
+    spdlog::info("dataset {}: geometry {}x{} f={} px, pitch {} deg, spacing {} mm, torch row {} (from meta.json)",
+                 m.name, m.width, m.height, m.camera.focal_px, m.camera.pitch_deg, cfg.engine.expected_spacing_mm,
+                 m.ref_row);
+}
+
 void Daemon::start() {
     if (running_) return;
     started_ = std::chrono::steady_clock::now();
+    adopt_dataset_geometry(cfg_);
     source_ = make_frame_source(cfg_);
 
     protocol::ServerConfig mc;

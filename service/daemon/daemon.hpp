@@ -11,6 +11,7 @@
 
 #include "service/config/service_config.hpp"
 #include "service/daemon/pipeline.hpp"
+#include "service/sources/simulated_camera.hpp"
 
 namespace seamtrack::service {
 
@@ -21,6 +22,11 @@ class Metrics;
 
 // The source named by cfg.camera (sim, GigE, files). Throws ConfigError/runtime_error.
 std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg);
+// The simulated camera's settings (scene from `simulation` and `geometry`).
+SimulatedCameraConfig make_simulated_camera_config(const ServiceConfig& cfg);
+// A file source that is a dataset folder brings its geometry, spacing and torch
+// row (meta.json); they replace the configured ones. Throws on a bad meta.json.
+void adopt_dataset_geometry(ServiceConfig& cfg);
 // The engine's settings from the configuration.
 PipelineConfig make_pipeline_config(const ServiceConfig& cfg);
 

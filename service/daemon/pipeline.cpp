@@ -348,6 +348,7 @@ PipelineStatus Pipeline::status() const {
         s.age_ms = ms_between(s.last->capture_time, now);
         s.valid = result_valid(*s.last, now);
     }
+    if (!s.last || s.age_ms > 1000) s.engine_fps = 0;  // no recent frame: no rate, not the last one seen
     if (!lat.empty()) {
         s.latency_last_ms = lat.back();
         s.latency_p50_ms = quantile(lat, 0.5);

@@ -71,11 +71,8 @@ int SimulatedCameraSource::ring_index(std::uint64_t camera_frame_id) const {
     return fake_->ring_of_id[camera_frame_id & 0xFFFF].load(std::memory_order_relaxed) - 1;
 }
 
-void SimulatedCameraSource::start(Sink sink) {
-    {
-        std::lock_guard lk(client_mu_);
-        if (client_) throw std::runtime_error("simulated camera: already started");
-    }
+void SimulatedCameraSource::serve() {
+    if (gv_fake_ != nullptr) throw std::runtime_error("simulated camera: already serving");
     const int W = cfg_.scene.camera.width, H = cfg_.scene.camera.height;
     if (W <= 0 || H <= 0 || W > 8192 || H > 8192)
         throw std::runtime_error("simulated camera: bad scene size " + std::to_string(W) + "x" + std::to_string(H));
@@ -134,6 +131,26 @@ void SimulatedCameraSource::start(Sink sink) {
     arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
                                    static_cast<guint32>(std::lround(1e6 / cfg_.frame_rate_hz)));
     arv_fake_camera_set_fill_pattern(fc, fill_pattern, fake_.get());
+    spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}", cfg_.serial, cfg_.interface_address, W, H,
+                 cfg_.frame_rate_hz, cfg_.ring_frames);
+}
+
+void SimulatedCameraSource::stop_camera() {
+    if (gv_fake_ != nullptr) {
+        auto* gv = static_cast<ArvGvFakeCamera*>(gv_fake_);
+        g_object_unref(gv);  // joins the fake camera's thread: no fill callback after this
+        gv_fake_ = nullptr;
+        aravis_runtime_release();
+    }
+}
+
+void SimulatedCameraSource::start(Sink sink) {
+    {
+        std::lock_guard lk(client_mu_);
+        if (client_) throw std::runtime_error("simulated camera: already started");
+    }
+    serve();
+    const int W = cfg_.scene.camera.width, H = cfg_.scene.camera.height;
 
     // 3. The client, through the normal Aravis path.
     GigECameraConfig cc = cfg_.camera;
@@ -151,19 +168,13 @@ void SimulatedCameraSource::start(Sink sink) {
     try {
         client->start(std::move(sink));
     } catch (...) {
-        arv_fake_camera_set_fill_pattern(fc, nullptr, nullptr);
-        g_object_unref(gv);
-        gv_fake_ = nullptr;
-        fake_.reset();
-        aravis_runtime_release();
+        stop_camera();
         throw;
     }
     {
         std::lock_guard lk(client_mu_);
         client_ = std::move(client);
     }
-    spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}", cfg_.serial, cfg_.interface_address, W, H,
-                 cfg_.frame_rate_hz, cfg_.ring_frames);
 }
 
 void SimulatedCameraSource::stop() {
@@ -174,12 +185,7 @@ void SimulatedCameraSource::stop() {
         client_.reset();
     }
     if (client) client->stop();
-    if (gv_fake_ != nullptr) {
-        auto* gv = static_cast<ArvGvFakeCamera*>(gv_fake_);
-        g_object_unref(gv);  // joins the fake camera's thread: no fill callback after this
-        gv_fake_ = nullptr;
-        aravis_runtime_release();
-    }
+    stop_camera();
     // fake_ (the id -> ring map) stays valid for ring_index() until the next start().
 }
 

@@ -62,6 +62,10 @@ public:
     // bad config or when the fake camera cannot be served.
     void start(Sink sink) override;
     void stop() override;
+    // Only the camera: renders the ring and serves the fake GigE camera on
+    // interface_address, with no client in this process (for GigE clients in
+    // other processes: `seamtrack simcam`). stop() ends it. Throws like start().
+    void serve();
     SourceStats stats() const override;
 
     // The spec ring frame `ring_index` is rendered from.
@@ -82,6 +86,8 @@ public:
     struct FakeState;  // shared with the fake camera's fill callback
 
 private:
+    void stop_camera();
+
     SimulatedCameraConfig cfg_;
     std::vector<vision::SceneFrame> ring_;
     std::unique_ptr<FakeState> fake_;

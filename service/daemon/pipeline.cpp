@@ -246,13 +246,6 @@ void Pipeline::supervisor_loop() {
         const Clock::time_point now = Clock::now();
         const std::int64_t busy = busy_since_ns_;
         const bool stalled = busy != 0 && to_ns(now) - busy > std::chrono::nanoseconds(cfg_.stall_limit).count();
-        if (stalled != stalled_.exchange(stalled)) {
-            if (stalled)
-                spdlog::error("engine: stalled for more than {} ms on one frame; results flagged as fault",
-                              cfg_.stall_limit.count());
-            else
-                spdlog::info("engine: running again");
-        }
         SourceStats cam = source_.stats();
         if (cam.connected != camera_was_connected) {
             if (cam.connected)
@@ -268,6 +261,15 @@ void Pipeline::supervisor_loop() {
             // A flow that stopped must not leave the last result looking healthy: re-publish it
             // with the fault / camera bits the PLC should see (it is stale by then anyway).
             std::lock_guard lock(view_mutex_);
+            // The stall flag and the fault bit of the last result change together (one lock),
+            // so nobody sees "stalled" with a result that still looks valid.
+            if (stalled != stalled_.exchange(stalled)) {
+                if (stalled)
+                    spdlog::error("engine: stalled for more than {} ms on one frame; results flagged as fault",
+                                  cfg_.stall_limit.count());
+                else
+                    spdlog::info("engine: running again");
+            }
             if (last_) {
                 bool changed = false;
                 if (stalled && !last_->fault) {
@@ -334,11 +336,11 @@ PipelineStatus Pipeline::status() const {
         s.camera = camera_stats_;
         s.frames_rejected = frames_rejected_;
         s.fault = fault_;
+        s.stalled = stalled_;  // under the lock that also sets the fault bit of last_
         lat.assign(latencies_ms_.begin(), latencies_ms_.end());
         s.history.assign(history_.begin(), history_.end());
     }
     s.enabled = enabled_;
-    s.stalled = stalled_;
     s.plc_redetects = plc_redetects_;
     s.expected_spacing_mm = spacing_now_mm_;
     if (s.stalled) s.fault = "engine stalled";
@@ -346,7 +348,7 @@ PipelineStatus Pipeline::status() const {
     s.frames_superseded = slot_.superseded();
     if (s.last) {
         s.age_ms = ms_between(s.last->capture_time, now);
-        s.valid = result_valid(*s.last, now);
+        s.valid = result_valid(*s.last, now) && !s.stalled;
     }
     if (!s.last || s.age_ms > 1000) s.engine_fps = 0;  // no recent frame: no rate, not the last one seen
     if (!lat.empty()) {

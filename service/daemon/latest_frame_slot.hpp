@@ -1,11 +1,15 @@
-// The hand-off between the acquisition thread and the engine thread: one slot
-// holding the newest frame. A slow engine never backs up the camera; a frame
-// the engine had no time for is replaced by a newer one and counted.
+// The hand-off between the acquisition thread and the engine thread. A slow
+// engine never backs up the camera: while the engine is busy, a new frame
+// replaces the one waiting (counted as superseded), so the engine always gets
+// the newest. Only when the engine is idle but has not yet woken up to take
+// the waiting frame (two frames arriving back to back) is the newer frame kept
+// behind it, so a burst does not cost a frame; never more than two wait.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <mutex>
 #include <optional>
 
@@ -15,25 +19,31 @@ namespace seamtrack::service {
 
 class LatestFrameSlot {
 public:
-    // Returns true when an unconsumed frame was replaced (superseded).
-    bool put(Frame&& f) {
-        bool replaced;
+    // engine_idle: the consumer is not processing a frame right now.
+    // Returns true when a waiting frame was dropped (superseded).
+    bool put(Frame&& f, bool engine_idle = false) {
+        bool dropped = false;
         {
             std::lock_guard lock(mutex_);
-            replaced = frame_.has_value();
-            if (replaced) ++superseded_;
-            frame_ = std::move(f);
+            if (!frames_.empty() && !(engine_idle && frames_.size() == 1)) {
+                frames_.pop_front();
+                if (!engine_idle) frames_.clear();
+                ++superseded_;
+                dropped = true;
+            }
+            frames_.push_back(std::move(f));
         }
         cv_.notify_one();
-        return replaced;
+        return dropped;
     }
-    // The newest frame, waiting at most `timeout`; nullopt on timeout or after close().
+    // The oldest waiting frame (normally the only one), waiting at most `timeout`;
+    // nullopt on timeout or after close().
     std::optional<Frame> take(std::chrono::milliseconds timeout) {
         std::unique_lock lock(mutex_);
-        cv_.wait_for(lock, timeout, [&] { return frame_.has_value() || closed_; });
-        if (closed_ || !frame_) return std::nullopt;
-        std::optional<Frame> out = std::move(frame_);
-        frame_.reset();
+        cv_.wait_for(lock, timeout, [&] { return !frames_.empty() || closed_; });
+        if (closed_ || frames_.empty()) return std::nullopt;
+        std::optional<Frame> out = std::move(frames_.front());
+        frames_.pop_front();
         return out;
     }
     void close() {
@@ -46,7 +56,7 @@ public:
     void reopen() {
         std::lock_guard lock(mutex_);
         closed_ = false;
-        frame_.reset();
+        frames_.clear();
     }
     std::uint64_t superseded() const {
         std::lock_guard lock(mutex_);
@@ -56,7 +66,7 @@ public:
 private:
     mutable std::mutex mutex_;
     std::condition_variable cv_;
-    std::optional<Frame> frame_;
+    std::deque<Frame> frames_;  // at most 2, and 2 only while the engine is idle
     std::uint64_t superseded_ = 0;
     bool closed_ = false;
 };

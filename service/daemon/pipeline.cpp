@@ -78,7 +78,13 @@ void Pipeline::start() {
     engine_thread_ = std::thread([this] { engine_loop(); });
     supervisor_thread_ = std::thread([this] { supervisor_loop(); });
     try {
-        source_.start([this](Frame&& f) { slot_.put(std::move(f)); });
+        source_.start([this](Frame&& f) {
+            const std::uint64_t id = f.camera_frame_id;
+            const std::int64_t busy = busy_since_ns_;
+            if (slot_.put(std::move(f), busy == 0))
+                spdlog::debug("hand-off: frame {} replaced an unprocessed one (engine busy for {:.1f} ms)", id,
+                              busy ? (to_ns(Clock::now()) - busy) / 1e6 : 0.0);
+        });
     } catch (...) {
         stop_ = true;
         slot_.close();

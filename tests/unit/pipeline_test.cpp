@@ -131,6 +131,28 @@ TEST(LatestFrameSlot, KeepsOnlyTheNewestAndCountsTheRest) {
     EXPECT_FALSE(slot.take(1000ms));  // closed: returns at once
 }
 
+TEST(LatestFrameSlot, ABurstWhileTheEngineIsIdleCostsNoFrameButNeverQueuesMoreThanTwo) {
+    LatestFrameSlot slot;
+    auto frame = [](std::uint64_t i) {
+        Frame f;
+        f.sequence = i;
+        return f;
+    };
+    EXPECT_FALSE(slot.put(frame(1), true));
+    EXPECT_FALSE(slot.put(frame(2), true));  // engine idle, not yet awake: kept behind frame 1
+    EXPECT_EQ(slot.take(10ms)->sequence, 1u);
+    EXPECT_EQ(slot.take(10ms)->sequence, 2u);
+    EXPECT_EQ(slot.superseded(), 0u);
+    slot.put(frame(3), true);
+    slot.put(frame(4), true);
+    EXPECT_TRUE(slot.put(frame(5), true));  // a third: the oldest goes
+    EXPECT_EQ(slot.take(10ms)->sequence, 4u);
+    EXPECT_TRUE(slot.put(frame(6), false));  // engine busy: only the newest stays
+    EXPECT_EQ(slot.take(10ms)->sequence, 6u);
+    EXPECT_FALSE(slot.take(10ms));
+    EXPECT_EQ(slot.superseded(), 2u);
+}
+
 TEST(Pipeline, PublishesTrackedResultsAgainstTheTruth) {
     Rig rig;
     for (int i = 0; i < 8; ++i) ASSERT_TRUE(rig.step());

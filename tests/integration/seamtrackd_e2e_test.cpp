@@ -55,6 +55,7 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         << "no valid result; status " << (r ? (*r)[0] : -1) << "\n" << d.proc.log();
     std::uint32_t first_seq = u32(*r, reg::sequence), last_seq = first_seq;
     int valid_reads = 0;
+    double worst_groove_um = 0, worst_cal_um = 0;
     for (int i = 0; i < 20; ++i) {
         std::this_thread::sleep_for(50ms);
         r = plc.read_all();
@@ -65,6 +66,8 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         if (!(st & sb::valid)) continue;
         ++valid_reads;
         EXPECT_TRUE(st & sb::tracking) << "status " << st;
+        worst_groove_um = std::max(worst_groove_um, std::abs(i32(*r, reg::groove_offset_um) - kGrooveTruthUm));
+        worst_cal_um = std::max(worst_cal_um, std::abs(i32(*r, reg::calibration_offset_um) - kCalibrationTruthUm));
         EXPECT_NEAR(i32(*r, reg::groove_offset_um), kGrooveTruthUm, kToleranceUm);
         EXPECT_NEAR(i32(*r, reg::calibration_offset_um), kCalibrationTruthUm, kToleranceUm);
         EXPECT_NEAR(i32(*r, reg::spacing_um), 35000, 2 * kToleranceUm);
@@ -74,6 +77,8 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         last_seq = u32(*r, reg::sequence);
     }
     EXPECT_GE(valid_reads, 18);
+    std::printf("[ measured ] %d valid reads of 20; worst error vs truth: groove %.0f um, calibration %.0f um\n",
+                valid_reads, worst_groove_um, worst_cal_um);
     EXPECT_GT(last_seq, first_seq) << "the sequence must advance with every new frame";
 
     // PLC commands reach the service: heartbeat echoed, a re-detect request honoured.

@@ -11,6 +11,7 @@ namespace seamtrack::service {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
 
 std::int64_t to_ns(Clock::time_point t) {
     return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
@@ -226,15 +227,13 @@ void Pipeline::process(Frame& f) {
         snapshot_ = std::move(snap);
         latencies_ms_.push_back(latency_s * 1000.0);
         if (latencies_ms_.size() > cfg_.latency_window) latencies_ms_.pop_front();
-        if (frames_processed_ > 0) {
-            // Rate of processed frames from their capture times (EMA over ~20 frames).
-            const double dt = std::chrono::duration<double>(f.capture_time - prev_processed_capture_).count();
-            if (dt > 0) {
-                interval_ema_s_ = interval_ema_s_ > 0 ? 0.95 * interval_ema_s_ + 0.05 * dt : dt;
-                engine_fps_ = 1.0 / interval_ema_s_;
-            }
-        }
-        prev_processed_capture_ = f.capture_time;
+        // Rate of processed frames over the last second of capture times; unknown (0) until
+        // half a second is covered, so a burst at start is not reported as a high rate.
+        recent_captures_.push_back(f.capture_time);
+        while (recent_captures_.size() > 2 && recent_captures_.back() - recent_captures_.front() > 1s)
+            recent_captures_.pop_front();
+        const double span = std::chrono::duration<double>(recent_captures_.back() - recent_captures_.front()).count();
+        engine_fps_ = span >= 0.5 ? (recent_captures_.size() - 1) / span : 0.0;
         ++frames_processed_;
         engine_stats_ = stats;
         fault_.clear();

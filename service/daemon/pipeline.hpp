@@ -117,8 +117,7 @@ private:
     double engine_spacing_mm_ = 0;
     std::uint32_t seen_redetect_ = 0, seen_reset_ = 0;
     std::optional<std::chrono::steady_clock::time_point> prev_capture_;
-    std::chrono::steady_clock::time_point prev_processed_capture_{};
-    double interval_ema_s_ = 0;
+    std::deque<std::chrono::steady_clock::time_point> recent_captures_;  // last second, for engine_fps_
     std::uint64_t sequence_ = 0;
     vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
 

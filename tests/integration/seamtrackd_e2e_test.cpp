@@ -56,6 +56,7 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
     std::uint32_t first_seq = u32(*r, reg::sequence), last_seq = first_seq;
     int valid_reads = 0;
     double worst_groove_um = 0, worst_cal_um = 0;
+    int last_fps_x100 = 0;
     for (int i = 0; i < 20; ++i) {
         std::this_thread::sleep_for(50ms);
         r = plc.read_all();
@@ -73,13 +74,14 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         EXPECT_NEAR(i32(*r, reg::spacing_um), 35000, 2 * kToleranceUm);
         EXPECT_GE((*r)[reg::confidence_groove], 5000);
         EXPECT_LT((*r)[reg::age_ms], 200);
-        // A rate is reported and is not above the camera's 30 frames/s (how close to 30 it gets
-        // depends on the machine and the build, e.g. TSan: not asserted here).
-        EXPECT_GT((*r)[reg::fps_x100], 0);
-        EXPECT_LT((*r)[reg::fps_x100], 4000);
+        // The rate is never above the camera's 30 frames/s (how close to 30 it gets depends
+        // on the machine and the build, e.g. TSan: not asserted).
+        EXPECT_LT((*r)[reg::fps_x100], 3300);
+        last_fps_x100 = (*r)[reg::fps_x100];
         last_seq = u32(*r, reg::sequence);
     }
     EXPECT_GE(valid_reads, 18);
+    EXPECT_GT(last_fps_x100, 0) << "after a second of frames a rate must be reported";
     std::printf("[ measured ] %d valid reads of 20; worst error vs truth: groove %.0f um, calibration %.0f um\n",
                 valid_reads, worst_groove_um, worst_cal_um);
     EXPECT_GT(last_seq, first_seq) << "the sequence must advance with every new frame";

@@ -135,8 +135,7 @@ void FileSource::start(Sink sink) {
         stats_.state = SourceState::kStreaming;
         stats_.connected = true;
         stats_.description = desc;
-        rate_window_start_ = std::chrono::steady_clock::now();
-        rate_window_frames_ = 0;
+        rate_.reset(std::chrono::steady_clock::now());
     }
     thread_ = std::thread([this] { run(); });
 }
@@ -253,13 +252,7 @@ void FileSource::run() {
                 std::lock_guard lk(mu_);
                 ++stats_.frames_delivered;
                 last_frame_time_ = now;
-                ++rate_window_frames_;
-                if (now - rate_window_start_ >= std::chrono::seconds(1)) {
-                    stats_.frame_rate_hz = static_cast<double>(rate_window_frames_) /
-                                           std::chrono::duration<double>(now - rate_window_start_).count();
-                    rate_window_start_ = now;
-                    rate_window_frames_ = 0;
-                }
+                if (const auto hz = rate_.tick(now)) stats_.frame_rate_hz = *hz;
             }
             if (sink_) sink_(std::move(f));
         }

@@ -26,6 +26,7 @@
 
 #include "service/eval/dataset.hpp"
 #include "service/sources/frame_source.hpp"
+#include "service/sources/rate_meter.hpp"
 
 namespace cv {
 class VideoCapture;
@@ -80,8 +81,7 @@ private:
     mutable std::mutex mu_;
     SourceStats stats_;
     std::chrono::steady_clock::time_point last_frame_time_{};
-    std::chrono::steady_clock::time_point rate_window_start_{};
-    std::uint64_t rate_window_frames_ = 0;
+    RateMeter rate_;
 };
 
 }  // namespace seamtrack::service

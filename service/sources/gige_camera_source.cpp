@@ -306,8 +306,7 @@ void GigECameraSource::run() {
             stats_.description = s.description;
             stats_.state = SourceState::kStreaming;
             stats_.connected = true;
-            rate_window_start_ = std::chrono::steady_clock::now();
-            rate_window_frames_ = 0;
+            rate_.reset(std::chrono::steady_clock::now());
         }
         ever_streamed_ = true;
         spdlog::info("GigE {}: streaming, {}", cfg_.address, s.description);
@@ -649,13 +648,7 @@ void GigECameraSource::handle_buffer(Session& s, void* buffer) {
         ++stats_.frames_delivered;
         stats_.missing_frames += idr.missing;
         last_frame_time_ = steady_now;
-        ++rate_window_frames_;
-        const auto span = steady_now - rate_window_start_;
-        if (span >= std::chrono::seconds(1)) {
-            stats_.frame_rate_hz = static_cast<double>(rate_window_frames_) / std::chrono::duration<double>(span).count();
-            rate_window_start_ = steady_now;
-            rate_window_frames_ = 0;
-        }
+        if (const auto hz = rate_.tick(steady_now)) stats_.frame_rate_hz = *hz;
     }
     if (sink_ && !stop_requested_) sink_(std::move(f));
 }

@@ -30,6 +30,7 @@
 #include <condition_variable>
 
 #include "service/sources/frame_source.hpp"
+#include "service/sources/rate_meter.hpp"
 
 namespace seamtrack::service {
 
@@ -130,8 +131,7 @@ private:
     std::uint64_t arv_completed_base_ = 0, arv_failures_base_ = 0, arv_underruns_base_ = 0;
     std::uint64_t arv_failures_now_ = 0;
     SteadyTime last_frame_time_{};
-    SteadyTime rate_window_start_{};
-    std::uint64_t rate_window_frames_ = 0;
+    RateMeter rate_;
     bool running_ = false;
 
     // Grab-thread only.

@@ -132,5 +132,19 @@ http:
   # JPEG quality of /snapshot.jpg, 1..100.
   snapshot_quality: 80
 
+# Snapshots to disk for later diagnosis: the frame whose result turned from
+# valid to not valid, and optionally one every `every_ms`. JPEG files named
+# seamtrack-<UTC time>-seq<sequence>-<invalid|periodic>.jpg, the newest `keep`
+# kept. A failed write (disk full, folder unwritable) is counted
+# (seamtrack_recording_ok 0) and logged; the service goes on without it.
+# These keys, log_level and http.snapshot_quality change on SIGHUP
+# (systemctl reload); every other key needs a restart.
+recording:
+  dir: ""                # "" = off; under systemd: /var/lib/seamtrack/snapshots
+  on_invalid: true
+  every_ms: 0            # 0 = not periodic; else 100..86400000
+  min_interval_ms: 1000  # at most one on_invalid file per this long
+  keep: 200              # 1..100000
+
 # Log level: trace, debug, info, warn, error, critical or off.
 log_level: info

@@ -2,7 +2,8 @@
 // camera, the engine, the Modbus server and the HTTP server, then waits for
 // SIGINT/SIGTERM and shuts everything down cleanly (exit 0). A bad
 // configuration or a port in use ends it at once with exit code 2 and one line
-// naming the problem.
+// naming the problem. SIGHUP re-reads the configuration: an invalid one is
+// refused (logged, counted, shown in /status) and the service runs on as it was.
 #include <csignal>
 #include <cstdio>
 #include <ctime>
@@ -38,8 +39,11 @@ int main(int argc, char** argv) {
     sigemptyset(&stop_signals);
     sigaddset(&stop_signals, SIGINT);
     sigaddset(&stop_signals, SIGTERM);
+    sigaddset(&stop_signals, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
     std::signal(SIGPIPE, SIG_IGN);
+    // A file-size limit (RLIMIT_FSIZE) must fail the write (EFBIG), not kill the service.
+    std::signal(SIGXFSZ, SIG_IGN);
 
     std::optional<ServiceConfig> parsed;
     try {
@@ -85,6 +89,13 @@ int main(int argc, char** argv) {
             if (sig == SIGINT || sig == SIGTERM) {
                 spdlog::info("{} received: stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
                 break;
+            }
+            if (sig == SIGHUP) {
+                spdlog::info("SIGHUP received: reloading the configuration");
+                daemon.reload([&] {
+                    CommandLine cl = interpret_command_line(argc, argv, SEAMTRACK_VERSION);
+                    return std::move(cl.config);
+                });
             }
             if (daemon.healthy()) systemd.watchdog();
         }

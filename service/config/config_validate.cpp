@@ -226,6 +226,13 @@ void validate_with_origins(const ServiceConfig& cfg, const FlagOrigins& flags) {
                quoted(to_string(h.listen)));
     }
 
+    // recording
+    const RecordingConfig& rc = cfg.recording;
+    k.require(rc.every.count() == 0 || (rc.every.count() >= 100 && rc.every.count() <= 86400000), "recording.every_ms",
+              "must be 0 (off) or in [100, 86400000]", static_cast<double>(rc.every.count()));
+    k.ms_range(rc.min_interval, 0, 3600000, "recording.min_interval_ms");
+    k.count_range(rc.keep, 1, 100000, "recording.keep");
+
     // log_level: spdlog's names (spdlog::level::from_str accepts each of these).
     static constexpr std::array<const char*, 9> kLevels{"trace", "debug", "info",     "warn", "warning",
                                                         "error", "err",   "critical", "off"};

@@ -335,6 +335,7 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
                                ga.width == gb.width && ga.height == gb.height;
     return same_geometry && a.config_file == b.config_file && a.camera == b.camera &&
            a.simulation == b.simulation && a.engine == b.engine && a.modbus == b.modbus && a.http == b.http &&
+           a.recording == b.recording &&
            a.log_level == b.log_level;
 }
 
@@ -491,6 +492,16 @@ ServiceConfig parse_config_yaml(const std::string& text, const std::string& orig
             s.read("snapshot_quality", h.snapshot_quality);
             s.finish();
         }
+        {
+            Section s = top.section("recording");
+            auto& rc = cfg.recording;
+            s.read("dir", rc.dir);
+            s.read("on_invalid", rc.on_invalid);
+            s.read_ms("every_ms", rc.every);
+            s.read_ms("min_interval_ms", rc.min_interval);
+            s.read("keep", rc.keep, "1..100000");
+            s.finish();
+        }
         top.read("log_level", cfg.log_level);
         top.finish();
     } catch (const YAML::Exception& e) {  // should not happen: every access is checked
@@ -581,6 +592,13 @@ std::string to_yaml(const ServiceConfig& cfg) {
       << "  request_timeout_ms: " << ms(h.request_timeout) << "\n"
       << "  max_request_bytes: " << h.max_request_bytes << "\n"
       << "  snapshot_quality: " << h.snapshot_quality << "\n";
+    const auto& rc = cfg.recording;
+    o << "recording:\n"
+      << "  dir: " << quoted(rc.dir) << "\n"
+      << "  on_invalid: " << (rc.on_invalid ? "true" : "false") << "\n"
+      << "  every_ms: " << ms(rc.every) << "\n"
+      << "  min_interval_ms: " << ms(rc.min_interval) << "\n"
+      << "  keep: " << rc.keep << "\n";
     o << "log_level: " << quoted(cfg.log_level) << "\n";
     return o.str();
 }

@@ -100,6 +100,18 @@ struct HttpConfig {
     bool operator==(const HttpConfig&) const = default;
 };
 
+// recording: JPEG snapshots written to disk for later diagnosis (off while dir
+// is ""). A write that fails (disk full, unwritable dir) is counted and logged;
+// it never stops or slows the engine.
+struct RecordingConfig {
+    std::string dir;                                 // "" = off
+    bool on_invalid = true;                          // the frame whose result turned valid -> not valid
+    std::chrono::milliseconds every{0};              // also one every this long (0 = not periodic)
+    std::chrono::milliseconds min_interval{1000};    // at most one on_invalid file per this long
+    std::size_t keep = 200;                          // newest files kept in dir; older ones are deleted
+    bool operator==(const RecordingConfig&) const = default;
+};
+
 struct ServiceConfig {
     std::string config_file;            // "" = defaults only
     CameraConfig camera;
@@ -108,6 +120,7 @@ struct ServiceConfig {
     EngineConfig engine;
     ModbusConfig modbus;
     HttpConfig http;
+    RecordingConfig recording;
     std::string log_level = "info";     // trace debug info warn error critical off
 };
 // Every setting equal, config_file included (geometry compared field by field).

@@ -2,11 +2,14 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
+#include <sstream>
 
 #include <spdlog/spdlog.h>
 
 #include "service/daemon/metrics.hpp"
 #include "service/eval/dataset.hpp"
+#include "service/daemon/snapshot_recorder.hpp"
 #include "service/daemon/snapshot_render.hpp"
 #include "service/daemon/status_json.hpp"
 #include "service/http/http_server.hpp"
@@ -45,6 +48,30 @@ const char* kind_name(CameraKind k) {
         case CameraKind::kFiles: return "file";
         default: return "sim";
     }
+}
+
+// "section.key" -> value, from to_yaml() (two-level, one key per line).
+std::map<std::string, std::string> flat_settings(const ServiceConfig& cfg) {
+    std::map<std::string, std::string> out;
+    std::istringstream in(to_yaml(cfg));
+    std::string line, section;
+    while (std::getline(in, line)) {
+        const auto colon = line.find(':');
+        if (colon == std::string::npos) continue;
+        const bool nested = line.rfind("  ", 0) == 0;
+        std::string key = line.substr(nested ? 2 : 0, colon - (nested ? 2 : 0));
+        std::string value = line.substr(colon + 1);
+        if (!nested && value.empty()) {
+            section = key;
+            continue;
+        }
+        out[nested ? section + "." + key : key] = value;
+    }
+    return out;
+}
+
+bool reloadable(const std::string& key) {
+    return key == "log_level" || key == "http.snapshot_quality" || key.rfind("recording.", 0) == 0;
 }
 
 }  // namespace
@@ -127,7 +154,13 @@ void Daemon::start() {
     if (running_) return;
     started_ = std::chrono::steady_clock::now();
     adopt_dataset_geometry(cfg_);
+    {
+        std::lock_guard lk(reload_mutex_);
+        applied_cfg_ = cfg_;
+    }
     source_ = make_frame_source(cfg_);
+    recorder_ = std::make_unique<SnapshotRecorder>(cfg_.recording, cfg_.http.snapshot_quality);
+    if (!cfg_.recording.dir.empty()) spdlog::info("recording snapshots to {}", cfg_.recording.dir);
 
     protocol::ServerConfig mc;
     mc.bind_address = cfg_.modbus.listen.host == "localhost" ? "127.0.0.1" : cfg_.modbus.listen.host;
@@ -141,6 +174,10 @@ void Daemon::start() {
     pipeline_ = std::make_unique<Pipeline>(make_pipeline_config(cfg_), *source_, *modbus_, *metrics_);
     Pipeline* pipeline = pipeline_.get();
     modbus_->set_command_callback([pipeline](const protocol::Command& c) { pipeline->on_command(c); });
+    SnapshotRecorder* recorder = recorder_.get();
+    pipeline_->set_result_observer([recorder](const std::shared_ptr<const SnapshotData>& snap, bool valid) {
+        recorder->observe(snap, valid, std::chrono::steady_clock::now());
+    });
 
     http::ServerConfig hc;
     hc.host = cfg_.http.listen.host == "localhost" ? "127.0.0.1" : cfg_.http.listen.host;
@@ -152,13 +189,29 @@ void Daemon::start() {
         metrics_->http_request();
         const double uptime = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
         if (r.path == "/metrics") {
-            // Counters fed by the supervisor; uptime set now.
+            // Counters fed by the supervisor; uptime and recording set now.
+            const RecorderStats rs = recorder_->stats();
+            metrics_->update_recording(rs.enabled, rs.ok, rs.written, rs.failed, rs.skipped);
             return http::Response{200, "text/plain; version=0.0.4; charset=utf-8", metrics_->text(uptime), {}};
         }
         if (r.path == "/status") {
             StatusContext ctx{version_, uptime, kind_name(cfg_.camera.kind), modbus_->counters(),
                               modbus_->command_state()};
-            return http::Response{200, "application/json", status_json(pipeline_->status(), ctx).dump(), {}};
+            nlohmann::json j = status_json(pipeline_->status(), ctx);
+            const RecorderStats rs = recorder_->stats();
+            j["recording"] = {{"enabled", rs.enabled},         {"dir", rs.dir},
+                              {"ok", rs.ok},                   {"written", rs.written},
+                              {"failed", rs.failed},           {"skipped", rs.skipped},
+                              {"last_error", rs.last_error},   {"last_file", rs.last_file}};
+            {
+                std::lock_guard lk(reload_mutex_);
+                j["config"] = {{"file", cfg_.config_file},
+                               {"reloads_applied", reloads_applied_},
+                               {"reloads_refused", reloads_refused_},
+                               {"last_reload_error", reload_error_},
+                               {"restart_required", restart_keys_}};
+            }
+            return http::Response{200, "application/json", j.dump(), {}};
         }
         if (r.path == "/snapshot.jpg") {
             const std::shared_ptr<const SnapshotData> snap = pipeline_->snapshot();
@@ -172,7 +225,10 @@ void Daemon::start() {
             ctx.camera_state = to_string(s.camera.state);
             ctx.stalled = s.stalled;
             ctx.fault = s.fault;
-            ctx.quality = cfg_.http.snapshot_quality;
+            {
+                std::lock_guard lk(reload_mutex_);
+                ctx.quality = applied_cfg_.http.snapshot_quality;
+            }
             std::string body;
             {
                 // Encoded on request; a valid frame already encoded is served again as it was.
@@ -208,8 +264,10 @@ void Daemon::start() {
     modbus_->start();  // throws std::system_error naming the address
     try {
         http_->start();
+        recorder_->start();
         pipeline_->start();
     } catch (...) {
+        recorder_->stop();
         http_->stop();
         modbus_->stop();
         throw;
@@ -220,9 +278,57 @@ void Daemon::start() {
 void Daemon::stop() {
     if (!running_) return;
     pipeline_->stop();  // source first, then the engine
+    recorder_->stop();
     http_->stop();
     modbus_->stop();
     running_ = false;
+}
+
+ReloadOutcome Daemon::reload(const std::function<ServiceConfig()>& load) {
+    ReloadOutcome out;
+    ServiceConfig next;
+    try {
+        next = load();  // parsed and validated, the command-line flags applied again
+        adopt_dataset_geometry(next);
+    } catch (const std::exception& e) {
+        out.error = e.what();
+        std::lock_guard lk(reload_mutex_);
+        ++reloads_refused_;
+        reload_error_ = out.error;
+        if (metrics_) metrics_->config_reload(false);
+        spdlog::error("configuration reload refused, the running configuration stays: {}", out.error);
+        return out;
+    }
+    std::lock_guard lk(reload_mutex_);
+    const auto before = flat_settings(applied_cfg_);
+    const auto started_with = flat_settings(cfg_);
+    const auto after = flat_settings(next);
+    for (const auto& [key, value] : after) {
+        const auto b = before.find(key);
+        if (b != before.end() && b->second == value) continue;
+        if (reloadable(key)) out.applied_keys.push_back(key);
+    }
+    restart_keys_.clear();
+    for (const auto& [key, value] : after) {
+        const auto s0 = started_with.find(key);
+        if (!reloadable(key) && (s0 == started_with.end() || s0->second != value)) restart_keys_.push_back(key);
+    }
+    out.restart_keys = restart_keys_;
+    applied_cfg_.log_level = next.log_level;
+    applied_cfg_.http.snapshot_quality = next.http.snapshot_quality;
+    applied_cfg_.recording = next.recording;
+    spdlog::set_level(spdlog::level::from_str(next.log_level));
+    if (recorder_) recorder_->reconfigure(next.recording, next.http.snapshot_quality);
+    ++reloads_applied_;
+    reload_error_.clear();
+    if (metrics_) metrics_->config_reload(true);
+    out.applied = true;
+    std::string applied, restart;
+    for (const auto& k : out.applied_keys) applied += (applied.empty() ? "" : ", ") + k;
+    for (const auto& k : out.restart_keys) restart += (restart.empty() ? "" : ", ") + k;
+    spdlog::info("configuration reloaded: {}{}", applied.empty() ? "nothing to change now" : "applied " + applied,
+                 restart.empty() ? "" : "; needs a restart to take effect: " + restart);
+    return out;
 }
 
 std::uint16_t Daemon::modbus_port() const { return modbus_ ? modbus_->port() : 0; }

@@ -5,9 +5,11 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "service/config/service_config.hpp"
 #include "service/daemon/pipeline.hpp"
@@ -19,6 +21,15 @@ namespace http {
 class HttpServer;
 }
 class Metrics;
+class SnapshotRecorder;
+
+// What a configuration reload (SIGHUP) did.
+struct ReloadOutcome {
+    bool applied = false;                 // false: refused, the running configuration stays
+    std::string error;                    // why it was refused (names the file and key)
+    std::vector<std::string> applied_keys;  // changed and now in effect
+    std::vector<std::string> restart_keys;  // changed, but only a restart applies them
+};
 
 // The source named by cfg.camera (sim, GigE, files). Throws ConfigError/runtime_error.
 std::unique_ptr<FrameSource> make_frame_source(const ServiceConfig& cfg);
@@ -43,6 +54,12 @@ public:
     void start();
     void stop();  // source stopped, sockets closed; idempotent
 
+    // Re-reads the configuration through `load` (throws ConfigError when invalid).
+    // An invalid one is refused and changes nothing; a valid one applies the keys
+    // that can change while running (log_level, http.snapshot_quality,
+    // recording.*) and names the others, which wait for a restart.
+    ReloadOutcome reload(const std::function<ServiceConfig()>& load);
+
     std::uint16_t modbus_port() const;
     std::uint16_t http_port() const;
     bool healthy() const;
@@ -58,7 +75,14 @@ private:
     std::unique_ptr<Metrics> metrics_;
     std::unique_ptr<Pipeline> pipeline_;
     std::unique_ptr<http::HttpServer> http_;
+    std::unique_ptr<SnapshotRecorder> recorder_;
     bool running_ = false;
+    // The configuration now in effect for reloadable keys, and the last reload (guarded by reload_mutex_).
+    mutable std::mutex reload_mutex_;
+    ServiceConfig applied_cfg_;
+    std::uint64_t reloads_applied_ = 0, reloads_refused_ = 0;
+    std::string reload_error_;               // of the last reload; "" = it was applied (or none yet)
+    std::vector<std::string> restart_keys_;  // changed in the file since start, waiting for a restart
     // The last encoded snapshot of a valid result, reused while no newer frame was processed.
     std::mutex jpeg_mutex_;
     std::uint64_t jpeg_sequence_ = 0;

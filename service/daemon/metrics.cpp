@@ -54,6 +54,10 @@ struct Metrics::Impl {
     Mirrored modbus_requests, modbus_exceptions, modbus_accepted, modbus_refused;
     prometheus::Gauge* plc_heartbeat_age = nullptr;
     prometheus::Counter* http_requests = nullptr;
+    prometheus::Gauge *recording_enabled = nullptr, *recording_ok = nullptr;
+    Mirrored rec_written, rec_failed, rec_skipped;
+    prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
+    prometheus::Gauge* reload_ok = nullptr;
 };
 
 Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
@@ -129,6 +133,28 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
                                .Register(r).Add({});
     I.http_requests = &BuildCounter().Name("seamtrack_http_requests_total").Help("HTTP requests served")
                            .Register(r).Add({});
+    I.recording_enabled = &BuildGauge().Name("seamtrack_recording_enabled")
+                               .Help("1 when snapshots are recorded to disk (recording.dir set)").Register(r).Add({});
+    I.recording_ok = &BuildGauge().Name("seamtrack_recording_ok")
+                          .Help("0 when the last snapshot write failed (disk full, folder unwritable)")
+                          .Register(r).Add({});
+    auto& rec = BuildCounter().Name("seamtrack_recording_snapshots_total")
+                    .Help("Snapshots to disk by result: written, failed (nothing kept), skipped (writer busy or "
+                          "within min_interval)")
+                    .Register(r);
+    I.rec_written.counter = &rec.Add({{"result", "written"}});
+    I.rec_failed.counter = &rec.Add({{"result", "failed"}});
+    I.rec_skipped.counter = &rec.Add({{"result", "skipped"}});
+    auto& reload = BuildCounter().Name("seamtrack_config_reloads_total")
+                       .Help("Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
+                             "running configuration stays)")
+                       .Register(r);
+    I.reload_applied = &reload.Add({{"result", "applied"}});
+    I.reload_refused = &reload.Add({{"result", "refused"}});
+    I.reload_ok = &BuildGauge().Name("seamtrack_config_last_reload_ok")
+                       .Help("0 when the last configuration reload was refused, else 1").Register(r).Add({});
+    I.recording_ok->Set(1);
+    I.reload_ok->Set(1);
     I.offset[0]->Set(NAN);
     I.offset[1]->Set(NAN);
     I.plc_heartbeat_age->Set(INFINITY);
@@ -187,6 +213,21 @@ void Metrics::update_modbus(const protocol::CountersSnapshot& c, double plc_hear
 void Metrics::set_rates(double camera_hz, double engine_hz) {
     impl_->rate_camera->Set(camera_hz);
     impl_->rate_engine->Set(engine_hz);
+}
+
+void Metrics::update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed,
+                               std::uint64_t skipped) {
+    auto& I = *impl_;
+    I.recording_enabled->Set(enabled ? 1 : 0);
+    I.recording_ok->Set(ok ? 1 : 0);
+    I.rec_written.follow(written);
+    I.rec_failed.follow(failed);
+    I.rec_skipped.follow(skipped);
+}
+
+void Metrics::config_reload(bool applied) {
+    (applied ? impl_->reload_applied : impl_->reload_refused)->Increment();
+    impl_->reload_ok->Set(applied ? 1 : 0);
 }
 
 void Metrics::http_request() { impl_->http_requests->Increment(); }

@@ -39,6 +39,10 @@ public:
     void update_camera(const SourceStats& stats);
     void update_modbus(const protocol::CountersSnapshot& c, double plc_heartbeat_age_s);
     void set_rates(double camera_hz, double engine_hz);
+    // Snapshots to disk (service/daemon/snapshot_recorder.hpp), before each exposition.
+    void update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed, std::uint64_t skipped);
+    // Main thread, after each configuration reload (SIGHUP): applied or refused.
+    void config_reload(bool applied);
     // HTTP thread.
     void http_request();
     std::string text(double uptime_s);  // the exposition (text format 0.0.4)

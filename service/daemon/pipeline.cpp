@@ -149,6 +149,7 @@ void Pipeline::reject(const Frame& f, const std::string& why) {
     p.fps = engine_fps_;
     server_.publish(p);
     last_ = p;
+    if (observer_) observer_(nullptr, false);
 }
 
 void Pipeline::process(Frame& f) {
@@ -239,7 +240,16 @@ void Pipeline::process(Frame& f) {
         fault_.clear();
     }
     metrics_.frame_processed(m.stage_ms, engine_ms, latency_s);
-    metrics_.set_result(p.found && result_valid(p, Clock::now()), m.mode, m.confidence, m.offset_mm);
+    const bool valid = p.found && result_valid(p, Clock::now());
+    metrics_.set_result(valid, m.mode, m.confidence, m.offset_mm);
+    if (observer_) {
+        std::shared_ptr<const SnapshotData> snap;
+        {
+            std::lock_guard lock(view_mutex_);
+            snap = snapshot_;
+        }
+        observer_(snap, valid);
+    }
     busy_since_ns_ = 0;
 }
 

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -95,6 +96,11 @@ public:
     PipelineStatus status() const;
     bool healthy() const;  // engine thread alive and not stalled (the systemd watchdog pings on this)
 
+    // Called on the engine thread after each result is published (snap null for a
+    // refused frame) with its valid bit; must not block. Set before start().
+    using ResultObserver = std::function<void(const std::shared_ptr<const SnapshotData>&, bool valid)>;
+    void set_result_observer(ResultObserver observer) { observer_ = std::move(observer); }
+
     // Fault injection for tests: the engine thread sleeps this long on its next frame.
     void inject_engine_stall(std::chrono::milliseconds d) { stall_injection_ms_.store(d.count()); }
 
@@ -120,6 +126,8 @@ private:
     std::deque<std::chrono::steady_clock::time_point> recent_captures_;  // last second, for engine_fps_
     std::uint64_t sequence_ = 0;
     vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
+
+    ResultObserver observer_;
 
     // PLC commands (Modbus thread -> engine thread).
     std::atomic<bool> enabled_{true};

@@ -76,3 +76,29 @@ groups:
         annotations:
           summary: "No PLC connected to seamtrackd's Modbus server on {{ $labels.instance }} for 1 min"
           description: "Check the PLC network, modbus.listen and modbus.allowed_clients (refusals: seamtrack_modbus_connections_total{result=\"refused\"})."
+
+      - alert: SeamtrackCameraBadFrames
+        expr: sum by (instance, job) (rate(seamtrack_camera_errors_total{kind=~"stream|rejected"}[1m])) > 1
+        for: 1m
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera delivers {{ $value | humanize }} bad frames/s on {{ $labels.instance }}"
+          description: "Incomplete buffers (packet loss: check the GigE link, jumbo frames, camera.packet_size) or frames of the wrong size/format (camera reconfigured). They are dropped, never steered by."
+
+      - alert: SeamtrackConfigReloadRefused
+        expr: seamtrack_config_last_reload_ok == 0
+        labels:
+          severity: warning
+        annotations:
+          summary: "Configuration reload refused on {{ $labels.instance }}"
+          description: "The configuration file was changed to invalid values and reloaded (SIGHUP); the service runs on with its previous configuration. /status config.last_reload_error names the key. A restart with this file would fail."
+
+      - alert: SeamtrackRecordingFailing
+        expr: seamtrack_recording_enabled == 1 and on (instance, job) seamtrack_recording_ok == 0
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "Snapshots cannot be written on {{ $labels.instance }}"
+          description: "Disk full or recording.dir unwritable (/status recording.last_error). Steering is not affected; diagnosis snapshots are lost."

@@ -142,3 +142,65 @@ tests:
             exp_annotations:
               summary: "seamtrackd on cell is not answering /metrics"
               description: "The service is down or its HTTP port is unreachable; the PLC gets no offsets."
+
+  # Configuration reload refused at t=5s: alert at once; fixed at t=15s: gone.
+  - interval: 1s
+    input_series:
+      - series: 'seamtrack_config_last_reload_ok{job="seamtrack", instance="cell"}'
+        values: '1x4 0x10 1x10'
+    alert_rule_test:
+      - eval_time: 3s
+        alertname: SeamtrackConfigReloadRefused
+        exp_alerts: []
+      - eval_time: 6s
+        alertname: SeamtrackConfigReloadRefused
+        exp_alerts:
+          - exp_labels: {severity: warning, job: seamtrack, instance: cell}
+            exp_annotations:
+              summary: "Configuration reload refused on cell"
+              description: "The configuration file was changed to invalid values and reloaded (SIGHUP); the service runs on with its previous configuration. /status config.last_reload_error names the key. A restart with this file would fail."
+      - eval_time: 20s
+        alertname: SeamtrackConfigReloadRefused
+        exp_alerts: []
+
+  # Snapshot writes failing from t=60s (disk full): alert after 5 min; recording off: never.
+  - interval: 1m
+    input_series:
+      - series: 'seamtrack_recording_enabled{job="seamtrack", instance="cell"}'
+        values: '1x12'
+      - series: 'seamtrack_recording_ok{job="seamtrack", instance="cell"}'
+        values: '1 0x11'
+      - series: 'seamtrack_recording_enabled{job="seamtrack", instance="off"}'
+        values: '0x12'
+      - series: 'seamtrack_recording_ok{job="seamtrack", instance="off"}'
+        values: '0x12'
+    alert_rule_test:
+      - eval_time: 4m
+        alertname: SeamtrackRecordingFailing
+        exp_alerts: []
+      - eval_time: 7m
+        alertname: SeamtrackRecordingFailing
+        exp_alerts:
+          - exp_labels: {severity: warning, job: seamtrack, instance: cell}
+            exp_annotations:
+              summary: "Snapshots cannot be written on cell"
+              description: "Disk full or recording.dir unwritable (/status recording.last_error). Steering is not affected; diagnosis snapshots are lost."
+
+  # 3 rejected frames a second for 2 minutes: bad-frames alert after 1 min of it.
+  - interval: 15s
+    input_series:
+      - series: 'seamtrack_camera_errors_total{job="seamtrack", instance="cell", kind="rejected"}'
+        values: '0 0 0 0 45+45x8'
+      - series: 'seamtrack_camera_errors_total{job="seamtrack", instance="cell", kind="stream"}'
+        values: '0x12'
+    alert_rule_test:
+      - eval_time: 1m
+        alertname: SeamtrackCameraBadFrames
+        exp_alerts: []
+      - eval_time: 3m
+        alertname: SeamtrackCameraBadFrames
+        exp_alerts:
+          - exp_labels: {severity: warning, job: seamtrack, instance: cell}
+            exp_annotations:
+              summary: "Camera delivers 3 bad frames/s on cell"
+              description: "Incomplete buffers (packet loss: check the GigE link, jumbo frames, camera.packet_size) or frames of the wrong size/format (camera reconfigured). They are dropped, never steered by."

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "service/config/service_config.hpp"
+#include "service/daemon/metrics.hpp"
 
 namespace {
 
@@ -24,33 +25,21 @@ std::string read_text(const std::string& path) {
     return s.str();
 }
 
-// Exactly what seamtrackd's /metrics exports (histograms without the
-// _bucket/_sum/_count suffixes).
-const std::set<std::string> kExported = {
-    "seamtrack_build_info",
-    "seamtrack_uptime_seconds",
-    "seamtrack_frames_processed_total",
-    "seamtrack_frames_dropped_total",
-    "seamtrack_frame_rate_hz",
-    "seamtrack_engine_stage_seconds",
-    "seamtrack_capture_to_registers_seconds",
-    "seamtrack_confidence",
-    "seamtrack_offset_mm",
-    "seamtrack_result_valid",
-    "seamtrack_mode",
-    "seamtrack_redetections_total",
-    "seamtrack_relocks_total",
-    "seamtrack_engine_stalled",
-    "seamtrack_camera_connected",
-    "seamtrack_camera_reconnects_total",
-    "seamtrack_camera_errors_total",
-    "seamtrack_modbus_clients",
-    "seamtrack_modbus_requests_total",
-    "seamtrack_modbus_exceptions_total",
-    "seamtrack_modbus_connections_total",
-    "seamtrack_plc_heartbeat_age_seconds",
-    "seamtrack_http_requests_total",
-};
+// Exactly what seamtrackd's /metrics exports: the `# TYPE` lines of a fresh
+// Metrics exposition (histograms without the _bucket/_sum/_count suffixes).
+std::set<std::string> exported_names() {
+    seamtrack::service::Metrics metrics("test");
+    std::istringstream in(metrics.text(0));
+    std::set<std::string> names;
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.rfind("# TYPE ", 0) != 0) continue;
+        const std::string rest = line.substr(7);
+        names.insert(rest.substr(0, rest.find(' ')));
+    }
+    return names;
+}
+const std::set<std::string> kExported = exported_names();
 
 // The `seamtrack_[a-z_]+` tokens of `text` (scanned by hand: std::regex draws
 // false -Wmaybe-uninitialized warnings from GCC 12 in sanitizer builds).

@@ -1,0 +1,190 @@
+// seamtrackd with hostile network peers on both of its ports while a PLC polls:
+// Modbus clients that connect and never send (more than the connection cap),
+// that send a request one byte at a time, that flood requests without reading
+// the replies; HTTP clients that trickle a header (slowloris, more than the
+// connection cap) or send oversize requests. The PLC's every read must be
+// answered, its results stay valid and fresh, the server heartbeat must not
+// stall for more than 100 ms, and afterwards the service is healthy and exits 0.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <csignal>
+
+#include "daemon_test_support.hpp"
+
+using namespace seamtrack::test;
+namespace reg = protocol::reg;
+namespace sb = protocol::status_bit;
+
+namespace {
+
+const char* kScene = R"(camera:
+  source: sim
+simulation:
+  frame_rate_hz: 30
+  ring_frames: 16
+  wobble_mm: 0
+  line_spacing_mm: 35
+  calibration_x_mm: -17
+  seed: 11
+geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
+engine:
+  expected_spacing_mm: 35
+)";
+
+// A loopback TCP socket, closed on destruction; -1 when the connect failed.
+struct Socket {
+    int fd = -1;
+    explicit Socket(std::uint16_t port) {
+        fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(port);
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        timeval tv{0, 200000};
+        ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+        if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+            ::close(fd);
+            fd = -1;
+        }
+    }
+    ~Socket() {
+        if (fd >= 0) ::close(fd);
+    }
+    Socket(const Socket&) = delete;
+    Socket& operator=(const Socket&) = delete;
+    bool send_bytes(const void* p, std::size_t n) const {
+        return fd >= 0 && ::send(fd, p, n, MSG_NOSIGNAL | MSG_DONTWAIT) == static_cast<ssize_t>(n);
+    }
+};
+
+// Read holding registers 0..69, transaction id t.
+std::vector<std::uint8_t> read_request(std::uint16_t t) {
+    return {static_cast<std::uint8_t>(t >> 8), static_cast<std::uint8_t>(t), 0, 0, 0, 6, 1, 3, 0, 0, 0, 70};
+}
+
+}  // namespace
+
+TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
+    Daemon d("hostile", kScene);
+    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
+    MockPlc plc(d.modbus_port);
+    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));
+    ASSERT_TRUE(wait_for([&] { auto r = plc.read_all(); return r && bit(*r, sb::valid); }, 20s, 50ms)) << d.proc.log();
+
+    std::atomic<bool> stop{false};
+    std::atomic<long> attack_frames{0};
+    std::vector<std::thread> attackers;
+    // Modbus: 24 connections that never send (the cap is 16), held open throughout.
+    attackers.emplace_back([&] {
+        std::vector<std::unique_ptr<Socket>> silent;
+        while (silent.size() < 24) silent.push_back(std::make_unique<Socket>(d.modbus_port));
+        while (!stop) std::this_thread::sleep_for(20ms);
+    });
+    // Modbus: 3 clients sending a request one byte every 30 ms.
+    for (int k = 0; k < 3; ++k)
+        attackers.emplace_back([&, k] {
+            while (!stop) {
+                Socket s(d.modbus_port);
+                const auto req = read_request(static_cast<std::uint16_t>(k));
+                for (std::size_t i = 0; i < req.size() && !stop; ++i) {
+                    if (!s.send_bytes(&req[i], 1)) break;
+                    std::this_thread::sleep_for(30ms);
+                }
+            }
+        });
+    // Modbus: 2 clients flooding requests in bursts of 200 (about 100,000 a
+    // second each when the server keeps up) and never reading a reply.
+    for (int k = 0; k < 2; ++k)
+        attackers.emplace_back([&] {
+            while (!stop) {
+                Socket s(d.modbus_port);
+                bool open = true;
+                for (std::uint16_t t = 0; !stop && open; ++t) {
+                    const auto req = read_request(t);
+                    if (s.send_bytes(req.data(), req.size())) {
+                        ++attack_frames;
+                    } else if (errno != EAGAIN && errno != EWOULDBLOCK) {
+                        open = false;  // dropped by the server: connect again
+                    }
+                    if (t % 200 == 0) std::this_thread::sleep_for(2ms);
+                }
+            }
+        });
+    // HTTP: 40 slowloris connections (the cap is 32), one header byte every 100 ms.
+    attackers.emplace_back([&] {
+        std::vector<std::unique_ptr<Socket>> slow;
+        for (int i = 0; i < 40; ++i) slow.push_back(std::make_unique<Socket>(d.http_port));
+        const std::string head = "GET /status HTTP/1.1\r\nHost: x\r\nX-Slow: ";
+        for (std::size_t i = 0; !stop; ++i) {
+            for (auto& s : slow) {
+                const char c = i < head.size() ? head[i] : 'a';
+                if (!s->send_bytes(&c, 1)) s.reset(new Socket(d.http_port));
+            }
+            std::this_thread::sleep_for(100ms);
+        }
+    });
+    // HTTP: oversize requests (64 KiB of header).
+    attackers.emplace_back([&] {
+        const std::string big = "GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + std::string(65536, 'b') + "\r\n\r\n";
+        while (!stop) {
+            Socket s(d.http_port);
+            s.send_bytes(big.data(), big.size());
+            std::this_thread::sleep_for(50ms);
+        }
+    });
+
+    // The PLC polls every 10 ms for 4 s.
+    int reads = 0, failed = 0, valid = 0, stale_valid = 0;
+    double max_gap_ms = 0;
+    std::optional<std::uint16_t> hb;
+    auto hb_changed = std::chrono::steady_clock::now();
+    const auto end = std::chrono::steady_clock::now() + 4s;
+    while (std::chrono::steady_clock::now() < end) {
+        const auto r = plc.read_all();
+        const auto now = std::chrono::steady_clock::now();
+        ++reads;
+        if (!r) {
+            ++failed;
+            plc.connect();
+        } else {
+            if (bit(*r, sb::valid)) {
+                ++valid;
+                if ((*r)[reg::age_ms] > (*r)[reg::stale_limit_ms]) ++stale_valid;
+            }
+            const std::uint16_t h = (*r)[reg::heartbeat];
+            if (!hb || h != *hb) {
+                if (hb) max_gap_ms = std::max(max_gap_ms, std::chrono::duration<double, std::milli>(now - hb_changed).count());
+                hb = h;
+                hb_changed = now;
+            }
+        }
+        std::this_thread::sleep_for(10ms);
+    }
+    const bool alive_during = d.proc.running();
+    const auto healthz = seamtrack::test::http::fetch(d.http_port, "/healthz");
+    stop = true;
+    for (auto& t : attackers) t.join();
+
+    std::printf("hostile: reads=%d failed=%d valid=%d stale_valid=%d max_heartbeat_gap_ms=%.1f flood_frames=%ld\n",
+                reads, failed, valid, stale_valid, max_gap_ms, attack_frames.load());
+    EXPECT_TRUE(alive_during) << d.proc.log();
+    EXPECT_EQ(failed, 0) << "the PLC's reads must all be answered";
+    EXPECT_EQ(stale_valid, 0);
+    EXPECT_GT(valid, reads * 9 / 10);
+    EXPECT_LE(max_gap_ms, 100.0);
+    EXPECT_GT(reads, 200);
+    // More slow connections than the HTTP cap: a new client is answered at once,
+    // "200 ok" or "503 too many connections" (docs/operations.md), never left hanging.
+    ASSERT_TRUE(healthz.has_value()) << "HTTP did not answer while under attack";
+    EXPECT_TRUE(healthz->status == 200 || (healthz->status == 503 && healthz->body.find("too many") != std::string::npos))
+        << healthz->status << " " << healthz->body;
+    std::printf("hostile: /healthz during the attack: %d\n", healthz->status);
+
+    // Afterwards: healthy within the request deadline of the slow connections, and a clean exit.
+    ASSERT_TRUE(wait_for([&] { auto h = seamtrack::test::http::fetch(d.http_port, "/healthz"); return h && h->status == 200; },
+                         7s, 50ms));
+    const auto rc = d.proc.stop(SIGTERM, 10s);
+    ASSERT_TRUE(rc.has_value()) << d.proc.log();
+    EXPECT_EQ(*rc, 0) << d.proc.log();
+}

@@ -3,9 +3,12 @@
 //   seamtrack score DATASET PREDICTIONS [--tol PX] [--conf C]
 //   seamtrack synth OUTDIR --frames N --seed S [scene options]
 //   seamtrack simcam [--config FILE] [--fps HZ]   the simulated GigE camera alone, until SIGINT/SIGTERM
+//                    [--fault KINDS --fault-start-ms N --fault-period-ms N --fault-duration-ms N
+//                     --fault-windows N --fault-loss-ratio R --fault-size WxH]   fault injection
 // Exit status: 0 ok, 2 bad input (bad dataset, bad arguments), 1 other failure.
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdint>
 #include <cstdio>
 #include <exception>
@@ -186,6 +189,27 @@ int main(int argc, char** argv) {
         "runs until SIGINT/SIGTERM");
     sm->add_option("--config", sm_config, "seamtrackd YAML file: its simulation and geometry sections");
     sm->add_option("--fps", sm_fps, "frame rate (default simulation.frame_rate_hz)")->check(CLI::Range(0.1, 1000.0));
+    std::string sm_fault, sm_fault_size;
+    service::FaultInjection sm_fi;
+    int sm_fault_start_ms = static_cast<int>(sm_fi.start.count());
+    int sm_fault_period_ms = static_cast<int>(sm_fi.period.count());
+    int sm_fault_duration_ms = static_cast<int>(sm_fi.duration.count());
+    sm->add_option("--fault", sm_fault,
+                   "inject camera faults, one kind per window, cycled: wrong-size | wrong-format | incomplete | "
+                   "noise | black | saturated | truncated | corrupt (the last four) | mixed (all), or a "
+                   "comma-separated list");
+    sm->add_option("--fault-start-ms", sm_fault_start_ms, "from serving to the first fault window (default 3000)")
+        ->check(CLI::Range(0, 86400000));
+    sm->add_option("--fault-period-ms", sm_fault_period_ms, "from one window's start to the next (default 3000)")
+        ->check(CLI::Range(1, 86400000));
+    sm->add_option("--fault-duration-ms", sm_fault_duration_ms, "length of each fault window (default 1000)")
+        ->check(CLI::Range(1, 86400000));
+    sm->add_option("--fault-windows", sm_fi.windows, "number of fault windows, 0 = unlimited (default)")
+        ->check(CLI::Range(0, 1000000));
+    sm->add_option("--fault-loss-ratio", sm_fi.loss_ratio,
+                   "incomplete: share of GVSP packets the camera does not send (default 0.05)")
+        ->check(CLI::Range(0.000001, 1.0));
+    sm->add_option("--fault-size", sm_fault_size, "wrong-size: the ROI the camera switches to, WxH (default 512x512)");
 
     try {
         app.parse(argc, argv);
@@ -223,6 +247,35 @@ int main(int argc, char** argv) {
                 std::cerr << "seamtrack simcam: error: " << e.what() << "\n";
                 return kExitBadInput;
             }
+            service::SimulatedCameraConfig sim_cfg = service::make_simulated_camera_config(cfg);
+            if (!sm_fault.empty()) {
+                const auto kinds = service::parse_camera_faults(sm_fault);
+                if (!kinds) {
+                    std::cerr << "seamtrack simcam: error: --fault: unknown fault '" << sm_fault << "'\n";
+                    return kExitBadInput;
+                }
+                sm_fi.kinds = *kinds;
+                sm_fi.start = std::chrono::milliseconds(sm_fault_start_ms);
+                sm_fi.period = std::chrono::milliseconds(sm_fault_period_ms);
+                sm_fi.duration = std::chrono::milliseconds(sm_fault_duration_ms);
+                if (!sm_fault_size.empty()) {
+                    int w = 0, h = 0;
+                    char x = 0, extra = 0;
+                    if (std::sscanf(sm_fault_size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x') {
+                        std::cerr << "seamtrack simcam: error: --fault-size: expected WxH, got '" << sm_fault_size
+                                  << "'\n";
+                        return kExitBadInput;
+                    }
+                    sm_fi.wrong_width = w;
+                    sm_fi.wrong_height = h;
+                }
+                if (const std::string why = sm_fi.invalid_reason(cfg.geometry.width, cfg.geometry.height);
+                    !why.empty()) {
+                    std::cerr << "seamtrack simcam: error: " << why << "\n";
+                    return kExitBadInput;
+                }
+                sim_cfg.faults = sm_fi;
+            }
             // Signals taken by this thread only: blocked before the camera's threads exist.
             sigset_t stop_signals;
             sigemptyset(&stop_signals);
@@ -231,7 +284,7 @@ int main(int argc, char** argv) {
             pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
             int rc = 0;
             {
-                service::SimulatedCameraSource camera(service::make_simulated_camera_config(cfg));
+                service::SimulatedCameraSource camera(sim_cfg);
                 try {
                     camera.serve();
                 } catch (const std::exception& e) {

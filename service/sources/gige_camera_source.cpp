@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 #include <utility>
@@ -129,6 +130,20 @@ std::string take_error(GError*& e) {
 }
 
 constexpr auto kPopTimeout = std::chrono::milliseconds(50);
+
+const char* buffer_status_name(ArvBufferStatus st) {
+    switch (st) {
+        case ARV_BUFFER_STATUS_SUCCESS: return "success";
+        case ARV_BUFFER_STATUS_CLEARED: return "cleared";
+        case ARV_BUFFER_STATUS_TIMEOUT: return "timeout before all packets arrived";
+        case ARV_BUFFER_STATUS_MISSING_PACKETS: return "missing packets";
+        case ARV_BUFFER_STATUS_WRONG_PACKET_ID: return "wrong packet id";
+        case ARV_BUFFER_STATUS_SIZE_MISMATCH: return "payload larger than the buffer";
+        case ARV_BUFFER_STATUS_FILLING: return "still filling";
+        case ARV_BUFFER_STATUS_ABORTED: return "aborted";
+        default: return "unknown status";
+    }
+}
 
 // Aravis' stream thread fills a buffer and hands it over through a GAsyncQueue
 // (uninstrumented GLib futex locking): TSan cannot see that hand-over, so it
@@ -542,8 +557,23 @@ void GigECameraSource::close_session(Session& s) {
     }
 }
 
+void GigECameraSource::note_unusable(bool failed, const std::string& why, bool in_id_gap) {
+    if (in_id_gap) ++unusable_since_delivery_;
+    if (!unusable_streak_) {
+        unusable_streak_ = true;
+        spdlog::warn("GigE {}: dropping unusable frames: {}", cfg_.address, why);
+    }
+    std::lock_guard lk(mu_);
+    if (failed)
+        ++stats_.stream_errors;
+    else
+        ++stats_.rejected_frames;
+    stats_.last_error = why;
+}
+
 void GigECameraSource::stream_session(Session& s) {
     unwrapper_.new_session();
+    unusable_since_delivery_ = 0;  // the first frame of a session has no id gap
     auto last_progress = std::chrono::steady_clock::now();
     auto last_stats = last_progress;
     const auto first_frame_timeout = std::max<std::chrono::milliseconds>(s.frame_timeout, std::chrono::milliseconds(2000));
@@ -558,14 +588,15 @@ void GigECameraSource::stream_session(Session& s) {
             s.stream, static_cast<guint64>(std::chrono::duration_cast<std::chrono::microseconds>(kPopTimeout).count()));
         const auto now = std::chrono::steady_clock::now();
         if (buf != nullptr) {
-            const bool ok = arv_buffer_get_status(buf) == ARV_BUFFER_STATUS_SUCCESS;
-            if (ok) {
+            const ArvBufferStatus status = arv_buffer_get_status(buf);
+            if (status == ARV_BUFFER_STATUS_SUCCESS) {
                 handle_buffer(s, buf);
                 s.got_frame = true;
                 last_progress = now;
             } else {
-                std::lock_guard lk(mu_);
-                ++stats_.stream_errors;
+                note_unusable(true, "camera " + cfg_.address + ": incomplete buffer, frame " +
+                                        std::to_string(arv_buffer_get_frame_id(buf)) + " (" +
+                                        buffer_status_name(status) + ")");
             }
             arv_stream_push_buffer(s.stream, buf);  // always give it back
         }
@@ -595,11 +626,7 @@ void GigECameraSource::handle_buffer(Session& s, void* buffer) {
     const SteadyTime steady_now = std::chrono::steady_clock::now();
     const std::int64_t real_now_ns = g_get_real_time() * 1000;
 
-    auto reject = [&](const std::string& why) {
-        std::lock_guard lk(mu_);
-        ++stats_.rejected_frames;
-        stats_.last_error = why;
-    };
+    auto reject = [&](const std::string& why) { note_unusable(false, why); };
     const auto ptype = arv_buffer_get_payload_type(buf);
     if (ptype != ARV_BUFFER_PAYLOAD_TYPE_IMAGE && ptype != ARV_BUFFER_PAYLOAD_TYPE_EXTENDED_CHUNK_DATA) {
         reject("camera " + cfg_.address + ": buffer is not an image");
@@ -613,15 +640,26 @@ void GigECameraSource::handle_buffer(Session& s, void* buffer) {
     const std::size_t need = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height) *
                              static_cast<std::size_t>(s.bytes_per_pixel);
     if (w != s.width || h != s.height || pf != s.format || data == nullptr || size < need) {
-        reject("camera " + cfg_.address + ": unexpected frame " + std::to_string(w) + "x" + std::to_string(h) +
-               " format 0x" + std::to_string(pf) + " size " + std::to_string(size) + " (expected " +
-               std::to_string(s.width) + "x" + std::to_string(s.height) + ")");
+        char fmt[64];
+        std::snprintf(fmt, sizeof fmt, " format 0x%08x size %zu (expected ", static_cast<unsigned>(pf), size);
+        char want[32];
+        std::snprintf(want, sizeof want, " 0x%08x)", static_cast<unsigned>(s.format));
+        reject("camera " + cfg_.address + ": unexpected frame " + std::to_string(w) + "x" + std::to_string(h) + fmt +
+               std::to_string(s.width) + "x" + std::to_string(s.height) + want);
         return;
     }
     const auto idr = unwrapper_.next(arv_buffer_get_frame_id(buf));
     if (idr.duplicate) {
-        reject("camera " + cfg_.address + ": duplicate or out-of-order frame id");
+        // No id gap comes from a duplicate: counted as refused, not kept for the next gap.
+        note_unusable(false, "camera " + cfg_.address + ": duplicate or out-of-order frame id", false);
         return;
+    }
+    // Ids in the gap that arrived unusable are counted already (stream errors, rejected).
+    const std::uint64_t unseen = idr.missing > unusable_since_delivery_ ? idr.missing - unusable_since_delivery_ : 0;
+    unusable_since_delivery_ = 0;
+    if (unusable_streak_) {
+        unusable_streak_ = false;
+        spdlog::info("GigE {}: good frames again", cfg_.address);
     }
 
     Frame f;
@@ -641,12 +679,12 @@ void GigECameraSource::handle_buffer(Session& s, void* buffer) {
     }
     f.sequence = ++sequence_;
     f.camera_frame_id = idr.id;
-    f.missing_before = idr.missing;
+    f.missing_before = unseen;
     f.capture_time = gige_detail::realtime_ns_to_steady(arv_buffer_get_system_timestamp(buf), steady_now, real_now_ns);
     {
         std::lock_guard lk(mu_);
         ++stats_.frames_delivered;
-        stats_.missing_frames += idr.missing;
+        stats_.missing_frames += unseen;
         last_frame_time_ = steady_now;
         if (const auto hz = rate_.tick(steady_now)) stats_.frame_rate_hz = *hz;
     }

@@ -19,6 +19,15 @@
 // 2, 4 or 8 bits. Every other format (packed, Bayer, colour) is refused at
 // configure time with a clear last_error (counted as a connect failure), and a
 // buffer that arrives in a format other than the configured one is rejected.
+//
+// Unusable buffers are dropped and handed back to Aravis, never delivered:
+// a failed status (missing packets, timeout, payload larger than the buffer)
+// counts in stats().stream_errors, a complete buffer of the wrong size, pixel
+// format or payload type in rejected_frames; last_error says which. Such
+// frames are not counted a second time in missing_frames (which counts frame
+// ids never seen at all). One log line when unusable buffers start, one when
+// good frames resume. A refused complete buffer still proves the camera is
+// streaming (no frame timeout); failed buffers do not.
 #pragma once
 
 #include <atomic>
@@ -138,6 +147,13 @@ private:
     gige_detail::FrameIdUnwrapper unwrapper_;
     std::uint64_t sequence_ = 0;
     bool ever_streamed_ = false;
+    // Failed or refused buffers since the last delivered frame: their ids lie in
+    // the next delivered frame's id gap and are counted already (stream_errors,
+    // rejected_frames), so they are not counted again as missing.
+    std::uint64_t unusable_since_delivery_ = 0;
+    bool unusable_streak_ = false;  // logging: one line when unusable buffers start, one when good ones resume
+    // failed: a failed buffer status (stream_errors), else refused (rejected_frames).
+    void note_unusable(bool failed, const std::string& why, bool in_id_gap = true);
 };
 
 }  // namespace seamtrack::service

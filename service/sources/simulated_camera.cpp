@@ -2,6 +2,7 @@
 
 #include <arv.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -22,9 +23,88 @@ struct SimulatedCameraSource::FakeState {
     std::atomic<std::uint64_t> emitted{0};
     // raw 16-bit frame id -> ring index + 1 (0 = unknown)
     std::array<std::atomic<int>, 65536> ring_of_id{};
+    // Fault injection: the fault in force (CameraFault), and per raw id the one
+    // in force when that frame was emitted.
+    std::atomic<std::uint8_t> fault{0};
+    std::array<std::atomic<std::uint8_t>, 65536> fault_of_id{};
+    std::atomic<std::uint64_t> faulted_frames{0}, windows_started{0}, windows_ended{0};
+    std::uint64_t noise_state = 0x9E3779B97F4A7C15ull;  // fill thread only
 };
 
+const char* to_string(CameraFault f) {
+    switch (f) {
+        case CameraFault::kNone: return "none";
+        case CameraFault::kWrongSize: return "wrong-size";
+        case CameraFault::kWrongFormat: return "wrong-format";
+        case CameraFault::kIncomplete: return "incomplete";
+        case CameraFault::kNoise: return "noise";
+        case CameraFault::kBlack: return "black";
+        case CameraFault::kSaturated: return "saturated";
+        case CameraFault::kTruncated: return "truncated";
+    }
+    return "unknown";
+}
+
+std::optional<std::vector<CameraFault>> parse_camera_faults(std::string_view text) {
+    using F = CameraFault;
+    std::vector<F> out;
+    std::size_t pos = 0;
+    while (pos <= text.size()) {
+        const std::size_t comma = text.find(',', pos);
+        const std::string_view item = text.substr(pos, comma == std::string_view::npos ? text.npos : comma - pos);
+        if (item == "corrupt") {
+            out.insert(out.end(), {F::kNoise, F::kBlack, F::kSaturated, F::kTruncated});
+        } else if (item == "mixed") {
+            out.insert(out.end(), {F::kWrongSize, F::kWrongFormat, F::kIncomplete, F::kNoise, F::kBlack,
+                                   F::kSaturated, F::kTruncated});
+        } else {
+            bool found = false;
+            for (F f : {F::kWrongSize, F::kWrongFormat, F::kIncomplete, F::kNoise, F::kBlack, F::kSaturated,
+                        F::kTruncated})
+                if (item == to_string(f)) {
+                    out.push_back(f);
+                    found = true;
+                }
+            if (!found) return std::nullopt;
+        }
+        if (comma == std::string_view::npos) break;
+        pos = comma + 1;
+    }
+    if (out.empty()) return std::nullopt;
+    return out;
+}
+
+std::string FaultInjection::invalid_reason(int scene_width, int scene_height) const {
+    if (!enabled()) return "";
+    if (start.count() < 0) return "fault start must be >= 0 ms";
+    if (duration.count() <= 0) return "fault duration must be > 0 ms";
+    if (period < duration) return "fault period must be >= the fault duration";
+    if (windows < 0) return "fault windows must be >= 0";
+    for (CameraFault f : kinds) {
+        if (f == CameraFault::kNone) return "fault kind 'none' in the schedule";
+        if (f == CameraFault::kIncomplete && !(loss_ratio > 0 && loss_ratio <= 1))
+            return "fault loss ratio must be in (0, 1]";
+        if (f == CameraFault::kWrongSize &&
+            (wrong_width < 1 || wrong_height < 1 || wrong_width > scene_width || wrong_height > scene_height ||
+             (wrong_width == scene_width && wrong_height == scene_height)))
+            return "wrong-size ROI " + std::to_string(wrong_width) + "x" + std::to_string(wrong_height) +
+                   " must differ from and fit in the scene " + std::to_string(scene_width) + "x" +
+                   std::to_string(scene_height);
+        if (f == CameraFault::kWrongFormat &&
+            (((wrong_pixel_format >> 16) & 0xFF) != 8 || wrong_pixel_format == ARV_PIXEL_FORMAT_MONO_8))
+            return "wrong-format pixel format must be an 8-bit format other than Mono8";
+    }
+    return "";
+}
+
 namespace {
+
+std::uint8_t next_noise_byte(std::uint64_t& x) {
+    x ^= x << 13;  // xorshift64
+    x ^= x >> 7;
+    x ^= x << 17;
+    return static_cast<std::uint8_t>(x >> 56);
+}
 
 void fill_pattern(ArvBuffer* buffer, void* user_data, guint32 /*exposure_us*/, guint32 /*gain*/,
                   ArvPixelFormat pixel_format) {
@@ -36,16 +116,42 @@ void fill_pattern(ArvBuffer* buffer, void* user_data, guint32 /*exposure_us*/, g
     const int idx = static_cast<int>(k % ring.size());
     const guint64 id = arv_buffer_get_frame_id(buffer);
     st->ring_of_id[id & 0xFFFF].store(idx + 1, std::memory_order_relaxed);
-    if (pixel_format != ARV_PIXEL_FORMAT_MONO_8) return;
+    const auto fault = static_cast<CameraFault>(st->fault.load(std::memory_order_acquire));
+    st->fault_of_id[id & 0xFFFF].store(static_cast<std::uint8_t>(fault), std::memory_order_relaxed);
+    if (fault != CameraFault::kNone) st->faulted_frames.fetch_add(1, std::memory_order_relaxed);
+    // 8-bit formats only: Mono8, or the one a wrong-format fault switched to
+    // (the pixels of a raw Bayer frame of a grey scene look the same).
+    if (((static_cast<std::uint32_t>(pixel_format) >> 16) & 0xFF) != 8) return;
     const int w = arv_buffer_get_image_width(buffer);
     const int h = arv_buffer_get_image_height(buffer);
     const cv::Mat& img = ring[static_cast<std::size_t>(idx)].image;
-    if (w != img.cols || h != img.rows || !img.isContinuous()) return;
+    if (w <= 0 || h <= 0 || w > img.cols || h > img.rows || !img.isContinuous()) return;
     // The fake camera checked before this call that its buffer holds the
-    // payload (w * h for Mono8); arv_buffer_get_data gives its storage.
+    // payload (w * h at 8 bit); arv_buffer_get_data gives its storage (its
+    // size argument is the received size, not the capacity: not usable here).
     auto* dst = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, nullptr)));
+    const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
     if (dst == nullptr) return;
-    std::memcpy(dst, img.data, static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+    if (w != img.cols || h != img.rows) {  // a smaller ROI: the top-left crop of the scene
+        for (int y = 0; y < h; ++y)
+            std::memcpy(dst + static_cast<std::size_t>(y) * static_cast<std::size_t>(w), img.ptr(y),
+                        static_cast<std::size_t>(w));
+        return;
+    }
+    switch (fault) {
+        case CameraFault::kNoise:
+            for (std::size_t i = 0; i < n; ++i) dst[i] = next_noise_byte(st->noise_state);
+            break;
+        case CameraFault::kBlack: std::memset(dst, 0, n); break;
+        case CameraFault::kSaturated: std::memset(dst, 255, n); break;
+        case CameraFault::kTruncated: {
+            const std::size_t top = static_cast<std::size_t>(w) * static_cast<std::size_t>(h / 2);
+            std::memcpy(dst, img.data, top);
+            std::memset(dst + top, 0, n - top);
+            break;
+        }
+        default: std::memcpy(dst, img.data, n); break;
+    }
 }
 
 }  // namespace
@@ -71,6 +177,72 @@ int SimulatedCameraSource::ring_index(std::uint64_t camera_frame_id) const {
     return fake_->ring_of_id[camera_frame_id & 0xFFFF].load(std::memory_order_relaxed) - 1;
 }
 
+CameraFault SimulatedCameraSource::fault_of(std::uint64_t camera_frame_id) const {
+    if (!fake_) return CameraFault::kNone;
+    return static_cast<CameraFault>(fake_->fault_of_id[camera_frame_id & 0xFFFF].load(std::memory_order_relaxed));
+}
+
+FaultStats SimulatedCameraSource::fault_stats() const {
+    FaultStats s;
+    if (!fake_) return s;
+    s.active = static_cast<CameraFault>(fake_->fault.load(std::memory_order_acquire));
+    s.windows_started = fake_->windows_started.load();
+    s.windows_ended = fake_->windows_ended.load();
+    s.faulted_frames = fake_->faulted_frames.load();
+    return s;
+}
+
+// Injector thread (serve() .. stop_camera()): register writes go straight into
+// the fake camera's register memory, as the camera's own firmware would change
+// them; the loss ratio is the GV fake camera's GVSP sender setting.
+void SimulatedCameraSource::apply_fault(CameraFault f, bool on) {
+    auto* gv = static_cast<ArvGvFakeCamera*>(gv_fake_);
+    ArvFakeCamera* fc = arv_gv_fake_camera_get_fake_camera(gv);
+    const FaultInjection& fi = cfg_.faults;
+    if (on) fake_->fault.store(static_cast<std::uint8_t>(f), std::memory_order_release);
+    switch (f) {
+        case CameraFault::kWrongSize:
+            arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_WIDTH,
+                                           static_cast<guint32>(on ? fi.wrong_width : fake_->width));
+            arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT,
+                                           static_cast<guint32>(on ? fi.wrong_height : fake_->height));
+            break;
+        case CameraFault::kWrongFormat:
+            arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_PIXEL_FORMAT,
+                                           on ? fi.wrong_pixel_format : ARV_PIXEL_FORMAT_MONO_8);
+            break;
+        case CameraFault::kIncomplete:
+            g_object_set(gv, "gvsp-lost-ratio", on ? fi.loss_ratio : 0.0, nullptr);
+            break;
+        default: break;  // content faults: the fill callback reads fake_->fault
+    }
+    if (!on) fake_->fault.store(static_cast<std::uint8_t>(CameraFault::kNone), std::memory_order_release);
+}
+
+void SimulatedCameraSource::fault_loop() {
+    const FaultInjection& fi = cfg_.faults;
+    const auto t0 = std::chrono::steady_clock::now();
+    std::unique_lock lk(fault_mu_);
+    auto wait_until = [&](std::chrono::steady_clock::time_point t) {
+        return !fault_cv_.wait_until(lk, t, [this] { return fault_stop_; });  // false: stop requested
+    };
+    for (std::uint64_t n = 0; fi.windows == 0 || n < static_cast<std::uint64_t>(fi.windows); ++n) {
+        const auto begin = t0 + fi.start + fi.period * static_cast<std::int64_t>(n);
+        if (!wait_until(begin)) return;
+        const CameraFault f = fi.kinds[n % fi.kinds.size()];
+        apply_fault(f, true);
+        fake_->windows_started.fetch_add(1);
+        spdlog::info("simulated camera: fault window {} ({}) begins, {} ms", n + 1, to_string(f),
+                     fi.duration.count());
+        const bool go_on = wait_until(begin + fi.duration);
+        apply_fault(f, false);
+        fake_->windows_ended.fetch_add(1);
+        spdlog::info("simulated camera: fault window {} ({}) ends", n + 1, to_string(f));
+        if (!go_on) return;
+    }
+    spdlog::info("simulated camera: fault schedule done ({} windows)", fi.windows);
+}
+
 void SimulatedCameraSource::serve() {
     if (gv_fake_ != nullptr) throw std::runtime_error("simulated camera: already serving");
     const int W = cfg_.scene.camera.width, H = cfg_.scene.camera.height;
@@ -82,6 +254,8 @@ void SimulatedCameraSource::serve() {
         throw std::runtime_error("simulated camera: frame rate must be in (0, 1000]");
     if (cfg_.ring_frames < 1 || cfg_.ring_frames > 10000)
         throw std::runtime_error("simulated camera: ring_frames must be in [1, 10000]");
+    if (const std::string why = cfg_.faults.invalid_reason(W, H); !why.empty())
+        throw std::runtime_error("simulated camera: " + why);
 
     // 1. Render the ring (2 threads).
     ring_.assign(static_cast<std::size_t>(cfg_.ring_frames), vision::SceneFrame{});
@@ -133,9 +307,33 @@ void SimulatedCameraSource::serve() {
     arv_fake_camera_set_fill_pattern(fc, fill_pattern, fake_.get());
     spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}", cfg_.serial, cfg_.interface_address, W, H,
                  cfg_.frame_rate_hz, cfg_.ring_frames);
+    if (cfg_.faults.enabled()) {
+        const bool needs_loss = std::find(cfg_.faults.kinds.begin(), cfg_.faults.kinds.end(),
+                                          CameraFault::kIncomplete) != cfg_.faults.kinds.end();
+        if (needs_loss && g_object_class_find_property(G_OBJECT_GET_CLASS(gv), "gvsp-lost-ratio") == nullptr) {
+            stop_camera();
+            throw std::runtime_error(
+                "simulated camera: this Aravis has no ArvGvFakeCamera gvsp-lost-ratio: cannot drop packets");
+        }
+        std::string kinds;
+        for (CameraFault f : cfg_.faults.kinds) kinds += (kinds.empty() ? "" : ",") + std::string(to_string(f));
+        spdlog::info("simulated camera: fault injection {} for {} ms every {} ms from {} ms, {} windows", kinds,
+                     cfg_.faults.duration.count(), cfg_.faults.period.count(), cfg_.faults.start.count(),
+                     cfg_.faults.windows == 0 ? std::string("unlimited") : std::to_string(cfg_.faults.windows));
+        fault_stop_ = false;
+        fault_thread_ = std::thread([this] { fault_loop(); });
+    }
 }
 
 void SimulatedCameraSource::stop_camera() {
+    if (fault_thread_.joinable()) {
+        {
+            std::lock_guard lk(fault_mu_);
+            fault_stop_ = true;
+        }
+        fault_cv_.notify_all();
+        fault_thread_.join();  // restores the registers of a window in progress
+    }
     if (gv_fake_ != nullptr) {
         auto* gv = static_cast<ArvGvFakeCamera*>(gv_fake_);
         g_object_unref(gv);  // joins the fake camera's thread: no fill callback after this

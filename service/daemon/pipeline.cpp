@@ -256,12 +256,23 @@ void Pipeline::process(Frame& f) {
 void Pipeline::supervisor_loop() {
     Clock::time_point next_slow = Clock::now();
     bool camera_was_connected = false;
+    // Frames the source threw away (incomplete, wrong size or format) since it last delivered one.
+    std::uint64_t seen_delivered = 0, bad_at_delivery = 0;
+    Clock::time_point last_delivery = Clock::now();
     while (!stop_) {
         std::this_thread::sleep_for(cfg_.supervisor_period);
         const Clock::time_point now = Clock::now();
         const std::int64_t busy = busy_since_ns_;
         const bool stalled = busy != 0 && to_ns(now) - busy > std::chrono::nanoseconds(cfg_.stall_limit).count();
         SourceStats cam = source_.stats();
+        const std::uint64_t bad = cam.rejected_frames + cam.stream_errors;
+        if (cam.frames_delivered != seen_delivered || bad < bad_at_delivery) {
+            seen_delivered = cam.frames_delivered;
+            bad_at_delivery = bad;
+            last_delivery = now;
+        }
+        // The camera streams, but only frames nobody can use: say "fault", not just "stale".
+        const bool bad_frames_only = cam.connected && bad > bad_at_delivery && now - last_delivery > cfg_.bad_frames_limit;
         if (cam.connected != camera_was_connected) {
             if (cam.connected)
                 spdlog::info("camera: streaming ({})", cam.description);
@@ -293,6 +304,14 @@ void Pipeline::supervisor_loop() {
                 }
                 if (!cam.connected && last_->camera_connected) {
                     last_->camera_connected = false;
+                    changed = true;
+                }
+                if (bad_frames_only && !last_->fault) {
+                    last_->fault = true;
+                    fault_ = "camera delivers only unusable frames: " + cam.last_error;
+                    spdlog::error("engine: no usable frame for {} ms, results flagged as fault ({})",
+                                  std::chrono::duration_cast<std::chrono::milliseconds>(now - last_delivery).count(),
+                                  cam.last_error);
                     changed = true;
                 }
                 if (changed) server_.publish(*last_);

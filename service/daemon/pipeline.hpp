@@ -41,6 +41,9 @@ struct PipelineConfig {
     std::chrono::milliseconds stall_limit{500};    // one frame longer than this = engine stalled (fault)
     std::chrono::milliseconds stale_limit{200};    // as the Modbus server's: older results are not valid
     std::chrono::milliseconds supervisor_period{10};
+    // The camera streams but the source has thrown away every frame (incomplete,
+    // wrong size or format) for this long: the last result is flagged as fault.
+    std::chrono::milliseconds bad_frames_limit{100};
     std::chrono::milliseconds history_period{100};
     std::size_t history_size = 300;                // 30 s at 10 Hz
     std::size_t latency_window = 1000;             // results kept for the p50/p99 in /status

@@ -62,6 +62,9 @@ nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx) {
                    {"reconnects", c.reconnects},
                    {"frames", c.frames_delivered},
                    {"dropped", c.missing_frames + c.rejected_frames + c.stream_errors},
+                   {"missing", c.missing_frames},
+                   {"rejected", c.rejected_frames},
+                   {"stream_errors", c.stream_errors},
                    {"timeouts", c.timeouts},
                    {"last_error", c.last_error}};
     j["plc"] = {{"clients", ctx.modbus.connections_open},
@@ -71,6 +74,8 @@ nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx) {
                 {"travel_speed_mm_s", ctx.commands.travel_speed_mm_s},
                 {"expected_spacing_mm", ctx.commands.expected_spacing_x100 / 100.0}};
     j["engine"] = {{"stalled", s.stalled},
+                   {"fault", s.fault},
+                   {"rejected", s.frames_rejected},
                    {"frames", s.frames_processed},
                    {"superseded", s.frames_superseded},
                    {"redetections", s.engine.redetections},

@@ -26,9 +26,11 @@ public:
         {
             std::lock_guard lock(mutex_);
             if (!frames_.empty() && !(engine_idle && frames_.size() == 1)) {
-                frames_.pop_front();
-                if (!engine_idle) frames_.clear();
-                ++superseded_;
+                // Engine idle: only the oldest of two goes. Busy: every waiting frame goes
+                // (two can be waiting when the engine took a frame just after the burst).
+                const std::size_t n = engine_idle ? 1 : frames_.size();
+                frames_.erase(frames_.begin(), frames_.begin() + static_cast<std::ptrdiff_t>(n));
+                superseded_ += n;
                 dropped = true;
             }
             frames_.push_back(std::move(f));

@@ -151,6 +151,14 @@ TEST(LatestFrameSlot, ABurstWhileTheEngineIsIdleCostsNoFrameButNeverQueuesMoreTh
     EXPECT_EQ(slot.take(10ms)->sequence, 6u);
     EXPECT_FALSE(slot.take(10ms));
     EXPECT_EQ(slot.superseded(), 2u);
+    // Two waiting (a burst while idle), then the engine is busy when the next
+    // arrives: both waiting frames are dropped and both are counted.
+    slot.put(frame(7), true);
+    slot.put(frame(8), true);
+    EXPECT_TRUE(slot.put(frame(9), false));
+    EXPECT_EQ(slot.take(10ms)->sequence, 9u);
+    EXPECT_FALSE(slot.take(10ms));
+    EXPECT_EQ(slot.superseded(), 4u);
 }
 
 TEST(Pipeline, PublishesTrackedResultsAgainstTheTruth) {

@@ -1,0 +1,889 @@
+// Soak test (CTest label `soak`): seamtrackd on the GigE path to a simulated
+// camera in its own process (`seamtrack simcam`) at full rate (768x576, 100
+// frames/s), under load for SEAMTRACK_SOAK_SECONDS (default 180):
+//   - 16 mock PLCs (libmodbus, each its own thread and connection) read
+//     registers 0..69 in one request at 100 Hz and check every reply;
+//   - /metrics and /snapshot.jpg fetched every second;
+//   - the camera process is SIGKILLed every 20..30 s and restarted 1.5..3 s
+//     later, so the service loses and regains the camera again and again;
+//   - VmRSS and the open file descriptors of seamtrackd sampled every second.
+// At the end: frame accounting from /metrics and /status against the sequence
+// register, then SIGTERM -> exit 0. One line per figure is printed ("soak: ...").
+//
+// Everything is bounded: every loop by time (a hard deadline) and every wait by
+// a timeout; the children are killed by their destructors on any failure; only
+// running aggregates are kept, so an 8 h run needs no more memory than 3 min.
+#include <gtest/gtest.h>
+
+#include <modbus/modbus.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "../integration/daemon_test_support.hpp"
+
+using namespace seamtrack::test;
+namespace reg = protocol::reg;
+namespace sb = protocol::status_bit;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+// ------------------------------------------------------------------ settings
+constexpr int kClients = 16;                      // = modbus.max_connections (default): the cap, exactly
+constexpr auto kPollPeriod = 10ms;                // 100 Hz per client
+constexpr double kFps = 100;                      // camera frame rate
+constexpr int kStaleLimitMs = 200;                // modbus.stale_limit_ms (default), also read from reg 25
+constexpr int kFrameTimeoutMs = 500;              // camera.frame_timeout_ms (default)
+// A frame whose leader packet was already on its way (or in the socket buffer)
+// when the camera process died is stamped when the service's stream thread
+// takes it, a few ms after the kill: this much is allowed on top of the
+// staleness limit before a valid bit while the camera is dead counts as stale-as-fresh.
+constexpr int kInFlightAllowanceMs = 20;
+// docs/operations.md: camera process dies -> "within ~0.5 s: camera_connected bit 0".
+// frame_timeout_ms (500) + the 50 ms buffer wait + the 10 ms supervisor period + our 10 ms poll, rounded up.
+constexpr int kDisconnectDetectBoundMs = kFrameTimeoutMs + 100;
+constexpr int kHeartbeatGapBoundMs = 100;         // reg 6 must never stall longer
+constexpr long kRssGrowthBoundKb = 1024;          // < 1 MB after warm-up
+constexpr auto kWarmup = 30s;                     // and at least one drop/reconnect cycle
+constexpr auto kSteadyAfterReconnect = 3s;        // samples count as "connected" only this long after valid again
+constexpr int kWindow = 10;                       // samples in the baseline and the final window
+constexpr auto kReconnectBound = 20s;             // camera back -> valid again within this, or the soak fails
+constexpr auto kFinalSteady = 13s;                // the run ends with the camera connected this long
+constexpr auto kOverrun = 60s;                    // hard limit beyond the soak duration
+
+std::int64_t ns(Clock::time_point t) {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+double ms(std::int64_t dns) { return static_cast<double>(dns) / 1e6; }
+
+int soak_seconds() {
+    const char* e = std::getenv("SEAMTRACK_SOAK_SECONDS");
+    if (e == nullptr || *e == '\0') return SEAMTRACK_SOAK_DEFAULT_SECONDS;
+    const int s = std::atoi(e);
+    return s > 0 ? s : SEAMTRACK_SOAK_DEFAULT_SECONDS;
+}
+
+// One file for both processes: the camera takes simulation + geometry, the service camera + geometry.
+std::string config_yaml() {
+    return R"(
+camera: { source: 127.0.0.1 }
+simulation: { frame_rate_hz: 100, ring_frames: 16, seed: 5 }
+geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
+log_level: info
+)";
+}
+
+float f32(const std::vector<std::uint16_t>& r, int addr) {
+    return protocol::get_f32(r.data() + addr, protocol::WordOrder::abcd);
+}
+
+// ------------------------------------------------------------------ /proc
+long vm_rss_kb(pid_t pid) {
+    std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    while (std::getline(in, line))
+        if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
+    return -1;
+}
+int fd_count(pid_t pid) {
+    std::error_code ec;
+    int n = 0;
+    for (fs::directory_iterator it("/proc/" + std::to_string(pid) + "/fd", ec), end; !ec && it != end;
+         it.increment(ec))
+        ++n;
+    return ec ? -1 : n;
+}
+
+// Scheduler statistics of every thread of a process: tid -> nanoseconds spent waiting on a
+// run queue (runnable but not running), from /proc/PID/task/TID/schedstat. Rebuilt at each
+// call from the threads alive now (bounded).
+std::vector<std::pair<int, std::uint64_t>> runqueue_wait_ns(pid_t pid) {
+    std::vector<std::pair<int, std::uint64_t>> out;
+    std::error_code ec;
+    for (fs::directory_iterator it("/proc/" + std::to_string(pid) + "/task", ec), end; !ec && it != end;
+         it.increment(ec)) {
+        std::ifstream in(it->path() / "schedstat");
+        std::uint64_t run = 0, wait = 0;
+        if (in >> run >> wait) out.emplace_back(std::atoi(it->path().filename().c_str()), wait);
+    }
+    return out;
+}
+
+// UDP sockets on the GVCP port 3956 that do not belong to `own` (0: none is ours): another
+// simulated camera (an integration test of another build running at the same time) would
+// answer our service's discovery and stream its own scene into the soak.
+int foreign_gvcp_sockets(pid_t own) {
+    std::vector<std::string> ours;
+    if (own > 0) {
+        std::error_code ec;
+        for (fs::directory_iterator it("/proc/" + std::to_string(own) + "/fd", ec), end; !ec && it != end;
+             it.increment(ec)) {
+            std::error_code e2;
+            const std::string target = fs::read_symlink(it->path(), e2).string();
+            if (!e2 && target.rfind("socket:[", 0) == 0) ours.push_back(target.substr(8, target.size() - 9));
+        }
+    }
+    int n = 0;
+    for (const char* table : {"/proc/net/udp", "/proc/net/udp6"}) {
+        std::ifstream in(table);
+        std::string line;
+        std::getline(in, line);  // header
+        while (std::getline(in, line)) {
+            std::istringstream f(line);
+            std::string sl, local, remote, st, queues, timer, retr, uid, timeout, inode;
+            f >> sl >> local >> remote >> st >> queues >> timer >> retr >> uid >> timeout >> inode;
+            const auto colon = local.rfind(':');
+            if (colon == std::string::npos || local.substr(colon + 1) != "0F74") continue;
+            if (std::find(ours.begin(), ours.end(), inode) == ours.end()) ++n;
+        }
+    }
+    return n;
+}
+
+// A Prometheus sample "name{labels} value" from the text format; NaN if absent.
+double metric(const std::string& text, const std::string& key) {
+    std::size_t pos = 0;
+    while (pos < text.size()) {
+        std::size_t eol = text.find('\n', pos);
+        if (eol == std::string::npos) eol = text.size();
+        if (text.compare(pos, key.size(), key) == 0 && pos + key.size() < eol && text[pos + key.size()] == ' ')
+            return std::strtod(text.c_str() + pos + key.size() + 1, nullptr);
+        pos = eol + 1;
+    }
+    return NAN;
+}
+
+long median(std::vector<long> v) {
+    if (v.empty()) return -1;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+// ------------------------------------------------------------------ findings
+// Counts by kind and the first few messages (bounded, for the failure output).
+struct Findings {
+    std::mutex mu;
+    std::vector<std::string> first;
+    std::atomic<std::uint64_t> total{0};
+    void note(const std::string& what) {
+        ++total;
+        std::lock_guard lk(mu);
+        if (first.size() < 25) first.push_back(what);
+    }
+    std::string text() {
+        std::lock_guard lk(mu);
+        std::string s;
+        for (const auto& x : first) s += "  " + x + "\n";
+        return s;
+    }
+};
+
+// What the camera controller (main thread) tells the clients, and what the clients tell it back.
+struct Shared {
+    std::atomic<bool> stop{false};
+    std::int64_t t0_ns = 0;                            // soak start (set before the clients start)
+    std::atomic<std::int64_t> last_kill_ns{0};         // the latest camera kill (kept after the restart)
+    std::atomic<std::int64_t> dead_since_ns{0};        // camera process killed (and reaped) at; 0 = not dead
+    std::atomic<std::uint32_t> epoch{0};               // +1 at each camera restart
+    std::atomic<std::uint32_t> restart_seq_floor{0};   // highest sequence seen before that restart
+    std::atomic<std::uint32_t> max_seq_seen{0};
+    std::atomic<std::int64_t> first_disconnected_ns{0};  // first reply with camera_connected 0 after the kill
+    std::atomic<std::int64_t> first_invalid_ns{0};       // first reply with valid 0 after the kill
+    std::atomic<std::int64_t> last_valid_after_kill_ns{0};  // send time of the latest valid reply after the kill
+    std::atomic<std::int64_t> valid_again_ns{0};       // first valid reply of the current epoch
+    std::atomic<std::uint64_t> reads{0};
+    Findings torn, status_bad, stale_as_fresh, seq_back, old_after_restart, hb_stall, hb_clock, read_errors;
+};
+
+void atomic_max(std::atomic<std::uint32_t>& a, std::uint32_t v) {
+    std::uint32_t cur = a.load();
+    while (v > cur && !a.compare_exchange_weak(cur, v)) {
+    }
+}
+void set_once(std::atomic<std::int64_t>& a, std::int64_t v) {
+    std::int64_t zero = 0;
+    a.compare_exchange_strong(zero, v);
+}
+
+// ------------------------------------------------------------------ mock PLC
+class Plc {
+public:
+    explicit Plc(std::uint16_t port) : port_(port) {}
+    ~Plc() { close(); }
+    Plc(const Plc&) = delete;
+    Plc& operator=(const Plc&) = delete;
+    bool connect() {
+        close();
+        ctx_ = modbus_new_tcp("127.0.0.1", port_);
+        if (ctx_ == nullptr) return false;
+        modbus_set_response_timeout(ctx_, 0, 500000);
+        modbus_set_slave(ctx_, 1);
+        if (modbus_connect(ctx_) != 0) {
+            close();
+            return false;
+        }
+        return true;
+    }
+    void close() {
+        if (ctx_ != nullptr) {
+            modbus_close(ctx_);
+            modbus_free(ctx_);
+        }
+        ctx_ = nullptr;
+    }
+    bool connected() const { return ctx_ != nullptr; }
+    bool read_all(std::vector<std::uint16_t>& r) {
+        r.assign(reg::count, 0);
+        return ctx_ != nullptr && modbus_read_registers(ctx_, 0, reg::count, r.data()) == reg::count;
+    }
+
+private:
+    std::uint16_t port_;
+    modbus_t* ctx_ = nullptr;
+};
+
+// Per client, written by its thread only; read by the main thread after the join.
+struct ClientStats {
+    std::uint64_t reads = 0, valid_reads = 0, errors = 0;
+    double max_rtt_ms = 0, sum_rtt_ms = 0;
+    double max_hb_gap_ms = 0;
+    std::int64_t max_hb_gap_at_ns = 0;
+    double max_hb_gap_raw_ms = 0;         // the same, this client's own lateness included
+    double max_sched_lag_ms = 0;          // this thread woke up this much later than asked (machine load)
+    std::uint64_t slow_replies = 0;       // round trip > 50 ms
+    std::uint32_t first_seq = 0, last_seq = 0;
+    bool have_seq = false;
+};
+
+std::string hex_status(std::uint16_t st) {
+    char b[16];
+    std::snprintf(b, sizeof b, "0x%04x", st);
+    return b;
+}
+
+// All checks of one reply. t_send/t_recv: steady ns around the request.
+class ReplyChecker {
+public:
+    ReplyChecker(int id, Shared& sh, ClientStats& st) : id_(id), sh_(sh), st_(st) {}
+
+    // t_sched: when the client meant to send (its 100 Hz tick); t_send/t_recv around the request.
+    void check(const std::vector<std::uint16_t>& r, std::int64_t t_sched, std::int64_t t_send, std::int64_t t_recv) {
+        const std::uint16_t st = r[reg::status];
+        const bool valid = st & sb::valid;
+        const std::uint32_t seq = u32(r, reg::sequence);
+        char tbuf[32];
+        std::snprintf(tbuf, sizeof tbuf, "t=%.3fs ", ms(t_recv - sh_.t0_ns) / 1000);
+        const std::string who = tbuf + std::string("client ") + std::to_string(id_) + " seq " + std::to_string(seq) + " status " +
+                                hex_status(st) + " age " + std::to_string(r[reg::age_ms]) + ": ";
+        const int limit = r[reg::stale_limit_ms];
+
+        // --- torn: the integer block and the float mirror describe one measurement.
+        if (u32(r, reg::f_sequence) != seq)
+            sh_.torn.note(who + "sequence copy at 32..33 is " + std::to_string(u32(r, reg::f_sequence)));
+        auto close_to = [](double i, double f, double scale) {
+            return std::isfinite(f) && std::abs(i - f * scale) <= 1.0 + std::abs(f * scale) * 1e-6;
+        };
+        struct Pair { int i, f; double scale; const char* name; };
+        const Pair offsets[] = {{reg::groove_offset_um, reg::f_groove_offset_mm, 1000, "groove"},
+                                {reg::calibration_offset_um, reg::f_calibration_offset_mm, 1000, "calibration"},
+                                {reg::spacing_um, reg::f_spacing_mm, 1000, "spacing"},
+                                {reg::heading_cdeg, reg::f_heading_deg, 100, "heading"},
+                                {reg::curvature_upm, reg::f_curvature_per_m, 1e6, "curvature"}};
+        for (const Pair& p : offsets) {
+            const std::int32_t iv = i32(r, p.i);
+            const float fv = f32(r, p.f);
+            if (valid) {
+                // Valid needs finite offsets (groove, calibration); the other quantities may still be
+                // out of range, and then both blocks must say so (INT32_MIN; NaN or beyond the i32 range).
+                const bool offset = p.i == reg::groove_offset_um || p.i == reg::calibration_offset_um;
+                if (iv == protocol::kInvalidI32 && (offset || !std::isfinite(fv) || std::abs(fv * p.scale) < 2.1e9)) {
+                    if (offset) sh_.status_bad.note(who + "valid with " + p.name + " = INT32_MIN");
+                    else if (std::isfinite(fv)) sh_.torn.note(who + p.name + " INT32_MIN vs float " + std::to_string(fv));
+                } else if (iv != protocol::kInvalidI32 && !close_to(iv, fv, p.scale)) {
+                    sh_.torn.note(who + p.name + " int " + std::to_string(iv) + " vs float " + std::to_string(fv));
+                }
+            } else if (iv != protocol::kInvalidI32 || !std::isnan(fv)) {
+                sh_.status_bad.note(who + "not valid but " + p.name + " shows a number (" + std::to_string(iv) +
+                                    ", " + std::to_string(fv) + ")");
+            }
+        }
+        const Pair reported[] = {{reg::confidence_groove, reg::f_confidence_groove, 10000, "confidence_groove"},
+                                 {reg::confidence_calibration, reg::f_confidence_calibration, 10000,
+                                  "confidence_calibration"},
+                                 {reg::fps_x100, reg::f_fps, 100, "fps"},
+                                 {reg::latency_x10, reg::f_latency_ms, 10, "latency"}};
+        for (const Pair& p : reported) {
+            const double iv = r[p.i];
+            const float fv = f32(r, p.f);
+            if (iv == 65535 && fv * p.scale >= 65535) continue;  // saturated
+            if (!close_to(iv, fv, p.scale))
+                sh_.torn.note(who + p.name + " int " + std::to_string(iv) + " vs float " + std::to_string(fv));
+        }
+        if (std::abs(r[reg::age_ms] - f32(r, reg::f_age_ms)) > 1.0f)
+            sh_.torn.note(who + "age " + std::to_string(r[reg::age_ms]) + " vs float " +
+                          std::to_string(f32(r, reg::f_age_ms)));
+
+        // --- status bits self-consistent.
+        const int mode_bits = ((st & sb::tracking) ? 1 : 0) + ((st & sb::detecting) ? 1 : 0) + ((st & sb::lost) ? 1 : 0);
+        const std::uint16_t mode = r[reg::mode];
+        const std::uint16_t mode_bit = mode == 0 ? sb::detecting : mode == 1 ? sb::tracking : mode == 2 ? sb::lost : 0;
+        if (mode_bits != 1 || !(st & mode_bit))
+            sh_.status_bad.note(who + "mode " + std::to_string(mode) + " vs mode bits");
+        if (valid && (!(st & sb::found) || !(st & sb::camera_connected) || (st & sb::fault) || (st & sb::stale) ||
+                      !(st & sb::enabled)))
+            sh_.status_bad.note(who + "valid without found/connected/enabled or with fault/stale");
+        if (r[reg::age_ms] > limit && !(st & sb::stale)) sh_.status_bad.note(who + "older than the limit, not stale");
+        if (r[reg::age_ms] < limit && (st & sb::stale)) sh_.status_bad.note(who + "stale bit on a fresh result");
+        if (st & 0xFE00) sh_.status_bad.note(who + "reserved status bits set");
+        if (limit != kStaleLimitMs || r[reg::map_version] != protocol::kRegisterMapVersion ||
+            r[reg::f_word_order] != 0)
+            sh_.status_bad.note(who + "stale_limit/map_version/word order registers changed");
+        for (int a = 27; a <= 31; ++a)
+            if (r[a] != 0) sh_.status_bad.note(who + "reserved register " + std::to_string(a) + " not 0");
+        for (int a = 55; a <= 63; ++a)
+            if (r[a] != 0) sh_.status_bad.note(who + "reserved register " + std::to_string(a) + " not 0");
+
+        // --- stale as fresh.
+        if (valid && r[reg::age_ms] > limit) sh_.stale_as_fresh.note(who + "valid while older than the limit");
+        const std::int64_t dead = sh_.dead_since_ns.load();
+        if (dead != 0) {
+            if (!(st & sb::camera_connected)) set_once(sh_.first_disconnected_ns, t_recv);
+            if (!valid) set_once(sh_.first_invalid_ns, t_recv);
+            if (valid) {
+                std::int64_t cur = sh_.last_valid_after_kill_ns.load();
+                while (t_send > cur && !sh_.last_valid_after_kill_ns.compare_exchange_weak(cur, t_send)) {
+                }
+                if (t_send - dead > std::int64_t{limit + kInFlightAllowanceMs} * 1'000'000)
+                    sh_.stale_as_fresh.note(who + "valid " + std::to_string(ms(t_send - dead)) +
+                                            " ms after the camera process was killed");
+            }
+        }
+        const std::uint32_t epoch = sh_.epoch.load();
+        if (epoch != epoch_) {
+            epoch_ = epoch;
+            floor_ = sh_.restart_seq_floor.load();
+            need_new_ = true;
+        }
+        if (valid && need_new_) {
+            need_new_ = false;
+            if (seq <= floor_)
+                sh_.old_after_restart.note(who + "first valid after camera restart " + std::to_string(epoch) +
+                                           " is not newer than " + std::to_string(floor_));
+            if (dead == 0 && epoch > 0) set_once(sh_.valid_again_ns, t_recv);
+        }
+        // Sequence never goes backwards on one connection (valid or not).
+        if (st_.have_seq && seq < st_.last_seq)
+            sh_.seq_back.note(who + "sequence went back from " + std::to_string(st_.last_seq) +
+                              (valid ? " (valid)" : ""));
+        if (valid) {
+            if (have_valid_ && seq < last_valid_seq_)
+                sh_.seq_back.note(who + "valid sequence went back from " + std::to_string(last_valid_seq_));
+            last_valid_seq_ = seq;
+            have_valid_ = true;
+            ++st_.valid_reads;
+        }
+        if (!st_.have_seq) st_.first_seq = seq;
+        st_.have_seq = true;
+        st_.last_seq = seq;
+        atomic_max(sh_.max_seq_seen, seq);
+
+        // --- server heartbeat: +1 per 10 ms, never frozen, never behind the clock.
+        const std::uint16_t hb = r[reg::heartbeat];
+        if (have_hb_) {
+            const int adv = static_cast<std::uint16_t>(hb - prev_hb_);
+            const double min_elapsed = ms(t_send - prev_recv_), max_elapsed = ms(t_recv - prev_send_);
+            if (adv * 10.0 < min_elapsed - 12.0 || adv * 10.0 > max_elapsed + 12.0)
+                sh_.hb_clock.note(who + "heartbeat advanced " + std::to_string(adv) + " ticks in " +
+                                  std::to_string(min_elapsed) + ".." + std::to_string(max_elapsed) + " ms");
+            // The time the PLC held the same heartbeat, from reply to reply, less the time this
+            // client itself sent late (its thread not woken on time: the test machine, not the
+            // server). A server that answers late, or answers with a frozen heartbeat, counts in full.
+            const std::int64_t lateness = std::max<std::int64_t>(0, t_send - std::max(t_sched, prev_recv_));
+            run_ns_ += t_recv - prev_recv_ - lateness;
+            if (hb != prev_hb_) {
+                const double gap = ms(run_ns_), raw = ms(t_recv - hb_changed_recv_);
+                if (gap > st_.max_hb_gap_ms) {
+                    st_.max_hb_gap_ms = gap;
+                    st_.max_hb_gap_at_ns = t_recv;
+                }
+                st_.max_hb_gap_raw_ms = std::max(st_.max_hb_gap_raw_ms, raw);
+                if (gap > kHeartbeatGapBoundMs) {
+                    const std::int64_t k = sh_.last_kill_ns.load();
+                    sh_.hb_stall.note(who + "heartbeat did not advance for " + std::to_string(gap) + " ms (" +
+                                      std::to_string(raw) + " ms with this client's own lateness), rtt " +
+                                      std::to_string(ms(t_recv - t_send)) + " ms" +
+                                      (k ? ", " + std::to_string(ms(t_send - k)) + " ms after the last camera kill" : ""));
+                }
+                hb_changed_recv_ = t_recv;
+                run_ns_ = 0;
+            }
+        } else {
+            hb_changed_recv_ = t_recv;
+        }
+        have_hb_ = true;
+        prev_hb_ = hb;
+        prev_send_ = t_send;
+        prev_recv_ = t_recv;
+    }
+
+    // A failed read: the heartbeat gap runs on (measured at the next good reply).
+    void failed() {}
+
+private:
+    int id_;
+    Shared& sh_;
+    ClientStats& st_;
+    std::uint32_t epoch_ = 0, floor_ = 0;
+    bool need_new_ = false;
+    std::uint32_t last_valid_seq_ = 0;
+    bool have_valid_ = false;
+    bool have_hb_ = false;
+    std::uint16_t prev_hb_ = 0;
+    std::int64_t prev_send_ = 0, prev_recv_ = 0, hb_changed_recv_ = 0, run_ns_ = 0;
+};
+
+void client_loop(int id, Plc& plc, Shared& sh, ClientStats& st, Clock::time_point hard_deadline) {
+    ReplyChecker checker(id, sh, st);
+    std::vector<std::uint16_t> r;
+    // Spread the 16 clients over the 10 ms period.
+    auto next = Clock::now() + std::chrono::microseconds(id * 10000 / kClients);
+    while (!sh.stop && Clock::now() < hard_deadline) {
+        std::this_thread::sleep_until(next);
+        const auto sched = next;
+        st.max_sched_lag_ms =
+            std::max(st.max_sched_lag_ms, std::chrono::duration<double, std::milli>(Clock::now() - next).count());
+        next += kPollPeriod;
+        if (const auto now = Clock::now(); now > next + kPollPeriod) next = now;  // never a burst to catch up
+        if (!plc.connected() && !plc.connect()) {
+            ++st.errors;
+            sh.read_errors.note("client " + std::to_string(id) + ": reconnect failed");
+            std::this_thread::sleep_for(100ms);
+            continue;
+        }
+        const auto t0 = Clock::now();
+        const bool ok = plc.read_all(r);
+        const auto t1 = Clock::now();
+        if (!ok) {
+            ++st.errors;
+            sh.read_errors.note("client " + std::to_string(id) + ": read failed: " + modbus_strerror(errno));
+            checker.failed();
+            plc.close();
+            continue;
+        }
+        const double rtt = std::chrono::duration<double, std::milli>(t1 - t0).count();
+        ++st.reads;
+        ++sh.reads;
+        st.max_rtt_ms = std::max(st.max_rtt_ms, rtt);
+        st.sum_rtt_ms += rtt;
+        if (rtt > 50) ++st.slow_replies;
+        checker.check(r, ns(sched), ns(t0), ns(t1));
+    }
+}
+
+// Joins the client threads on every way out of the test (set stop first).
+struct ThreadGuard {
+    Shared& sh;
+    std::vector<std::thread> threads;
+    ~ThreadGuard() { join(); }
+    void join() {
+        sh.stop = true;
+        for (auto& t : threads)
+            if (t.joinable()) t.join();
+    }
+};
+
+// Running min/max/median windows of the resource samples.
+struct ResourceTrack {
+    long rss_first = -1, rss_last = -1, rss_max = -1;
+    int fd_first = -1, fd_last = -1, fd_max = -1;
+    std::vector<long> base_rss;  // the first kWindow connected samples after warm-up
+    std::vector<int> base_fd;
+    std::array<long, kWindow> end_rss{};  // ring of the last kWindow connected samples
+    std::array<int, kWindow> end_fd{};
+    std::size_t end_n = 0;
+    void sample(long rss, int fd, bool post_warmup_connected) {
+        if (rss_first < 0) rss_first = rss;
+        if (fd_first < 0) fd_first = fd;
+        rss_last = rss;
+        fd_last = fd;
+        rss_max = std::max(rss_max, rss);
+        fd_max = std::max(fd_max, fd);
+        if (!post_warmup_connected) return;
+        if (base_rss.size() < kWindow) {
+            base_rss.push_back(rss);
+            base_fd.push_back(fd);
+        }
+        end_rss[end_n % kWindow] = rss;
+        end_fd[end_n % kWindow] = fd;
+        ++end_n;
+    }
+    bool complete() const { return base_rss.size() == kWindow && end_n >= 2 * kWindow; }
+    long base_rss_median() const { return median(base_rss); }
+    long end_rss_median() const {
+        return median(std::vector<long>(end_rss.begin(), end_rss.begin() + std::min<std::size_t>(end_n, kWindow)));
+    }
+    // Least of a window: a transient descriptor (an HTTP connection being closed) does not count, a leak does.
+    int base_fd_min() const { return base_fd.empty() ? -1 : *std::min_element(base_fd.begin(), base_fd.end()); }
+    int end_fd_min() const {
+        if (end_n == 0) return -1;
+        return *std::min_element(end_fd.begin(), end_fd.begin() + std::min<std::size_t>(end_n, kWindow));
+    }
+};
+
+}  // namespace
+
+TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
+    const int seconds = soak_seconds();
+    std::printf("[ soak     ] %d s (SEAMTRACK_SOAK_SECONDS), %d PLC clients at %.0f Hz, camera %.0f fps 768x576\n",
+                seconds, kClients, 1000.0 / kPollPeriod.count(), kFps);
+    std::fflush(stdout);
+    const auto wall_start = Clock::now();
+
+    const std::string dir = temp_dir("soak");
+    write_file(dir + "/seamtrack.yaml", config_yaml());
+    const std::vector<std::string> cam_argv{bin_dir() + "/seamtrack", "simcam", "--config", dir + "/seamtrack.yaml",
+                                            "--fps", std::to_string(static_cast<int>(kFps))};
+    // Nobody else may serve a GigE camera on loopback meanwhile (RESOURCE_LOCK loopback_gige covers
+    // one ctest run only): wait for the port to be free.
+    if (foreign_gvcp_sockets(0) > 0) {
+        std::printf("[ soak     ] GVCP port 3956 is in use by another process: waiting (at most 120 s)\n");
+        std::fflush(stdout);
+        ASSERT_TRUE(wait_for([] { return foreign_gvcp_sockets(0) == 0; }, 120s, 500ms))
+            << "GVCP port 3956 stayed in use by another process (a concurrent integration test?)";
+    }
+    const std::string cam_log = dir + "/camera.log";
+    auto start_camera = [&] {
+        fs::remove(cam_log);
+        auto c = std::make_unique<ChildProcess>(cam_argv, cam_log);
+        const bool up = wait_for([&] { return c->log().find("serving") != std::string::npos || !c->running(); }, 20s);
+        return std::make_pair(std::move(c), up && c->running());
+    };
+    auto [camera, cam_up] = start_camera();
+    ASSERT_TRUE(cam_up) << "seamtrack simcam did not start (port 3956 in use?)\n" << camera->log();
+
+    Daemon d("soak-daemon", config_yaml());
+    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
+    const pid_t pid = d.proc.pid();
+
+    // The clients: connected before the soak clock starts; constant for the whole run.
+    Shared sh;
+    std::vector<std::unique_ptr<Plc>> plcs;
+    for (int i = 0; i < kClients; ++i) {
+        plcs.push_back(std::make_unique<Plc>(d.modbus_port));
+        ASSERT_TRUE(wait_for([&] { return plcs.back()->connect(); }, 5s)) << "client " << i << "\n" << d.proc.log();
+    }
+    {
+        std::vector<std::uint16_t> r;
+        ASSERT_TRUE(wait_for([&] { return plcs[0]->read_all(r) && bit(r, sb::valid); }, 30s, 50ms))
+            << "never valid on the camera process\n" << d.proc.log();
+    }
+
+    const auto t_start = Clock::now();
+    const auto soak_end = t_start + std::chrono::seconds(seconds);
+    const auto hard_deadline = soak_end + kOverrun;
+    sh.t0_ns = ns(t_start);
+    std::vector<ClientStats> stats(kClients);
+    ThreadGuard guard{sh, {}};
+    for (int i = 0; i < kClients; ++i)
+        guard.threads.emplace_back(client_loop, i, std::ref(*plcs[i]), std::ref(sh), std::ref(stats[i]), hard_deadline);
+
+    // --- the camera schedule, the scrapes and the samples (this thread).
+    enum class Cam { alive, dead, back };  // back: restarted, waiting for a valid result
+    Cam cam = Cam::alive;
+    std::mt19937 rng(20240607);
+    auto uniform_ms = [&](int lo, int hi) { return std::chrono::milliseconds(std::uniform_int_distribution<int>(lo, hi)(rng)); };
+    Clock::time_point next_kill = t_start + uniform_ms(20000, 30000), restart_at{}, restarted_at{}, killed_at{};
+    Clock::time_point steady_since = t_start;  // connected and valid since
+    int cycles = 0;
+    double max_disc_ms = 0, max_invalid_ms = 0, max_valid_after_kill_ms = 0, max_reconnect_s = 0;
+    std::uint64_t http_ok = 0, http_fail = 0, snapshot_stale_as_fresh = 0;
+    double max_http_ms = 0;
+    std::string last_metrics;
+    Findings cycle_problems;
+    ResourceTrack res;
+    bool warm = false;
+    std::vector<std::pair<int, std::uint64_t>> prev_waits;
+    double max_runqueue_wait_ms = 0;
+    Clock::time_point max_runqueue_wait_at = t_start;
+    std::string port_clash;
+    Clock::time_point next_scrape = t_start, next_progress = t_start + 30s;
+
+    while (Clock::now() < hard_deadline) {
+        const auto now = Clock::now();
+        if (cam == Cam::alive && now >= soak_end && now - steady_since >= kFinalSteady) break;
+        if (!d.proc.running()) break;
+
+        // Camera drops.
+        if (cam == Cam::alive && now >= next_kill &&
+            now + 3s + 10s + kFinalSteady <= soak_end) {  // dead + typical reconnect + final window must fit
+            sh.first_disconnected_ns = 0;
+            sh.first_invalid_ns = 0;
+            sh.last_valid_after_kill_ns = 0;
+            camera->kill_now();  // SIGKILL + reap
+            killed_at = Clock::now();
+            sh.dead_since_ns = ns(killed_at);
+            sh.last_kill_ns = ns(killed_at);
+            restart_at = killed_at + uniform_ms(1500, 3000);
+            next_kill = killed_at + uniform_ms(20000, 30000);
+            cam = Cam::dead;
+        } else if (cam == Cam::dead && now >= restart_at) {
+            const std::int64_t disc = sh.first_disconnected_ns, inval = sh.first_invalid_ns,
+                               last_valid = sh.last_valid_after_kill_ns;
+            const std::int64_t k = ns(killed_at);
+            if (disc == 0) cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected never 0");
+            else max_disc_ms = std::max(max_disc_ms, ms(disc - k));
+            if (inval == 0) cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": valid never 0");
+            else max_invalid_ms = std::max(max_invalid_ms, ms(inval - k));
+            if (last_valid != 0) max_valid_after_kill_ms = std::max(max_valid_after_kill_ms, ms(last_valid - k));
+            if (disc != 0 && ms(disc - k) > kDisconnectDetectBoundMs)
+                cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected 0 only after " +
+                                    std::to_string(ms(disc - k)) + " ms");
+            // The restart: everything seen so far is "old".
+            sh.valid_again_ns = 0;
+            sh.restart_seq_floor = sh.max_seq_seen.load();
+            sh.dead_since_ns = 0;
+            ++sh.epoch;
+            auto [c, up] = start_camera();
+            camera = std::move(c);
+            if (!up) {
+                cycle_problems.note("camera restart failed: " + camera->log());
+                break;
+            }
+            restarted_at = Clock::now();
+            cam = Cam::back;
+        } else if (cam == Cam::back) {
+            if (const std::int64_t v = sh.valid_again_ns; v != 0) {
+                max_reconnect_s = std::max(max_reconnect_s, ms(v - ns(restarted_at)) / 1000);
+                ++cycles;
+                cam = Cam::alive;
+                steady_since = Clock::now();
+            } else if (now - restarted_at > kReconnectBound) {
+                cycle_problems.note("not valid again within " + std::to_string(kReconnectBound.count()) +
+                                    " s of the camera restart");
+                break;
+            }
+        }
+        if (!warm && now - t_start >= kWarmup && cycles >= 1) warm = true;
+
+
+        // Scrapes and samples, once a second.
+        if (now >= next_scrape) {
+            next_scrape += 1s;
+            if (foreign_gvcp_sockets(cam == Cam::dead ? 0 : camera->pid()) > 0) {
+                port_clash = "another process opened GVCP port 3956 " +
+                             std::to_string(std::chrono::duration<double>(now - t_start).count()) +
+                             " s into the soak (a concurrent integration test?): the service may have talked to "
+                             "its camera; the soak's results are void";
+                break;
+            }
+            for (const char* target : {"/metrics", "/snapshot.jpg"}) {
+                const auto h0 = Clock::now();
+                auto resp = d.get(target);
+                max_http_ms = std::max(max_http_ms, std::chrono::duration<double, std::milli>(Clock::now() - h0).count());
+                const bool snap = std::string(target) == "/snapshot.jpg";
+                if (!resp || resp->status != 200 ||
+                    (snap ? resp->body.size() < 1000 || static_cast<unsigned char>(resp->body[0]) != 0xFF ||
+                                static_cast<unsigned char>(resp->body[1]) != 0xD8
+                          : resp->body.find("seamtrack_frames_processed_total") == std::string::npos)) {
+                    ++http_fail;
+                    continue;
+                }
+                ++http_ok;
+                if (snap && resp->header("x-seamtrack-valid") == "1" &&
+                    std::atol(resp->header("x-seamtrack-frame-age-ms").c_str()) > kStaleLimitMs + 5)
+                    ++snapshot_stale_as_fresh;
+                if (!snap) last_metrics = std::move(resp->body);
+            }
+            // After the fetches: no connection of ours is open to the HTTP server now.
+            std::this_thread::sleep_for(20ms);
+            const bool connected_steady = cam == Cam::alive && Clock::now() - steady_since >= kSteadyAfterReconnect;
+            res.sample(vm_rss_kb(pid), fd_count(pid), warm && connected_steady);
+            // How long the service's most-waiting thread stood in a run queue during the last second:
+            // tells a loaded machine (the service not given a CPU) from a service that blocks itself.
+            auto waits = runqueue_wait_ns(pid);
+            for (const auto& [tid, w] : waits)
+                for (const auto& [ptid, pw] : prev_waits)
+                    if (tid == ptid && w >= pw && ms(static_cast<std::int64_t>(w - pw)) > max_runqueue_wait_ms) {
+                        max_runqueue_wait_ms = ms(static_cast<std::int64_t>(w - pw));
+                        max_runqueue_wait_at = Clock::now();
+                    }
+            prev_waits = std::move(waits);
+        }
+        if (now >= next_progress) {
+            next_progress += 30s;
+            std::printf("[ soak     ] t=%.0f s reads=%llu cycles=%d rss_kb=%ld fds=%d findings=%llu\n",
+                        std::chrono::duration<double>(now - t_start).count(),
+                        static_cast<unsigned long long>(sh.reads.load()), cycles, res.rss_last, res.fd_last,
+                        static_cast<unsigned long long>(sh.torn.total + sh.status_bad.total + sh.stale_as_fresh.total +
+                                                        sh.seq_back.total + sh.old_after_restart.total +
+                                                        sh.hb_stall.total + sh.hb_clock.total + sh.read_errors.total));
+            std::fflush(stdout);
+        }
+        std::this_thread::sleep_for(10ms);
+    }
+    const double soak_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+    guard.join();
+    ASSERT_TRUE(port_clash.empty()) << port_clash;
+    ASSERT_TRUE(d.proc.running()) << "seamtrackd died during the soak\n" << d.proc.log();
+
+    // --- the aggregates.
+    ClientStats all;
+    for (const ClientStats& s : stats) {
+        all.reads += s.reads;
+        all.valid_reads += s.valid_reads;
+        all.errors += s.errors;
+        all.max_rtt_ms = std::max(all.max_rtt_ms, s.max_rtt_ms);
+        all.sum_rtt_ms += s.sum_rtt_ms;
+        if (s.max_hb_gap_ms > all.max_hb_gap_ms) {
+            all.max_hb_gap_ms = s.max_hb_gap_ms;
+            all.max_hb_gap_at_ns = s.max_hb_gap_at_ns;
+        }
+        all.max_sched_lag_ms = std::max(all.max_sched_lag_ms, s.max_sched_lag_ms);
+        all.max_hb_gap_raw_ms = std::max(all.max_hb_gap_raw_ms, s.max_hb_gap_raw_ms);
+        all.slow_replies += s.slow_replies;
+    }
+    std::uint32_t seq_first = stats[0].first_seq, seq_last_seen = stats[0].last_seq;
+
+    // --- frame accounting, with the flow stopped so nothing is in flight: the camera is
+    // stopped, the engine drains the hand-off (<= 2 frames), the supervisor refreshes the
+    // metrics (every 100 ms).
+    ASSERT_TRUE(camera->stop(SIGTERM, 10s)) << "seamtrack simcam did not stop on SIGTERM";
+    const auto cam_stopped = Clock::now();
+    nlohmann::json status;
+    ASSERT_TRUE(wait_for(
+        [&] {
+            auto s = d.get("/status");
+            if (!s || s->status != 200) return false;
+            status = nlohmann::json::parse(s->body, nullptr, false);
+            return !status.is_discarded() && !status["camera"]["connected"].get<bool>();
+        },
+        5s, 50ms))
+        << "camera still connected after its process stopped";
+    std::this_thread::sleep_for(std::max(Clock::duration(0), cam_stopped + 1500ms - Clock::now()));
+    auto m = d.get("/metrics");
+    auto s = d.get("/status");
+    std::vector<std::uint16_t> regs;
+    ASSERT_TRUE(m && s && (plcs[0]->read_all(regs) || (plcs[0]->connect() && plcs[0]->read_all(regs))))
+        << "final reads failed";
+    status = nlohmann::json::parse(s->body);
+    const double processed = metric(m->body, "seamtrack_frames_processed_total");
+    const double superseded = metric(m->body, "seamtrack_frames_dropped_total{reason=\"superseded\"}");
+    const double dropped_camera = metric(m->body, "seamtrack_frames_dropped_total{reason=\"camera\"}");
+    const double missing = metric(m->body, "seamtrack_camera_errors_total{kind=\"missing\"}");
+    const double reconnects = metric(m->body, "seamtrack_camera_reconnects_total");
+    const double delivered = status["camera"]["frames"].get<double>();  // /metrics has no delivered counter
+    // Frames the engine refused (wrong size): /status engine.rejected when the service reports it.
+    const bool have_rejected = status["engine"].contains("rejected");
+    const double rejected = have_rejected ? status["engine"]["rejected"].get<double>() : 0.0;
+    const std::uint32_t seq_final = u32(regs, reg::sequence);
+    // pipeline.cpp: the sequence is +1 for every processed frame and every rejected one
+    // (re-publishing on a camera loss or stall keeps it), from 0 at start.
+    const double seq_expected = std::fmod(processed + rejected, 4294967296.0);
+    const double unaccounted = delivered - (processed + superseded + rejected);
+
+    // --- the figures, one per line.
+    const long rss_growth = res.end_rss_median() - res.base_rss_median();
+    const int fd_growth = res.end_fd_min() - res.base_fd_min();
+    const std::uint64_t torn = sh.torn.total, status_bad = sh.status_bad.total;
+    const std::uint64_t stale_fresh = sh.stale_as_fresh.total + sh.old_after_restart.total + snapshot_stale_as_fresh;
+    std::printf("soak: duration_s=%.0f clients=%d reads=%llu valid_reads=%llu read_errors=%llu\n", soak_s, kClients,
+                static_cast<unsigned long long>(all.reads), static_cast<unsigned long long>(all.valid_reads),
+                static_cast<unsigned long long>(all.errors));
+    std::printf("soak: torn=%llu status_inconsistent=%llu\n", static_cast<unsigned long long>(torn),
+                static_cast<unsigned long long>(status_bad));
+    std::printf("soak: stale_as_fresh=%llu (registers %llu, old measurement after restart %llu, snapshot %llu) "
+                "seq_backwards=%llu\n",
+                static_cast<unsigned long long>(stale_fresh),
+                static_cast<unsigned long long>(sh.stale_as_fresh.total.load()),
+                static_cast<unsigned long long>(sh.old_after_restart.total.load()),
+                static_cast<unsigned long long>(snapshot_stale_as_fresh),
+                static_cast<unsigned long long>(sh.seq_back.total.load()));
+    std::printf("soak: camera_cycles=%d reconnects_metric=%.0f max_disconnect_detect_ms=%.0f (bound %d) "
+                "max_valid_drop_ms=%.0f max_valid_after_kill_ms=%.0f (bound %d) max_reconnect_s=%.1f\n",
+                cycles, reconnects, max_disc_ms, kDisconnectDetectBoundMs, max_invalid_ms, max_valid_after_kill_ms,
+                kStaleLimitMs + kInFlightAllowanceMs, max_reconnect_s);
+    std::printf("soak: max_heartbeat_gap_ms=%.1f (bound %d, at t=%.1f s) heartbeat_clock_errors=%llu max_rtt_ms=%.1f "
+                "mean_rtt_ms=%.2f slow_replies_50ms=%llu client_max_wakeup_lag_ms=%.1f max_heartbeat_gap_raw_ms=%.1f\n",
+                all.max_hb_gap_ms, kHeartbeatGapBoundMs, ms(all.max_hb_gap_at_ns - sh.t0_ns) / 1000,
+                static_cast<unsigned long long>(sh.hb_clock.total.load()), all.max_rtt_ms,
+                all.reads ? all.sum_rtt_ms / all.reads : 0.0, static_cast<unsigned long long>(all.slow_replies),
+                all.max_sched_lag_ms, all.max_hb_gap_raw_ms);
+    std::printf("soak: service_max_runqueue_wait_ms_per_s=%.0f (at t=%.0f s; one thread, runnable but not given a "
+                "CPU: machine load)\n",
+                max_runqueue_wait_ms, std::chrono::duration<double>(max_runqueue_wait_at - t_start).count());
+    std::printf("soak: frames delivered=%.0f processed=%.0f superseded=%.0f rejected=%.0f%s unaccounted=%.0f "
+                "camera_dropped=%.0f (missing %.0f)\n",
+                delivered, processed, superseded, rejected, have_rejected ? "" : " (not reported)", unaccounted,
+                dropped_camera, missing);
+    std::printf("soak: sequence final=%u expected=%.0f (processed+rejected) advance_seen=%u\n", seq_final,
+                seq_expected, seq_last_seen - seq_first);
+    std::printf("soak: rss_kb first=%ld last=%ld max=%ld base_median=%ld end_median=%ld rss_growth_kb=%ld (bound <%ld)\n",
+                res.rss_first, res.rss_last, res.rss_max, res.base_rss_median(), res.end_rss_median(), rss_growth,
+                kRssGrowthBoundKb);
+    std::printf("soak: fds first=%d last=%d max=%d base=%d end=%d fd_growth=%d\n", res.fd_first, res.fd_last,
+                res.fd_max, res.base_fd_min(), res.end_fd_min(), fd_growth);
+    std::printf("soak: http ok=%llu failed=%llu max_ms=%.0f\n", static_cast<unsigned long long>(http_ok),
+                static_cast<unsigned long long>(http_fail), max_http_ms);
+    std::printf("soak: reads=%llu torn=%llu stale_as_fresh=%llu max_heartbeat_gap_ms=%.1f max_rtt_ms=%.1f "
+                "rss_growth_kb=%ld fd_growth=%d unaccounted_frames=%.0f seq_vs_processed=%.0f\n",
+                static_cast<unsigned long long>(all.reads), static_cast<unsigned long long>(torn),
+                static_cast<unsigned long long>(stale_fresh), all.max_hb_gap_ms, all.max_rtt_ms, rss_growth, fd_growth,
+                unaccounted, static_cast<double>(seq_final) - seq_expected);
+    std::fflush(stdout);
+
+    // --- the checks.
+    EXPECT_EQ(all.errors, 0u) << sh.read_errors.text();
+    EXPECT_GT(static_cast<double>(all.reads), 0.7 * kClients * 100 * soak_s) << "the clients did not poll at ~100 Hz";
+    EXPECT_EQ(torn, 0u) << sh.torn.text();
+    EXPECT_EQ(status_bad, 0u) << sh.status_bad.text();
+    EXPECT_EQ(sh.stale_as_fresh.total, 0u) << sh.stale_as_fresh.text();
+    EXPECT_EQ(sh.old_after_restart.total, 0u) << sh.old_after_restart.text();
+    EXPECT_EQ(snapshot_stale_as_fresh, 0u) << "/snapshot.jpg said valid on a frame older than the limit";
+    EXPECT_EQ(sh.seq_back.total, 0u) << sh.seq_back.text();
+    EXPECT_EQ(sh.hb_stall.total, 0u) << sh.hb_stall.text();
+    EXPECT_LE(all.max_hb_gap_ms, kHeartbeatGapBoundMs);
+    EXPECT_EQ(sh.hb_clock.total, 0u) << sh.hb_clock.text();
+    EXPECT_EQ(cycle_problems.total, 0u) << cycle_problems.text() << d.proc.log();
+    EXPECT_GE(cycles, seconds >= 60 ? std::max(1, (seconds - 25) / 30) : 0) << "too few camera drop cycles";
+    EXPECT_EQ(reconnects, static_cast<double>(cycles)) << "seamtrack_camera_reconnects_total vs the camera restarts";
+    EXPECT_EQ(http_fail, 0u);
+    EXPECT_GE(all.valid_reads, all.reads / 2) << "mostly not valid: the soak did not exercise the valid path";
+    // Accounting: every delivered frame is processed, superseded or rejected (nothing in flight now).
+    EXPECT_TRUE(std::isfinite(processed) && std::isfinite(superseded)) << m->body;
+    EXPECT_GE(unaccounted, 0) << "more frames processed/dropped than delivered";
+    EXPECT_LE(unaccounted, 2) << "frames delivered but neither processed nor counted as dropped";
+    EXPECT_EQ(static_cast<double>(seq_final), seq_expected)
+        << "the sequence register does not count processed + rejected frames";
+    EXPECT_GE(processed, 0.9 * delivered - 100) << "the engine processed too few of the frames";
+    // Resources, after warm-up.
+    ASSERT_TRUE(res.complete()) << "too few connected samples after warm-up for the resource checks";
+    EXPECT_LT(rss_growth, kRssGrowthBoundKb) << "resident memory grew";
+    EXPECT_EQ(fd_growth, 0) << "file descriptors grew";
+
+    // --- SIGTERM: exit 0.
+    for (auto& p : plcs) p->close();
+    const auto st = d.proc.stop(SIGTERM, 10s);
+    ASSERT_TRUE(st) << "seamtrackd did not exit within 10 s of SIGTERM";
+    EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << d.proc.log();
+    std::printf("soak: exit=%d wall_s=%.0f\n", WIFEXITED(*st) ? WEXITSTATUS(*st) : -1,
+                std::chrono::duration<double>(Clock::now() - wall_start).count());
+    if (::testing::Test::HasFailure()) {
+        const std::string log = d.proc.log();
+        std::printf("seamtrackd log (last 4000 bytes):\n%s\n", log.substr(log.size() > 4000 ? log.size() - 4000 : 0).c_str());
+    }
+}

@@ -403,7 +403,9 @@ std::string format_table(const SeamTable& table, int decimals) {
         out += kLineNames.at(static_cast<std::size_t>(key.second));
         if (table.has_confidence) {
             out += ',';
-            out += format_number(e.confidence, -1);
+            // An empty confidence cell reads as 0 (score.py: float(cell or 0)), so a
+            // NaN confidence is written as "nan" to read back as NaN.
+            out += std::isnan(e.confidence) ? std::string("nan") : format_number(e.confidence, -1);
         }
         for (std::size_t k = 0; k < table.columns.size(); ++k) {
             out += ',';

@@ -1,5 +1,14 @@
-// libFuzzer target: feeds arbitrary byte streams through the same framing and
-// request handling the server uses (check_frame + RequestHandler::handle).
+// libFuzzer target: the Modbus TCP request path (moved from protocol/). Feeds
+// the input as one received byte stream through the same framing and request
+// handling the server uses (check_frame + RequestHandler::handle), frame by
+// frame, until the stream ends, is incomplete or the framing is bad.
+//
+// Every complete frame must get exactly one well-formed reply (handle() returns
+// true: its "false" is for bad framing only): header echoed, normal replies only
+// for 03/04/06/16 with the right size, exceptions 01..03 otherwise; and what the
+// writes leave in the command state stays within the validated limits. Input
+// bit 0 of the first byte: a measurement is published (else none yet).
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -7,6 +16,7 @@
 #include <vector>
 
 #include "protocol/request_handler.hpp"
+#include "tests/fuzz/fuzz_modbus_support.hpp"
 
 namespace {
 
@@ -41,8 +51,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const auto st = check_frame(in, &len);
         if (st != FrameStatus::complete) break;
         out.clear();
-        if (!handler().handle(in.first(len), latest, now, out)) break;
-        if (out.size() < 9 || out.size() > kMaxAduLength) __builtin_trap();
+        FUZZ_CHECK(handler().handle(in.first(len), latest, now, out), "a well-framed request dropped the connection",
+                   fuzz_bytes(in.first(len)));
+        check_modbus_reply(in.first(len), out);
+        check_command_state(handler().command_state(), CommandLimits{});
         in = in.subspan(len);
     }
     return 0;

@@ -1,0 +1,3 @@
+camera: &a {roi: *a}
+modbus:
+  allowed_clients: &b [x, *b]

@@ -1,0 +1,150 @@
+# seamtrackd configuration. Every key is listed here with its default value:
+# delete a key (or the whole file) to get the default. Unknown keys, duplicate
+# keys and wrong types are refused at start, with the file, line and key named.
+# Command-line flags override this file (seamtrackd --help); check the result
+# with `seamtrackd --config /etc/seamtrack/seamtrack.yaml --print-config`.
+# Installed as /etc/seamtrack/seamtrack.yaml (see deploy/README.md).
+
+camera:
+  # Frame source: sim (the built-in simulated GigE camera, see `simulation`),
+  # an IPv4 address (192.168.1.20) or an Aravis device id (Basler-12345) of a
+  # GigE Vision camera, or file:PATH (a dataset folder, image folder or video).
+  source: sim
+  # GenICam PixelFormat requested from a GigE camera.
+  pixel_format: Mono8
+  # Exposure time in microseconds, (0, 10000000]; -1 leaves the camera's value.
+  exposure_us: -1
+  # Analog gain (camera units, usually dB), [0, 1000]; -1 leaves the camera's value.
+  gain: -1
+  # Acquisition frame rate in Hz, (0, 1000]; -1 leaves the camera's value
+  # (file: sources then play at their own rate). --fps sets this for cameras and files.
+  frame_rate_hz: -1
+  # Sensor region of interest in sensor pixels. width and height 0 = the
+  # geometry's frame size (geometry.width x geometry.height) at the sensor's
+  # top-left corner (x, y must then be 0). When set, width x height must equal
+  # geometry.width x geometry.height (the engine is calibrated for that image).
+  # A frame of any other size is refused as a fault.
+  roi: {x: 0, y: 0, width: 0, height: 0}
+  # GigE stream packet size in bytes, 576..16384; 0 negotiates it automatically.
+  packet_size: 0
+  # Stream buffers queued in Aravis, 2..64.
+  buffers: 8
+  # No frame for this long while streaming = camera lost (reconnect), 1..600000 ms.
+  frame_timeout_ms: 500
+  # Reconnect back-off: first wait, doubled after each failed attempt up to the
+  # maximum, 1..600000 ms, reconnect_initial_ms <= reconnect_max_ms.
+  reconnect_initial_ms: 250
+  reconnect_max_ms: 4000
+  # file: sources start again at the end (false: stop at the last frame).
+  loop: true
+
+# The simulated camera (camera.source: sim): an Aravis fake GigE Vision camera
+# inside the process serving scene-generator frames rendered with `geometry`.
+simulation:
+  # Frames per second served, (0, 1000]; --fps sets this when the source is sim.
+  frame_rate_hz: 30
+  # IPv4 address the fake camera's GVCP/GVSP sockets bind to.
+  interface_address: 127.0.0.1
+  # Camera serial number (its Aravis device id is built from it).
+  serial: SEAMTRACK-SIM
+  # Frames rendered at start and served in a loop, 1..1000.
+  ring_frames: 48
+  # Lateral sway of the path over one ring in mm, >= 0 (0 = still).
+  wobble_mm: 1.5
+  # Random seed of the scene (integer >= 0).
+  seed: 7
+  # Calibration line -> groove spacing on the plate in mm, > 0.
+  line_spacing_mm: 35
+  # Lateral position of the calibration line under the lens in mm.
+  calibration_x_mm: -17
+  # Path direction against the travel direction in degrees, (-45, 45).
+  heading_deg: 0
+  # Groove appearance: engraved (a thin dark line) or bevel (a bevel band and gap).
+  groove: engraved
+  # Plate nuisances, each 0..1: rust patches, scratches, glare blobs, flame glare and sparks.
+  rust: 0.5
+  scratches: 0.5
+  glare: 0.3
+  flame: 0
+  # Sensor noise standard deviation in grey levels, 0..128.
+  noise_sigma: 4
+
+# The camera above the plate (pinhole model) and the size of the frames the
+# engine receives. Calibrate these for the real camera.
+geometry:
+  # Focal length in pixels, > 0.
+  focal_px: 1700
+  # Principal point in pixels (the image centre is (width-1)/2, (height-1)/2).
+  cx: 383.5
+  cy: 287.5
+  # Lens to plate distance along the vertical in mm, > 0.
+  height_mm: 260
+  # Camera tilt in degrees, (-60, 60): 0 = straight down, > 0 = tilted forward.
+  # The horizon must stay outside the image.
+  pitch_deg: 0
+  # Frame size in pixels, 16..8192 each.
+  width: 768
+  height: 576
+
+engine:
+  # Prior of the calibration-to-groove spacing in mm, > 0 (the PLC may override it).
+  expected_spacing_mm: 35
+  # Width of that prior relative to the spacing, (0, 1].
+  spacing_sigma_rel: 0.12
+  # Image row of the torch where offsets are reported, < geometry.height;
+  # negative = the bottom row.
+  torch_row: -1
+  # Plate travel per frame in mm, [0, 1000], used when the PLC gives no travel speed.
+  travel_mm_per_frame: 1.5
+  # Random seed of the detector and tracker (integer >= 0).
+  seed: 1
+  # OpenCV threads used by the engine, 1..64.
+  threads: 1
+  # The engine busy on one frame for longer = stalled (fault; the systemd
+  # watchdog is then no longer fed), 10..600000 ms.
+  stall_limit_ms: 500
+
+# Modbus TCP server for the robot's PLC (register map: docs/registers.md).
+modbus:
+  # HOST:PORT to listen on; HOST an IPv4 address (0.0.0.0 = all interfaces)
+  # or localhost. Plants usually use the PLC network interface and port 502.
+  # Port 0 = an ephemeral port chosen by the OS (tests only).
+  listen: "127.0.0.1:1502"
+  # Results older than this are published as not valid, 10..10000 ms.
+  stale_limit_ms: 200
+  # Simultaneous client connections, 1..1024; more are refused.
+  max_connections: 16
+  # Word order of the float32 registers: abcd (high word first) or cdab (low word first).
+  float_word_order: abcd
+  # IPv4 addresses allowed to connect; an empty list allows everyone.
+  allowed_clients: []
+
+# HTTP server: /metrics (Prometheus), /snapshot.jpg, /status, /healthz, /.
+http:
+  # HOST:PORT to listen on (same rules as modbus.listen; must differ from it).
+  listen: "127.0.0.1:8080"
+  # Simultaneous connections, 1..1024; more are refused.
+  max_connections: 32
+  # A request must arrive completely within this time, 1..600000 ms.
+  request_timeout_ms: 5000
+  # Largest request accepted (request line + headers), 512..1048576 bytes.
+  max_request_bytes: 8192
+  # JPEG quality of /snapshot.jpg, 1..100.
+  snapshot_quality: 80
+
+# Snapshots to disk for later diagnosis: the frame whose result turned from
+# valid to not valid, and optionally one every `every_ms`. JPEG files named
+# seamtrack-<UTC time>-seq<sequence>-<invalid|periodic>.jpg, the newest `keep`
+# kept. A failed write (disk full, folder unwritable) is counted
+# (seamtrack_recording_ok 0) and logged; the service goes on without it.
+# These keys, log_level and http.snapshot_quality change on SIGHUP
+# (systemctl reload); every other key needs a restart.
+recording:
+  dir: ""                # "" = off; under systemd: /var/lib/seamtrack/snapshots
+  on_invalid: true
+  every_ms: 0            # 0 = not periodic; else 100..86400000
+  min_interval_ms: 1000  # at most one on_invalid file per this long
+  keep: 200              # 1..100000
+
+# Log level: trace, debug, info, warn, error, critical or off.
+log_level: info

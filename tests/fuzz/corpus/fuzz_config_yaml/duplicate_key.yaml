@@ -1,0 +1,3 @@
+camera:
+  gain: 1
+  gain: 2

@@ -1,0 +1,2 @@
+geometry:
+  focal_px: "1700"

@@ -1,0 +1,3 @@
+camera:
+  source: [sim
+  gain: -1

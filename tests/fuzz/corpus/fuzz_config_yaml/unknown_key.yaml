@@ -1,0 +1,2 @@
+engine:
+  expected_spacing: 35

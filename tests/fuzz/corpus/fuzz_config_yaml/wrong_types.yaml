@@ -1,0 +1,5 @@
+camera:
+  loop: yes please
+  buffers: 8.5
+  roi: [1, 2]
+log_level: {a: b}

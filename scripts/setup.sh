@@ -13,7 +13,8 @@ pkgs=(cmake ninja-build g++ pkg-config
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
   mbpoll python3-pymodbus python3-serial-asyncio prometheus
   python3-opencv python3-numpy
-  chromium)
+  chromium
+  clang libclang-rt-14-dev util-linux)
 
 missing=()
 for p in "${pkgs[@]}"; do

@@ -5,6 +5,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/mman.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -130,6 +131,27 @@ std::string take_error(GError*& e) {
 }
 
 constexpr auto kPopTimeout = std::chrono::milliseconds(50);
+
+// A stream buffer in pages of its own, unmapped when Aravis destroys the buffer
+// (with its stream, at the end of a session). From malloc, every reconnect's
+// buffers (8 x 442 KB at 768x576) were freed into heaps fragmented by the next
+// session's, and the resident size drifted by megabytes over a day of reconnects.
+struct MappedBuffer {
+    void* data;
+    std::size_t size;
+};
+
+void unmap_stream_buffer(gpointer p) {
+    auto* m = static_cast<MappedBuffer*>(p);
+    ::munmap(m->data, m->size);
+    delete m;
+}
+
+ArvBuffer* new_stream_buffer(std::size_t size) {
+    void* data = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (data == MAP_FAILED) return arv_buffer_new(size, nullptr);  // out of address space: let Aravis try
+    return arv_buffer_new_full(size, data, new MappedBuffer{data, size}, unmap_stream_buffer);
+}
 
 const char* buffer_status_name(ArvBufferStatus st) {
     switch (st) {
@@ -480,7 +502,7 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         g_object_set(s.stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
                      static_cast<gint>(sockbuf), nullptr);
     }
-    for (int i = 0; i < cfg_.buffers; ++i) arv_stream_push_buffer(s.stream, arv_buffer_new(buffer_size, nullptr));
+    for (int i = 0; i < cfg_.buffers; ++i) arv_stream_push_buffer(s.stream, new_stream_buffer(buffer_size));
 
     arv_camera_start_acquisition(s.camera, &e);
     if (e != nullptr) {

@@ -6,7 +6,7 @@
 //   - /metrics and /snapshot.jpg fetched every second;
 //   - the camera process is SIGKILLed every 20..30 s and restarted 1.5..3 s
 //     later, so the service loses and regains the camera again and again;
-//   - VmRSS and the open file descriptors of seamtrackd sampled every second.
+//   - resident anonymous memory (RssAnon) and the open file descriptors of seamtrackd sampled every second.
 // At the end: frame accounting from /metrics and /status against the sequence
 // register, then SIGTERM -> exit 0. One line per figure is printed ("soak: ...").
 //
@@ -93,13 +93,23 @@ float f32(const std::vector<std::uint16_t>& r, int addr) {
 }
 
 // ------------------------------------------------------------------ /proc
-long vm_rss_kb(pid_t pid) {
+// A field of /proc/PID/status in kB ("VmRSS", "RssAnon"), -1 when absent.
+long status_kb(pid_t pid, const std::string& field) {
     std::ifstream in("/proc/" + std::to_string(pid) + "/status");
     std::string line;
+    const std::string key = field + ":";
     while (std::getline(in, line))
-        if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
+        if (line.rfind(key, 0) == 0) return std::atol(line.c_str() + key.size());
     return -1;
 }
+// The memory a leak grows: resident anonymous (heap, thread arenas, mmaps). VmRSS
+// also counts pages of the shared libraries (OpenCV alone is ~100 MB mapped),
+// which the kernel drops and faults in again as it pleases (seen here: VmRSS
+// 122 MB -> 90 MB -> 123 MB within a minute, no swap, nothing freed) -- noise of
+// tens of MB against a 1 MB bound. Anonymous memory cannot be paged out without
+// swap, so RssAnon moves only when the process allocates or frees.
+long anon_rss_kb(pid_t pid) { return status_kb(pid, "RssAnon"); }
+long total_rss_kb(pid_t pid) { return status_kb(pid, "VmRSS"); }
 int fd_count(pid_t pid) {
     std::error_code ec;
     int n = 0;
@@ -712,7 +722,7 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
             // After the fetches: no connection of ours is open to the HTTP server now.
             std::this_thread::sleep_for(20ms);
             const bool connected_steady = cam == Cam::alive && Clock::now() - steady_since >= kSteadyAfterReconnect;
-            res.sample(vm_rss_kb(pid), fd_count(pid), warm && connected_steady);
+            res.sample(anon_rss_kb(pid), fd_count(pid), warm && connected_steady);
             // How long the service's most-waiting thread stood in a run queue during the last second:
             // tells a loaded machine (the service not given a CPU) from a service that blocks itself.
             auto waits = runqueue_wait_ns(pid);
@@ -832,9 +842,10 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
                 dropped_camera, missing);
     std::printf("soak: sequence final=%u expected=%.0f (processed+rejected) advance_seen=%u\n", seq_final,
                 seq_expected, seq_last_seen - seq_first);
-    std::printf("soak: rss_kb first=%ld last=%ld max=%ld base_median=%ld end_median=%ld rss_growth_kb=%ld (bound <%ld)\n",
+    std::printf("soak: rss_anon_kb first=%ld last=%ld max=%ld base_median=%ld end_median=%ld rss_growth_kb=%ld (bound <%ld)"
+                " vm_rss_kb_at_end=%ld\n",
                 res.rss_first, res.rss_last, res.rss_max, res.base_rss_median(), res.end_rss_median(), rss_growth,
-                kRssGrowthBoundKb);
+                kRssGrowthBoundKb, total_rss_kb(pid));
     std::printf("soak: fds first=%d last=%d max=%d base=%d end=%d fd_growth=%d\n", res.fd_first, res.fd_last,
                 res.fd_max, res.base_fd_min(), res.end_fd_min(), fd_growth);
     std::printf("soak: http ok=%llu failed=%llu max_ms=%.0f\n", static_cast<unsigned long long>(http_ok),

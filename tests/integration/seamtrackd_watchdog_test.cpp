@@ -1,0 +1,132 @@
+// The systemd watchdog end to end: seamtrackd with NOTIFY_SOCKET/WATCHDOG_USEC
+// pointing at this test, and its engine thread made to hang for 1.5 s (the
+// test-only SEAMTRACK_TEST_ENGINE_STALL). The WATCHDOG=1 pings must stop while
+// the engine is stalled (so systemd would restart a service that stays stuck),
+// the PLC must see the fault bit and valid 0 (never both valid and fault), and
+// /healthz must say 503; afterwards pings, health and valid results come back.
+#include <gtest/gtest.h>
+
+#include <sys/un.h>
+
+#include <csignal>
+
+#include "daemon_test_support.hpp"
+
+using namespace seamtrack::test;
+namespace reg = protocol::reg;
+namespace sb = protocol::status_bit;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const char* kScene = R"(camera:
+  source: sim
+simulation:
+  frame_rate_hz: 30
+  ring_frames: 16
+  wobble_mm: 0
+  line_spacing_mm: 35
+  calibration_x_mm: -17
+  seed: 11
+geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
+engine:
+  expected_spacing_mm: 35
+  stall_limit_ms: 500
+)";
+
+double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+}  // namespace
+
+TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRecovers) {
+    const std::string dir = temp_dir("watchdog");
+    const std::string sock_path = dir + "/notify.sock";
+    const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    ASSERT_GE(fd, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
+    ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    timeval tv{0, 5000};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+
+    write_file(dir + "/seamtrack.yaml", kScene);
+    const std::uint16_t modbus_port = free_port(), http_port = free_port();
+    ChildProcess proc;
+    const auto t0 = Clock::now();
+    proc.start({"/usr/bin/env", "NOTIFY_SOCKET=" + sock_path, "WATCHDOG_USEC=400000",
+                "SEAMTRACK_TEST_ENGINE_STALL=5000:1500", bin_dir() + "/seamtrackd", "--config",
+                dir + "/seamtrack.yaml", "--modbus-listen", "127.0.0.1:" + std::to_string(modbus_port),
+                "--http-listen", "127.0.0.1:" + std::to_string(http_port)},
+               dir + "/seamtrackd.log");
+
+    MockPlc plc(modbus_port);
+    bool ready = false, connected = false;
+    std::vector<Clock::time_point> pings;
+    int reads = 0, valid_and_fault = 0, fault_reads = 0, valid_reads_after = 0;
+    std::optional<Clock::time_point> first_fault, healthz_503, valid_after_fault;
+    auto next_poll = Clock::now();
+    while (Clock::now() - t0 < 12s && !(valid_after_fault && Clock::now() - *valid_after_fault > 1s)) {
+        char buf[256];
+        const ssize_t n = ::recv(fd, buf, sizeof buf - 1, 0);
+        const auto now = Clock::now();
+        if (n > 0) {
+            const std::string msg(buf, static_cast<std::size_t>(n));
+            if (msg.find("READY=1") != std::string::npos) ready = true;
+            if (msg.find("WATCHDOG=1") != std::string::npos) pings.push_back(now);
+        }
+        if (now < next_poll) continue;
+        next_poll = now + 20ms;
+        if (!connected) {
+            connected = plc.connect();
+            continue;
+        }
+        const auto r = plc.read_all();
+        if (!r) continue;
+        ++reads;
+        const bool valid = bit(*r, sb::valid), fault = bit(*r, sb::fault);
+        if (valid && fault) ++valid_and_fault;
+        if (fault) {
+            ++fault_reads;
+            if (!first_fault) first_fault = now;
+            if (!healthz_503) {
+                const auto h = seamtrack::test::http::fetch(http_port, "/healthz");
+                if (h && h->status == 503) healthz_503 = now;
+            }
+        }
+        if (first_fault && !fault && valid) {
+            ++valid_reads_after;
+            if (!valid_after_fault) valid_after_fault = now;
+        }
+    }
+    ::close(fd);
+
+    // The longest silence of the watchdog, and the longest before the stall.
+    double max_gap = 0, max_gap_before = 0;
+    for (std::size_t i = 1; i < pings.size(); ++i) {
+        const double g = ms(pings[i] - pings[i - 1]);
+        max_gap = std::max(max_gap, g);
+        if (first_fault && pings[i] < *first_fault - 600ms) max_gap_before = std::max(max_gap_before, g);
+    }
+    std::printf("[ measured ] watchdog pings %zu, longest gap %.0f ms (before the stall %.0f ms); fault seen after %.0f ms"
+                " of run, %d of %d reads; valid again %.0f ms after the first fault\n",
+                pings.size(), max_gap, max_gap_before, first_fault ? ms(*first_fault - t0) : -1.0, fault_reads, reads,
+                first_fault && valid_after_fault ? ms(*valid_after_fault - *first_fault) : -1.0);
+    EXPECT_TRUE(ready) << "no READY=1\n" << proc.log();
+    ASSERT_TRUE(first_fault.has_value()) << "the stalled engine never set the fault bit\n" << proc.log();
+    EXPECT_EQ(valid_and_fault, 0);
+    EXPECT_TRUE(healthz_503.has_value()) << "/healthz did not report the stall";
+    // Pings every 50 ms while healthy; the stall (1.5 s, flagged after 0.5 s) silences them for about 1 s.
+    EXPECT_LT(max_gap_before, 300.0) << "watchdog pings irregular before the stall";
+    EXPECT_GT(max_gap, 700.0) << "the watchdog kept being pinged while the engine was stalled";
+    EXPECT_LT(max_gap, 2500.0) << "pings did not resume after the stall";
+    ASSERT_TRUE(valid_after_fault.has_value()) << "no valid result after the stall\n" << proc.log();
+    EXPECT_GT(valid_reads_after, 5);
+    ASSERT_FALSE(pings.empty());
+    EXPECT_GT(pings.back(), *valid_after_fault - 200ms) << "pings did not come back";
+    EXPECT_NE(proc.log().find("engine: stalled"), std::string::npos);
+    EXPECT_NE(proc.log().find("engine: running again"), std::string::npos);
+    const auto rc = proc.stop(SIGTERM, 10s);
+    ASSERT_TRUE(rc.has_value()) << proc.log();
+    EXPECT_EQ(*rc, 0) << proc.log();
+}

@@ -1,31 +1,45 @@
 #!/usr/bin/env bash
 # The README's test command (CI runs exactly this): install the Debian
 # packages, build, and run every test --
-#   1. release build: unit, integration and accuracy tests, then the 3-minute soak alone (ctest);
+#   1. release build: unit, integration and accuracy tests, then the 3-minute
+#      soak alone (ctest);
 #   2. the fuzz targets (clang + libFuzzer, FUZZ_RUNS inputs each);
 #   3. unit + integration under ASan+UBSan, then under TSan; any report fails.
-# `scripts/test.sh --quick` stops after stage 1.
-set -euo pipefail
+# Every stage runs even when an earlier one failed (one run shows everything);
+# the exit code is non-zero when any failed. `scripts/test.sh --quick` runs
+# stage 1 only.
+set -uo pipefail
 cd "$(dirname "$0")/.."
 quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
 t0=$(date +%s)
-stamp() { echo "test.sh: $1 done at +$(( $(date +%s) - t0 )) s"; }
+failed=()
+stage() {  # stage NAME COMMAND...
+  local name=$1 s rc
+  shift
+  s=$(date +%s)
+  echo "test.sh: === $name"
+  "$@"
+  rc=$?
+  echo "test.sh: $name: $([ $rc -eq 0 ] && echo passed || echo "FAILED (exit $rc)") in $(( $(date +%s) - s )) s (at +$(( $(date +%s) - t0 )) s)"
+  [ $rc -eq 0 ] || failed+=("$name")
+  return $rc
+}
 
-scripts/setup.sh release
-stamp "setup and release build"
-ctest --preset release -j"$(nproc)" --timeout 600 -LE soak
-stamp "release tests (unit, integration, accuracy)"
+stage "setup and release build" scripts/setup.sh release || { echo "test.sh: cannot build"; exit 1; }
+stage "release tests (unit, integration, accuracy)" ctest --preset release -j"$(nproc)" --timeout 600 -LE soak
 # The soak alone: its 100 ms heartbeat bound is about the service, not about
-# whatever else the machine runs.
-ctest --preset release --timeout 600 -L soak
-stamp "soak"
-[ "$quick" = 1 ] && exit 0
+# whatever else the machine runs. -V: it prints its figures.
+stage "soak" ctest --preset release --timeout 600 -L soak -V
+if [ "$quick" = 0 ]; then
+  stage "fuzzing" scripts/fuzz.sh
+  stage "ASan+UBSan" scripts/sanitize.sh asan
+  stage "TSan" scripts/sanitize.sh tsan
+fi
 
-scripts/fuzz.sh
-stamp "fuzzing"
-scripts/sanitize.sh asan
-stamp "ASan+UBSan"
-scripts/sanitize.sh tsan
-stamp "TSan"
+if ((${#failed[@]})); then
+  echo "test.sh: FAILED: ${failed[*]} (total $(( $(date +%s) - t0 )) s)"
+  exit 1
+fi
+echo "test.sh: all stages passed in $(( $(date +%s) - t0 )) s"

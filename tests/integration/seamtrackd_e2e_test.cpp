@@ -75,8 +75,11 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         EXPECT_GE((*r)[reg::confidence_groove], 5000);
         EXPECT_LT((*r)[reg::age_ms], 200);
         // The rate is never above the camera's 30 frames/s (how close to 30 it gets depends
-        // on the machine and the build, e.g. TSan: not asserted).
-        EXPECT_LT((*r)[reg::fps_x100], 3300);
+        // on the machine and the build: not asserted). Under TSan the frames arrive in
+        // bursts and the one-second window reads up to 36: a timing bound, release only.
+        if (kTimingMeaningful) {
+            EXPECT_LT((*r)[reg::fps_x100], 3300);
+        }
         last_fps_x100 = (*r)[reg::fps_x100];
         last_seq = u32(*r, reg::sequence);
     }

@@ -172,8 +172,12 @@ TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
     EXPECT_EQ(failed, 0) << "the PLC's reads must all be answered";
     EXPECT_EQ(stale_valid, 0);
     EXPECT_GT(valid, reads * 9 / 10);
-    EXPECT_LE(max_gap_ms, 100.0);
-    EXPECT_GT(reads, 200);
+    if (kTimingMeaningful) {  // speed bounds: release builds (TSan: 166 reads, 94 ms gap)
+        EXPECT_LE(max_gap_ms, 100.0);
+        EXPECT_GT(reads, 200);
+    } else {
+        EXPECT_GT(reads, 50);
+    }
     // More slow connections than the HTTP cap: a new client is answered at once,
     // "200 ok" or "503 too many connections" (docs/operations.md), never left hanging.
     ASSERT_TRUE(healthz.has_value()) << "HTTP did not answer while under attack";

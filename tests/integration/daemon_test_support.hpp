@@ -197,6 +197,23 @@ inline std::string artifact_dir() {
     return fs::weakly_canonical(d).string();
 }
 
+// The simulated camera on a still scene whose truth is known: straight lines,
+// pitch 0, no sway, so at every row the calibration line is at -17.000 mm and
+// the groove at -17 + 35 = +18.000 mm. Sections may be appended to it.
+inline const char* const kStillSceneYaml = R"(camera:
+  source: sim
+simulation:
+  frame_rate_hz: 30
+  ring_frames: 16
+  wobble_mm: 0
+  line_spacing_mm: 35
+  calibration_x_mm: -17
+  seed: 11
+geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
+engine:
+  expected_spacing_mm: 35
+)";
+
 // seamtrackd as a child on free ports, with a config file written from `yaml`.
 struct Daemon {
     std::uint16_t modbus_port = free_port();

@@ -17,24 +17,6 @@ namespace sb = protocol::status_bit;
 
 namespace {
 
-// Straight lines, pitch 0, no sway: at every row the calibration line is at
-// -17.000 mm and the groove at -17 + 35 = +18.000 mm.
-const char* kStillScene = R"(
-camera:
-  source: sim
-simulation:
-  frame_rate_hz: 30
-  ring_frames: 16
-  wobble_mm: 0
-  line_spacing_mm: 35
-  calibration_x_mm: -17
-  seed: 11
-geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
-engine:
-  expected_spacing_mm: 35
-log_level: info
-)";
-
 constexpr double kGrooveTruthUm = 18000, kCalibrationTruthUm = -17000;
 constexpr double kToleranceUm = 100;  // 0.1 mm, about 0.65 px at this scale
 
@@ -43,7 +25,7 @@ bool promtool_available() { return std::system("promtool --version > /dev/null 2
 }  // namespace
 
 TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
-    Daemon d("e2e", kStillScene);
+    Daemon d("e2e", kStillSceneYaml);
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
 
     MockPlc plc(d.modbus_port);

@@ -18,20 +18,6 @@ namespace sb = protocol::status_bit;
 
 namespace {
 
-const char* kScene = R"(camera:
-  source: sim
-simulation:
-  frame_rate_hz: 30
-  ring_frames: 16
-  wobble_mm: 0
-  line_spacing_mm: 35
-  calibration_x_mm: -17
-  seed: 11
-geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
-engine:
-  expected_spacing_mm: 35
-)";
-
 // A loopback TCP socket, closed on destruction; -1 when the connect failed.
 struct Socket {
     int fd = -1;
@@ -66,7 +52,7 @@ std::vector<std::uint8_t> read_request(std::uint16_t t) {
 }  // namespace
 
 TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
-    Daemon d("hostile", kScene);
+    Daemon d("hostile", kStillSceneYaml);
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
     ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));

@@ -19,20 +19,6 @@ namespace sb = protocol::status_bit;
 
 namespace {
 
-const char* kScene = R"(camera:
-  source: sim
-simulation:
-  frame_rate_hz: 30
-  ring_frames: 16
-  wobble_mm: 0
-  line_spacing_mm: 35
-  calibration_x_mm: -17
-  seed: 11
-geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
-engine:
-  expected_spacing_mm: 35
-)";
-
 std::optional<nlohmann::json> status(std::uint16_t http_port) {
     const auto r = seamtrack::test::http::fetch(http_port, "/status");
     if (!r || r->status != 200) return std::nullopt;
@@ -83,7 +69,7 @@ std::string shell_quote(const std::string& s) {
 }  // namespace
 
 TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
-    Daemon d("reload", kScene);
+    Daemon d("reload", kStillSceneYaml);
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
     ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));
@@ -97,11 +83,11 @@ TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
         const char* named;  // must appear in the refusal
     };
     const std::vector<Bad> cases{
-        {"a value out of range", std::regex_replace(std::string(kScene), std::regex("focal_px: 1700"), "focal_px: -3"),
+        {"a value out of range", std::regex_replace(std::string(kStillSceneYaml), std::regex("focal_px: 1700"), "focal_px: -3"),
          "geometry.focal_px"},
-        {"an unknown key", std::string(kScene) + "modbus:\n  stale_limit_msec: 100\n", "stale_limit_msec"},
+        {"an unknown key", std::string(kStillSceneYaml) + "modbus:\n  stale_limit_msec: 100\n", "stale_limit_msec"},
         {"YAML that does not parse", "camera: [sim\n", "seamtrack.yaml"},
-        {"a wrong type", std::string(kScene) + "recording:\n  keep: many\n", "recording.keep"},
+        {"a wrong type", std::string(kStillSceneYaml) + "recording:\n  keep: many\n", "recording.keep"},
         {"the file removed", "", "seamtrack.yaml"},
     };
     int refused = 0;
@@ -128,7 +114,7 @@ TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
 
     // A valid file again: the reloadable keys apply now, the others are named as waiting for a restart.
     const std::string rec = d.dir + "/snapshots";
-    write_file(file, std::regex_replace(std::string(kScene), std::regex("frame_rate_hz: 30"), "frame_rate_hz: 25") +
+    write_file(file, std::regex_replace(std::string(kStillSceneYaml), std::regex("frame_rate_hz: 30"), "frame_rate_hz: 25") +
                          "recording:\n  dir: " + rec + "\n  every_ms: 200\n" + "log_level: debug\n");
     ASSERT_EQ(::kill(pid, SIGHUP), 0);
     ASSERT_TRUE(wait_for([&] { return metric(d.http_port, "seamtrack_config_reloads_total{result=\"applied\"}") == 1; },
@@ -152,7 +138,7 @@ TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
 TEST(SeamtrackdRecording, AnUnwritableSnapshotFolderIsReportedAndSteeringGoesOn) {
     const std::string base = temp_dir("unwritable");
     write_file(base + "/plain-file", "a file, not a folder\n");
-    Daemon d("recording-unwritable", std::string(kScene) + "recording:\n  dir: " + base +
+    Daemon d("recording-unwritable", std::string(kStillSceneYaml) + "recording:\n  dir: " + base +
                                          "/plain-file/snapshots\n  every_ms: 200\n");
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
@@ -185,7 +171,7 @@ TEST(SeamtrackdRecording, ADiskFullIsReportedSteeringGoesOnAndWritesResumeWhenSp
     const std::string dir = temp_dir("diskfull");
     const std::string snaps = dir + "/snapshots";
     fs::create_directories(snaps);
-    write_file(dir + "/seamtrack.yaml", std::string(kScene) + "recording:\n  dir: " + snaps + "\n  every_ms: 200\n");
+    write_file(dir + "/seamtrack.yaml", std::string(kStillSceneYaml) + "recording:\n  dir: " + snaps + "\n  every_ms: 200\n");
     const std::uint16_t modbus_port = free_port(), http_port = free_port();
     const std::string inner = "mount -t tmpfs -o size=256k tmpfs " + shell_quote(snaps) +
                               " && { head -c 1048576 /dev/zero > " + shell_quote(snaps + "/fill") +

@@ -19,21 +19,6 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-const char* kScene = R"(camera:
-  source: sim
-simulation:
-  frame_rate_hz: 30
-  ring_frames: 16
-  wobble_mm: 0
-  line_spacing_mm: 35
-  calibration_x_mm: -17
-  seed: 11
-geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
-engine:
-  expected_spacing_mm: 35
-  stall_limit_ms: 500
-)";
-
 double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
 }  // namespace
@@ -50,7 +35,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     timeval tv{0, 5000};
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
 
-    write_file(dir + "/seamtrack.yaml", kScene);
+    write_file(dir + "/seamtrack.yaml", kStillSceneYaml);
     const std::uint16_t modbus_port = free_port(), http_port = free_port();
     ChildProcess proc;
     const auto t0 = Clock::now();

@@ -234,7 +234,9 @@ TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
             EXPECT_LT(r.arrival - r.capture, 1s);
             if (i > 0) {
                 EXPECT_GT(r.id, recs[i - 1].id);
-                if (r.missing == 0) {
+                // Consecutive ids, consecutive ring frames. (missing == 0 is not enough:
+                // an incomplete buffer's id is in the gap too, counted as a stream error.)
+                if (r.id == recs[i - 1].id + 1) {
                     EXPECT_EQ(r.ring, (recs[i - 1].ring + 1) % 8) << "frame " << i;
                 }
             }
@@ -359,6 +361,11 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     const bool wrapped = wait_until([&] { std::lock_guard lk(mu); return !recs.empty() && recs.back().id > 65536 + 5; }, 12s, 50ms);
     {
         std::lock_guard lk(mu);
+        // Read after the records: every unusable buffer whose id lies in a
+        // recorded gap is counted in these already (more may follow the last record).
+        const auto st = src.stats();
+        const std::uint64_t unusable = st.stream_errors + st.rejected_frames;
+        std::uint64_t unusable_in_gaps = 0;
         if (wrapped) {
             EXPECT_LT(recs.front().id, 65536u);
         }
@@ -371,11 +378,17 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
             if (i > 0) {
                 EXPECT_GT(recs[i].id, recs[i - 1].id);
                 // Ids are consecutive except for counted gaps; 0 is skipped at the wrap.
+                // A gap holds ids never seen (missing_before) and ids that arrived
+                // unusable (an incomplete buffer: counted in stream_errors, not as
+                // missing; seen under TSan, where the slowed receiver loses packets).
                 const std::uint64_t step = recs[i].id - recs[i - 1].id;
                 const bool across_wrap = (recs[i - 1].id >> 16) != (recs[i].id >> 16);
-                EXPECT_EQ(step, 1 + recs[i].missing + (across_wrap ? 1 : 0)) << "frame " << i;
+                const std::uint64_t accounted = 1 + recs[i].missing + (across_wrap ? 1 : 0);
+                EXPECT_GE(step, accounted) << "frame " << i;
+                if (step > accounted) unusable_in_gaps += step - accounted;
             }
         }
+        EXPECT_LE(unusable_in_gaps, unusable) << "id gaps not explained by missing_before, stream_errors or rejected_frames";
     }
     if (!wrapped) ADD_FAILURE() << "no frame id wrap seen within 12 s";
 

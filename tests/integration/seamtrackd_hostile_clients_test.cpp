@@ -157,11 +157,14 @@ TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
     EXPECT_TRUE(alive_during) << d.proc.log();
     EXPECT_EQ(failed, 0) << "the PLC's reads must all be answered";
     EXPECT_EQ(stale_valid, 0);
-    EXPECT_GT(valid, reads * 9 / 10);
     if (kTimingMeaningful) {  // speed bounds: release builds (TSan: 166 reads, 94 ms gap)
+        EXPECT_GT(valid, reads * 9 / 10);
         EXPECT_LE(max_gap_ms, 100.0);
         EXPECT_GT(reads, 200);
     } else {
+        // Under a sanitizer on a busy machine the engine falls behind the stale
+        // limit now and then (TSan with two CPU hogs: 77 of 90 valid).
+        EXPECT_GT(valid, reads / 2);
         EXPECT_GT(reads, 50);
     }
     // More slow connections than the HTTP cap: a new client is answered at once,

@@ -9,6 +9,8 @@
 #include <sys/un.h>
 
 #include <csignal>
+#include <cstring>
+#include <ctime>
 
 #include "daemon_test_support.hpp"
 
@@ -34,6 +36,10 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
     timeval tv{0, 5000};
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    // Each datagram carries the kernel's time of arrival: a ping's time is when
+    // seamtrackd sent it, not when this loop (slow under a sanitizer) got to it.
+    const int on = 1;
+    ::setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on);
 
     write_file(dir + "/seamtrack.yaml", kStillSceneYaml);
     const std::uint16_t modbus_port = free_port(), http_port = free_port();
@@ -50,16 +56,45 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     std::vector<Clock::time_point> pings;
     int reads = 0, valid_and_fault = 0, fault_reads = 0, valid_reads_after = 0;
     std::optional<Clock::time_point> first_fault, healthz_503, valid_after_fault;
-    auto next_poll = Clock::now();
-    while (Clock::now() - t0 < 12s && !(valid_after_fault && Clock::now() - *valid_after_fault > 1s)) {
-        char buf[256];
-        const ssize_t n = ::recv(fd, buf, sizeof buf - 1, 0);
-        const auto now = Clock::now();
-        if (n > 0) {
+    std::optional<Clock::time_point> ready_at;
+    // Reads every queued datagram (the first waits up to 5 ms).
+    auto receive = [&] {
+        for (int flags = 0;; flags = MSG_DONTWAIT) {
+            char buf[256];
+            alignas(cmsghdr) char ctl[CMSG_SPACE(sizeof(timespec))];
+            iovec iov{buf, sizeof buf - 1};
+            msghdr mh{};
+            mh.msg_iov = &iov;
+            mh.msg_iovlen = 1;
+            mh.msg_control = ctl;
+            mh.msg_controllen = sizeof ctl;
+            const ssize_t n = ::recvmsg(fd, &mh, flags);
+            if (n <= 0) return;
+            auto at = Clock::now();
+            for (cmsghdr* c = CMSG_FIRSTHDR(&mh); c != nullptr; c = CMSG_NXTHDR(&mh, c)) {
+                if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
+                    timespec arrived{};
+                    std::memcpy(&arrived, CMSG_DATA(c), sizeof arrived);
+                    timespec real_now{};
+                    ::clock_gettime(CLOCK_REALTIME, &real_now);
+                    const auto waited = std::chrono::seconds(real_now.tv_sec - arrived.tv_sec) +
+                                        std::chrono::nanoseconds(real_now.tv_nsec - arrived.tv_nsec);
+                    if (waited > 0s && waited < 10s) at -= std::chrono::duration_cast<Clock::duration>(waited);
+                }
+            }
             const std::string msg(buf, static_cast<std::size_t>(n));
-            if (msg.find("READY=1") != std::string::npos) ready = true;
-            if (msg.find("WATCHDOG=1") != std::string::npos) pings.push_back(now);
+            if (msg.find("READY=1") != std::string::npos && !ready_at) ready_at = at;
+            if (msg.find("WATCHDOG=1") != std::string::npos) pings.push_back(at);
         }
+    };
+    auto next_poll = Clock::now();
+    // 12 s from READY=1 (a sanitizer build can take seconds to start on a busy
+    // machine), at most 40 s in all.
+    while (Clock::now() - t0 < 40s && !(ready_at && Clock::now() - *ready_at > 12s) &&
+           !(valid_after_fault && Clock::now() - *valid_after_fault > 1s)) {
+        receive();
+        ready = ready_at.has_value();
+        const auto now = Clock::now();
         if (now < next_poll) continue;
         next_poll = now + 20ms;
         if (!connected) {

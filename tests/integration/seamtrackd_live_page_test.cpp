@@ -11,7 +11,12 @@ using namespace seamtrack::test;
 TEST(SeamtrackdLivePage, HeadlessChromiumShowsSnapshotAndNumbers) {
     ASSERT_EQ(::access("/usr/bin/chromium", X_OK), 0)
         << "Debian's chromium is needed for this test (scripts/setup.sh installs it)";
-    Daemon d("livepage", "camera: {source: sim}\nsimulation: {frame_rate_hz: 25, ring_frames: 24}\n");
+    // This checks the page, not the engine's speed: under a sanitizer, with
+    // Chromium busy on the other core, results went stale (older than the
+    // default 200 ms) and the page rightly showed dashes, so allow 2 s there.
+    std::string yaml = "camera: {source: sim}\nsimulation: {frame_rate_hz: 25, ring_frames: 24}\n";
+    if (!kTimingMeaningful) yaml += "modbus: {stale_limit_ms: 2000}\n";
+    Daemon d("livepage", yaml);
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     ASSERT_TRUE(wait_for(
         [&] {

@@ -69,6 +69,13 @@ std::uint64_t to_u64(std::size_t v) { return static_cast<std::uint64_t>(v); }
 struct Closable {
     virtual ~Closable() = default;
     virtual void close() = 0;
+    // Since when it has waited for a complete request (nullopt: busy answering,
+    // closed, or not a session): what eviction at the cap looks at.
+    [[nodiscard]] virtual std::optional<std::chrono::steady_clock::time_point> waiting_since() const {
+        return std::nullopt;
+    }
+    // Closed, its aborted handlers not yet run: leaves its set soon, holds no slot.
+    [[nodiscard]] virtual bool closing() const { return false; }
 };
 
 // The server's state. Not HttpServer::Impl itself (private in the header), so the
@@ -78,7 +85,7 @@ struct Core {
     Handler handler;
 
     // Counters (read from any thread).
-    std::atomic<std::uint64_t> accepted{0}, open{0}, refused{0}, requests{0}, bad{0}, timeouts{0};
+    std::atomic<std::uint64_t> accepted{0}, open{0}, refused{0}, evicted{0}, requests{0}, bad{0}, timeouts{0};
     std::atomic<std::uint16_t> bound_port{0};
 
     // Only touched on the I/O thread (and in ~Impl after the thread is gone).
@@ -101,6 +108,7 @@ struct Core {
 
     void do_accept();
     void on_accept(beast::error_code ec, tcp::socket socket);
+    bool evict_one();  // at the cap: close the session waiting longest for a request, if long enough
     void shutdown_all();  // on the I/O thread
 };
 
@@ -165,23 +173,40 @@ public:
         stream_.close();
     }
 
+    [[nodiscard]] std::optional<std::chrono::steady_clock::time_point> waiting_since() const override {
+        if (closed_) return std::nullopt;
+        return waiting_since_;
+    }
+    [[nodiscard]] bool closing() const override { return closed_; }
+
 private:
+    // From the start of a wait for the next request (keep-alive idle included)
+    // until the whole request is here; then nullopt while it is answered.
+    void start_waiting() {
+        if (!waiting_since_) waiting_since_ = std::chrono::steady_clock::now();
+    }
+
     // --- reading ------------------------------------------------------------
     // Between requests on a kept-alive connection: wait (keepalive_timeout) for the
     // first byte; only then does the request_timeout clock start.
     void wait_next_request() {
         if (buffer_.size() > 0) return read_request();  // pipelined bytes already here
+        start_waiting();
         stream_.expires_after(srv_.cfg.keepalive_timeout);
         const std::size_t chunk = std::max<std::size_t>(512, std::min<std::size_t>(srv_.cfg.max_request_bytes, 16384));
         stream_.async_read_some(buffer_.prepare(chunk),
                                 [self = shared_from_this()](beast::error_code ec, std::size_t n) {
                                     self->buffer_.commit(n);
                                     if (ec) return self->close();  // idle timeout, peer closed, stop()
+                                    // A request begins: its wait counts from now, not from
+                                    // the idle time before it (a browser's next poll).
+                                    self->waiting_since_ = std::chrono::steady_clock::now();
                                     self->read_request();
                                 });
     }
 
     void read_request() {
+        start_waiting();
         parser_.emplace();
         parser_->header_limit(static_cast<std::uint32_t>(std::min<std::size_t>(srv_.cfg.max_request_bytes, UINT32_MAX)));
         parser_->body_limit(srv_.cfg.max_request_bytes);
@@ -236,6 +261,7 @@ private:
 
     // --- answering ------------------------------------------------------------
     void on_request() {
+        waiting_since_.reset();
         srv_.requests.fetch_add(1);
         const auto& req = parser_->get();
         const unsigned version = req.version() == 10 ? 10 : 11;
@@ -288,6 +314,7 @@ private:
     }
 
     void send(Response r, unsigned version, bool keep_alive, bool head) {
+        waiting_since_.reset();  // answering (also an error): not a candidate for eviction
         auto res = std::make_shared<bhttp::response<bhttp::string_body>>();
         res->version(version);
         res->result(static_cast<unsigned>(r.status));
@@ -345,6 +372,7 @@ private:
     std::array<char, 1024> scratch_{};
     std::size_t drained_ = 0;
     bool closed_ = false;
+    std::optional<std::chrono::steady_clock::time_point> waiting_since_;
 };
 
 }  // namespace
@@ -367,7 +395,13 @@ void Core::on_accept(beast::error_code ec, tcp::socket socket) {
         });
         return;
     }
-    if (live.size() >= cfg.max_connections) {
+    // Sessions already closed (an evicted one, say) hold no slot: they leave
+    // `live` as soon as their aborted handlers ran.
+    const auto active = static_cast<std::size_t>(
+        std::count_if(live.begin(), live.end(), [](const Closable* c) { return !c->closing(); }));
+    if (active < cfg.max_connections || evict_one()) {
+        std::make_shared<Session>(*this, std::move(socket))->run();
+    } else {
         refused.fetch_add(1);
         if (refusers.size() < std::max<std::size_t>(cfg.max_connections, 8)) {
             std::make_shared<Refuser>(*this, std::move(socket))->run();
@@ -375,10 +409,26 @@ void Core::on_accept(beast::error_code ec, tcp::socket socket) {
             beast::error_code ignored;
             socket.close(ignored);  // flood: not even a 503
         }
-    } else {
-        std::make_shared<Session>(*this, std::move(socket))->run();
     }
     do_accept();
+}
+
+bool Core::evict_one() {
+    const auto now = std::chrono::steady_clock::now();
+    Closable* victim = nullptr;
+    std::chrono::steady_clock::time_point oldest{};
+    for (Closable* c : live) {
+        const auto since = c->waiting_since();
+        if (!since || now - *since < cfg.evict_min_wait) continue;
+        if (victim == nullptr || *since < oldest) {
+            victim = c;
+            oldest = *since;
+        }
+    }
+    if (victim == nullptr) return false;
+    victim->close();
+    evicted.fetch_add(1);
+    return true;
 }
 
 void Core::shutdown_all() {
@@ -468,6 +518,7 @@ ServerStats HttpServer::stats() const {
     s.connections_accepted = im.accepted.load();
     s.connections_open = im.open.load();
     s.connections_refused = im.refused.load();
+    s.connections_evicted = im.evicted.load();
     s.requests = im.requests.load();
     s.bad_requests = im.bad.load();
     s.timeouts = im.timeouts.load();

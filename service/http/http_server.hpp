@@ -32,7 +32,12 @@ using Handler = std::function<Response(const Request&)>;
 struct ServerConfig {
     std::string host = "127.0.0.1";    // IPv4 literal
     std::uint16_t port = 8080;         // 0 = ephemeral, see HttpServer::port()
-    std::size_t max_connections = 32;  // further connections are closed at once (503 if possible)
+    // At the cap a newcomer takes the place of the connection that has waited
+    // longest for a complete request (idle keep-alive or a request trickling in,
+    // as slowloris does) if that wait is at least evict_min_wait; else the
+    // newcomer gets 503 (or, in a flood, is closed at once).
+    std::size_t max_connections = 32;
+    std::chrono::milliseconds evict_min_wait{1000};
     std::chrono::milliseconds request_timeout{5000};  // whole request must arrive within this
     std::chrono::milliseconds write_timeout{10000};
     std::chrono::milliseconds keepalive_timeout{15000};  // idle between requests
@@ -42,7 +47,8 @@ struct ServerConfig {
 struct ServerStats {
     std::uint64_t connections_accepted = 0;  // sessions started (refused ones not included)
     std::uint64_t connections_open = 0;
-    std::uint64_t connections_refused = 0;  // over the cap
+    std::uint64_t connections_refused = 0;  // over the cap, nobody to evict: 503 or closed
+    std::uint64_t connections_evicted = 0;  // closed at the cap for a newcomer (waited longest for a request)
     std::uint64_t requests = 0;
     std::uint64_t bad_requests = 0;         // parse errors, too large, bad method
     std::uint64_t timeouts = 0;             // request/write deadlines hit (not idle keep-alive)

@@ -168,7 +168,9 @@ TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
         EXPECT_GT(reads, 50);
     }
     // More slow connections than the HTTP cap: a new client is answered at once,
-    // "200 ok" or "503 too many connections" (docs/operations.md), never left hanging.
+    // "200 ok" (a slow one made room) or, when the attacker's reconnects took
+    // every slot within the last second, "503 too many connections"
+    // (docs/operations.md); never left hanging.
     ASSERT_TRUE(healthz.has_value()) << "HTTP did not answer while under attack";
     EXPECT_TRUE(healthz->status == 200 || (healthz->status == 503 && healthz->body.find("too many") != std::string::npos))
         << healthz->status << " " << healthz->body;

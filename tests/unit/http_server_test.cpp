@@ -389,6 +389,7 @@ TEST(HttpServer, ClientThatDoesNotReadIsDroppedAtWriteTimeout) {
 TEST(HttpServer, ConnectionCapRefusesWith503AndRecovers) {
     sh::ServerConfig cfg = test_config();
     cfg.max_connections = 2;
+    cfg.evict_min_wait = 60s;  // nobody waits long enough to make room: the newcomer is refused
     Started s(cfg);
     std::vector<th::Conn> held;
     for (int i = 0; i < 2; ++i) {
@@ -416,6 +417,56 @@ TEST(HttpServer, ConnectionCapRefusesWith503AndRecovers) {
     auto ok = th::fetch(s.port(), "/hello");
     ASSERT_TRUE(ok);
     EXPECT_EQ(ok->status, 200);
+}
+
+// Slowloris holding every slot: a newcomer takes the place of the connection
+// that has waited longest for its request, once that wait is evict_min_wait.
+TEST(HttpServer, AtTheCapTheLongestWaitingClientMakesRoomForANewcomer) {
+    sh::ServerConfig cfg = test_config();
+    cfg.max_connections = 2;
+    cfg.evict_min_wait = 300ms;
+    Started s(cfg);
+    th::Conn oldest(s.port());
+    ASSERT_TRUE(oldest.send("GET /hello HTTP/1.1\r\nHo"));  // a request that never completes
+    ASSERT_TRUE(eventually([&] { return s.server.stats().connections_open == 1; }));
+    std::this_thread::sleep_for(400ms);  // longer than evict_min_wait
+    th::Conn younger(s.port());
+    ASSERT_TRUE(younger.send("GET /hello HTTP/1.1\r\nHo"));
+    ASSERT_TRUE(eventually([&] { return s.server.stats().connections_open == 2; }));
+
+    auto r = th::fetch(s.port(), "/hello");  // at the cap
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    EXPECT_EQ(r->body, "hello");
+    EXPECT_TRUE(oldest.closed_by_peer()) << "the longest-waiting connection makes room";
+    const auto st = s.server.stats();
+    EXPECT_EQ(st.connections_evicted, 1u);
+    EXPECT_EQ(st.connections_refused, 0u);
+
+    // The younger one was left alone: its request completes and is answered.
+    ASSERT_TRUE(younger.send("st: x\r\n\r\n"));
+    auto y = younger.read_response();
+    ASSERT_TRUE(y);
+    EXPECT_EQ(y->status, 200);
+    EXPECT_EQ(y->body, "hello");
+}
+
+// A kept-alive connection idle between requests is waiting for its next
+// request too (ConnectionCapRefusesWith503AndRecovers: not long enough -> 503).
+TEST(HttpServer, AnIdleKeepAliveConnectionIsEvictedOnlyAfterTheMinimumWait) {
+    sh::ServerConfig cfg = test_config();
+    cfg.max_connections = 1;
+    cfg.evict_min_wait = 300ms;
+    Started s(cfg);
+    th::Conn idle(s.port());
+    ASSERT_TRUE(idle.send(th::get_request("/hello")));
+    ASSERT_TRUE(idle.read_response());
+    std::this_thread::sleep_for(400ms);
+    auto r = th::fetch(s.port(), "/hello");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    EXPECT_TRUE(idle.closed_by_peer());
+    EXPECT_EQ(s.server.stats().connections_evicted, 1u);
 }
 
 TEST(HttpServer, StopWithIdleConnectionsReturnsQuickly) {

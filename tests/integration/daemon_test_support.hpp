@@ -24,20 +24,10 @@
 #include <vector>
 
 #include "protocol/register_map.hpp"
+#include "../sanitizer_build.hpp"
 #include "../unit/http_test_client.hpp"
 
 namespace seamtrack::test {
-
-// Under ASan/TSan the service runs several times slower and its threads are
-// scheduled unevenly (TSan delays Aravis' stream thread, so frames arrive, and
-// are stamped, in bursts). Bounds that are about speed or timing -- a rate, a
-// reply count per second, a gap in milliseconds -- are checked in the release
-// run only; everything about correctness is checked in every build.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-constexpr bool kTimingMeaningful = false;
-#else
-constexpr bool kTimingMeaningful = true;
-#endif
 
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;

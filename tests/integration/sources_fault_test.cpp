@@ -37,16 +37,13 @@
 #include "service/sources/gige_camera_source.hpp"
 #include "service/sources/simulated_camera.hpp"
 #include "vision/tracking_engine.hpp"
+#include "../sanitizer_build.hpp"
 
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-constexpr bool kTimingMeaningful = false;  // see daemon_test_support.hpp
-#else
-constexpr bool kTimingMeaningful = true;
-#endif
+using seamtrack::test::kTimingMeaningful;  // tests/sanitizer_build.hpp
 
 namespace {
 

@@ -11,6 +11,7 @@
 
 #include "protocol/server.hpp"
 #include "test_support.hpp"
+#include "../sanitizer_build.hpp"
 
 using namespace protocol;
 using namespace std::chrono_literals;
@@ -18,20 +19,8 @@ using Bytes = std::vector<std::uint8_t>;
 
 namespace {
 
-// Under AddressSanitizer freed memory sits in ASan's quarantine, so RSS grows
-// without a leak; there LeakSanitizer (at exit) is the memory check instead.
-// ThreadSanitizer's shadow memory grows with every new thread and address too.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-constexpr bool kRssMeaningful = false;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kRssMeaningful = false;
-#else
-constexpr bool kRssMeaningful = true;
-#endif
-#else
-constexpr bool kRssMeaningful = true;
-#endif
+// RSS bounds only without a sanitizer (tests/sanitizer_build.hpp).
+using seamtrack::test::kRssMeaningful;
 
 struct Storm {
     std::uint16_t port = 0;

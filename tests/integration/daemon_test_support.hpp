@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
@@ -22,6 +23,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "protocol/register_map.hpp"
 #include "../sanitizer_build.hpp"
@@ -171,6 +174,34 @@ inline std::uint32_t u32(const std::vector<std::uint16_t>& r, int addr) {
     return (static_cast<std::uint32_t>(r[addr]) << 16) | r[addr + 1];
 }
 inline bool bit(const std::vector<std::uint16_t>& r, std::uint16_t mask) { return (r[protocol::reg::status] & mask) != 0; }
+
+// One sample of the Prometheus text format: the value on the line
+// "series value", series written exactly as the exposition prints it
+// ("name" or "name{label=\"v\"}"); NaN when there is no such line.
+inline double metric(const std::string& text, const std::string& series) {
+    std::size_t pos = 0;
+    while (pos < text.size()) {
+        std::size_t eol = text.find('\n', pos);
+        if (eol == std::string::npos) eol = text.size();
+        if (text.compare(pos, series.size(), series) == 0 && pos + series.size() < eol && text[pos + series.size()] == ' ')
+            return std::strtod(text.c_str() + pos + series.size() + 1, nullptr);
+        pos = eol + 1;
+    }
+    return std::nan("");
+}
+
+// The same, from a fresh GET /metrics of seamtrackd on 127.0.0.1:http_port; NaN when that fails.
+inline double metric(std::uint16_t http_port, const std::string& series) {
+    const auto r = http::fetch(http_port, "/metrics");
+    return r && r->status == 200 ? metric(r->body, series) : std::nan("");
+}
+
+// GET /status, parsed; nullopt when the request fails (a JSON parse error gives a discarded value).
+inline std::optional<nlohmann::json> fetch_status(std::uint16_t http_port) {
+    const auto r = http::fetch(http_port, "/status");
+    if (!r || r->status != 200) return std::nullopt;
+    return nlohmann::json::parse(r->body, nullptr, false);
+}
 
 inline std::string temp_dir(const std::string& name) {
     const fs::path d = fs::temp_directory_path() / ("seamtrack-" + name + "-" + std::to_string(::getpid()));

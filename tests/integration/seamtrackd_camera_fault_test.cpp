@@ -36,17 +36,6 @@ engine: { expected_spacing_mm: 35 }
 )";
 constexpr double kGrooveTruthUm = 18000, kCalibrationTruthUm = -17000, kToleranceUm = 100;
 
-// Value of one sample line of the Prometheus text ("name{labels} value"), -1 if absent.
-double metric(const std::string& body, const std::string& series) {
-    std::size_t pos = 0;
-    while ((pos = body.find(series, pos)) != std::string::npos) {
-        if ((pos == 0 || body[pos - 1] == '\n') && pos + series.size() < body.size() && body[pos + series.size()] == ' ')
-            return std::stod(body.substr(pos + series.size() + 1));
-        pos += series.size();
-    }
-    return -1;
-}
-
 struct Window {
     std::string kind;
     Clock::time_point begin, end;

@@ -19,23 +19,6 @@ namespace sb = protocol::status_bit;
 
 namespace {
 
-std::optional<nlohmann::json> status(std::uint16_t http_port) {
-    const auto r = seamtrack::test::http::fetch(http_port, "/status");
-    if (!r || r->status != 200) return std::nullopt;
-    return nlohmann::json::parse(r->body, nullptr, false);
-}
-
-// The value of one sample line of /metrics ("name{labels}"), NaN when absent.
-double metric(std::uint16_t http_port, const std::string& sample) {
-    const auto r = seamtrack::test::http::fetch(http_port, "/metrics");
-    if (!r) return NAN;
-    std::istringstream in(r->body);
-    std::string line;
-    while (std::getline(in, line))
-        if (line.rfind(sample + " ", 0) == 0) return std::stod(line.substr(sample.size() + 1));
-    return NAN;
-}
-
 // Over `span`, every read of the registers is answered, valid results keep
 // coming with a rising sequence, and none is valid while older than the stale limit.
 void expect_steering_goes_on(MockPlc& plc, std::chrono::milliseconds span, const std::string& when) {
@@ -103,7 +86,7 @@ TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
             return metric(d.http_port, "seamtrack_config_reloads_total{result=\"refused\"}") == refused;
         }, 5s, 20ms)) << d.proc.log();
         EXPECT_EQ(metric(d.http_port, "seamtrack_config_last_reload_ok"), 0);
-        const auto s = status(d.http_port);
+        const auto s = fetch_status(d.http_port);
         ASSERT_TRUE(s.has_value());
         const std::string err = (*s)["config"]["last_reload_error"].get<std::string>();
         EXPECT_NE(err.find(c.named), std::string::npos) << err;
@@ -121,11 +104,11 @@ TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
                          5s, 20ms))
         << d.proc.log();
     EXPECT_EQ(metric(d.http_port, "seamtrack_config_last_reload_ok"), 1);
-    const auto s = status(d.http_port);
+    const auto s = fetch_status(d.http_port);
     ASSERT_TRUE(s.has_value());
     EXPECT_EQ((*s)["config"]["last_reload_error"], "");
     EXPECT_EQ((*s)["config"]["restart_required"], nlohmann::json::array({"simulation.frame_rate_hz"}));
-    ASSERT_TRUE(wait_for([&] { auto j = status(d.http_port); return j && (*j)["recording"]["written"] >= 2; }, 5s, 50ms))
+    ASSERT_TRUE(wait_for([&] { auto j = fetch_status(d.http_port); return j && (*j)["recording"]["written"] >= 2; }, 5s, 50ms))
         << "the recording turned on by the reload wrote nothing\n" << d.proc.log();
     EXPECT_NE(d.proc.log().find("needs a restart to take effect: simulation.frame_rate_hz"), std::string::npos);
     expect_steering_goes_on(plc, 600ms, "after the valid reload");
@@ -149,7 +132,7 @@ TEST(SeamtrackdRecording, AnUnwritableSnapshotFolderIsReportedAndSteeringGoesOn)
         << d.proc.log();
     EXPECT_EQ(metric(d.http_port, "seamtrack_recording_ok"), 0);
     EXPECT_EQ(metric(d.http_port, "seamtrack_recording_snapshots_total{result=\"written\"}"), 0);
-    const auto s = status(d.http_port);
+    const auto s = fetch_status(d.http_port);
     ASSERT_TRUE(s.has_value());
     EXPECT_NE((*s)["recording"]["last_error"].get<std::string>().find("Not a directory"), std::string::npos);
     expect_steering_goes_on(plc, 1s, "snapshot folder unwritable");
@@ -192,7 +175,7 @@ TEST(SeamtrackdRecording, ADiskFullIsReportedSteeringGoesOnAndWritesResumeWhenSp
                          5s, 50ms))
         << proc.log();
     EXPECT_EQ(metric(http_port, "seamtrack_recording_ok"), 0);
-    auto s = status(http_port);
+    auto s = fetch_status(http_port);
     ASSERT_TRUE(s.has_value());
     const std::string err = (*s)["recording"]["last_error"].get<std::string>();
     EXPECT_NE(err.find("No space left on device"), std::string::npos) << err;

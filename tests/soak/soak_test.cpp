@@ -165,19 +165,6 @@ int foreign_gvcp_sockets(pid_t own) {
     return n;
 }
 
-// A Prometheus sample "name{labels} value" from the text format; NaN if absent.
-double metric(const std::string& text, const std::string& key) {
-    std::size_t pos = 0;
-    while (pos < text.size()) {
-        std::size_t eol = text.find('\n', pos);
-        if (eol == std::string::npos) eol = text.size();
-        if (text.compare(pos, key.size(), key) == 0 && pos + key.size() < eol && text[pos + key.size()] == ' ')
-            return std::strtod(text.c_str() + pos + key.size() + 1, nullptr);
-        pos = eol + 1;
-    }
-    return NAN;
-}
-
 long median(std::vector<long> v) {
     if (v.empty()) return -1;
     std::sort(v.begin(), v.end());

@@ -52,7 +52,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
                dir + "/seamtrackd.log");
 
     MockPlc plc(modbus_port);
-    bool ready = false, connected = false;
+    bool connected = false;
     std::vector<Clock::time_point> pings;
     int reads = 0, valid_and_fault = 0, fault_reads = 0, valid_reads_after = 0;
     std::optional<Clock::time_point> first_fault, healthz_503, valid_after_fault;
@@ -93,7 +93,6 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     while (Clock::now() - t0 < 40s && !(ready_at && Clock::now() - *ready_at > 12s) &&
            !(valid_after_fault && Clock::now() - *valid_after_fault > 1s)) {
         receive();
-        ready = ready_at.has_value();
         const auto now = Clock::now();
         if (now < next_poll) continue;
         next_poll = now + 20ms;
@@ -132,7 +131,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
                 " of run, %d of %d reads; valid again %.0f ms after the first fault\n",
                 pings.size(), max_gap, max_gap_before, first_fault ? ms(*first_fault - t0) : -1.0, fault_reads, reads,
                 first_fault && valid_after_fault ? ms(*valid_after_fault - *first_fault) : -1.0);
-    EXPECT_TRUE(ready) << "no READY=1\n" << proc.log();
+    EXPECT_TRUE(ready_at.has_value()) << "no READY=1\n" << proc.log();
     ASSERT_TRUE(first_fault.has_value()) << "the stalled engine never set the fault bit\n" << proc.log();
     EXPECT_EQ(valid_and_fault, 0);
     EXPECT_TRUE(healthz_503.has_value()) << "/healthz did not report the stall";

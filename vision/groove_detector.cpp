@@ -93,8 +93,9 @@ struct GrooveDetector::Impl {
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
     void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl);
+    // hold: assess the given model as it is (no search, no refit).
     Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
-                       const std::optional<SearchPrior>& prior, Measurement out);
+                       const std::optional<SearchPrior>& prior, Measurement out, bool hold = false);
 
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
     static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
@@ -232,10 +233,10 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
 
 // Levels 1/2 and full for one hypothesis, then confidence and plate quantities.
 Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
-                                         const std::optional<SearchPrior>& prior, Measurement out) {
+                                         const std::optional<SearchPrior>& prior, Measurement out, bool hold) {
     const CameraGeometry& cam = cfg.camera;
     // ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
-    {
+    if (!hold) {
         const float cap = 4.0f * e2.threshold();
         const double R2 = 3.0;
         const double mu = spacing_for(m);
@@ -272,7 +273,11 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     std::array<LineEvidence, 2> ev;
-    if (!prior) {
+    if (hold) {
+        so.row_step = row_base;
+        so.fit = false;
+        if (!fitter.refine(gray, m, so, ev)) return out;
+    } else if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
         // prior already sits on that edge.)
@@ -283,7 +288,8 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
     }
-    if (prior && prior->single_pass) {
+    if (hold) {
+    } else if (prior && prior->single_pass) {
         // Tracking: the prediction is close; one pass on every other row (still hundreds of
         // rows), with a smaller per-row search.
         so.row_step = 2 * row_base;
@@ -318,6 +324,12 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         const double c = seen * smoothstep(0.9, 0.6, ambiguity[line]) * smoothstep(0.3, 0.15, close[line]) * c_spacing;
         out.support[line] = std::clamp(seen, 0.0, 1.0);
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
+        double moved = 0;
+        if (prior)
+            for (double y : {0.0, 0.5 * (cam.height - 1), cam.height - 1.0})
+                moved = std::max(moved, std::abs(m.x(line, y) - prior->model.x(line, y)));
+        out.features[line] = {f, std::log(std::max(1e-3, snr)), std::min(e.residual_rms, 5.0), ambiguity[line],
+                              std::min(close[line], 2.0), std::min(z, 6.0), prior ? 1.0 : 0.0, std::min(moved, 20.0)};
     }
 
     // ---- Plate quantities at the torch row. ----
@@ -401,6 +413,16 @@ bool GrooveDetector::prepare(const cv::Mat& gray, std::uint64_t frame_id, const 
     return impl_->prepare(gray, frame_id, &around, margin_px);
 }
 const EdgeImage& GrooveDetector::half_edges() const { return impl_->e2; }
+Measurement GrooveDetector::assess(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& m) {
+    Measurement out;
+    out.frame_id = frame_id;
+    out.torch_row = impl_->torch_row;
+    const CameraGeometry& cam = impl_->cfg.camera;
+    if (gray.empty() || gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) return out;
+    SearchPrior p;
+    p.model = m;
+    return impl_->finish(gray, m, {0.0, 0.0}, p, out, true);
+}
 Measurement GrooveDetector::detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,
                                             const std::optional<SearchPrior>& prior) {
     return impl_->detect(gray, frame_id, prior);

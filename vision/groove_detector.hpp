@@ -52,6 +52,11 @@ public:
     Measurement detect_prepared(const cv::Mat& gray, std::uint64_t frame_id,
                                 const std::optional<SearchPrior>& prior = std::nullopt);
 
+    // The evidence for a given pair on this frame, without moving it (e.g. the tracker's
+    // prediction when it reports that instead of a measurement): features and confidence
+    // exactly as detect() computes them for its own result, and the plate quantities.
+    Measurement assess(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& m);
+
     const DetectorConfig& config() const;
 
 private:

@@ -9,6 +9,11 @@
 
 namespace seamtrack::vision {
 
+// Inputs of the calibrated confidence, per line (vision/confidence_model.hpp): what the
+// detector measured about how well the line was seen and how plausible the pair is.
+inline constexpr int kConfidenceFeatures = 8;
+using ConfidenceFeatures = std::array<double, kConfidenceFeatures>;
+
 enum class EngineMode : std::uint8_t { kDetecting = 0, kTracking = 1, kLost = 2 };
 
 struct Measurement {
@@ -16,7 +21,10 @@ struct Measurement {
     EngineMode mode = EngineMode::kDetecting;
     bool found = false;                   // a line pair was placed at all
     LinePairModel model;                  // both lines in the image
-    std::array<double, 2> confidence{0, 0};  // per line: chance it lies within 2 px (index LineId)
+    // Per line: the probability that the line lies within the scoring tolerance (2 px at
+    // 768 px width, scaled above), from one fitted model in every mode (confidence_model.hpp).
+    std::array<double, 2> confidence{0, 0};
+    std::array<ConfidenceFeatures, 2> features{};  // per line: the confidence model's inputs
     // Per line: how well the line itself was seen (coverage, contrast, fit), leaving out
     // rivals and the spacing. Low confidence with high support = seen, but ambiguous.
     std::array<double, 2> support{0, 0};

@@ -309,7 +309,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
     res_.resize(obs_.size());
     double wsum = 0;
     for (const Obs& o : obs_) wsum += o.w;
-    for (int it = 0; it < 4; ++it) {
+    for (int it = 0; it < (opt.fit ? 4 : 0); ++it) {
         Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
         Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
         const double c = it == 0 ? 4.0 : 2.0;  // Tukey scale, px
@@ -332,10 +332,12 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         if (!np.allFinite()) return false;
         p = np;
     }
-    m.a[0] = p(0);
-    m.a[1] = p(1);
-    m.b = p(2) + m.eps * m.xc;
-    m.k = p(3) / (h2 * h2);
+    if (opt.fit) {
+        m.a[0] = p(0);
+        m.a[1] = p(1);
+        m.b = p(2) + m.eps * m.xc;
+        m.k = p(3) / (h2 * h2);
+    }
     // Inliers and residuals against the final fit.
     std::array<double, 2> ss{0, 0};
     for (const Obs& o : obs_) {

@@ -35,6 +35,7 @@ struct SubpixelOptions {
     int row_step = 1;
     double min_ncc = 0.55;
     double inlier_px = 1.5;
+    bool fit = true;           // false: measure the evidence for the given model without moving it
 };
 
 class SubpixelFitter {

@@ -28,21 +28,27 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // Amplitude quantile from a histogram of |gx| (the lines are near-vertical,
     // so their energy is in gx): a threshold that adapts to contrast and texture.
     // (Every other row: the quantile of ~50k samples is as good as of 100k.)
-    hist_.assign(1024, 0);
+    // Histogram in raw units (a quarter grey level per bin for 3x3).
+    constexpr int kBins = 4096;
+    hist_.assign(kBins, 0);
     std::uint64_t total = 0;
     for (int y = 1; y < rows - 1; y += 2) {
         const short* px = gx_.ptr<short>(y);
-        for (int x = 1; x < cols - 1; ++x) ++hist_[std::min(1023, std::abs(px[x]) / 4)];
+        for (int x = 1; x < cols - 1; ++x) ++hist_[std::min(kBins - 1, std::abs(static_cast<int>(px[x])))];
         total += static_cast<std::uint64_t>(cols - 2);
     }
     total = std::max<std::uint64_t>(total, 1);
-    std::uint64_t acc = 0;
-    int q = 0;
-    for (; q < 1023; ++q) {
-        acc += hist_[q];
-        if (acc >= opt.keep_quantile * total) break;
-    }
-    threshold_ = std::max(opt.min_amp, static_cast<float>(q));
+    auto quantile = [&](double share) {
+        std::uint64_t acc = 0;
+        int q = 0;
+        for (; q < kBins - 1; ++q) {
+            acc += hist_[q];
+            if (acc >= share * total) break;
+        }
+        return q * 0.25f;  // the bin's lower edge: a pixel at the quantile passes
+    };
+    scale_gx_ = quantile(0.5) + 0.125f;
+    threshold_ = std::max(quantile(opt.keep_quantile), opt.noise_mult * scale_gx_);
 
     pixels_.clear();
     row_start_.assign(static_cast<size_t>(rows) + 1, 0);

@@ -17,7 +17,11 @@ struct EdgePixel {
 };
 
 struct EdgeOptions {
-    float min_amp = 12.0f;         // absolute floor (grey levels per pixel, Sobel-scaled / 4)
+    // The threshold adapts to the frame: no absolute grey-level floor. It is the larger of
+    // an amplitude quantile and a multiple of the frame's robust gradient scale (the median
+    // |gx|, i.e. noise plus fine texture), so a dim, noisy or blurred frame keeps its faint
+    // lines while a textured one keeps only what stands out of its texture.
+    float noise_mult = 3.5f;       // threshold >= this x median |gx|
     float keep_quantile = 0.80f;   // keep pixels above this amplitude quantile...
     float max_abs_tan = 1.2f;      // ...whose iso-line slope |dx/dy| is at most this (near-vertical lines)
     bool horizontal_nms = true;    // thin edges to one pixel across the line
@@ -41,6 +45,7 @@ public:
     const cv::Mat& gy() const { return gy_; }
     double scale() const { return scale_; }
     float threshold() const { return threshold_; }
+    float gradient_scale() const { return scale_gx_; }  // median |gx| of the frame, grey levels
     // Index of the first pixel of each level row in pixels() (size rows+1).
     const std::vector<std::uint32_t>& row_start() const { return row_start_; }
 
@@ -55,6 +60,7 @@ private:
     std::vector<std::pair<int, int>> full_band_;
     double scale_ = 1.0;
     float threshold_ = 0;
+    float scale_gx_ = 0;
 };
 
 }  // namespace seamtrack::vision

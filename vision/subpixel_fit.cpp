@@ -191,7 +191,7 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
     for (float& v : col_) v = std::abs(v);
     std::nth_element(col_.begin(), col_.begin() + col_.size() / 2, col_.end());
     const float ripple = col_[col_.size() / 2];
-    const float floor_g = std::max({0.15f * gmax, 3.0f, 6.0f * ripple});
+    const float floor_g = std::max(0.15f * gmax, 6.0f * ripple);  // relative only: no grey-level floor
     auto is_edge = [&](int i) {
         const float a = std::abs(grad_[i]);
         return a >= floor_g && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
@@ -225,12 +225,17 @@ double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, 
         std::nth_element(col_.begin(), col_.begin() + col_.size() / 2, col_.end());
         ripple = col_[col_.size() / 2];
     }
-    const float min_rival = std::max(3.0f, 6.0f * ripple);
     float own = 0, rival = 0;
     for (int i = 2; i + 2 < n; ++i) {
         const double d = i - reach_px;
+        if (d >= own_lo && d <= own_hi) own = std::max(own, std::abs(grad_[i]));
+    }
+    // Relative only (no grey-level floor): well above the ripple and a tenth of the line's own edge.
+    const float min_rival = std::max(6.0f * ripple, 0.1f * own);
+    for (int i = 2; i + 2 < n; ++i) {
+        const double d = i - reach_px;
         const float a = std::abs(grad_[i]);
-        if (d >= own_lo && d <= own_hi) { own = std::max(own, a); continue; }
+        if (d >= own_lo && d <= own_hi) continue;
         if (line == kGroove && d > own_hi) continue;  // the groove's own bevel/gap lies to its right
         if (a >= min_rival && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1])) rival = std::max(rival, a);
     }

@@ -10,6 +10,7 @@
 #include "vision/arht.hpp"
 #include "vision/edge_image.hpp"
 #include "vision/map_score.hpp"
+#include "vision/plate_quantities.hpp"
 #include "vision/random.hpp"
 #include "vision/subpixel_fit.hpp"
 #include "vision/tabu_search.hpp"
@@ -320,32 +321,12 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         out.confidence[line] = std::clamp(c, 0.0, 1.0);
     }
 
-    // ---- Plate quantities at the torch row. ----
-    const double yt = torch_row;
-    for (int line = 0; line < 2; ++line) {
-        double X, Z;
-        if (cam.image_to_plate(m.x(line, yt), yt, X, Z)) out.offset_mm[line] = X;
-    }
-    out.spacing_mm = out.offset_mm[kGroove] - out.offset_mm[kCalibration];
-    {
-        // Heading and curvature of the groove path on the plate, from three distinct rows around
-        // the torch row (moved inwards when the torch row is at an image border).
-        const double dy = std::max(4.0, 0.1 * cam.height);
-        const double yc = std::clamp(yt, dy, cam.height - 1.0 - dy);
-        double X[3], Z[3];
-        bool ok = true;
-        for (int i = 0; i < 3; ++i) {
-            const double y = yc + (i - 1) * dy;
-            ok = ok && cam.image_to_plate(m.x(kGroove, y), y, X[i], Z[i]);
-        }
-        if (ok && std::abs(Z[0] - Z[2]) > 1e-6) {
-            const double d1 = (X[0] - X[1]) / (Z[0] - Z[1]), d2 = (X[1] - X[2]) / (Z[1] - Z[2]);
-            const double slope = (X[0] - X[2]) / (Z[0] - Z[2]);
-            out.heading_deg = std::atan(slope) * 180.0 / std::numbers::pi;
-            const double xpp = (d1 - d2) / (0.5 * (Z[0] - Z[2]));
-            out.curvature_per_m = 1000.0 * xpp / std::pow(1.0 + slope * slope, 1.5);
-        }
-    }
+    // ---- Plate quantities at the torch row (vision/plate_quantities.hpp). ----
+    const PlateQuantities q = plate_quantities(cam, m, torch_row);
+    out.offset_mm = q.offset_mm;
+    out.spacing_mm = q.spacing_mm;
+    out.heading_deg = q.heading_deg;
+    out.curvature_per_m = q.curvature_per_m;
     return out;
 }
 

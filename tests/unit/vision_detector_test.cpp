@@ -91,7 +91,7 @@ TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
     EXPECT_NEAR(m.offset_mm[kCalibration], f.lateral_mm[kCalibration], 0.1);
     EXPECT_NEAR(m.spacing_mm, 35.0, 0.1);
     EXPECT_NEAR(m.heading_deg, f.heading_deg, 0.5);
-    // The torch on the bottom row must not collapse the three rows the curvature is taken from.
+    // The torch on the bottom row (an image border) must still give a finite curvature.
     ASSERT_TRUE(std::isfinite(m.curvature_per_m));
     EXPECT_NEAR(m.curvature_per_m, 0.0, 3.0);
 }

@@ -294,6 +294,15 @@ DatasetMeta parse_meta(const std::string& text, const std::string& file) {
     if (m.ref_row < 0 || m.ref_row >= m.height) fail(file, "key 'ref_row' outside the image");
     m.mm_per_px_at_ref = r.num_key("mm_per_px_at_ref");
     if (!(m.mm_per_px_at_ref > 0)) fail(file, "key 'mm_per_px_at_ref' must be > 0");
+    if (auto it = root.find("plate_truth"); it != root.end()) {
+        if (!it->is_string()) fail(file, "key 'plate_truth' must be a string (a file name)");
+        m.plate_truth = it->get<std::string>();
+        // A plain file name inside the dataset folder: nothing to climb out with.
+        const fs::path p(m.plate_truth);
+        if (m.plate_truth.empty() || p.has_parent_path() || p.is_absolute() || m.plate_truth == "." ||
+            m.plate_truth == ".." || m.plate_truth.find('\0') != std::string::npos)
+            fail(file, "key 'plate_truth' must be a plain file name in the dataset folder");
+    }
     return m;
 }
 
@@ -443,6 +452,89 @@ SeamTable load_truth(const fs::path& dir, const DatasetMeta& meta) {
         (void)e;
     }
     return t;
+}
+
+PlateTruthTable parse_plate_truth(const std::string& text, const std::string& file, int frames) {
+    const auto recs = split_csv(text, file);
+    if (recs.empty()) fail(file, "empty file (no header)");
+    const auto& header = recs.front().fields;
+    std::array<int, kPlateTruthColumns.size()> col;
+    col.fill(-1);
+    std::set<std::string> names;
+    for (std::size_t i = 0; i < header.size(); ++i) {
+        if (!names.insert(header[i]).second) fail(file, "header: column '" + header[i] + "' repeated");
+        for (std::size_t k = 0; k < kPlateTruthColumns.size(); ++k)
+            if (header[i] == kPlateTruthColumns[k]) col[k] = static_cast<int>(i);
+    }
+    for (std::size_t k = 0; k < kPlateTruthColumns.size(); ++k)
+        if (col[k] < 0) fail(file, "header: column '" + std::string(kPlateTruthColumns[k]) + "' is missing");
+    PlateTruthTable t;
+    for (std::size_t ri = 1; ri < recs.size(); ++ri) {
+        const auto& rec = recs[ri];
+        const std::string where = "line " + std::to_string(rec.line) + ": ";
+        if (rec.fields.size() != header.size())
+            fail(file, where + "expected " + std::to_string(header.size()) + " fields, got " +
+                           std::to_string(rec.fields.size()) + " (truncated or malformed row)");
+        std::int64_t frame = 0;
+        if (!parse_int64(rec.fields[col[0]], frame))
+            fail(file, where + "frame '" + rec.fields[col[0]] + "' is not an integer");
+        if (frame < 0 || frame >= frames)
+            fail(file, where + "frame " + std::to_string(frame) + " outside 0.." + std::to_string(frames - 1));
+        std::array<double, 5> v{};
+        for (std::size_t k = 1; k < kPlateTruthColumns.size(); ++k) {
+            const std::string& cell = rec.fields[col[k]];
+            v[k - 1] = std::numeric_limits<double>::quiet_NaN();
+            if (!trim(cell).empty() && !parse_double(cell, v[k - 1]))
+                fail(file, where + "column " + std::string(kPlateTruthColumns[k]) + ": '" + cell + "' is not a number");
+        }
+        PlateTruthRow row;
+        row.offset_mm = {v[0], v[1]};
+        row.spacing_mm = v[2];
+        row.heading_deg = v[3];
+        row.curvature_per_m = v[4];
+        if (!t.frames.emplace(frame, row).second) fail(file, where + "frame " + std::to_string(frame) + " repeated");
+    }
+    return t;
+}
+
+std::optional<PlateTruthTable> load_plate_truth(const fs::path& dir, const DatasetMeta& meta) {
+    const fs::path file = dir / (meta.plate_truth.empty() ? std::string(kPlateTruthFile) : meta.plate_truth);
+    std::error_code ec;
+    // Optional: only a file meta.json does not name may be absent.
+    if (meta.plate_truth.empty() && !fs::exists(fs::symlink_status(file, ec))) return std::nullopt;
+    const std::string fname = file.string();
+    PlateTruthTable t = parse_plate_truth(read_text_file(file), fname, meta.frames);
+    for (std::int64_t f = 0; f < meta.frames; ++f)
+        if (!t.frames.count(f)) fail(fname, "no row for frame " + std::to_string(f) + " (truncated?)");
+    t.row = meta.ref_row;
+    return t;
+}
+
+std::string format_plate_truth(const PlateTruthTable& table) {
+    std::string out;
+    for (std::size_t k = 0; k < kPlateTruthColumns.size(); ++k) {
+        if (k) out += ',';
+        out += kPlateTruthColumns[k];
+    }
+    out += '\n';
+    for (const auto& [frame, r] : table.frames) {
+        out += std::to_string(frame);
+        for (double v : {r.offset_mm[0], r.offset_mm[1], r.spacing_mm, r.heading_deg, r.curvature_per_m}) {
+            out += ',';
+            out += format_number(v, -1);
+        }
+        out += '\n';
+    }
+    return out;
+}
+
+void write_plate_truth(const fs::path& path, const PlateTruthTable& table) {
+    const std::string text = format_plate_truth(table);
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
+    out.write(text.data(), static_cast<std::streamsize>(text.size()));
+    out.close();
+    if (!out) throw std::runtime_error(path.string() + ": write failed");
 }
 
 fs::path frame_path(const fs::path& dir, std::uint64_t n) {

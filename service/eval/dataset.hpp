@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -43,6 +44,9 @@ struct DatasetMeta {
     double line_spacing_mm = 0;
     int ref_row = 0;
     double mm_per_px_at_ref = 0;
+    // Optional key "plate_truth": file name (in the dataset folder) of the plate-frame
+    // truth at ref_row (see PlateTruthTable). Empty when the key is absent.
+    std::string plate_truth;
 };
 
 // Parses meta.json text; `file` names the source in error messages.
@@ -85,6 +89,41 @@ std::string format_table(const SeamTable& table, int decimals = -1);
 // DIR/truth.csv, checked against meta: columns == y<r> for meta.rows in order,
 // frames within [0, meta.frames), both lines for every frame, at least one frame.
 SeamTable load_truth(const std::filesystem::path& dir, const DatasetMeta& meta);
+
+// Plate-frame truth at meta.ref_row, one row per frame (optional file, written by
+// `seamtrack synth`; meta.json key "plate_truth" names it, default plate_truth.csv):
+//   frame,calibration_mm,groove_mm,spacing_mm,heading_deg,curvature_per_m
+// offsets = lateral plate X of each line at ref_row's plate Z (+ = right of cx), spacing
+// groove - calibration, heading = atan(dX/dZ) of the groove there (+ = drifting right),
+// curvature = X''/(1+X'^2)^1.5 in 1/m: the quantities of Measurement / registers 8-17.
+inline constexpr const char* kPlateTruthFile = "plate_truth.csv";
+inline constexpr std::array<std::string_view, 6> kPlateTruthColumns{
+    "frame", "calibration_mm", "groove_mm", "spacing_mm", "heading_deg", "curvature_per_m"};
+
+struct PlateTruthRow {
+    std::array<double, 2> offset_mm{0, 0};  // index LineId
+    double spacing_mm = 0;
+    double heading_deg = 0;
+    double curvature_per_m = 0;
+};
+
+struct PlateTruthTable {
+    int row = 0;                                   // image row the values refer to (meta.ref_row)
+    std::map<std::int64_t, PlateTruthRow> frames;  // by frame number
+};
+
+// Parses plate-truth CSV text: the header must hold the six columns above (any order,
+// other columns ignored), every data row a frame in [0, frames) given once, and numbers
+// in every cell (empty / "nan" = unknown, NaN). `file` names the source in errors.
+PlateTruthTable parse_plate_truth(const std::string& text, const std::string& file, int frames);
+// The dataset's plate truth: nullopt when meta has no "plate_truth" key and DIR holds no
+// plate_truth.csv; DatasetError (naming the file) when the named file is missing or
+// malformed, or does not give every frame of meta.frames.
+std::optional<PlateTruthTable> load_plate_truth(const std::filesystem::path& dir, const DatasetMeta& meta);
+// Writes the table in frame order, numbers as shortest round-trip text.
+// Throws std::runtime_error when the file cannot be written.
+void write_plate_truth(const std::filesystem::path& path, const PlateTruthTable& table);
+std::string format_plate_truth(const PlateTruthTable& table);
 
 // DIR/frames/NNNNNN.png (at least 6 digits, zero padded).
 std::filesystem::path frame_path(const std::filesystem::path& dir, std::uint64_t n);

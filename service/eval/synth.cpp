@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "service/eval/dataset.hpp"
+#include "vision/plate_quantities.hpp"
 
 namespace seamtrack::eval {
 
@@ -44,6 +45,9 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
 
     SeamTable truth;
     truth.columns = row_columns(rows);
+    // What the engine reports at the torch row (ref_row), from the generator's exact path.
+    PlateTruthTable plate;
+    plate.row = ref_row;
     const vision::SceneGenerator gen(spec, opt.seed);
     for (int n = 0; n < opt.frames; ++n) {
         const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
@@ -61,8 +65,11 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
             }
             truth.entries[{n, line}] = std::move(e);
         }
+        const vision::PlateTruth pt = vision::plate_truth_at_row(spec, f, ref_row);
+        plate.frames[n] = PlateTruthRow{pt.offset_mm, pt.spacing_mm, pt.heading_deg, pt.curvature_per_m};
     }
     write_table(outdir / "truth.csv", truth, 3);
+    write_plate_truth(outdir / kPlateTruthFile, plate);
 
     fs::path norm = outdir.lexically_normal();
     if (norm.filename().empty()) norm = norm.parent_path();
@@ -81,6 +88,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     meta["line_spacing_mm"] = spec.line_spacing_mm;
     meta["ref_row"] = ref_row;
     meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
+    meta["plate_truth"] = kPlateTruthFile;  // plate-frame truth at ref_row (dataset.hpp, PlateTruthTable)
     if (!opt.description.empty()) meta["description"] = opt.description;
     // Extra keys (ignored by readers) make the sequence reproducible.
     meta["generator"] = {

@@ -1,0 +1,172 @@
+// plate_truth.csv: written by `seamtrack synth` (write_synth_dataset) at ref_row from
+// the generator's exact path, read back by load_plate_truth (optional file; malformed
+// = DatasetError naming the file).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <unistd.h>
+
+#include "service/eval/dataset.hpp"
+#include "service/eval/synth.hpp"
+#include "vision/plate_quantities.hpp"
+
+namespace fs = std::filesystem;
+using namespace seamtrack;
+using namespace seamtrack::eval;
+
+namespace {
+
+const char* kMeta = R"({
+ "format": "seam-dataset/1", "name": "t1", "width": 640, "height": 480, "fps": 25, "frames": 2,
+ "rows": [0, 4, 8], "lines": ["calibration", "groove"],
+ "camera": {"focal_px": 1700, "cx": 319.5, "cy": 239.5, "height_mm": 260, "pitch_deg": 0},
+ "travel_mm_per_frame": 1.5, "line_spacing_mm": 35, "ref_row": 479, "mm_per_px_at_ref": 0.15%s
+})";
+
+std::string meta_with(const std::string& extra) {
+    std::string s = kMeta;
+    s.replace(s.find("%s"), 2, extra);
+    return s;
+}
+
+template <class F>
+void expect_error(F&& f, std::initializer_list<std::string> needles) {
+    try {
+        f();
+        ADD_FAILURE() << "no DatasetError";
+    } catch (const DatasetError& e) {
+        const std::string msg = e.what();
+        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+        for (const auto& n : needles) EXPECT_NE(msg.find(n), std::string::npos) << "'" << n << "' not in: " << msg;
+    }
+}
+
+struct TempDir {
+    fs::path path;
+    TempDir() {
+        static int counter = 0;
+        path = fs::temp_directory_path() /
+               ("seamtrack_plate_truth_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+        fs::remove_all(path);
+        fs::create_directories(path);
+    }
+    ~TempDir() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+    void write(const std::string& rel, const std::string& text) const {
+        std::ofstream(path / rel, std::ios::binary) << text;
+    }
+};
+
+const char* kHeader = "frame,calibration_mm,groove_mm,spacing_mm,heading_deg,curvature_per_m\n";
+
+}  // namespace
+
+TEST(PlateTruthDataset, AbsentFileMeansNoPlateTruth) {
+    TempDir d;
+    d.write("meta.json", meta_with(""));
+    const DatasetMeta m = load_meta(d.path);
+    EXPECT_TRUE(m.plate_truth.empty());
+    EXPECT_FALSE(load_plate_truth(d.path, m).has_value());
+}
+
+TEST(PlateTruthDataset, RoundTripIsExactAndDefaultNameIsFound) {
+    TempDir d;
+    d.write("meta.json", meta_with(""));
+    PlateTruthTable t;
+    t.frames[0] = PlateTruthRow{{-17.125, 17.875}, 35.0, 4.0000000001, -3.3333333333333335};
+    t.frames[1] = PlateTruthRow{{-16.9, std::nan("")}, std::nan(""), -0.1, 0.0};
+    write_plate_truth(d.path / kPlateTruthFile, t);
+    const auto r = load_plate_truth(d.path, load_meta(d.path));  // no meta key: default name
+    ASSERT_TRUE(r.has_value());
+    EXPECT_EQ(r->row, 479);
+    ASSERT_EQ(r->frames.size(), 2u);
+    EXPECT_EQ(r->frames.at(0).offset_mm[1], 17.875);
+    EXPECT_EQ(r->frames.at(0).heading_deg, 4.0000000001);
+    EXPECT_EQ(r->frames.at(0).curvature_per_m, -3.3333333333333335);
+    EXPECT_TRUE(std::isnan(r->frames.at(1).offset_mm[1]));
+    EXPECT_TRUE(std::isnan(r->frames.at(1).spacing_mm));
+    EXPECT_EQ(r->frames.at(1).heading_deg, -0.1);
+}
+
+TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
+    TempDir d;
+    d.write("meta.json", meta_with(R"(, "plate_truth": "pt.csv")"));
+    const DatasetMeta m = load_meta(d.path);
+    EXPECT_EQ(m.plate_truth, "pt.csv");
+    // Named but missing: the meta promised it.
+    expect_error([&] { load_plate_truth(d.path, m); }, {"pt.csv", "missing"});
+    // Columns in another order, one extra column: fine.
+    d.write("pt.csv", "heading_deg,frame,x,calibration_mm,groove_mm,spacing_mm,curvature_per_m\n"
+                      "1.5,0,9,-17,18,35,2\n2.5,1,9,-16,19,35,2\n");
+    const auto r = load_plate_truth(d.path, m);
+    ASSERT_TRUE(r.has_value());
+    EXPECT_EQ(r->frames.at(1).heading_deg, 2.5);
+    EXPECT_EQ(r->frames.at(1).offset_mm[0], -16);
+    for (const char* bad : {R"(, "plate_truth": 3)", R"(, "plate_truth": "../x.csv")", R"(, "plate_truth": "")",
+                            R"(, "plate_truth": "/etc/passwd")"}) {
+        d.write("meta.json", meta_with(bad));
+        expect_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
+    }
+}
+
+TEST(PlateTruthDataset, MalformedFileNamesFileAndProblem) {
+    TempDir d;
+    d.write("meta.json", meta_with(""));
+    const DatasetMeta m = load_meta(d.path);
+    const std::string ok0 = "0,-17,18,35,1,2\n", ok1 = "1,-17,18,35,1,2\n";
+    const std::pair<std::string, std::string> cases[] = {
+        {"", "empty"},
+        {"frame,calibration_mm,groove_mm,spacing_mm,heading_deg\n" + ok0 + ok1, "curvature_per_m"},
+        {std::string(kHeader) + ok0, "frame 1"},                       // truncated
+        {std::string(kHeader) + ok0 + ok1 + "2,-17,18,35,1,2\n", "frame 2"},
+        {std::string(kHeader) + ok0 + ok0 + ok1, "repeated"},
+        {std::string(kHeader) + ok0 + "1,-17,18,35,1\n", "fields"},
+        {std::string(kHeader) + ok0 + "1,-17,abc,35,1,2\n", "groove_mm"},
+        {std::string(kHeader) + "x,-17,18,35,1,2\n" + ok1, "not an integer"},
+    };
+    for (const auto& [text, needle] : cases) {
+        SCOPED_TRACE(text);
+        d.write(kPlateTruthFile, text);
+        expect_error([&] { load_plate_truth(d.path, m); }, {"plate_truth.csv", needle});
+    }
+}
+
+// seamtrack synth writes the generator's truth at ref_row and names it in meta.json.
+TEST(PlateTruthDataset, SynthWritesTruthAtTheRefRow) {
+    TempDir d;
+    SynthOptions o;
+    o.spec.camera.width = 160;
+    o.spec.camera.height = 128;
+    o.spec.camera.cx = 79.5;
+    o.spec.camera.cy = 63.5;
+    o.spec.camera.focal_px = 425;
+    o.spec.camera.pitch_deg = 10;
+    o.spec.heading_deg = 5;
+    o.spec.curvature_per_m = 3.5;
+    o.frames = 3;
+    o.force = true;
+    write_synth_dataset(d.path, o);
+    const DatasetMeta m = load_meta(d.path);
+    EXPECT_EQ(m.plate_truth, "plate_truth.csv");
+    const auto r = load_plate_truth(d.path, m);
+    ASSERT_TRUE(r.has_value());
+    ASSERT_EQ(r->frames.size(), 3u);
+    const vision::SceneGenerator gen(o.spec, o.seed);
+    for (int n = 0; n < 3; ++n) {
+        const vision::PlateTruth t = vision::plate_truth_at_row(o.spec, gen.render(n), m.ref_row);
+        const PlateTruthRow& row = r->frames.at(n);
+        EXPECT_EQ(row.offset_mm[0], t.offset_mm[0]);
+        EXPECT_EQ(row.offset_mm[1], t.offset_mm[1]);
+        EXPECT_EQ(row.spacing_mm, t.spacing_mm);
+        EXPECT_EQ(row.heading_deg, t.heading_deg);
+        EXPECT_EQ(row.curvature_per_m, t.curvature_per_m);
+    }
+    // The path turns: heading at the torch row grows frame by frame (curvature > 0).
+    EXPECT_GT(r->frames.at(2).heading_deg, r->frames.at(0).heading_deg);
+}

@@ -6,11 +6,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 
 #include <unistd.h>
 
 #include "service/eval/dataset.hpp"
+#include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
 #include "vision/plate_quantities.hpp"
 
@@ -169,4 +171,24 @@ TEST(PlateTruthDataset, SynthWritesTruthAtTheRefRow) {
     }
     // The path turns: heading at the torch row grows frame by frame (curvature > 0).
     EXPECT_GT(r->frames.at(2).heading_deg, r->frames.at(0).heading_deg);
+}
+
+TEST(PlateScore, PercentilesOverFramesInBothTables) {
+    PlateTruthTable t;
+    for (int n = 0; n < 4; ++n) t.frames[n] = PlateTruthRow{{-17, 18}, 35, 2.0, 3.5};
+    std::map<std::int64_t, PlateTruthRow> m;
+    m[0] = PlateTruthRow{{-17.01, 18.02}, 35, 2.1, 3.4};
+    m[1] = PlateTruthRow{{-17, 18.04}, 35, 1.7, 3.5};
+    m[2] = PlateTruthRow{{-17, std::nan("")}, 35, 2.0, 3.5};  // not scored: no measurement
+    m[9] = PlateTruthRow{{-17, 18}, 35, 2.0, 3.5};            // not scored: no truth
+    const PlateScore s = score_plate(t, m);
+    EXPECT_EQ(s.frames, 2);
+    EXPECT_NEAR(s.heading_err_deg_p50, 0.3, 1e-12);  // sorted {0.1, 0.3}[int(0.5 * 2)]
+    EXPECT_NEAR(s.heading_err_deg_max, 0.3, 1e-12);
+    EXPECT_NEAR(s.curvature_err_per_m_p50, 0.1, 1e-12);
+    EXPECT_NEAR(s.groove_err_mm_p95, 0.04, 1e-12);
+    EXPECT_NEAR(s.calibration_err_mm_p50, 0.01, 1e-12);
+    const auto j = to_json(s);
+    EXPECT_EQ(j["frames"], 2);
+    EXPECT_TRUE(to_json(score_plate(t, {}))["heading_err_deg_p50"].is_null());
 }

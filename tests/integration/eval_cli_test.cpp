@@ -1,6 +1,7 @@
 // `seamtrack eval` / `score` / `synth` as subprocesses: scores must agree with
-// the reference shared/datasets/score.py, and bad input must end in exit
-// status 2 with one stderr line naming the file.
+// the reference score.py (tests/data/datasets/score.py, a copy of the shared
+// one), and bad input must end in exit status 2 with one stderr line naming
+// the file. The sample datasets are in the repository: missing ones fail.
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -27,10 +28,10 @@ using namespace seamtrack::eval;
 
 namespace {
 
-const fs::path kDatasets = fs::path(SEAMTRACK_SOURCE_DIR) / ".." / "shared" / "datasets";
+const fs::path kDatasets = fs::path(SEAMTRACK_SOURCE_DIR) / "tests" / "data" / "datasets";
 const std::string kTool = std::string(SEAMTRACK_BIN_DIR) + "/seamtrack";
 const char* kPython = "/usr/bin/python3";
-const char* kSamples[] = {"d1_straight_rust", "d2_curve_glare", "d3_flame"};
+const char* kSamples[] = {"d1_straight_rust", "d2_curve_glare", "d3_flame", "d4_lowlight_blur", "d5_fast_curve"};
 
 std::string quote(const std::string& s) {
     std::string out = "'";
@@ -121,11 +122,21 @@ json score_py(const fs::path& dataset, const fs::path& pred, const std::string& 
     return last_json_line(p.out);
 }
 
-bool have_samples() { return fs::exists(kDatasets / "score.py") && fs::exists(kDatasets / kSamples[0] / "meta.json"); }
+// The data is part of the repository and python3 is installed by scripts/setup.sh:
+// without them a test fails (a skipped test would read as passed).
+void require_score_py() {
+    ASSERT_TRUE(fs::exists(kDatasets / "score.py")) << "reference scorer missing: " << kDatasets / "score.py";
+    ASSERT_TRUE(fs::exists(kPython)) << kPython << " missing (Debian python3, installed by scripts/setup.sh)";
+}
 
-#define REQUIRE_SAMPLES()                                                                          \
-    if (!have_samples()) GTEST_SKIP() << "sample datasets / score.py not found at " << kDatasets; \
-    if (!fs::exists(kPython)) GTEST_SKIP() << kPython << " not found"
+void require_samples() {
+    for (const char* name : kSamples)
+        ASSERT_TRUE(fs::exists(kDatasets / name / "meta.json")) << "sample dataset missing: " << kDatasets / name;
+    require_score_py();
+}
+
+#define REQUIRE_SAMPLES() ASSERT_NO_FATAL_FAILURE(require_samples())
+#define REQUIRE_SCORE_PY() ASSERT_NO_FATAL_FAILURE(require_score_py())
 
 int line_count(const std::string& s) {
     int n = 0;
@@ -167,7 +178,6 @@ TEST(EvalCli, AgreesWithScorePyOnSamples) {
     TempDir tmp;
     for (const char* name : kSamples) {
         const fs::path ds = kDatasets / name;
-        if (!fs::exists(ds / "meta.json")) continue;
         const fs::path pred = tmp.path / (std::string(name) + ".csv");
         const Proc p = run(quote(kTool) + " eval " + quote(ds.string()) + " --predictions " + quote(pred.string()));
         ASSERT_EQ(p.status, 0) << p.err;
@@ -194,7 +204,6 @@ TEST(EvalCli, ScorerAgreesWithScorePyOnMixedPredictions) {
     TempDir tmp;
     for (const char* name : kSamples) {
         const fs::path ds = kDatasets / name;
-        if (!fs::exists(ds / "meta.json")) continue;
         const DatasetMeta meta = load_meta(ds);
         const SeamTable truth = load_truth(ds, meta);
         // Deliberately mixed rows: exact, small/large offsets, partial coverage on
@@ -391,7 +400,7 @@ TEST(EvalCli, UnwritablePredictionsExit1) {
 }
 
 TEST(EvalCli, SynthThenEvalAgrees) {
-    if (!fs::exists(kDatasets / "score.py") || !fs::exists(kPython)) GTEST_SKIP() << "score.py not found";
+    REQUIRE_SCORE_PY();
     TempDir tmp;
     const fs::path ds = tmp.path / "synth_small";
     Proc p = run(quote(kTool) + " synth " + quote(ds.string()) +

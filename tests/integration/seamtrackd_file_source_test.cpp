@@ -14,8 +14,8 @@ namespace reg = protocol::reg;
 namespace sb = protocol::status_bit;
 
 TEST(SeamtrackdFileSource, DatasetFolderOffsetsMatchTheTruth) {
-    const std::string ds = source_dir() + "/../shared/datasets/d1_straight_rust";
-    if (!fs::exists(ds + "/meta.json")) GTEST_SKIP() << "sample dataset not present: " << ds;
+    const std::string ds = source_dir() + "/tests/data/datasets/d1_straight_rust";
+    ASSERT_TRUE(fs::exists(ds + "/meta.json")) << "sample dataset missing: " << ds;
     const eval::DatasetMeta meta = eval::load_meta(ds);
     const eval::SeamTable truth = eval::load_truth(ds, meta);
     // Truth at the torch row: linear through the two truth rows nearest to it (the

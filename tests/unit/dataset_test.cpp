@@ -66,7 +66,7 @@ struct TempDir {
     }
 };
 
-fs::path samples() { return fs::path(SEAMTRACK_SOURCE_DIR) / ".." / "shared" / "datasets"; }
+fs::path samples() { return fs::path(SEAMTRACK_SOURCE_DIR) / "tests" / "data" / "datasets"; }
 
 bool same(double a, double b) { return (std::isnan(a) && std::isnan(b)) || std::memcmp(&a, &b, sizeof a) == 0; }
 
@@ -270,16 +270,21 @@ TEST(DatasetFiles, TruthMustCoverEveryFrameAndMatchRows) {
     expect_error([&] { check_frame_files(d.path, m); }, {"frames", "3 PNG files"});
 }
 
-TEST(DatasetFiles, LoadsSampleDataset) {
-    const fs::path d1 = samples() / "d1_straight_rust";
-    if (!fs::exists(d1 / "meta.json")) GTEST_SKIP() << "sample datasets not found at " << samples();
-    const DatasetMeta m = load_meta(d1);
-    EXPECT_EQ(m.name, "d1_straight_rust");
-    const SeamTable t = load_truth(d1, m);
-    EXPECT_EQ(t.entries.size(), static_cast<std::size_t>(2 * m.frames));
-    check_frame_files(d1, m);
-    const cv::Mat img = load_frame(d1, m, 0);
-    EXPECT_EQ(img.type(), CV_8UC1);
-    EXPECT_EQ(img.cols, m.width);
-    EXPECT_EQ(img.rows, m.height);
+TEST(DatasetFiles, LoadsEverySampleDataset) {
+    for (const char* name : {"d1_straight_rust", "d2_curve_glare", "d3_flame", "d4_lowlight_blur", "d5_fast_curve"}) {
+        const fs::path d = samples() / name;
+        ASSERT_TRUE(fs::exists(d / "meta.json")) << "sample dataset missing: " << d;
+        const DatasetMeta m = load_meta(d);
+        EXPECT_EQ(m.name, name);
+        EXPECT_GT(m.frames, 0) << name;
+        const SeamTable t = load_truth(d, m);
+        EXPECT_EQ(t.entries.size(), static_cast<std::size_t>(2 * m.frames)) << name;
+        check_frame_files(d, m);
+        for (const auto n : {std::uint64_t{0}, static_cast<std::uint64_t>(m.frames - 1)}) {
+            const cv::Mat img = load_frame(d, m, n);
+            EXPECT_EQ(img.type(), CV_8UC1) << name << " frame " << n;
+            EXPECT_EQ(img.cols, m.width) << name;
+            EXPECT_EQ(img.rows, m.height) << name;
+        }
+    }
 }

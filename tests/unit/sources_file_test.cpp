@@ -73,8 +73,8 @@ cv::Mat pattern(int w, int h, int k) {
 }  // namespace
 
 TEST(SourcesFile, DatasetFolderDeliversEveryFrameInOrder) {
-    const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR "/../shared/datasets") / "d1_straight_rust";
-    if (!fs::exists(dir / "meta.json")) GTEST_SKIP() << "dataset not found: " << dir;
+    const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR "/tests/data/datasets") / "d1_straight_rust";
+    ASSERT_TRUE(fs::exists(dir / "meta.json")) << "sample dataset missing: " << dir;
     const auto meta = seamtrack::eval::load_meta(dir);
     FileSource src({dir.string(), 0.0, false});  // as fast as possible
     Collector c;
@@ -169,7 +169,8 @@ TEST(SourcesFile, VideoFileIsReadAsGrey) {
     const int W = 160, H = 120, N = 12;
     {
         cv::VideoWriter w(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(W, H), true);
-        if (!w.isOpened()) GTEST_SKIP() << "MJPG writer not available";
+        // OpenCV's own AVI/MJPEG writer is built into every libopencv-videoio: no codec to miss.
+        ASSERT_TRUE(w.isOpened()) << "cannot write an MJPG AVI to " << video;
         for (int k = 0; k < N; ++k) {
             cv::Mat g(H, W, CV_8UC1, cv::Scalar(20 * k));
             cv::Mat bgr;

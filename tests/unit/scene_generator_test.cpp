@@ -118,11 +118,14 @@ TEST(SceneGenerator, PitchedStraightTruthMatchesEq1) {
             }
         EXPECT_GT(checked, g.height);  // both lines mostly in view
         // Exactly linear: second differences vanish.
+        int linear = 0;
         for (int y = 1; y + 1 < g.height; ++y) {
             const auto& t = f.truth_x[kGroove];
             if (std::isnan(t[y - 1]) || std::isnan(t[y + 1])) continue;
             ASSERT_NEAR(t[y - 1] - 2 * t[y] + t[y + 1], 0.0, 1e-9);
+            ++linear;
         }
+        EXPECT_GT(linear, g.height / 2);
     }
 }
 
@@ -146,11 +149,14 @@ TEST(SceneGenerator, PitchedCurvedTruthMatchesEq1) {
                  0.5 * kap * g.height_mm * cp * cp / sp;
     const LinePairModel m = LinePairModel::from_eq1(q, g.height / 2.0, g.cx);
     const SceneFrame f = SceneGenerator(s, 4).render(0);
+    int checked = 0;
     for (int i = 0; i < 2; ++i)
         for (int y = 0; y < g.height; ++y) {
             if (std::isnan(f.truth_x[i][y])) continue;
             ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << "line " << i << " row " << y;
+            ++checked;
         }
+    EXPECT_GT(checked, g.height);  // both lines mostly in view
 }
 
 // The frame's truth_model reproduces truth_x for curved, drifting, travelling paths.
@@ -164,11 +170,14 @@ TEST(SceneGenerator, TruthModelMatchesTruthRows) {
         for (std::uint64_t n : {0u, 7u}) {
             const SceneFrame f = SceneGenerator(s, 5).render(n);
             EXPECT_DOUBLE_EQ(f.truth_model.y0, 300.0);
+            int checked = 0;
             for (int i = 0; i < 2; ++i)
                 for (int y = 0; y < s.camera.height; ++y) {
                     if (std::isnan(f.truth_x[i][y])) continue;
                     ASSERT_NEAR(f.truth_x[i][y], f.truth_model.x(i, y), 1e-6) << "pitch " << pitch << " n " << n;
+                    ++checked;
                 }
+            EXPECT_GT(checked, s.camera.height) << "pitch " << pitch << " n " << n;  // both lines mostly in view
         }
     }
 }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include <opencv2/imgproc.hpp>
 
@@ -149,14 +150,20 @@ TEST(GrooveDetector, ParallelScratchBesideTheLineIsNotAssertedAsTheLine) {
     s.glare = 0.3;
     SceneGenerator gen(s, 8);
     GrooveDetector det(config_for(s));
+    int on_line = 0, on_scratch_unsure = 0;
     for (std::uint64_t n = 5; n < 15; ++n) {
         SceneFrame f = gen.render(n);
         const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
         const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+        ASSERT_TRUE(x0 > 0 && x0 < f.image.cols && x1 > 0 && x1 < f.image.cols) << "scratch outside the image, frame " << n;
         cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
         const Measurement m = det.detect(f.image, n);
-        if (mean_error(m, f, kCalibration) > 2.0) {
-            EXPECT_LT(m.confidence[kCalibration], 0.5) << "frame " << n;
-        }
+        // Every frame: on the line, or not claiming it.
+        const double e = mean_error(m, f, kCalibration);
+        EXPECT_TRUE(e <= 2.0 || m.confidence[kCalibration] < 0.5)
+            << "frame " << n << ": calibration error " << e << " px at confidence " << m.confidence[kCalibration];
+        on_line += e <= 2.0;
+        on_scratch_unsure += e > 2.0 && m.confidence[kCalibration] < 0.5;
     }
+    std::printf("on the line %d, elsewhere and unsure %d of 10 frames\n", on_line, on_scratch_unsure);
 }

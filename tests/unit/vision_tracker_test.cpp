@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include <opencv2/imgproc.hpp>
 
@@ -155,14 +156,37 @@ TEST(TrackingEngine, GrooveHiddenByFlameIsCarriedAndSaysHowMuchWasSeen) {
     s.flame = 1.0;
     SceneGenerator gen(s, 31);
     TrackingEngine eng(det_cfg(s), TrackingConfig{});
-    for (int n = 0; n < 20; ++n) {
-        const SceneFrame f = gen.render(n);
+    // The generator's flame leaves at least half of the groove in view (about 0.5..0.9):
+    // from frame 20 on, a saturated glare over the whole height hides the groove entirely.
+    constexpr int kCoveredFrom = 20, kFrames = 26;
+    int asserted = 0, hidden = 0;
+    for (int n = 0; n < kFrames; ++n) {
+        SceneFrame f = gen.render(n);
+        const bool covered = n >= kCoveredFrom;
+        if (covered) {
+            for (int y = 0; y < f.image.rows; ++y) {
+                const double xg = f.truth_x[kGroove][static_cast<size_t>(y)];
+                if (!std::isfinite(xg)) continue;
+                auto* row = f.image.ptr<std::uint8_t>(y);
+                for (int x = 0; x < f.image.cols; ++x) {
+                    const double d = (x - xg - 10.0) / 30.0;  // over the bevel and the gap beside it
+                    row[x] = cv::saturate_cast<std::uint8_t>(row[x] + 400.0 * std::exp(-d * d));
+                }
+            }
+        }
         const Measurement m = eng.process(f.image, n);
         if (std::min(m.confidence[0], m.confidence[1]) >= 0.5) {
             EXPECT_LT(mean_error(m.model, f, kGroove), 2.0) << "frame " << n;
+            ++asserted;
         }
-        if (f.visible_fraction[kGroove] < 0.1) { EXPECT_LT(m.confidence[kGroove], 0.5) << "frame " << n; }
+        if (covered || f.visible_fraction[kGroove] < 0.1) {
+            EXPECT_LT(m.confidence[kGroove], 0.5) << "frame " << n << ": groove hidden";
+            ++hidden;
+        }
     }
+    std::printf("asserted %d, groove hidden %d of %d frames\n", asserted, hidden, kFrames);
+    EXPECT_GT(asserted, 0) << "the groove under the flame was never asserted: the first check never ran";
+    EXPECT_GE(hidden, kFrames - kCoveredFrom);
 }
 
 TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTrack) {

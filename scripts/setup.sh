@@ -11,7 +11,7 @@ pkgs=(cmake ninja-build g++ pkg-config
   prometheus-cpp-dev libboost1.81-dev libboost-json1.81-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
-  mbpoll python3-pymodbus python3-serial-asyncio prometheus
+  python3 mbpoll python3-pymodbus python3-serial-asyncio prometheus
   python3-opencv python3-numpy
   chromium
   clang libclang-rt-14-dev util-linux)

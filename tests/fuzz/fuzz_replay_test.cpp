@@ -370,7 +370,9 @@ INSTANTIATE_TEST_SUITE_P(Targets, FuzzReplay, ::testing::ValuesIn(kTargets), tar
 TEST(FuzzReplayFile, File) {
     const char* file = std::getenv("SEAMTRACK_FUZZ_FILE");
     const char* name = std::getenv("SEAMTRACK_FUZZ_TARGET");
-    if (!file || !name) GTEST_SKIP() << "set SEAMTRACK_FUZZ_FILE=<input> and SEAMTRACK_FUZZ_TARGET=<fuzz target>";
+    if (!file || !name)
+        GTEST_SKIP() << "manual replay of one input, opt-in: set SEAMTRACK_FUZZ_FILE=<input> and "
+                        "SEAMTRACK_FUZZ_TARGET=<fuzz target>";
     install_crash_handlers();
     const auto it = std::find_if(std::begin(kTargets), std::end(kTargets),
                                  [&](const Target& t) { return std::strcmp(t.name, name) == 0; });

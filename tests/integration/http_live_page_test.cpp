@@ -1,7 +1,8 @@
 // The live page in a real headless Chromium, against HttpServer with a fake
 // /status and a small JPEG: tests/browser/live_page_check.sh proves the page
 // fetched /status, loaded the snapshot and shows the numbers; the screenshot goes to
-// ${SEAMTRACK_BIN_DIR}/../test-artifacts/. Skipped when /usr/bin/chromium is missing.
+// ${SEAMTRACK_BIN_DIR}/../test-artifacts/. Fails when /usr/bin/chromium is missing
+// (Debian chromium, installed by scripts/setup.sh).
 #include "service/http/http_server.hpp"
 
 #include <gtest/gtest.h>
@@ -144,7 +145,7 @@ int run_check(const std::string& url, const fs::path& png, const std::string& en
 class HttpLivePageBrowser : public ::testing::Test {
 protected:
     void SetUp() override {
-        if (::access(kChromium, X_OK) != 0) GTEST_SKIP() << kChromium << " not installed";
+        ASSERT_EQ(::access(kChromium, X_OK), 0) << kChromium << " missing (Debian chromium, installed by scripts/setup.sh)";
     }
 };
 

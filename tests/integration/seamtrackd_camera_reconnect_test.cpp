@@ -55,7 +55,7 @@ bool frames_flow(MockPlc& plc, std::chrono::milliseconds timeout) {
 
 TEST(SeamtrackdCameraReconnect, SeparateFakeGigECameraKilledAndRestarted) {
     const std::string exe = fake_camera();
-    if (exe.empty()) GTEST_SKIP() << "arv-fake-gv-camera-0.8 (Debian aravis-tools) not installed";
+    ASSERT_FALSE(exe.empty()) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
     const std::string dir = temp_dir("reconnect-cam");
     auto camera = std::make_unique<ChildProcess>(std::vector<std::string>{exe, "-i", "127.0.0.1"}, dir + "/camera1.log");
     std::this_thread::sleep_for(300ms);

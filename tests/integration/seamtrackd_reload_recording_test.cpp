@@ -149,8 +149,11 @@ TEST(SeamtrackdRecording, AnUnwritableSnapshotFolderIsReportedAndSteeringGoesOn)
 
 TEST(SeamtrackdRecording, ADiskFullIsReportedSteeringGoesOnAndWritesResumeWhenSpaceIsFreed) {
     // A 256 KiB tmpfs, filled before the service starts, in a mount namespace of its own.
-    if (std::system("unshare -m true > /dev/null 2>&1") != 0 || std::system("command -v nsenter > /dev/null") != 0)
-        GTEST_SKIP() << "needs unshare -m (CAP_SYS_ADMIN) and nsenter for a private tmpfs";
+    ASSERT_EQ(std::system("command -v unshare > /dev/null && command -v nsenter > /dev/null"), 0)
+        << "unshare / nsenter missing (Debian util-linux, installed by scripts/setup.sh)";
+    // What a machine may truly lack: the right to make a mount namespace.
+    if (std::system("unshare -m true > /dev/null 2>&1") != 0)
+        GTEST_SKIP() << "this machine cannot run unshare -m (needs CAP_SYS_ADMIN) for a private tmpfs";
     const std::string dir = temp_dir("diskfull");
     const std::string snaps = dir + "/snapshots";
     fs::create_directories(snaps);

@@ -279,7 +279,8 @@ TEST(SourcesSimCamera, BadConfigThrows) {
 // Long (about 12 s): runs only with SEAMTRACK_SOURCES_PERF=1. Asserts
 // correctness (frames flow, no rejected/failed buffers), not speed.
 TEST(SourcesSimCamera, Measure768x576At100Fps) {
-    if (std::getenv("SEAMTRACK_SOURCES_PERF") == nullptr) GTEST_SKIP() << "set SEAMTRACK_SOURCES_PERF=1";
+    if (std::getenv("SEAMTRACK_SOURCES_PERF") == nullptr)
+        GTEST_SKIP() << "opt-in manual measurement (about 12 s): set SEAMTRACK_SOURCES_PERF=1 to run it";
     PortLock lock;
     ASSERT_TRUE(wait_port_free());
     SimulatedCameraConfig cfg;
@@ -322,7 +323,7 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
 
 TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     const auto exe = find_on_path("arv-fake-gv-camera-0.8");
-    if (!exe) GTEST_SKIP() << "arv-fake-gv-camera-0.8 not on PATH";
+    ASSERT_TRUE(exe) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
     PortLock lock;
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn()) << "cannot start the fake camera (port busy?)";
@@ -431,7 +432,9 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
 
 TEST(SourcesGigE, MissingCameraKeepsConnecting) {
     PortLock lock;
-    if (!wait_port_free()) GTEST_SKIP() << "a camera is serving on 127.0.0.1";
+    // Like the other camera tests: a port still taken after the lock and 20 s is a stray
+    // camera process (not one of ours, they take the lock), which fails, not skips.
+    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1: a camera is serving there, cannot test a missing one";
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";
     cfg.packet_socket = use_packet_socket();
@@ -457,7 +460,7 @@ TEST(SourcesGigE, MissingCameraKeepsConnecting) {
 
 TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
     const auto exe = find_on_path("arv-fake-gv-camera-0.8");
-    if (!exe) GTEST_SKIP() << "arv-fake-gv-camera-0.8 not on PATH";
+    ASSERT_TRUE(exe) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
     PortLock lock;
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn());

@@ -58,7 +58,7 @@ using ProtocolExternalClients = External;
 }  // namespace
 
 TEST_F(ProtocolExternalClients, MbpollReadsHoldingAndInputRegisters) {
-    if (!have("/usr/bin/mbpoll")) GTEST_SKIP() << "mbpoll not installed (apt-get install mbpoll)";
+    ASSERT_TRUE(have("/usr/bin/mbpoll")) << "/usr/bin/mbpoll missing (Debian mbpoll, installed by scripts/setup.sh)";
     for (const char* type : {"4:hex", "3:hex"}) {
         const std::string cmd = "timeout 20 /usr/bin/mbpoll -m tcp -a 1 -r 1 -c 70 -t " + std::string(type) +
                                 " -o 2 -p " + std::to_string(server->port()) + " -1 127.0.0.1 2>&1";
@@ -92,10 +92,10 @@ TEST_F(ProtocolExternalClients, MbpollReadsHoldingAndInputRegisters) {
 }
 
 TEST_F(ProtocolExternalClients, PymodbusReadsAndWrites) {
-    if (!have("/usr/bin/python3")) GTEST_SKIP() << "/usr/bin/python3 missing";
+    ASSERT_TRUE(have("/usr/bin/python3")) << "/usr/bin/python3 missing (Debian python3, installed by scripts/setup.sh)";
     int status = 0;
     const std::string probe = run_command("/usr/bin/python3 -c 'import pymodbus.client' 2>&1", &status);
-    if (status != 0) GTEST_SKIP() << "python3-pymodbus not installed: " << probe;
+    ASSERT_EQ(status, 0) << "python3-pymodbus missing (installed by scripts/setup.sh): " << probe;
     const std::string cmd = "timeout 30 /usr/bin/python3 " PROTOCOL_TEST_DIR "/read_registers.py " +
                             std::to_string(server->port()) + " 2>&1";
     const std::string out = run_command(cmd, &status);

@@ -123,7 +123,7 @@ TEST(ConfigDeploy, AlertRulesUseExportedMetrics) {
 }
 
 TEST(ConfigDeploy, PromtoolAcceptsPrometheusFiles) {
-    if (!on_path("promtool")) GTEST_SKIP() << "promtool not installed";
+    ASSERT_TRUE(on_path("promtool")) << "promtool not on PATH (Debian prometheus, installed by scripts/setup.sh)";
     const std::string q = " >/dev/null 2>&1";
     EXPECT_EQ(std::system(("promtool check config " + kDeploy + "prometheus.yml" + q).c_str()), 0)
         << "promtool check config deploy/prometheus.yml";

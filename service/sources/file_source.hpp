@@ -1,5 +1,5 @@
 // Frames from disk: a seam dataset folder (meta.json + frames/NNNNNN.png, see
-// shared/datasets/FORMAT.md), a plain folder of images (png, jpg/jpeg, bmp,
+// tests/data/datasets/FORMAT.md), a plain folder of images (png, jpg/jpeg, bmp,
 // tif/tiff; sorted by file name), a single image file, or a video file
 // (cv::VideoCapture). Frames are converted to 8-bit grey (colour -> grey,
 // 16-bit -> the high byte) and delivered at `frame_rate_hz` on the source's

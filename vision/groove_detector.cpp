@@ -130,7 +130,10 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     m.b = ar.b;
     m.k = ar.k;
     const float cap = 1.5f * e4.threshold();
-    profile.build(e4, m, -0.25 * W, 1.25 * W, kR4, cap);
+    // The offset profile from the 1/2-level edges: a thin scribed line is sub-pixel at 1/4,
+    // where its two edges blur into texture; at 1/2 it still stands out (same cost: one
+    // pass over the edge list).
+    profile.build(e2, m, -0.25 * W, 1.25 * W, kR4, 1.5f * e2.threshold());
     const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
     const double mu = spacing_for(m);
     auto E = [&](const std::array<double, 2>& o) {
@@ -144,22 +147,31 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
         if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
     std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
-    if (peaks.size() > 4) peaks.resize(4);
+    if (peaks.size() > 6) peaks.resize(6);
     if (peaks.empty()) return out;
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
     to.min_step = 0.5 * profile.bin_width();
     to.tabu_radius = profile.bin_width();
     hypotheses.clear();
-    for (int pk : peaks) {
-        const double a = profile.a_min() + pk * profile.bin_width();
-        for (int as_line = 0; as_line < 2; ++as_line) {
-            const std::array<double, 2> st = as_line == 0 ? std::array<double, 2>{a, a + mu}
-                                                            : std::array<double, 2>{a - mu, a};
-            hypotheses.push_back(tabu_maximize(E, st, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W}, to, rng,
-                                               tabu_scratch));
-        }
+    auto search_from = [&](const std::array<double, 2>& st) {
+        hypotheses.push_back(
+            tabu_maximize(E, st, {-0.25 * W, -0.25 * W}, {1.25 * W, 1.25 * W}, to, rng, tabu_scratch));
+    };
+    // The four strongest peaks as either line, the other at the prior spacing...
+    for (size_t i = 0; i < std::min<size_t>(peaks.size(), 4); ++i) {
+        const double a = profile.a_min() + peaks[i] * profile.bin_width();
+        search_from({a, a + mu});
+        search_from({a - mu, a});
     }
+    // ...and every pair of strong peaks the prior allows (the real spacing may be well off mu:
+    // a local search from a + mu need not reach the other line).
+    for (size_t i = 0; i < peaks.size(); ++i)
+        for (size_t j = 0; j < peaks.size(); ++j) {
+            const double a = profile.a_min() + peaks[i] * profile.bin_width();
+            const double b = profile.a_min() + peaks[j] * profile.bin_width();
+            if (b - a > 0.4 * mu && std::abs(b - a - mu) <= 3.0 * sigma_px) search_from({a, b});
+        }
     // Distinct local optima, best first. The MAP winner is verified at full resolution; when
     // its evidence is poor (a bright scratch or rust edge can outscore a worn line at 1/4),
     // the runners-up are verified too and the best-supported pair is kept.

@@ -1,4 +1,5 @@
-// Placeholder until the first fit; written by `seamtrack sweep --fit-confidence`.
-// bias, then one weight per feature in kConfidenceFeatureNames order.
--3.0,
-{6.0, 1.0, -1.0, -4.0, -6.0, -1.0, 0.0, 0.0}
+// Placeholder until the first fit (roughly the hand-set gate); written by
+// `seamtrack sweep --fit-confidence`. bias, then one weight per feature in
+// kConfidenceFeatureNames order.
+-4.0,
+{0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 8.0}

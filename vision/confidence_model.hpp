@@ -20,6 +20,8 @@ inline constexpr std::array<const char*, kConfidenceFeatures> kConfidenceFeature
     "spacing_z",    // |spacing - mu| / sigma
     "tracked",      // 1 when measured inside a tracker's narrowed search, else 0
     "moved_px",     // how far the line moved from the tracker's prediction (0 when detecting)
+    "partner_coverage",  // the other line's coverage (both share slope and bend)
+    "gate",         // the hand-set product of smooth steps of the above (docs/algorithm.md 8)
 };
 
 struct ConfidenceModel {

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "vision/arht.hpp"
+#include "vision/confidence_model.hpp"
 #include "vision/edge_image.hpp"
 #include "vision/map_score.hpp"
 #include "vision/plate_quantities.hpp"
@@ -336,13 +337,17 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         const double seen = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) * smoothstep(1.2, 0.5, e.residual_rms);
         const double c = seen * smoothstep(0.9, 0.6, ambiguity[line]) * smoothstep(0.3, 0.15, close[line]) * c_spacing;
         out.support[line] = std::clamp(seen, 0.0, 1.0);
-        out.confidence[line] = std::clamp(c, 0.0, 1.0);
         double moved = 0;
         if (prior)
             for (double y : {0.0, 0.5 * (cam.height - 1), cam.height - 1.0})
                 moved = std::max(moved, std::abs(m.x(line, y) - prior->model.x(line, y)));
+        const LineEvidence& o = ev[1 - line];
+        const double fo = o.rows_in_view > 0 ? static_cast<double>(o.rows_inlier) / o.rows_in_view : 0.0;
         out.features[line] = {f, std::log(std::max(1e-3, snr)), std::min(e.residual_rms, 5.0), ambiguity[line],
-                              std::min(close[line], 2.0), std::min(z, 6.0), prior ? 1.0 : 0.0, std::min(moved, 20.0)};
+                              std::min(close[line], 2.0), std::min(z, 6.0), prior ? 1.0 : 0.0, std::min(moved, 20.0),
+                              fo, std::clamp(c, 0.0, 1.0)};
+        // The documented meaning, from one fitted model in every mode (docs/accuracy.md).
+        out.confidence[line] = calibrated_confidence(out.features[line]);
     }
 
     // ---- Plate quantities at the torch row (vision/plate_quantities.hpp). ----

@@ -11,7 +11,7 @@ namespace seamtrack::vision {
 
 // Inputs of the calibrated confidence, per line (vision/confidence_model.hpp): what the
 // detector measured about how well the line was seen and how plausible the pair is.
-inline constexpr int kConfidenceFeatures = 8;
+inline constexpr int kConfidenceFeatures = 10;
 using ConfidenceFeatures = std::array<double, kConfidenceFeatures>;
 
 enum class EngineMode : std::uint8_t { kDetecting = 0, kTracking = 1, kLost = 2 };

@@ -54,7 +54,10 @@ struct GrooveDetector::Impl {
     double spacing_for(const LinePairModel& m) const { return mu_px * std::sqrt(1.0 + m.b * m.b); }
 
     // Least-squares refit of (a0, a1, b, k) to edge pixels near each line (level 1/2).
-    void refit_from_edges(const EdgeImage& e, LinePairModel& m, double R_full, float cap) const {
+    // Rows farther than half_span from y0 are left out (a fit that grows from the centre,
+    // where the offsets were searched, outwards: a wrong bend is corrected before it is trusted).
+    void refit_from_edges(const EdgeImage& e, LinePairModel& m, double R_full, float cap,
+                          double half_span = 1e9) const {
         const double h2 = 0.5 * cfg.camera.height;
         Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
         Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
@@ -65,6 +68,7 @@ struct GrooveDetector::Impl {
             for (size_t r = 0; r + 1 < rs.size(); ++r) {
                 if (rs[r] == rs[r + 1]) continue;
                 const double y = px[rs[r]].y;
+                if (std::abs(y - m.y0) > half_span) continue;
                 const double xl = m.x(line, y), s = m.slope(line, y);
                 auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
@@ -210,6 +214,11 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
     const double R4 = kR4;
     const double mu = spacing_for(m);
     // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
+    // Grown from the centre rows outwards, so a bend that the ARHT got wrong (flame, sparks,
+    // glare edges) is corrected where the offsets are right before the ends are used.
+    const double H = cam.height;
+    refit_from_edges(e4, m, 10.0, cap, 0.2 * H);
+    refit_from_edges(e4, m, 10.0, cap, 0.35 * H);
     refit_from_edges(e4, m, 10.0, cap);
     refit_from_edges(e4, m, 7.0, cap);
     // The groove's truth is the edge of its structure facing the calibration line: a
@@ -310,9 +319,16 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         so.max_shift = 2;
         if (!fitter.refine(gray, m, so, ev)) return out;
     } else {
+        // The first pass may correct a shape the coarse levels got wrong by several pixels
+        // at the image ends (a bend pulled by flame or glare): a wider per-row search and a
+        // wider robust scale; the second pass is the precise one.
         so.row_step = 2 * row_base;
+        so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
+        so.tukey0 = so.max_shift + 2.0;
         if (!fitter.refine(gray, m, so, ev)) return out;
         so.row_step = row_base;
+        so.max_shift = SubpixelOptions{}.max_shift;
+        so.tukey0 = SubpixelOptions{}.tukey0;
         if (!fitter.refine(gray, m, so, ev)) return out;
     }
 

@@ -259,7 +259,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         int r = 0;
         auto& noise = noise_;
         noise.clear();
-        float ncc[16];
+        float ncc[2 * 16 + 1];
         for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
             const double xl = m.x(line, y);
             if (xl - S < 0 || xl + S > gray.cols - 1) continue;
@@ -317,7 +317,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
     for (int it = 0; it < (opt.fit ? 4 : 0); ++it) {
         Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
         Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
-        const double c = it == 0 ? 4.0 : 2.0;  // Tukey scale, px
+        const double c = it == 0 ? opt.tukey0 : std::max(2.0, 0.5 * opt.tukey0 / it);  // Tukey scale, px
         for (size_t i = 0; i < obs_.size(); ++i) {
             const Obs& o = obs_[i];
             const Eigen::Vector4d J(m.design_row(o.line, o.t, h2 * h2).data());

@@ -36,6 +36,7 @@ struct SubpixelOptions {
     double min_ncc = 0.55;
     double inlier_px = 1.5;
     bool fit = true;           // false: measure the evidence for the given model without moving it
+    double tukey0 = 4.0;       // px: Tukey scale of the first robust iteration (then 2 px)
 };
 
 class SubpixelFitter {

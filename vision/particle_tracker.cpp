@@ -71,9 +71,14 @@ ParticleTracker::P ParticleTracker::from_model(const LinePairModel& m) const {
     return P{m.k * h2_ * h2_, m.a[1] - m.a[0], 0.5 * (m.a[0] + m.a[1]), m.b};
 }
 
+double ParticleTracker::reach(const P& d) const {
+    return std::abs(d.u) + 0.5 * std::abs(d.w) + std::abs(d.b) * h2_ + std::abs(d.k);
+}
+
 void ParticleTracker::init(const LinePairModel& m, double image_height, Rng& rng) {
     h2_ = 0.5 * image_height;
-    mean_ = m;
+    mean_ = predicted_ = m;
+    vel_ = surprise_ = P{0, 0, 0, 0};
     const P c = from_model(m);
     p_.resize(opt_.particles);
     for (P& p : p_)
@@ -109,11 +114,20 @@ void ParticleTracker::predict(const CameraGeometry& cam, double travel_mm, Rng& 
             recentre(moved);
         }
     }
+    // Constant velocity: what the travel does not explain, the path did on the last frames.
+    P c = from_model(mean_);
+    c.k += vel_.k; c.w += vel_.w; c.u += vel_.u; c.b += vel_.b;
+    recentre(to_model(c));
+    predicted_ = mean_;
+    // Diffusion: the steady track's, widened by how wrong the recent predictions were.
+    const double g = opt_.diffusion_gain;
+    const double su = opt_.diff_u_px + g * surprise_.u, sw = opt_.diff_w_px + g * surprise_.w;
+    const double sb = opt_.diff_b + g * surprise_.b, sk = opt_.diff_bend_px + g * surprise_.k;
     for (P& p : p_) {
-        p.u += opt_.diff_u_px * gauss(rng);
-        p.w += opt_.diff_w_px * gauss(rng);
-        p.b += opt_.diff_b * gauss(rng);
-        p.k += opt_.diff_bend_px * gauss(rng);
+        p.u += su * gauss(rng);
+        p.w += sw * gauss(rng);
+        p.b += sb * gauss(rng);
+        p.k += sk * gauss(rng);
     }
 }
 
@@ -121,15 +135,16 @@ TrackEstimate ParticleTracker::update(const LikelihoodMap& map, double mu_px, do
     TrackEstimate est;
     if (p_.empty()) return est;
     const size_t n = p_.size();
-    double mx = -INFINITY;
+    double mx = -INFINITY, best_ll = -INFINITY;
     for (size_t i = 0; i < n; ++i) {
         const LinePairModel m = to_model(p_[i]);
         // Same MAP score as the detector: log-likelihood of both lines plus the spacing prior.
-        logw_[i] = (std::log1p(map.line_score(m, 0)) + std::log1p(map.line_score(m, 1)) +
-                    spacing_log_prior(m.a[0], m.a[1], mu_px, sigma_px)) /
-                   opt_.temperature;
+        const double ll = std::log1p(map.line_score(m, 0)) + std::log1p(map.line_score(m, 1));
+        best_ll = std::max(best_ll, ll);
+        logw_[i] = (ll + spacing_log_prior(m.a[0], m.a[1], mu_px, sigma_px)) / opt_.temperature;
         mx = std::max(mx, logw_[i]);
     }
+    est.best_log_lik = best_ll;
     // Sequential importance weights: previous weight times this frame's likelihood.
     double sw = 0;
     for (size_t i = 0; i < n; ++i) sw += (w_[i] = w_[i] * std::exp(logw_[i] - mx));
@@ -169,6 +184,23 @@ TrackEstimate ParticleTracker::update(const LikelihoodMap& map, double mu_px, do
         std::fill(w_.begin(), w_.end(), step);
     }
     return est;
+}
+
+void ParticleTracker::observe(const LinePairModel& m) {
+    if (p_.empty()) return;
+    const P z = from_model(m), pr = from_model(predicted_);
+    const P r{z.k - pr.k, z.w - pr.w, z.u - pr.u, z.b - pr.b};  // innovation
+    const double g = opt_.velocity_gain, s = opt_.surprise_smoothing;
+    vel_ = P{vel_.k + g * r.k, vel_.w + g * r.w, vel_.u + g * r.u, vel_.b + g * r.b};
+    surprise_ = P{(1 - s) * surprise_.k + s * std::abs(r.k), (1 - s) * surprise_.w + s * std::abs(r.w),
+                  (1 - s) * surprise_.u + s * std::abs(r.u), (1 - s) * surprise_.b + s * std::abs(r.b)};
+    recentre(m);
+}
+
+void ParticleTracker::coast(const LinePairModel& m) {
+    const double d = opt_.velocity_decay;
+    vel_ = P{d * vel_.k, d * vel_.w, d * vel_.u, d * vel_.b};
+    recentre(m);
 }
 
 void ParticleTracker::recentre(const LinePairModel& m) {

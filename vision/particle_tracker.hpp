@@ -6,6 +6,13 @@
 //   b  shared slope term (<-> td, with k and u).
 // Eq 15 is then a1 = u - w/2, a2 = u + w/2, and LinePairModel::to_eq1 gives the
 // paper's c, S1, S2, td through the camera geometry.
+//
+// Motion: the plate's travel is transported exactly through the geometry; what it
+// does not explain (the robot's lateral corrections, a path curving faster than
+// the model said) is a constant-velocity term per frame in the same four
+// parameters, estimated from the measurements (an alpha-beta filter), shared by
+// every particle. The diffusion grows with the recent prediction error, so a
+// cloud that was just surprised searches wider on the next frame.
 #pragma once
 
 #include <array>
@@ -20,17 +27,24 @@ namespace seamtrack::vision {
 
 struct ParticleOptions {
     int particles = 96;
-    // Initial spread around a detection and per-frame diffusion (1 sigma).
+    // Initial spread around a detection and per-frame diffusion (1 sigma) of a steady track.
     double init_u_px = 1.5, init_w_px = 1.0, init_b = 0.004, init_bend_px = 1.0;
     double diff_u_px = 0.8, diff_w_px = 0.3, diff_b = 0.002, diff_bend_px = 0.4;
     double temperature = 1.0;     // weights = exp(score / T)
     double resample_ess = 0.5;    // resample when ESS < this share of N (systematic)
+    // Constant-velocity motion: velocity += velocity_gain * (measured - predicted).
+    double velocity_gain = 0.7;
+    double velocity_decay = 0.7;  // per frame without a measurement
+    // Extra diffusion per px of recent prediction error (smoothed |innovation|, per parameter).
+    double diffusion_gain = 0.6;
+    double surprise_smoothing = 0.5;  // EMA weight of this frame's |innovation|
 };
 
 struct TrackEstimate {
     LinePairModel model;
     double sd_u_px = 0, sd_w_px = 0;  // spread of the cloud
     double ess_share = 1;             // effective sample size / N after weighting
+    double best_log_lik = 0;          // best particle's ln(1+L1) + ln(1+L2) (no prior)
 };
 
 // Eq 11 at the 1/2 level as a lookup image: each edge pixel's weight spread by S(D)
@@ -50,25 +64,41 @@ class ParticleTracker {
 public:
     explicit ParticleTracker(const ParticleOptions& opt = {}) : opt_(opt) {}
 
+    // A fresh track around `m` (no velocity, no recent error).
     void init(const LinePairModel& m, double image_height, Rng& rng);
     // Motion model: the plate moves `travel_mm` under the camera; the mean model is
-    // transported exactly through the geometry, every particle by the same change, plus diffusion.
+    // transported exactly through the geometry, then moved by the velocity; every particle
+    // by the same change, plus diffusion (wider after a surprise).
     void predict(const CameraGeometry& cam, double travel_mm, Rng& rng);
     // Observation (eq 11 + the spacing prior of eq 10), weight normalisation, estimate, resampling.
     TrackEstimate update(const LikelihoodMap& map, double mu_px, double sigma_px, Rng& rng);
-    // Moves the cloud so that its mean is `m` (after the narrowed search refined it).
+    // This frame's measurement of the pair: updates the velocity and the recent error from
+    // its difference to the prediction, and moves the cloud onto it.
+    void observe(const LinePairModel& m);
+    // No measurement this frame (held on the motion model, or nothing seen): the cloud
+    // moves to `m` without teaching the velocity, which decays.
+    void coast(const LinePairModel& m);
+    // Moves the cloud so that its mean is `m` (no change to the motion state).
     void recentre(const LinePairModel& m);
     bool initialised() const { return !p_.empty(); }
     const LinePairModel& mean() const { return mean_; }
+    // This frame's prediction (after predict(), before the measurement).
+    const LinePairModel& prediction() const { return predicted_; }
+    // Largest displacement of a line between rows 0..h of the velocity and of the recent
+    // prediction error, px per frame.
+    double speed_px() const { return reach(vel_); }
+    double surprise_px() const { return reach(surprise_); }
 
 private:
     struct P { double k, w, u, b; };
     LinePairModel to_model(const P& p) const;
     P from_model(const LinePairModel& m) const;
+    double reach(const P& d) const;  // max |x change| over the image height for a parameter change d
     ParticleOptions opt_;
     std::vector<P> p_, tmp_;
     std::vector<double> logw_, w_;
-    LinePairModel mean_;
+    LinePairModel mean_, predicted_;
+    P vel_{0, 0, 0, 0}, surprise_{0, 0, 0, 0};
     double h2_ = 240;
 };
 

@@ -5,91 +5,153 @@
 
 namespace seamtrack::vision {
 
+namespace {
+double min_conf(const Measurement& m) { return std::min(m.confidence[0], m.confidence[1]); }
+double min_support(const Measurement& m) { return std::min(m.support[0], m.support[1]); }
+// Both lines right, if the two confidences were independent.
+double joint_conf(const Measurement& m) { return m.found ? m.confidence[0] * m.confidence[1] : 0.0; }
+}  // namespace
+
 TrackingEngine::TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk)
     : det_cfg_(det), cfg_(trk), detector_(det), tracker_(trk.particles), rng_(det.seed, 0x7472616b) {
     const double y0 = 0.5 * (det.camera.height - 1);
     mu_px_ = det.line_spacing_mm / det.camera.mm_per_px(y0);
     sigma_px_ = std::max(3.0, det.spacing_sigma_rel * mu_px_);
+    px_scale_ = std::max(1.0, det.camera.width / 768.0);
 }
 
 void TrackingEngine::reset() {
     mode_ = EngineMode::kDetecting;
     tracker_ = ParticleTracker(cfg_.particles);
     poor_ = since_redetect_ = disagree_ = 0;
+    lik_ref_valid_ = false;
 }
 
-bool TrackingEngine::seen(const Measurement& m) const {
-    return m.found && std::min(m.confidence[0], m.confidence[1]) >= cfg_.accept_conf;
-}
+bool TrackingEngine::seen(const Measurement& m) const { return m.found && min_conf(m) >= cfg_.accept_conf; }
 
-bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b) const {
+double TrackingEngine::max_offset_diff(const LinePairModel& a, const LinePairModel& b) const {
     const double y = 0.5 * (det_cfg_.camera.height - 1);
-    return std::abs(a.x(0, y) - b.x(0, y)) <= cfg_.agree_px && std::abs(a.x(1, y) - b.x(1, y)) <= cfg_.agree_px;
+    return std::max(std::abs(a.x(0, y) - b.x(0, y)), std::abs(a.x(1, y) - b.x(1, y)));
 }
 
-Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
-                                       StageTimes& times) {
-    // Fig. 3: predict, weigh on this frame's edges, estimate, resample; then the narrowed search.
-    rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
-    LinePairModel moved;
-    {
-        StageSpan span(clock_, times, Stage::kFilter);
-        tracker_.predict(det_cfg_.camera, travel_mm, rng_);
-        moved = tracker_.mean();  // motion model alone
-    }
-    // Edges only near the prediction: the search range, the refit windows and the
-    // likelihood kernel all stay within this margin.
+bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, double px) const {
+    return max_offset_diff(a, b) <= px * px_scale_;
+}
+
+void TrackingEngine::start_track(const LinePairModel& m) {
+    tracker_.init(m, det_cfg_.camera.height, rng_);
+    lik_ref_valid_ = false;
+}
+
+Measurement TrackingEngine::full_detection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times) {
+    StageSpan span(clock_, times, Stage::kDetect);
+    ++stats_.redetections;
+    return detector_.detect(gray, frame_id);
+}
+
+Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
+                                       const Measurement* detection, Source& source) {
+    // Fig. 3 after the prediction: weigh on this frame's edges, estimate, resample; then the
+    // narrowed search. Edges only near the prediction: the search range, the refit windows
+    // and the likelihood kernel all stay within this margin.
+    const LinePairModel predicted = tracker_.prediction();
+    source = Source::kMeasured;
+    bool usable;
     {
         StageSpan span(clock_, times, Stage::kEdges);
-        if (!detector_.prepare(gray, frame_id, tracker_.mean(), cfg_.max_search_px + 24.0)) return Measurement{};
+        usable = detector_.prepare(gray, frame_id, predicted, cfg_.max_search_px * px_scale_ + 24.0);
+    }
+    if (!usable) {  // not a frame of this camera: nothing to measure or detect
+        source = Source::kPredicted;
+        return Measurement{};
     }
     TrackEstimate est;
     {
         StageSpan span(clock_, times, Stage::kFilter);
         const EdgeImage& e2 = detector_.half_edges();
-        map_.build(e2, tracker_.mean(), det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
-        est = tracker_.update(map_, mu_px_ * std::sqrt(1 + tracker_.mean().b * tracker_.mean().b), sigma_px_, rng_);
+        map_.build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
+        est = tracker_.update(map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
     }
+    // Search range: the cloud's spread, widened by how wrong the motion model was lately.
+    const double lo = cfg_.min_search_px * px_scale_, hi = cfg_.max_search_px * px_scale_;
     SearchPrior prior;
     prior.model = est.model;
+    const double surprise = std::max(0.0, tracker_.surprise_px() - cfg_.surprise_floor_px * px_scale_);
     prior.offset_range_px =
-        std::clamp(3.0 * std::max(est.sd_u_px, est.sd_w_px), cfg_.min_search_px, cfg_.max_search_px);
+        std::clamp(std::max(lo, 3.0 * std::max(est.sd_u_px, est.sd_w_px)) + cfg_.search_surprise_gain * surprise, lo, hi);
     Measurement m;
     {
         StageSpan span(clock_, times, Stage::kSearch);
         m = detector_.detect_prepared(gray, frame_id, prior);
     }
-    // A line that moved further than the motion model allows while its own evidence is poor
-    // is not followed (it slid onto something else): report the prediction, unsure.
+
+    // ---- Did the track lose the lines on this frame? Cheap checks first. ----
+    diag_.search_range_px = prior.offset_range_px;
+    diag_.log_lik = est.best_log_lik;
+    diag_.log_lik_ref = lik_ref_valid_ ? lik_ref_ : est.best_log_lik;
+    // The evidence under the cloud fell well below its recent level: the lines left it.
+    diag_.likelihood_drop = lik_ref_valid_ && est.best_log_lik < lik_ref_ - cfg_.likelihood_drop;
+    // The search stopped at (or the fit moved beyond) the edge of its range: the lines may be
+    // further away than the range let it look.
+    diag_.at_edge = false;
+    bool jumped = false;
     if (m.found) {
         const double H = det_cfg_.camera.height;
         for (int line = 0; line < 2; ++line) {
+            const double da = std::abs(m.model.a[line] - est.model.a[line]);
+            diag_.at_edge = diag_.at_edge || da >= cfg_.edge_share * prior.offset_range_px;
             double jump = 0;
             for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
                 jump = std::max(jump, std::abs(m.model.x(line, y) - est.model.x(line, y)));
-            if (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px) {
-                m.model = est.model;
-                m.confidence = {std::min(m.confidence[0], 0.3), std::min(m.confidence[1], 0.3)};
-                break;
-            }
+            // A line that moved further than the motion model allows while its own evidence is
+            // poor is not followed (it slid onto something else).
+            jumped = jumped || (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px * px_scale_);
         }
     }
-    // Seen well but ambiguous (a coherent rival right beside a line): the measurement cannot
-    // say which is the line, the track can. Hold the line where the motion model puts it,
-    // without letting this frame's evidence pull the cloud towards the rival.
-    if (m.found && std::min(m.support[0], m.support[1]) >= cfg_.accept_conf &&
-        std::min(m.confidence[0], m.confidence[1]) < cfg_.accept_conf) {
-        tracker_.recentre(moved);
-        m.model = moved;
-        held_ = true;
+    if (seen(m) && !diag_.likelihood_drop && !diag_.at_edge) {
+        lik_ref_ = lik_ref_valid_ ? 0.7 * lik_ref_ + 0.3 * est.best_log_lik : est.best_log_lik;
+        lik_ref_valid_ = true;
+        return m;
     }
-    if (!m.found) {
-        // Nothing could be placed: report the prediction, honestly unsure.
-        m.found = true;
-        m.model = est.model;
-        m.confidence = {0.0, 0.0};
+
+    // ---- Lost (or in doubt): re-detect on this same frame. ----
+    Measurement d;
+    if (detection) {
+        d = *detection;
+    } else {
+        ++stats_.rescues;
+        d = full_detection(gray, frame_id, times);
     }
-    return m;
+    if (seen(d)) {
+        diag_.rescued = true;
+        source = Source::kDetected;
+        return d;
+    }
+    if (seen(m)) return m;  // in doubt, but detection has nothing better
+
+    // Neither is sure: report whichever is most likely right, by the detector's confidences
+    // (one model for all three, so they compare): the motion model's prediction, assessed on
+    // this frame; this frame's measurement, unless a poorly seen line slid away from the
+    // prediction; the detection. Ties go to the prediction, then the measurement: with a
+    // coherent rival right beside a line nobody can assert anything, and the track stays where
+    // the motion model puts it, without letting the rival pull the cloud.
+    Measurement out = detector_.assess(gray, frame_id, predicted);
+    out.model = predicted;
+    out.found = true;
+    // Held (the track stays) when the lines are there but ambiguous: this frame's measurement or
+    // the detection saw a well supported pair and could not assert it.
+    const bool ambiguous = (m.found && min_support(m) >= cfg_.accept_conf) ||
+                           (d.found && min_support(d) >= cfg_.accept_conf);
+    source = ambiguous ? Source::kHeld : Source::kPredicted;
+    if (m.found && !jumped && joint_conf(m) > joint_conf(out)) {
+        out = m;  // e.g. the groove under the flame, carried by the calibration line
+        source = Source::kMeasured;
+    }
+    if (d.found && joint_conf(d) > joint_conf(out) + cfg_.prefer_detection_margin) {
+        out = d;
+        source = Source::kDetected;
+    }
+    return out;
 }
 
 Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
@@ -97,68 +159,83 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
     clock_ = clock;
     StageTimes times{};
     if (travel_mm < 0) travel_mm = cfg_.travel_mm_per_frame;
-    held_ = false;
     ++stats_.frames;
     Measurement out;
     if (mode_ == EngineMode::kTracking) {
-        ++since_redetect_;
-        if (since_redetect_ >= cfg_.redetect_every) {
-            // Periodic full re-detection, in place of the narrowed search on this frame (so it
-            // costs one detection, not two). One that agrees with the prediction is the
-            // measurement; a confident one that disagrees must repeat before it wins over a
+        rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
+        {
+            StageSpan span(clock_, times, Stage::kFilter);
+            tracker_.predict(det_cfg_.camera, travel_mm, rng_);
+        }
+        diag_ = TrackDiagnostics{};
+        diag_.prediction = tracker_.prediction();
+        Source source = Source::kMeasured;
+        bool relocked = false;
+        if (++since_redetect_ >= cfg_.redetect_every) {
+            // Periodic full re-detection. One that agrees with the prediction is the
+            // measurement; otherwise the track measures this frame too, and a confident
+            // detection that disagrees with it must do so 3 times in a row before it replaces a
             // healthy track; over a poor track it wins at once.
             since_redetect_ = 0;
-            ++stats_.redetections;
-            rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
-            tracker_.predict(det_cfg_.camera, travel_mm, rng_);
-            Measurement d;
-            {
-                StageSpan span(clock_, times, Stage::kDetect);
-                d = detector_.detect(gray, frame_id);
-            }
-            const bool track_healthy = poor_ == 0;
-            if (!seen(d) || agrees(d.model, tracker_.mean())) {
+            const Measurement d = full_detection(gray, frame_id, times);
+            if (seen(d) && agrees(d.model, diag_.prediction, cfg_.agree_px)) {
                 disagree_ = 0;
                 out = d;
-                if (!seen(d)) {  // nothing better than the prediction this frame
-                    out.found = true;
-                    out.model = tracker_.mean();
-                    out.confidence = {std::min(d.confidence[0], 0.3), std::min(d.confidence[1], 0.3)};
-                }
-            } else if (!track_healthy || ++disagree_ >= cfg_.disagree_to_switch) {
-                out = d;
-                tracker_.init(d.model, det_cfg_.camera.height, rng_);
-                ++stats_.relocks;
-                disagree_ = 0;
+                source = Source::kDetected;
             } else {
-                out.found = true;  // keep the track, but do not claim it this frame
-                out.model = tracker_.mean();
-                out.confidence = {0.3, 0.3};
+                out = from_track(gray, frame_id, times, &d, source);
+                if (source == Source::kDetected) {
+                    disagree_ = 0;  // the track failed its checks: the detection is this frame's answer
+                } else if (!seen(d)) {
+                    disagree_ = 0;
+                } else if (agrees(d.model, out.model, cfg_.agree_px)) {
+                    disagree_ = 0;
+                    out = d;
+                    source = Source::kDetected;
+                } else if (poor_ > 0 || ++disagree_ >= cfg_.disagree_to_switch) {
+                    out = d;
+                    source = Source::kDetected;
+                    relocked = true;
+                    ++stats_.relocks;
+                    disagree_ = 0;
+                }
             }
         } else {
-            out = from_track(gray, frame_id, travel_mm, times);
+            out = from_track(gray, frame_id, times, nullptr, source);
+            if (diag_.rescued) ++stats_.rescued;
         }
+        const LinePairModel& predicted = diag_.prediction;
         if (seen(out)) {
-            tracker_.recentre(out.model);
             poor_ = 0;
-        } else if (held_) {
+            // A detection far from the prediction is a new track (the lines were lost, or a
+            // relock); one within the search bounds is the same lines moving fast.
+            if (relocked || (source == Source::kDetected &&
+                             !agrees(out.model, predicted, cfg_.max_search_px)))
+                start_track(out.model);
+            else
+                tracker_.observe(out.model);
+        } else if (source == Source::kHeld) {
             ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
             poor_ = 0;
+            tracker_.coast(predicted);
         } else if (++poor_ >= cfg_.lost_after) {
             mode_ = EngineMode::kLost;
             poor_ = 0;
         } else if (out.found) {
-            // Partly seen (e.g. the groove under the flame): follow what was measured.
-            tracker_.recentre(out.model);
+            // Partly seen (e.g. the groove under the flame): follow what was measured, without
+            // teaching the velocity from it.
+            tracker_.coast(out.model);
+        } else {
+            tracker_.coast(predicted);
         }
     } else {
-        if (mode_ == EngineMode::kLost) ++stats_.redetections;
         {
             StageSpan span(clock_, times, Stage::kDetect);
+            if (mode_ == EngineMode::kLost) ++stats_.redetections;
             out = detector_.detect(gray, frame_id);
         }
         if (seen(out)) {
-            tracker_.init(out.model, det_cfg_.camera.height, rng_);
+            start_track(out.model);
             mode_ = EngineMode::kTracking;
             poor_ = since_redetect_ = disagree_ = 0;
         }

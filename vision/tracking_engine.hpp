@@ -1,8 +1,12 @@
 // The engine's modes and the switch between them (detecting, tracking, lost):
 // detection initialises a particle filter; while tracking, the filter's
-// prediction narrows the detector's search (the paper's speed-up); a track
-// whose evidence stays poor is dropped and detection runs again; periodic
-// re-detections that disagree with a healthy track are not blindly accepted.
+// prediction (travel transported through the geometry plus a constant-velocity
+// term) narrows the detector's search (the paper's speed-up). Every tracked
+// frame is checked (the detector's confidence, a drop of the particles'
+// likelihood, a result at the edge of the search range); a frame that fails is
+// re-detected on the same frame, so tracking is never worse than detection
+// where detection is sure. Periodic re-detections that disagree with a healthy
+// track are not blindly accepted.
 #pragma once
 
 #include <cstdint>
@@ -16,25 +20,44 @@
 
 namespace seamtrack::vision {
 
+// Pixel quantities are for a 768 px wide image and scale with the width above that
+// (as the scoring tolerance does).
 struct TrackingConfig {
     ParticleOptions particles;
     double travel_mm_per_frame = 1.5;  // default motion per frame (datasets: travel_mm_per_frame)
     double accept_conf = 0.5;          // a line pair is "seen" when both confidences reach this
-    int lost_after = 6;                // consecutive poor frames before the track is dropped
+    int lost_after = 6;                // consecutive frames neither tracked nor re-detected before the track is dropped
     int redetect_every = 30;           // frames between full re-detections while tracking
     int disagree_to_switch = 3;        // consecutive confident disagreeing re-detections to re-lock
     double agree_px = 3.0;             // re-detection agrees when both offsets are within this
-    double max_search_px = 8.0;        // bounds of the narrowed search range
+    // The narrowed search covers +-(3 spreads of the cloud + search_surprise_gain x the recent
+    // prediction error beyond surprise_floor_px), within these bounds.
+    double max_search_px = 16.0;
     double min_search_px = 2.5;
+    double search_surprise_gain = 2.0;
+    double surprise_floor_px = 1.0;    // prediction errors below this are measurement noise, not motion
+    double edge_share = 0.85;          // a result beyond this share of the range may be cut off by it
     double jump_px = 2.5;              // a poorly seen line moving more than this is not followed
+    double likelihood_drop = 1.5;
+    double prefer_detection_margin = 0.05;  // neither sure: an unsure detection wins by this much joint confidence      // best particle's ln L1 + ln L2 this far below its recent level: lost?
 };
 
 struct EngineStats {
     std::uint64_t frames = 0;
     std::uint64_t frames_detecting = 0, frames_tracking = 0, frames_lost = 0;
-    std::uint64_t redetections = 0;        // full detections run after the first lock
-    std::uint64_t relocks = 0;             // tracks replaced by a disagreeing re-detection
+    std::uint64_t redetections = 0;        // full detections run after the first lock (all causes)
+    std::uint64_t relocks = 0;             // tracks replaced by a disagreeing periodic re-detection
     std::uint64_t held = 0;                // frames held on the motion model (ambiguous evidence)
+    std::uint64_t rescues = 0;             // same-frame re-detections after a tracked frame failed its checks
+    std::uint64_t rescued = 0;             // ... of which found the pair (reported instead of the track)
+};
+
+// What the checks saw on the last tracked frame (tests and diagnostics).
+struct TrackDiagnostics {
+    LinePairModel prediction;              // motion model alone
+    double search_range_px = 0;            // +- of the narrowed search
+    double log_lik = 0, log_lik_ref = 0;   // best particle's likelihood, and its recent level
+    bool likelihood_drop = false, at_edge = false, rescued = false;
 };
 
 class TrackingEngine {
@@ -49,11 +72,20 @@ public:
 
     EngineMode mode() const { return mode_; }
     const EngineStats& stats() const { return stats_; }
+    const TrackDiagnostics& diagnostics() const { return diag_; }
 
 private:
-    Measurement from_track(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm, StageTimes& times);
+    // Where a tracked frame's report came from.
+    enum class Source : std::uint8_t { kMeasured, kDetected, kHeld, kPredicted };
+    // The narrowed search on this frame and its checks; on failure a full detection of the
+    // same frame (or `detection`, when the caller already ran one).
+    Measurement from_track(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
+                           const Measurement* detection, Source& source);
+    Measurement full_detection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times);
     bool seen(const Measurement& m) const;
-    bool agrees(const LinePairModel& a, const LinePairModel& b) const;
+    bool agrees(const LinePairModel& a, const LinePairModel& b, double px) const;
+    double max_offset_diff(const LinePairModel& a, const LinePairModel& b) const;
+    void start_track(const LinePairModel& m);
 
     DetectorConfig det_cfg_;
     TrackingConfig cfg_;
@@ -63,9 +95,11 @@ private:
     Rng rng_;
     EngineMode mode_ = EngineMode::kDetecting;
     EngineStats stats_;
+    TrackDiagnostics diag_;
     int poor_ = 0, since_redetect_ = 0, disagree_ = 0;
-    bool held_ = false;  // this frame: line seen but ambiguous, track held
-    double mu_px_ = 0, sigma_px_ = 1;
+    double lik_ref_ = 0;
+    bool lik_ref_valid_ = false;
+    double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null
 };
 

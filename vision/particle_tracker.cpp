@@ -75,10 +75,11 @@ double ParticleTracker::reach(const P& d) const {
     return std::abs(d.u) + 0.5 * std::abs(d.w) + std::abs(d.b) * h2_ + std::abs(d.k);
 }
 
-void ParticleTracker::init(const LinePairModel& m, double image_height, Rng& rng) {
+void ParticleTracker::init(const LinePairModel& m, double image_height, Rng& rng, double surprise_px) {
     h2_ = 0.5 * image_height;
     mean_ = predicted_ = m;
-    vel_ = surprise_ = P{0, 0, 0, 0};
+    vel_ = P{0, 0, 0, 0};
+    surprise_ = P{0, 0, surprise_px, 0};
     const P c = from_model(m);
     p_.resize(opt_.particles);
     for (P& p : p_)

@@ -64,8 +64,9 @@ class ParticleTracker {
 public:
     explicit ParticleTracker(const ParticleOptions& opt = {}) : opt_(opt) {}
 
-    // A fresh track around `m` (no velocity, no recent error).
-    void init(const LinePairModel& m, double image_height, Rng& rng);
+    // A fresh track around `m`, without velocity; `surprise_px`: how far off the last
+    // prediction was (a track restarted after losing the lines searches wide at first).
+    void init(const LinePairModel& m, double image_height, Rng& rng, double surprise_px = 0);
     // Motion model: the plate moves `travel_mm` under the camera; the mean model is
     // transported exactly through the geometry, then moved by the velocity; every particle
     // by the same change, plus diffusion (wider after a surprise).

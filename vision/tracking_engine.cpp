@@ -38,8 +38,8 @@ bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, doub
     return max_offset_diff(a, b) <= px * px_scale_;
 }
 
-void TrackingEngine::start_track(const LinePairModel& m) {
-    tracker_.init(m, det_cfg_.camera.height, rng_);
+void TrackingEngine::start_track(const LinePairModel& m, double surprise_px) {
+    tracker_.init(m, det_cfg_.camera.height, rng_, surprise_px);
     lik_ref_valid_ = false;
 }
 
@@ -208,10 +208,14 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
         if (seen(out)) {
             poor_ = 0;
             // A detection far from the prediction is a new track (the lines were lost, or a
-            // relock); one within the search bounds is the same lines moving fast.
-            if (relocked || (source == Source::kDetected &&
-                             !agrees(out.model, predicted, cfg_.max_search_px)))
+            // relock), which searches wide on its first frames; one within twice the search
+            // bound is the same lines moving faster than predicted (a reversal of a quick
+            // correction is twice its speed off): the velocity learns from it.
+            const double off = max_offset_diff(out.model, predicted);
+            if (relocked)
                 start_track(out.model);
+            else if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
+                start_track(out.model, std::min(off, cfg_.max_search_px * px_scale_));
             else
                 tracker_.observe(out.model);
         } else if (source == Source::kHeld) {

@@ -85,7 +85,7 @@ private:
     bool seen(const Measurement& m) const;
     bool agrees(const LinePairModel& a, const LinePairModel& b, double px) const;
     double max_offset_diff(const LinePairModel& a, const LinePairModel& b) const;
-    void start_track(const LinePairModel& m);
+    void start_track(const LinePairModel& m, double surprise_px = 0);
 
     DetectorConfig det_cfg_;
     TrackingConfig cfg_;

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 
 #include <opencv2/imgproc.hpp>
 
@@ -206,6 +207,146 @@ TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTra
         }
     }
     EXPECT_EQ(eng.stats().redetections, 3u);
+}
+
+namespace {
+// Runs detection alone and the tracking engine side by side over `frames` frames of `s` and
+// checks, frame by frame, that tracking is right wherever detection alone is right (both
+// lines within 2 px on average) and never confidently wrong. Returns the frames where
+// detection was right.
+// `scene(n)` renders frame n.
+int expect_tracking_never_worse(const SceneSpec& s, const std::function<SceneFrame(int)>& scene, int frames,
+                                TrackingEngine& eng) {
+    GrooveDetector det(det_cfg(s));
+    int detection_right = 0;
+    for (int n = 0; n < frames; ++n) {
+        const SceneFrame f = scene(n);
+        const Measurement d = det.detect(f.image, n);
+        const Measurement m = eng.process(f.image, n);
+        const bool d_ok = mean_error(d.model, f, kCalibration) <= 2.0 && mean_error(d.model, f, kGroove) <= 2.0;
+        const double ec = mean_error(m.model, f, kCalibration), eg = mean_error(m.model, f, kGroove);
+        const bool t_ok = m.found && ec <= 2.0 && eg <= 2.0;
+        detection_right += d_ok;
+        EXPECT_TRUE(t_ok || !d_ok) << "frame " << n << ": detection right, tracking off by " << ec << " / " << eg
+                                   << " px (mode " << static_cast<int>(m.mode) << ")";
+        EXPECT_FALSE(std::min(m.confidence[0], m.confidence[1]) >= 0.5 && !t_ok)
+            << "frame " << n << ": confidently wrong (" << ec << " / " << eg << " px)";
+    }
+    return detection_right;
+}
+}  // namespace
+
+// The lines move ~10 px a frame sideways (the robot correcting fast): the motion model must
+// follow (a velocity learned from the measurements, a search range that widens with the
+// prediction error), not lose the lines until the lost-after timeout as a tracker with a
+// fixed +-8 px search did.
+TEST(TrackingEngine, FollowsFastLateralMotionAtLeastAsWellAsDetection) {
+    SceneSpec s = spec();
+    s.drift_mm_per_frame = 1.5;   // 9.8 px per frame at the image centre
+    s.calibration_x_mm = -45;     // start at the left, end at the right after 36 frames
+    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    SceneGenerator gen(s, 41);
+    const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 36, eng);
+    EXPECT_GE(right, 30) << "precondition: detection alone is right on most frames";
+    EXPECT_EQ(eng.stats().frames_lost, 0u);
+    // Followed by the motion model, not re-detected on every frame.
+    EXPECT_LE(eng.stats().rescues, 4u);
+}
+
+// Quick lateral corrections: the lines sweep ~10 px a frame to the right for 10 frames, then
+// straight back, and again (a triangle wave; the camera holds still, so only the path moves).
+// At each reversal the prediction is 20 px off: that frame may need a re-detection, the
+// others must be followed.
+TEST(TrackingEngine, FollowsQuickLateralCorrectionsBackAndForth) {
+    SceneSpec s = spec(10);
+    s.drift_mm_per_frame = 1.5;
+    s.travel_mm_per_frame = 0;
+    s.calibration_x_mm = -30;
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = 0;
+    TrackingEngine eng(det_cfg(s), tc);
+    SceneGenerator gen(s, 42);
+    const auto triangle = [](int n) { return static_cast<std::uint64_t>(n % 20 < 10 ? n % 20 : 20 - n % 20); };
+    const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(triangle(n)); }, 40, eng);
+    EXPECT_GE(right, 34) << "precondition: detection alone is right on most frames";
+    EXPECT_EQ(eng.stats().frames_lost, 0u);
+    EXPECT_LE(eng.stats().rescues, 5u);  // the first tracked frame (no velocity yet) and the reversals
+}
+
+// 5 mm of travel a frame on a curving path: heading -20 degrees, 4 /m, so the lateral motion
+// runs -5 px a frame, stops, and reverses to +11 px (+16 at the top rows) within 28 frames,
+// and the lines turn by ~25 degrees in the image.
+TEST(TrackingEngine, FollowsMotionThatReversesAtFiveMillimetresAFrame) {
+    SceneSpec s = spec(10);
+    s.travel_mm_per_frame = 5;
+    s.heading_deg = -20;
+    s.curvature_per_m = 4;
+    s.calibration_x_mm = -5;
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(det_cfg(s), tc);
+    SceneGenerator gen(s, 43);
+    const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 28, eng);
+    EXPECT_GE(right, 24) << "precondition: detection alone is right on most frames";
+    EXPECT_EQ(eng.stats().frames_lost, 0u);
+    EXPECT_LE(eng.stats().rescues, 4u);
+}
+
+// The pair jumps 40 px sideways between two frames (far outside any search range): the track's
+// checks fail and the frame is re-detected at once, so the report is right on that very frame.
+TEST(TrackingEngine, ReDetectsOnTheSameFrameWhenTheLinesJump) {
+    SceneSpec s = spec();
+    SceneGenerator gen(s, 5);
+    SceneSpec moved = s;
+    moved.calibration_x_mm = s.calibration_x_mm + 6;
+    SceneGenerator gen_moved(moved, 5);
+    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    for (int n = 0; n < 5; ++n) ASSERT_EQ(eng.process(gen.render(n).image, n).mode, EngineMode::kTracking);
+    for (int n = 5; n < 8; ++n) {
+        const SceneFrame f = gen_moved.render(n);
+        const Measurement m = eng.process(f.image, n);
+        EXPECT_EQ(m.mode, EngineMode::kTracking) << "frame " << n;
+        EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
+        EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
+        EXPECT_GE(std::min(m.confidence[0], m.confidence[1]), 0.5) << "frame " << n;
+    }
+    EXPECT_EQ(eng.stats().rescues, 1u);  // the jump frame only: afterwards the track is there
+    EXPECT_EQ(eng.stats().rescued, 1u);
+    EXPECT_EQ(eng.stats().frames_lost, 0u);
+}
+
+// One confidence model in every mode: a held track (a parallel scratch beside the line) or a
+// reported prediction (the lines vanish) carries the detector's assessment of exactly the
+// reported pair on that frame, not a capped copy of some other measurement's.
+TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
+    SceneSpec s = spec(0);
+    s.scratches = 0;
+    SceneGenerator gen(s, 8);
+    SceneSpec blank = s;
+    blank.lines_visible = false;
+    SceneGenerator gen_blank(blank, 9);
+    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    GrooveDetector judge(det_cfg(s));
+    int compared = 0;
+    for (int n = 0; n < 16; ++n) {
+        SceneFrame f = n < 12 ? gen.render(n) : gen_blank.render(n);
+        if (n >= 5 && n < 12) {  // the bright parallel scratch of DoesNotLockOntoAParallelScratch
+            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
+            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
+        }
+        const std::uint64_t held = eng.stats().held;
+        const Measurement m = eng.process(f.image, n);
+        const bool reported_prediction = m.model.a == eng.diagnostics().prediction.a && n >= 5;
+        if (eng.stats().held > held || reported_prediction) {
+            const Measurement a = judge.assess(f.image, n, m.model);
+            EXPECT_EQ(m.confidence, a.confidence) << "frame " << n;
+            EXPECT_EQ(m.features, a.features) << "frame " << n;
+            ++compared;
+        }
+        if (n >= 12) { EXPECT_LT(std::max(m.confidence[0], m.confidence[1]), 0.5) << "blank frame " << n; }
+    }
+    EXPECT_GE(compared, 5);
 }
 
 namespace {

@@ -10,6 +10,16 @@ double min_conf(const Measurement& m) { return std::min(m.confidence[0], m.confi
 double min_support(const Measurement& m) { return std::min(m.support[0], m.support[1]); }
 // Both lines right, if the two confidences were independent.
 double joint_conf(const Measurement& m) { return m.found ? m.confidence[0] * m.confidence[1] : 0.0; }
+// `a` is more likely right than `b` by more than `margin`: on the chance that both lines are
+// right, and where that does not separate them (e.g. the groove unsure under the flame in
+// both), on the expected number of right lines.
+bool more_likely(const Measurement& a, const Measurement& b, double margin) {
+    const double ja = joint_conf(a), jb = joint_conf(b);
+    if (std::abs(ja - jb) > margin) return ja > jb;
+    const double sa = a.found ? a.confidence[0] + a.confidence[1] : 0.0;
+    const double sb = b.found ? b.confidence[0] + b.confidence[1] : 0.0;
+    return sa > sb + margin;
+}
 }  // namespace
 
 TrackingEngine::TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk)
@@ -143,11 +153,11 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     const bool ambiguous = (m.found && min_support(m) >= cfg_.accept_conf) ||
                            (d.found && min_support(d) >= cfg_.accept_conf);
     source = ambiguous ? Source::kHeld : Source::kPredicted;
-    if (m.found && !jumped && joint_conf(m) > joint_conf(out)) {
+    if (m.found && !jumped && more_likely(m, out, cfg_.prefer_margin)) {
         out = m;  // e.g. the groove under the flame, carried by the calibration line
         source = Source::kMeasured;
     }
-    if (d.found && joint_conf(d) > joint_conf(out) + cfg_.prefer_detection_margin) {
+    if (d.found && more_likely(d, out, cfg_.prefer_margin)) {
         out = d;
         source = Source::kDetected;
     }

@@ -130,6 +130,14 @@ void ParticleTracker::predict(const CameraGeometry& cam, double travel_mm, Rng& 
         p.b += sb * gauss(rng);
         p.k += sk * gauss(rng);
     }
+    // Spread of the predicted cloud (before this frame's evidence narrows it).
+    double mu = 0, mw = 0, vu = 0, vw = 0;
+    for (size_t i = 0; i < p_.size(); ++i) { mu += w_[i] * p_[i].u; mw += w_[i] * p_[i].w; }
+    for (size_t i = 0; i < p_.size(); ++i) {
+        vu += w_[i] * (p_[i].u - mu) * (p_[i].u - mu);
+        vw += w_[i] * (p_[i].w - mw) * (p_[i].w - mw);
+    }
+    pred_spread_ = std::sqrt(std::max(vu, vw));
 }
 
 TrackEstimate ParticleTracker::update(const LikelihoodMap& map, double mu_px, double sigma_px, Rng& rng) {

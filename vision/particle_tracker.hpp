@@ -89,6 +89,8 @@ public:
     // prediction error, px per frame.
     double speed_px() const { return reach(vel_); }
     double surprise_px() const { return reach(surprise_); }
+    // Larger spread (1 sigma) of u and w in the predicted cloud, px.
+    double predicted_spread_px() const { return pred_spread_; }
 
 private:
     struct P { double k, w, u, b; };
@@ -101,6 +103,7 @@ private:
     LinePairModel mean_, predicted_;
     P vel_{0, 0, 0, 0}, surprise_{0, 0, 0, 0};
     double h2_ = 240;
+    double pred_spread_ = 0;
 };
 
 }  // namespace seamtrack::vision

@@ -63,13 +63,21 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
                                        const Measurement* detection, Source& source) {
     // Fig. 3 after the prediction: weigh on this frame's edges, estimate, resample; then the
     // narrowed search. Edges only near the prediction: the search range, the refit windows
-    // and the likelihood kernel all stay within this margin.
+    // and the likelihood kernel all stay within the margin.
     const LinePairModel predicted = tracker_.prediction();
     source = Source::kMeasured;
+    // Search range: the cloud's spread, widened by how wrong the motion model was lately. This
+    // frame's evidence can only narrow the cloud, so the predicted cloud bounds it.
+    const double lo = cfg_.min_search_px * px_scale_, hi = cfg_.max_search_px * px_scale_;
+    const double surprise = std::max(0.0, tracker_.surprise_px() - cfg_.surprise_floor_px * px_scale_);
+    const auto range_for = [&](double spread) {
+        return std::clamp(std::max(lo, 3.0 * spread) + cfg_.search_surprise_gain * surprise, lo, hi);
+    };
+    const double max_range = range_for(tracker_.predicted_spread_px());
     bool usable;
     {
         StageSpan span(clock_, times, Stage::kEdges);
-        usable = detector_.prepare(gray, frame_id, predicted, cfg_.max_search_px * px_scale_ + 24.0);
+        usable = detector_.prepare(gray, frame_id, predicted, max_range + 24.0);
     }
     if (!usable) {  // not a frame of this camera: nothing to measure or detect
         source = Source::kPredicted;
@@ -82,13 +90,9 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
         map_.build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
         est = tracker_.update(map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
     }
-    // Search range: the cloud's spread, widened by how wrong the motion model was lately.
-    const double lo = cfg_.min_search_px * px_scale_, hi = cfg_.max_search_px * px_scale_;
     SearchPrior prior;
     prior.model = est.model;
-    const double surprise = std::max(0.0, tracker_.surprise_px() - cfg_.surprise_floor_px * px_scale_);
-    prior.offset_range_px =
-        std::clamp(std::max(lo, 3.0 * std::max(est.sd_u_px, est.sd_w_px)) + cfg_.search_surprise_gain * surprise, lo, hi);
+    prior.offset_range_px = std::min(max_range, range_for(std::max(est.sd_u_px, est.sd_w_px)));
     Measurement m;
     {
         StageSpan span(clock_, times, Stage::kSearch);

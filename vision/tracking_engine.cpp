@@ -99,6 +99,7 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
         m = detector_.detect_prepared(gray, frame_id, prior);
     }
 
+    diag_.tracked = m;
     // ---- Did the track lose the lines on this frame? Cheap checks first. ----
     diag_.search_range_px = prior.offset_range_px;
     diag_.log_lik = est.best_log_lik;
@@ -112,7 +113,11 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     if (m.found) {
         const double H = det_cfg_.camera.height;
         for (int line = 0; line < 2; ++line) {
-            const double da = std::abs(m.model.a[line] - est.model.a[line]);
+            // (Measured against the cloud's estimate, or against the motion model's prediction:
+            // the cloud weighs edges, and on a wide engraved groove it may sit on one of its two
+            // edges while the measurement is its centre, where the prediction put it.)
+            const double da = std::min(std::abs(m.model.a[line] - est.model.a[line]),
+                                       std::abs(m.model.a[line] - predicted.a[line]));
             diag_.at_edge = diag_.at_edge || da >= cfg_.edge_share * prior.offset_range_px;
             double jump = 0;
             for (double y : {0.0, 0.5 * (H - 1), H - 1.0})

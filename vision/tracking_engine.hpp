@@ -58,6 +58,7 @@ struct TrackDiagnostics {
     double search_range_px = 0;            // +- of the narrowed search
     double log_lik = 0, log_lik_ref = 0;   // best particle's likelihood, and its recent level
     bool likelihood_drop = false, at_edge = false, rescued = false;
+    Measurement tracked;                   // this frame's narrowed-search measurement, if one ran
 };
 
 class TrackingEngine {

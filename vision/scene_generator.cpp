@@ -28,6 +28,7 @@ enum Tag : std::uint64_t {
     kTagFlame,
     kTagSparks,
     kTagNoise,
+    kTagGrinding,  // new tags go last: the values above key existing streams
 };
 
 std::uint64_t mix64(std::uint64_t z) {
@@ -173,7 +174,7 @@ Look draw_look(const SceneSpec& s, std::uint64_t seed) {
     // A bevel faces the light differently from the flat plate: a step at its
     // edge, then shading that fades across the band.
     const double sign = r.uni() < 0.5 ? -1.0 : 1.0;
-    l.bev_d0 = sign * r.uni(25, 55);
+    l.bev_d0 = sign * pick(s.bevel_contrast, 25, 55);
     l.bev_d1 = l.bev_d0 * r.uni(0.2, 0.9);
     l.gap_level = r.uni(10, 40);
     l.rust_depth = r.uni(0.2, 0.45);
@@ -326,6 +327,197 @@ void gaussian_blur(cv::Mat& img, double sigma) {
     }
 }
 
+// The plate region the image covers (bounding box of the corners' plate points),
+// with the plate scale at the principal point's row. ok = false when no corner
+// maps to the plate (all above the horizon).
+struct PlateView {
+    double Zmin = 0, Zmax = 0, Xmin = 0, Xmax = 0;
+    double mm_c = 0;      // mm per px at the principal point's row
+    double ref_area = 0;  // plate area the image covers, straight-down estimate
+    bool ok = false;
+};
+
+PlateView plate_view(const CameraGeometry& cam, int W, int H) {
+    PlateView v;
+    double Zmin = std::numeric_limits<double>::infinity(), Zmax = -Zmin, Xmin = Zmin, Xmax = -Zmin;
+    for (double cyy : {0.0, H - 1.0})
+        for (double cxx : {0.0, W - 1.0}) {
+            double X = 0, Z = 0;
+            if (!cam.image_to_plate(cxx, cyy, X, Z)) continue;
+            Zmin = std::min(Zmin, Z), Zmax = std::max(Zmax, Z), Xmin = std::min(Xmin, X), Xmax = std::max(Xmax, X);
+        }
+    v.Zmin = Zmin, v.Zmax = Zmax, v.Xmin = Xmin, v.Xmax = Xmax;
+    v.mm_c = cam.mm_per_px(cam.cy);
+    v.ref_area = W * H * v.mm_c * v.mm_c;
+    v.ok = std::isfinite(Zmin) && std::isfinite(Xmin);
+    return v;
+}
+
+// Lateral offset of the path in frame n: drift plus the quick lateral corrections.
+double path_x0(const SceneSpec& s, std::uint64_t n) {
+    const double nd = static_cast<double>(n);
+    double x0 = s.calibration_x_mm + nd * s.drift_mm_per_frame;
+    if (s.lateral_osc_mm != 0 && s.lateral_osc_period_frames > 0)
+        x0 += s.lateral_osc_mm * std::sin(2.0 * kPi * nd / s.lateral_osc_period_frames + s.lateral_osc_phase_deg * kPi / 180.0);
+    return x0;
+}
+
+// One grinding band on the plate: a rectangle (centre, direction of the marks,
+// half length along them, half width across) of fine parallel marks.
+struct GrindBand {
+    double Xc = 0, Zc = 0;      // plate coordinates (Zp, fixed to the plate)
+    double sn = 0, cs = 1;      // direction of the marks: (sin, cos) of the angle from the travel axis Z
+    double half_len = 50, half_wid = 10;
+    double pitch = 0.5;         // mm across between marks (lattice cell)
+    double along = 15;          // mm along over which a mark's strength changes
+    double amp = 10, offset = 0.5;  // grey levels; offset: the band's overall brightening (+) or darkening (-)
+    std::uint64_t seed = 0;
+};
+
+// The bands whose rectangle may reach into the view, from plate cells of 80 mm
+// (so bands move with the plate and appear the same in every frame that sees them).
+std::vector<GrindBand> grinding_bands(double grinding, std::uint64_t seed, const PlateView& view, double T) {
+    std::vector<GrindBand> bands;
+    if (grinding <= 0 || !view.ok) return bands;
+    constexpr double kCell = 80.0, kReach = 110.0;  // reach: the largest half length plus margin
+    const double lam = std::min(4.0 * grinding / view.ref_area * kCell * kCell, 20.0);
+    const auto j0 = static_cast<std::int64_t>(std::floor((view.Zmin - kReach + T) / kCell));
+    const auto j1 = static_cast<std::int64_t>(std::floor((view.Zmax + kReach + T) / kCell));
+    const auto i0 = static_cast<std::int64_t>(std::floor((view.Xmin - kReach) / kCell));
+    const auto i1 = static_cast<std::int64_t>(std::floor((view.Xmax + kReach) / kCell));
+    for (std::int64_t j = j0; j <= j1; ++j)
+        for (std::int64_t i = i0; i <= i1; ++i) {
+            Rng r(hash_of(seed, kTagGrinding, as_key(i), as_key(j)));
+            const int nb = r.poisson(lam);
+            for (int q = 0; q < nb; ++q) {
+                GrindBand b;
+                b.Xc = (i + r.uni()) * kCell;
+                b.Zc = (j + r.uni()) * kCell;
+                const double ang = r.uni() < 0.35 ? r.uni(-0.12, 0.12) : r.uni(0, kPi);
+                b.sn = std::sin(ang), b.cs = std::cos(ang);
+                b.half_len = 0.5 * r.uni(40, 200);
+                b.half_wid = 0.5 * r.uni(4, 35);
+                b.pitch = r.uni(0.25, 1.0);
+                b.along = r.uni(5, 30);
+                b.amp = grinding * r.uni(8, 25);
+                b.offset = (r.uni() < 0.5 ? -1.0 : 1.0) * r.uni(0.3, 0.8);
+                b.seed = r.next();
+                const double reach = b.half_len + b.half_wid;
+                if (b.Zc - T + reach < view.Zmin || b.Zc - T - reach > view.Zmax || b.Xc + reach < view.Xmin ||
+                    b.Xc - reach > view.Xmax)
+                    continue;
+                bands.push_back(b);
+            }
+        }
+    return bands;
+}
+
+// Columns x in [lo, hi] of a row where |p + q x| <= h (empty: lo > hi).
+void band_columns(double p, double q, double h, int W, int& lo, int& hi) {
+    if (std::abs(q) < 1e-12) {
+        lo = std::abs(p) <= h ? 0 : W;
+        hi = W - 1;
+        return;
+    }
+    const double xa = (-h - p) / q, xb = (h - p) / q;
+    lo = std::max(lo, static_cast<int>(std::ceil(std::min(xa, xb))));
+    hi = std::min(hi, static_cast<int>(std::floor(std::max(xa, xb))));
+}
+
+// Adds the grinding bands to the plate image. Per pixel, (u, v) are the plate
+// coordinates along and across the marks; the marks are value noise with cells
+// `pitch` across and `along` along (two octaves, faded where finer than the pixels).
+void add_grinding(cv::Mat& img, const CameraGeometry& cam, const std::vector<double>& rowZ,
+                  const std::vector<double>& rowS, double T, const std::vector<GrindBand>& bands) {
+    const int W = img.cols, H = img.rows;
+    for (const GrindBand& b : bands) {
+        constexpr std::array<std::pair<double, double>, 2> kOct{{{1.0, 1.0}, {0.43, 0.5}}};  // scale, weight
+        for (int y = 0; y < H; ++y) {
+            const double Z = rowZ[static_cast<std::size_t>(y)];
+            if (!std::isfinite(Z)) continue;
+            const double mmpx = rowS[static_cast<std::size_t>(y)];
+            const double dX0 = (0.0 - cam.cx) * mmpx - b.Xc, dZ = Z + T - b.Zc;
+            const double pu = dX0 * b.sn + dZ * b.cs, qu = mmpx * b.sn;
+            const double pv = dX0 * b.cs - dZ * b.sn, qv = mmpx * b.cs;
+            int lo = 0, hi = W - 1;
+            band_columns(pu, qu, b.half_len, W, lo, hi);
+            if (lo > hi) continue;
+            band_columns(pv, qv, b.half_wid, W, lo, hi);
+            if (lo > hi) continue;
+            double wo[2];
+            for (std::size_t o = 0; o < kOct.size(); ++o)
+                wo[o] = kOct[o].second * std::clamp(1.5 - mmpx / (b.pitch * kOct[o].first), 0.0, 1.0);
+            auto* row = img.ptr<float>(y);
+            for (int x = lo; x <= hi; ++x) {
+                const double u = pu + qu * x, v = pv + qv * x;
+                double m = 0;
+                for (std::size_t o = 0; o < kOct.size(); ++o) {
+                    if (wo[o] <= 0) continue;
+                    const double gv = v / (b.pitch * kOct[o].first), gu = u / (b.along * kOct[o].first);
+                    const double fv = std::floor(gv), fu = std::floor(gu);
+                    const auto iv = static_cast<std::int64_t>(fv), iu = static_cast<std::int64_t>(fu);
+                    const double sv = smooth01(gv - fv), su = smooth01(gu - fu);
+                    const std::uint64_t sd = b.seed + o;
+                    const double a0 = lattice(sd, iv, iu), a1 = lattice(sd, iv + 1, iu);
+                    const double c0 = lattice(sd, iv, iu + 1), c1 = lattice(sd, iv + 1, iu + 1);
+                    const double lo_u = a0 + (a1 - a0) * sv, hi_u = c0 + (c1 - c0) * sv;
+                    m += wo[o] * (lo_u + (hi_u - lo_u) * su);
+                }
+                const double edge = smoothstep(0.0, 0.2, 1.0 - std::abs(v) / b.half_wid) *
+                                    smoothstep(0.0, 0.25, 1.0 - std::abs(u) / b.half_len);
+                row[x] += static_cast<float>(b.amp * (b.offset + m) * edge);
+            }
+        }
+    }
+}
+
+// Motion blur: a box of `len` px along the image vertical (exact pixel overlaps of
+// [-len/2, len/2], mirrored borders).
+void motion_blur_vertical(cv::Mat& img, double len) {
+    if (!(len > 1.0)) return;  // a box shorter than a pixel is the identity
+    const int r = static_cast<int>(std::ceil(0.5 * len + 0.5));
+    std::vector<float> k(static_cast<std::size_t>(2 * r + 1));
+    for (int t = -r; t <= r; ++t)
+        k[static_cast<std::size_t>(t + r)] =
+            static_cast<float>(overlap(t - 0.5, t + 0.5, -0.5 * len, 0.5 * len) / len);
+    const int W = img.cols, H = img.rows;
+    auto mirror = [](int i, int n) {
+        if (n == 1) return 0;
+        while (i < 0 || i >= n) i = i < 0 ? -i - 1 : 2 * n - i - 1;
+        return i;
+    };
+    const cv::Mat src = img.clone();
+    for (int y = 0; y < H; ++y) {
+        auto* row = img.ptr<float>(y);
+        std::fill(row, row + W, 0.0f);
+        for (int t = -r; t <= r; ++t) {
+            const float kt = k[static_cast<std::size_t>(t + r)];
+            if (kt <= 0) continue;
+            const auto* in = src.ptr<float>(mirror(y + t, H));
+            for (int x = 0; x < W; ++x) row[x] += kt * in[x];
+        }
+    }
+}
+
+// Exposure: gain times the radial fall-off 1 - 0.7 v rho^2 about the principal point.
+void apply_exposure(cv::Mat& img, const CameraGeometry& cam, double gain, double vignetting) {
+    const double v = std::clamp(vignetting, 0.0, 1.0);
+    if (gain == 1.0 && v <= 0) return;
+    const int W = img.cols, H = img.rows;
+    double r2max = 0;
+    for (double cxx : {0.0, W - 1.0})
+        for (double cyy : {0.0, H - 1.0}) r2max = std::max(r2max, (cxx - cam.cx) * (cxx - cam.cx) + (cyy - cam.cy) * (cyy - cam.cy));
+    const double kv = r2max > 0 ? 0.7 * v / r2max : 0.0;
+    for (int y = 0; y < H; ++y) {
+        auto* row = img.ptr<float>(y);
+        const double dy2 = (y - cam.cy) * (y - cam.cy);
+        for (int x = 0; x < W; ++x) {
+            const double f = gain * (1.0 - kv * ((x - cam.cx) * (x - cam.cx) + dy2));
+            row[x] = static_cast<float>(row[x] * f);
+        }
+    }
+}
+
 }  // namespace
 
 SceneGenerator::SceneGenerator(const SceneSpec& spec, std::uint64_t seed) : spec_(spec), seed_(seed) {}
@@ -337,8 +529,7 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
     const int H = std::clamp(cam.height, 1, 8192);
     const Look look = draw_look(s, seed_);
     const double T = static_cast<double>(n) * s.travel_mm_per_frame;
-    const Path path{s.calibration_x_mm + static_cast<double>(n) * s.drift_mm_per_frame,
-                    std::tan(s.heading_deg * kPi / 180.0), s.curvature_per_m / 1000.0};
+    const Path path{path_x0(s, n), std::tan(s.heading_deg * kPi / 180.0), s.curvature_per_m / 1000.0};
     const std::array<double, 2> line_off{0.0, s.line_spacing_mm};
 
     SceneFrame f;
@@ -500,18 +691,14 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
     // Sparse plate marks (nicks, scratches) live in plate cells so they move
     // with the plate; the cell size depends on the camera only.
     const double nicks = std::clamp(s.nicks, 0.0, 1.0), scratches = std::clamp(s.scratches, 0.0, 1.0);
+    const double scratch_par = std::clamp(s.scratches_parallel, 0.0, 1.0);
+    const PlateView view = plate_view(cam, W, H);
     if ((nicks > 0 || scratches > 0) && W > 1 && H > 1) {
-        double Zmin = std::numeric_limits<double>::infinity(), Zmax = -Zmin, Xmin = Zmin, Xmax = -Zmin;
-        for (double cyy : {0.0, H - 1.0})
-            for (double cxx : {0.0, W - 1.0}) {
-                double X = 0, Z = 0;
-                if (!cam.image_to_plate(cxx, cyy, X, Z)) continue;
-                Zmin = std::min(Zmin, Z), Zmax = std::max(Zmax, Z), Xmin = std::min(Xmin, X), Xmax = std::max(Xmax, X);
-            }
-        const double mm_c = cam.mm_per_px(cam.cy);
-        const double ref_area = W * H * mm_c * mm_c;  // plate area the image covers, straight-down estimate
+        double Zmin = view.Zmin, Zmax = view.Zmax, Xmin = view.Xmin, Xmax = view.Xmax;
+        const double mm_c = view.mm_c;
+        const double ref_area = view.ref_area;
         const double Lmax = 150.0 * mm_c;
-        if (std::isfinite(Zmin) && std::isfinite(Xmin)) {
+        if (view.ok) {
             Zmin -= Lmax, Zmax += Lmax, Xmin -= Lmax, Xmax += Lmax;
             const double area = (Zmax - Zmin) * (Xmax - Xmin);
             const double cell = std::max({20.0, std::sqrt(area / 400.0), Lmax / 4});
@@ -539,7 +726,7 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
                     for (int q = 0; q < ns; ++q) {
                         const double X = (i + rs.uni()) * cell, Zp = (j + rs.uni()) * cell;
                         // A third run nearly along the lines (the travel direction), the rest anywhere.
-                        const double ang = rs.uni() < 0.35 ? rs.uni(-0.1, 0.1) : rs.uni(0, kPi);
+                        const double ang = rs.uni() < scratch_par ? rs.uni(-0.1, 0.1) : rs.uni(0, kPi);
                         const double L = rs.uni(10.0, 150.0) * mm_c;
                         const double w_mm = rs.uni(0.08, 0.25) * (mm_c / 0.15);
                         const double amp = (rs.uni() < 0.5 ? -1.0 : 1.0) * rs.uni(10, 45);
@@ -554,7 +741,10 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
         }
     }
 
+    if (W > 1 && H > 1) add_grinding(img, cam, rowZ, rowS, T, grinding_bands(std::clamp(s.grinding, 0.0, 1.0), seed_, view, T));
+
     if (s.blur_px > 0) gaussian_blur(img, s.blur_px);
+    motion_blur_vertical(img, s.motion_blur_px);
 
     // Light in image coordinates: glare blobs drift slowly across frames; the
     // flame sits at the groove at the bottom edge and flickers.
@@ -601,6 +791,8 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
                          rsp.uni(120, 255), true);
         }
     }
+
+    apply_exposure(img, cam, s.exposure_gain, s.vignetting);
 
     // Visibility: in view, not worn away, and not clipped to white around the truth.
     for (int i = 0; i < 2; ++i) {

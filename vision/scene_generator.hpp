@@ -42,8 +42,32 @@ struct SceneSpec {
     double calibration_contrast = -1; // grey levels, 20..60
     double groove_width_mm = -1;      // engraved line, 0.5..1.0
     double groove_contrast = -1;      // engraved line, 40..90
-    double bevel_width_mm = -1;       // bevel band, 2..4
-    double gap_width_mm = -1;         // dark gap right of the bevel, 1..2
+    double bevel_width_mm = -1;       // bevel band, 2..4 (any value up to ~12 mm is rendered)
+    double gap_width_mm = -1;         // dark gap (kerf) right of the bevel, 1..2 (up to ~5 mm)
+    double bevel_contrast = -1;       // step at the bevel's edge, grey levels, 25..55 (its sign is drawn)
+    // Widths accept any explicit value (0.2..1.5 mm and beyond); only the drawn ranges are narrow.
+
+    // Further knobs (issue 11). Every default leaves the render bit-identical to
+    // what it was before they existed.
+    // Exposure: the scene radiance (plate, lines, marks, glare, flame) is multiplied by
+    // exposure_gain before noise and 8-bit saturation (0.3 under-exposed .. 1.8 with
+    // saturated highlights), and by a radial fall-off about the principal point,
+    // 1 - 0.7 * vignetting * rho^2 (rho = 1 at the image corners).
+    double exposure_gain = 1.0;
+    double vignetting = 0.0;          // 0..1
+    // Grinding streaks: bands of many fine parallel marks on the plate, at random
+    // angles (a third of them nearly along the lines), brighter or darker overall.
+    double grinding = 0.0;            // 0..1 density and strength
+    double scratches_parallel = 0.35; // share of scratches running nearly along the lines
+    // Motion blur during exposure: a box of this length along the image vertical
+    // (the travel direction), applied to the plate (not to glare and flame),
+    // after and separate from the optics blur (blur_px).
+    double motion_blur_px = 0.0;
+    // Quick lateral corrections: the path moves sideways relative to the camera by
+    // amplitude * sin(2 pi n / period + phase) in frame n (on top of drift).
+    double lateral_osc_mm = 0.0;
+    double lateral_osc_period_frames = 20.0;
+    double lateral_osc_phase_deg = 0.0;
 };
 
 struct SceneFrame {
@@ -67,7 +91,8 @@ struct SceneFrame {
 
 // The path is fixed to the plate and the camera travels straight along Z: in
 // frame n the calibration line's lateral position at Z is
-//   X_cal + n*drift + tan(heading)*(Z + T) + curvature/2*(Z + T)^2,  T = n*travel,
+//   X_cal + n*drift + osc(n) + tan(heading)*(Z + T) + curvature/2*(Z + T)^2,  T = n*travel,
+// with osc(n) = lateral_osc_mm * sin(2 pi n / lateral_osc_period_frames + phase),
 // so heading or curvature carry the lines sideways over long sequences.
 // Rust, nicks, scratches and wear are on the plate too; glare and flame are in
 // image coordinates and change per frame.

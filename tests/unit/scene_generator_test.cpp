@@ -333,5 +333,163 @@ TEST(SceneGenerator, ExtremeSettingsStaySane) {
     }
 }
 
+// The issue-11 knobs at their defaults are today's render; set explicitly to
+// the defaults they must not change a pixel either.
+TEST(SceneGenerator, NewKnobsAtDefaultsChangeNothing) {
+    SceneSpec s;
+    s.camera = camera(320, 240, 8);
+    s.flame = 0.5;
+    SceneSpec t = s;
+    t.exposure_gain = 1.0;
+    t.vignetting = 0.0;
+    t.grinding = 0.0;
+    t.scratches_parallel = 0.35;
+    t.motion_blur_px = 0.0;
+    t.lateral_osc_mm = 0.0;
+    t.lateral_osc_period_frames = 7;
+    t.lateral_osc_phase_deg = 30;
+    EXPECT_TRUE(identical(SceneGenerator(s, 4).render(5).image, SceneGenerator(t, 4).render(5).image));
+    t.motion_blur_px = 0.9;  // a box shorter than a pixel is the identity
+    EXPECT_TRUE(identical(SceneGenerator(s, 4).render(5).image, SceneGenerator(t, 4).render(5).image));
+}
+
+TEST(SceneGenerator, ExposureGainScalesRadianceAndSaturates) {
+    SceneSpec s = clean_spec(320, 240);
+    s.texture = 1;
+    const SceneFrame ref = SceneGenerator(s, 3).render(0);
+    s.exposure_gain = 0.3;
+    const SceneFrame dark = SceneGenerator(s, 3).render(0);
+    cv::Mat expect, diff;
+    ref.image.convertTo(expect, CV_32F, 0.3);
+    dark.image.convertTo(diff, CV_32F);
+    EXPECT_LE(cv::norm(diff - expect, cv::NORM_INF), 0.5 * 0.3 + 0.5 + 1e-3);  // two roundings
+    EXPECT_NEAR(cv::mean(dark.image)[0], 0.3 * 120, 2.0);
+    s.exposure_gain = 1.8;
+    s.plate_level = 150;  // 270 after the gain
+    const SceneFrame bright = SceneGenerator(s, 3).render(0);
+    EXPECT_GT(cv::countNonZero(bright.image == 255), 0.5 * 320 * 240);
+    // The calibration line (bright) is clipped where the plate already saturates.
+    EXPECT_LT(bright.visible_fraction[kCalibration], ref.visible_fraction[kCalibration]);
+}
+
+TEST(SceneGenerator, VignettingDarkensTheCornersNotTheCentre) {
+    SceneSpec s = clean_spec(320, 240);
+    s.lines_visible = false;
+    s.vignetting = 1.0;
+    const SceneFrame f = SceneGenerator(s, 3).render(0);
+    EXPECT_NEAR(f.image.at<std::uint8_t>(120, 160), 120, 1);
+    EXPECT_NEAR(f.image.at<std::uint8_t>(0, 0), 0.3 * 120, 1);
+    EXPECT_NEAR(f.image.at<std::uint8_t>(239, 319), 0.3 * 120, 1);
+    const double mid = f.image.at<std::uint8_t>(60, 80);  // rho^2 = 1/4
+    EXPECT_NEAR(mid, 120 * (1 - 0.7 * 0.25), 1.5);
+}
+
+// A vertical box blur leaves vertical lines where they were and smears a
+// horizontal mark over `length` rows.
+TEST(SceneGenerator, MotionBlurSmearsAlongTheVerticalOnly) {
+    SceneSpec s = clean_spec(640, 480);
+    s.blur_px = 0;
+    const SceneFrame sharp = SceneGenerator(s, 5).render(0);
+    s.motion_blur_px = 6;
+    const SceneFrame blurred = SceneGenerator(s, 5).render(0);
+    // Straight-down straight lines are constant along columns: unchanged.
+    for (int y : {100, 240, 400}) {
+        const auto* a = sharp.image.ptr<std::uint8_t>(y);
+        const auto* b = blurred.image.ptr<std::uint8_t>(y);
+        for (int x = 0; x < 640; ++x) ASSERT_NEAR(a[x], b[x], 1) << "x " << x << " y " << y;
+    }
+    // A nick (dark disc) becomes taller than it is wide.
+    s.motion_blur_px = 0;
+    s.nicks = 1;
+    s.lines_visible = false;
+    const SceneFrame dots = SceneGenerator(s, 5).render(0);
+    s.motion_blur_px = 6;
+    const SceneFrame streaks = SceneGenerator(s, 5).render(0);
+    cv::Mat d0 = dots.image < 118, d1 = streaks.image < 119;
+    const cv::Mat rows0 = d0.clone(), rows1 = d1.clone();
+    cv::Mat colsum0, colsum1, rowsum0, rowsum1;
+    cv::reduce(d0 / 255, colsum0, 0, cv::REDUCE_SUM, CV_32S);  // per column
+    cv::reduce(d1 / 255, colsum1, 0, cv::REDUCE_SUM, CV_32S);
+    cv::reduce(d0 / 255, rowsum0, 1, cv::REDUCE_SUM, CV_32S);  // per row
+    cv::reduce(d1 / 255, rowsum1, 1, cv::REDUCE_SUM, CV_32S);
+    ASSERT_GT(cv::countNonZero(d0), 20);
+    // More rows touched, not more columns.
+    EXPECT_GT(cv::countNonZero(rowsum1), cv::countNonZero(rowsum0) + 10);
+    EXPECT_LE(cv::countNonZero(colsum1), cv::countNonZero(colsum0) + 2);
+}
+
+TEST(SceneGenerator, LateralOscillationMovesTheLinesQuickly) {
+    SceneSpec s = clean_spec(640, 480);
+    s.drift_mm_per_frame = 0;
+    s.lateral_osc_mm = 6;
+    s.lateral_osc_period_frames = 16;
+    const SceneGenerator gen(s, 2);
+    double fastest = 0;
+    for (std::uint64_t n = 0; n < 16; ++n) {
+        const SceneFrame a = gen.render(n), b = gen.render(n + 1);
+        const double expect = s.calibration_x_mm + 6 * std::sin(2 * std::numbers::pi * static_cast<double>(n) / 16);
+        EXPECT_NEAR(a.lateral_mm[kCalibration], expect, 1e-9);
+        EXPECT_NEAR(a.lateral_mm[kGroove] - a.lateral_mm[kCalibration], s.line_spacing_mm, 1e-9);
+        fastest = std::max(fastest, std::abs(b.truth_x[kGroove][479] - a.truth_x[kGroove][479]));
+        // The heading is the path's, not changed by the sideways motion.
+        EXPECT_NEAR(a.heading_deg, 0.0, 1e-12);
+    }
+    EXPECT_GT(fastest, 10.0);  // px per frame
+}
+
+TEST(SceneGenerator, GrindingStreaksAreOnThePlate) {
+    SceneSpec s = clean_spec(320, 240);
+    s.lines_visible = false;
+    s.grinding = 1.0;
+    s.blur_px = 0;
+    s.travel_mm_per_frame = 8 * s.camera.mm_per_px(0);
+    const SceneGenerator gen(s, 31);
+    int marked = 0;
+    for (std::uint64_t n = 0; n < 6; ++n) {
+        const SceneFrame f = gen.render(n);
+        marked += cv::countNonZero(f.image != 120) > 0.05 * 320 * 240;
+        // Moves with the plate (exactly 8 rows per frame).
+        const SceneFrame g = gen.render(n + 1);
+        cv::Mat diff;
+        cv::absdiff(f.image(cv::Rect(0, 0, 320, 230)), g.image(cv::Rect(0, 8, 320, 230)), diff);
+        EXPECT_LE(cv::norm(diff, cv::NORM_INF), 1.0);
+    }
+    EXPECT_GE(marked, 3);  // at density 1 most views hold some band
+}
+
+TEST(SceneGenerator, LineWidthsAcrossTheFullRange) {
+    for (double w : {0.2, 1.5}) {
+        SceneSpec s = clean_spec(640, 480);
+        s.calibration_width_mm = w;
+        s.groove_width_mm = w;
+        s.calibration_contrast = 40;
+        s.groove_contrast = 60;
+        const SceneFrame f = SceneGenerator(s, 6).render(0);
+        const auto* row = f.image.ptr<std::uint8_t>(240);
+        const double mmpx = s.camera.mm_per_px(240);
+        for (int i = 0; i < 2; ++i) {
+            const double xt = f.truth_x[i][240];
+            // Integrated contrast across the line = contrast x width (area coverage is exact).
+            double sum = 0;
+            for (int x = static_cast<int>(xt) - 20; x <= static_cast<int>(xt) + 20; ++x) sum += std::abs(row[x] - 120.0);
+            const double c = i == kCalibration ? 40 : 60;
+            EXPECT_NEAR(sum * mmpx, c * w, 0.1 * c * w + 2 * mmpx) << "line " << i << " width " << w;
+        }
+    }
+    // Wide bevel plus a wide kerf.
+    SceneSpec s = clean_spec(640, 480);
+    s.groove = GrooveStyle::kBevel;
+    s.bevel_width_mm = 12;
+    s.gap_width_mm = 5;
+    s.calibration_x_mm = -30;
+    s.bevel_contrast = 40;
+    const SceneFrame f = SceneGenerator(s, 6).render(0);
+    const auto* row = f.image.ptr<std::uint8_t>(240);
+    const double xt = f.truth_x[kGroove][240], mmpx = s.camera.mm_per_px(240);
+    EXPECT_GT(std::abs(row[static_cast<int>(xt + 6 / mmpx)] - 120), 5);    // inside the bevel
+    EXPECT_LT(row[static_cast<int>(xt + 14.5 / mmpx)], 60);                 // in the kerf
+    EXPECT_EQ(row[static_cast<int>(xt + 19 / mmpx)], 120);                  // plate beyond
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

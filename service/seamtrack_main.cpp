@@ -166,6 +166,26 @@ int main(int argc, char** argv) {
     sy->add_option("--nicks", spec.nicks, "0..1 density of small dark spots");
     sy->add_option("--blur", spec.blur_px, "optics blur sigma, px (<= 0: none)");
     sy->add_option("--plate-level", spec.plate_level, "mean plate grey (<0: from the seed)");
+    sy->add_option("--calibration-width", spec.calibration_width_mm, "calibration line width, mm (<0: from the seed)");
+    sy->add_option("--calibration-contrast", spec.calibration_contrast, "calibration line contrast, grey (<0: from the seed)");
+    sy->add_option("--groove-width", spec.groove_width_mm, "engraved groove width, mm (<0: from the seed)");
+    sy->add_option("--groove-contrast", spec.groove_contrast, "engraved groove contrast, grey (<0: from the seed)");
+    sy->add_option("--bevel-width", spec.bevel_width_mm, "bevel band width, mm (<0: from the seed)");
+    sy->add_option("--kerf", spec.gap_width_mm, "dark gap beside the bevel, mm (<0: from the seed)");
+    sy->add_option("--bevel-contrast", spec.bevel_contrast, "step at the bevel edge, grey (<0: from the seed)");
+    sy->add_option("--exposure", spec.exposure_gain, "gain on the scene radiance before noise and saturation")
+        ->check(CLI::Range(0.0, 100.0));
+    sy->add_option("--vignetting", spec.vignetting, "0..1 radial fall-off strength");
+    sy->add_option("--grinding", spec.grinding, "0..1 grinding streaks (bands of fine parallel marks)");
+    sy->add_option("--scratches-parallel", spec.scratches_parallel, "0..1 share of scratches nearly along the lines");
+    sy->add_option("--motion-blur", spec.motion_blur_px, "motion blur along the image vertical, px");
+    sy->add_option("--lateral-osc", spec.lateral_osc_mm, "amplitude of quick lateral corrections, mm");
+    sy->add_option("--lateral-osc-period", spec.lateral_osc_period_frames, "their period, frames")
+        ->check(CLI::PositiveNumber);
+    sy->add_option("--lateral-osc-phase", spec.lateral_osc_phase_deg, "their phase, degrees");
+    sy->add_option("--prior-spacing", sa.opt.prior_spacing_mm,
+                   "spacing written to meta.json as the prior, mm (default --spacing: rendered = prior)")
+        ->check(CLI::PositiveNumber);
     sy->add_flag("--no-lines", sa.no_lines, "plate without lines (negative frames)");
     sy->add_option("--row-step", sa.opt.row_step, "truth row spacing, px")->check(CLI::Range(1, 8192));
     sy->add_option("--name", sa.opt.name, "dataset name (default: OUTDIR's folder name)");

@@ -24,6 +24,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     if (opt.row_step < 1) throw std::invalid_argument("row step must be >= 1");
     if (!(opt.fps > 0)) throw std::invalid_argument("--fps must be > 0");
     if (!(spec.line_spacing_mm > 0)) throw std::invalid_argument("--spacing must be > 0");
+    if (!(opt.prior_spacing_mm >= 0)) throw std::invalid_argument("--prior-spacing must be > 0");
 
     std::error_code ec;
     if (fs::exists(outdir, ec)) {
@@ -78,7 +79,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     meta["camera"] = {{"focal_px", cam.focal_px}, {"cx", cam.cx}, {"cy", cam.cy},
                       {"height_mm", cam.height_mm}, {"pitch_deg", cam.pitch_deg}};
     meta["travel_mm_per_frame"] = spec.travel_mm_per_frame;
-    meta["line_spacing_mm"] = spec.line_spacing_mm;
+    meta["line_spacing_mm"] = opt.prior_spacing_mm > 0 ? opt.prior_spacing_mm : spec.line_spacing_mm;
     meta["ref_row"] = ref_row;
     meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
     if (!opt.description.empty()) meta["description"] = opt.description;
@@ -102,6 +103,22 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
         {"blur_px", spec.blur_px},
         {"plate_level", spec.plate_level},
         {"lines_visible", spec.lines_visible},
+        {"line_spacing_mm", spec.line_spacing_mm},  // rendered (meta's line_spacing_mm is the prior)
+        {"calibration_width_mm", spec.calibration_width_mm},
+        {"calibration_contrast", spec.calibration_contrast},
+        {"groove_width_mm", spec.groove_width_mm},
+        {"groove_contrast", spec.groove_contrast},
+        {"bevel_width_mm", spec.bevel_width_mm},
+        {"gap_width_mm", spec.gap_width_mm},
+        {"bevel_contrast", spec.bevel_contrast},
+        {"exposure_gain", spec.exposure_gain},
+        {"vignetting", spec.vignetting},
+        {"grinding", spec.grinding},
+        {"scratches_parallel", spec.scratches_parallel},
+        {"motion_blur_px", spec.motion_blur_px},
+        {"lateral_osc_mm", spec.lateral_osc_mm},
+        {"lateral_osc_period_frames", spec.lateral_osc_period_frames},
+        {"lateral_osc_phase_deg", spec.lateral_osc_phase_deg},
     };
     const fs::path mp = outdir / "meta.json";
     std::ofstream out(mp, std::ios::trunc);

@@ -19,6 +19,9 @@ struct SynthOptions {
     std::string name;         // default: OUTDIR's folder name
     std::string description;
     bool force = false;       // allow a non-empty OUTDIR (old frames/*.png are removed)
+    // meta.json's line_spacing_mm (the detector's prior); 0 = the rendered spec.line_spacing_mm.
+    // Set it to render a spacing that departs from the prior.
+    double prior_spacing_mm = 0;
 };
 
 // Throws std::invalid_argument for bad options, std::runtime_error on I/O failure.

@@ -173,6 +173,8 @@ int main(int argc, char** argv) {
     sy->add_option("--bevel-width", spec.bevel_width_mm, "bevel band width, mm (<0: from the seed)");
     sy->add_option("--kerf", spec.gap_width_mm, "dark gap beside the bevel, mm (<0: from the seed)");
     sy->add_option("--bevel-contrast", spec.bevel_contrast, "step at the bevel edge, grey (<0: from the seed)");
+    sy->add_option("--bevel-sign", spec.bevel_sign, "bevel brighter (1) or darker (-1) than the plate, 0: from the seed")
+        ->check(CLI::Range(-1, 1));
     sy->add_option("--exposure", spec.exposure_gain, "gain on the scene radiance before noise and saturation")
         ->check(CLI::Range(0.0, 100.0));
     sy->add_option("--vignetting", spec.vignetting, "0..1 radial fall-off strength");

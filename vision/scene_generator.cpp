@@ -173,7 +173,8 @@ Look draw_look(const SceneSpec& s, std::uint64_t seed) {
     l.gap_w = pick(s.gap_width_mm, 1, 2);
     // A bevel faces the light differently from the flat plate: a step at its
     // edge, then shading that fades across the band.
-    const double sign = r.uni() < 0.5 ? -1.0 : 1.0;
+    const double drawn_sign = r.uni() < 0.5 ? -1.0 : 1.0;
+    const double sign = s.bevel_sign > 0 ? 1.0 : s.bevel_sign < 0 ? -1.0 : drawn_sign;
     l.bev_d0 = sign * pick(s.bevel_contrast, 25, 55);
     l.bev_d1 = l.bev_d0 * r.uni(0.2, 0.9);
     l.gap_level = r.uni(10, 40);

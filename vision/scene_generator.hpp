@@ -44,7 +44,8 @@ struct SceneSpec {
     double groove_contrast = -1;      // engraved line, 40..90
     double bevel_width_mm = -1;       // bevel band, 2..4 (any value up to ~12 mm is rendered)
     double gap_width_mm = -1;         // dark gap (kerf) right of the bevel, 1..2 (up to ~5 mm)
-    double bevel_contrast = -1;       // step at the bevel's edge, grey levels, 25..55 (its sign is drawn)
+    double bevel_contrast = -1;       // step at the bevel's edge, grey levels, 25..55
+    int bevel_sign = 0;               // the bevel brighter (+1) or darker (-1) than the plate; 0: drawn
     // Widths accept any explicit value (0.2..1.5 mm and beyond); only the drawn ranges are narrow.
 
     // Further knobs (issue 11). Every default leaves the render bit-identical to

@@ -111,6 +111,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
         {"bevel_width_mm", spec.bevel_width_mm},
         {"gap_width_mm", spec.gap_width_mm},
         {"bevel_contrast", spec.bevel_contrast},
+        {"bevel_sign", spec.bevel_sign},
         {"exposure_gain", spec.exposure_gain},
         {"vignetting", spec.vignetting},
         {"grinding", spec.grinding},

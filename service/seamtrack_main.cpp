@@ -2,6 +2,7 @@
 //   seamtrack eval DATASET [--predictions FILE] [--mode detect|track] [--threads N] ...
 //   seamtrack score DATASET PREDICTIONS [--tol PX] [--conf C]
 //   seamtrack synth OUTDIR --frames N --seed S [scene options]
+//   seamtrack sweep [--sequences N] [--frames F] [--seed S] [--ci] [--fit-confidence FILE] ...   (service/eval/sweep_cli.cpp)
 //   seamtrack simcam [--config FILE] [--fps HZ]   the simulated GigE camera alone, until SIGINT/SIGTERM
 //                    [--fault KINDS --fault-start-ms N --fault-period-ms N --fault-duration-ms N
 //                     --fault-windows N --fault-loss-ratio R --fault-size WxH]   fault injection
@@ -13,6 +14,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <stdexcept>
 #include <string>
@@ -23,6 +25,7 @@
 
 #include "service/eval/dataset.hpp"
 #include "service/eval/evaluator.hpp"
+#include "service/eval/sweep_cli.hpp"
 #include "service/eval/synth.hpp"
 #include "service/config/service_config.hpp"
 #include "service/daemon/daemon.hpp"
@@ -233,6 +236,9 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.000001, 1.0));
     sm->add_option("--fault-size", sm_fault_size, "wrong-size: the ROI the camera switches to, WxH (default 512x512)");
 
+    std::function<int()> sweep_run;
+    auto* sw = eval::add_sweep_subcommand(app, sweep_run);
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -243,6 +249,7 @@ int main(int argc, char** argv) {
     const char* cmd = ev->parsed()   ? "seamtrack eval"
                       : sy->parsed() ? "seamtrack synth"
                       : sm->parsed() ? "seamtrack simcam"
+                      : sw->parsed() ? "seamtrack sweep"
                                      : "seamtrack score";
     try {
         if (ev->parsed()) return run_eval_cmd(ea);
@@ -259,6 +266,7 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (sy->parsed()) return run_synth_cmd(sa);
+        if (sw->parsed()) return sweep_run();
         if (sm->parsed()) {
             service::ServiceConfig cfg;
             try {

@@ -1,0 +1,184 @@
+// `seamtrack sweep`: accuracy over many generated sequences drawn across the
+// whole range of conditions the engine must cover (issue 11), per condition
+// bucket, for detection alone and for the tracking engine, with a reliability
+// curve of the confidence; and `--fit-confidence`, which fits the logistic
+// confidence model on a disjoint training set of generated sequences.
+// Everything is rendered in memory; results are a pure function of the options
+// (not of --jobs or --threads).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "vision/confidence_model.hpp"
+#include "vision/measurement.hpp"
+#include "vision/scene_generator.hpp"
+
+namespace seamtrack::eval {
+
+// ---- Sequences ---------------------------------------------------------------
+
+// One generated sequence: what is rendered and what the engine is told.
+struct SweepScenario {
+    int index = 0;
+    vision::SceneSpec spec;         // rendered (spec.line_spacing_mm is the true spacing)
+    std::uint64_t scene_seed = 1;
+    double prior_spacing_mm = 35;   // the engine's prior (the nominal spacing)
+    int forced = -1;                // the bucket this sequence was drawn into (-1: none)
+};
+
+// Measured on the rendered frames (the buckets use them).
+struct SweepMeasured {
+    double mean_grey = 0;           // mean over frames of the frame mean
+    double saturated_share = 0;     // share of pixels at 255, mean over frames
+    double peak_motion_px = 0;      // largest frame-to-frame groove motion at the torch row
+    double max_abs_heading_deg = 0; // over the frames, at the torch row
+};
+
+// Draws sequence `index` of the set keyed by `seed`: every knob across its
+// range; sequence i is also forced into condition bucket (i mod forcible
+// buckets) so every bucket is populated even in a small set. large_share: the
+// share of frames >= 1024 px wide among the sequences not forced there.
+SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double large_share);
+
+// ---- Per-frame results -----------------------------------------------------
+
+inline constexpr int kSweepModes = 2;  // 0 = detect (detection alone), 1 = track
+inline constexpr std::array<const char*, kSweepModes> kSweepModeNames{"detect", "track"};
+
+struct SweepFrame {
+    std::array<double, 2> err{};    // per line, scorer's mean abs px error (inf = missed)
+    std::array<double, 2> conf{};   // per line, 0 when not found
+    bool found = false;
+    double groove_torch_mm = 0;     // |groove x error| at the torch row x mm/px there (inf: not found)
+    double heading_err_deg = 0;     // vs plate truth at the torch row (inf: not found)
+    double curvature_err_per_m = 0;
+    std::array<vision::ConfidenceFeatures, 2> features{};
+};
+
+struct SweepSequence {
+    SweepScenario scenario;
+    SweepMeasured measured;
+    double tol_px = 2;
+    std::array<std::vector<SweepFrame>, kSweepModes> frames;
+    std::vector<int> buckets;       // indices into sweep_bucket_names()
+    double seconds = 0;             // render + engine, this sequence
+};
+
+// Renders and runs one sequence: a fresh GrooveDetector on every frame, a
+// TrackingEngine over the sequence; scored exactly like eval::score().
+SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step = 4);
+
+// Sequences 0..count-1 of the set keyed by seed, on `jobs` threads (results in
+// index order, independent of jobs). progress(done, total, seconds) is called
+// under a lock after each sequence. Rethrows the first failure.
+std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int frames, double large_share, int jobs,
+                                         const std::function<void(int, int, double)>& progress);
+
+// ---- Buckets and aggregates ------------------------------------------------
+
+const std::vector<std::string>& sweep_bucket_names();
+const std::vector<std::string>& sweep_bucket_definitions();
+std::vector<int> sweep_buckets_of(const SweepScenario& sc, const SweepMeasured& m);
+
+struct SweepStats {
+    int sequences = 0, frames = 0;
+    double acc_both = 0, asserted = 0, confident_wrong = 0;
+    double groove_mm_p95 = 0;       // asserted frames; inf when none (or too many wrong)
+    double heading_deg_p95 = 0, curvature_per_m_p95 = 0;  // asserted frames
+    int asserted_frames = 0;
+};
+
+struct ReliabilityBin {
+    int count = 0;
+    double mean_conf = 0, share_correct = 0;
+};
+struct Reliability {
+    std::array<ReliabilityBin, 10> bins{};
+    int samples = 0;
+    double ece = 0;                 // sum over bins of count/samples * |share_correct - mean_conf|
+};
+// Per line and frame: (confidence, correct). Frames not found have confidence 0.
+Reliability reliability(const std::vector<std::pair<double, bool>>& samples);
+
+struct SweepResult {
+    std::vector<SweepSequence> sequences;
+    // [bucket][mode]
+    std::vector<std::array<SweepStats, kSweepModes>> stats;
+    std::array<Reliability, kSweepModes> rel{};
+    Reliability rel_pooled;
+    double seconds = 0;
+    std::vector<std::string> failed_checks;  // --ci
+};
+
+struct SweepOptions {
+    int sequences = 300;
+    int frames = 30;
+    std::uint64_t seed = 1;
+    int jobs = 1;                   // sequences in parallel (results do not depend on it)
+    double large_share = 0.4;       // see draw_scenario
+    bool ci = false;                // check the thresholds below
+    std::function<void(int done, int total, double seconds)> progress;
+};
+
+SweepResult run_sweep(const SweepOptions& opt);
+
+// The --ci thresholds; one line per failed check.
+std::vector<std::string> sweep_ci_checks(const SweepResult& r);
+
+nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt);
+
+// The `seamtrack synth` command that writes sequence sc as a dataset (meta.json's
+// line_spacing_mm = the prior), so a failing sequence can be replayed with eval.
+std::string synth_command(const SweepScenario& sc, int frames, const std::string& outdir);
+// One JSON object per sequence: its knobs, buckets, measured conditions and per-mode scores.
+nlohmann::json sequence_json(const SweepSequence& q);
+
+// Markdown report and reliability figure (sweep_report.cpp).
+struct SweepReportInfo {
+    std::string command;            // the exact command that reproduces it
+    std::string png_path;           // as referenced from the report (relative to it)
+    int jobs = 1, threads = 1;
+};
+void write_sweep_report(const std::string& path, const SweepResult& r, const SweepOptions& opt,
+                        const SweepReportInfo& info);
+void write_reliability_png(const std::string& path, const SweepResult& r);
+
+// ---- Confidence fit --------------------------------------------------------
+
+struct LogisticFit {
+    vision::ConfidenceModel model;  // raw-feature coefficients
+    int samples = 0, positives = 0, skipped = 0;
+    double log_loss = 0;            // mean, on the training samples
+    int iterations = 0;
+};
+// Newton/IRLS with an L2 ridge on standardised features (constant features get weight 0).
+LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y,
+                         double ridge = 1.0);
+
+struct FitOptions {
+    std::uint64_t seed = 1;
+    int train_sequences = 400, train_frames = 20;
+    int test_sequences = 100, test_frames = 20;
+    int jobs = 1;
+    double large_share = 0.4;
+    std::string command;            // written into the file's header
+    std::function<void(const char* phase, int done, int total, double seconds)> progress;
+};
+struct FitResult {
+    LogisticFit fit;
+    std::array<Reliability, kSweepModes> test_new{}, test_current{};  // test set: new vs compiled model
+    int test_samples = 0;
+    double seconds = 0;
+};
+FitResult fit_confidence(const FitOptions& opt);
+// vision/confidence_coefficients.inc format.
+void write_coefficients(const std::string& path, const FitResult& r, const FitOptions& opt);
+nlohmann::json fit_summary_json(const FitResult& r, const std::string& path);
+
+}  // namespace seamtrack::eval

@@ -1,0 +1,247 @@
+// `seamtrack sweep --fit-confidence`: the logistic confidence model fitted on a
+// generated training set, checked on a separate test set.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <Eigen/Dense>
+
+#include "service/eval/sweep.hpp"
+
+namespace seamtrack::eval {
+
+namespace {
+
+// Keys that make the training and test sets disjoint from the sweep (same
+// --seed) and from each other.
+constexpr std::uint64_t kTrainKey = 0x7A11C0FFEE5EED01ull;
+constexpr std::uint64_t kTestKey = 0x7E57C0FFEE5EED02ull;
+
+double log1pexp(double z) { return z > 0 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z)); }
+double sigmoid(double z) { return z >= 0 ? 1 / (1 + std::exp(-z)) : std::exp(z) / (1 + std::exp(z)); }
+
+// C++ source text for a double that always reads back as a double literal.
+std::string literal(double v) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%.10g", v);
+    std::string s = b;
+    if (s.find_first_of(".en") == std::string::npos) s += ".0";
+    return s;
+}
+
+bool finite_features(const vision::ConfidenceFeatures& f) {
+    return std::all_of(f.begin(), f.end(), [](double v) { return std::isfinite(v); });
+}
+
+}  // namespace
+
+LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y, double ridge) {
+    if (x.size() != y.size()) throw std::invalid_argument("fit_logistic: sizes differ");
+    constexpr int D = vision::kConfidenceFeatures;
+    LogisticFit fit;
+    std::vector<std::size_t> use;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        if (finite_features(x[i]))
+            use.push_back(i);
+        else
+            ++fit.skipped;
+    }
+    fit.samples = static_cast<int>(use.size());
+    for (std::size_t i : use) fit.positives += y[i] != 0;
+    if (fit.samples == 0) throw std::runtime_error("confidence fit: no samples");
+    if (fit.positives == 0 || fit.positives == fit.samples)
+        throw std::runtime_error("confidence fit: all labels equal (" + std::to_string(fit.positives) + " of " +
+                                 std::to_string(fit.samples) + " correct); nothing to fit");
+
+    // Standardise; a constant feature gets no column (weight 0).
+    std::array<double, D> mean{}, sd{};
+    for (std::size_t i : use)
+        for (int j = 0; j < D; ++j) mean[static_cast<std::size_t>(j)] += x[i][static_cast<std::size_t>(j)];
+    for (auto& m : mean) m /= fit.samples;
+    for (std::size_t i : use)
+        for (int j = 0; j < D; ++j) {
+            const double d = x[i][static_cast<std::size_t>(j)] - mean[static_cast<std::size_t>(j)];
+            sd[static_cast<std::size_t>(j)] += d * d;
+        }
+    std::vector<int> cols;
+    for (int j = 0; j < D; ++j) {
+        sd[static_cast<std::size_t>(j)] = std::sqrt(sd[static_cast<std::size_t>(j)] / fit.samples);
+        if (sd[static_cast<std::size_t>(j)] > 1e-12 * std::max(1.0, std::abs(mean[static_cast<std::size_t>(j)])))
+            cols.push_back(j);
+    }
+    const int P = static_cast<int>(cols.size()) + 1;  // column 0: intercept
+    Eigen::MatrixXd Z(fit.samples, P);
+    Eigen::VectorXd t(fit.samples);
+    for (int r = 0; r < fit.samples; ++r) {
+        const std::size_t i = use[static_cast<std::size_t>(r)];
+        Z(r, 0) = 1;
+        for (int c = 1; c < P; ++c) {
+            const auto j = static_cast<std::size_t>(cols[static_cast<std::size_t>(c - 1)]);
+            Z(r, c) = (x[i][j] - mean[j]) / sd[j];
+        }
+        t(r) = y[i] != 0 ? 1.0 : 0.0;
+    }
+
+    // Newton / IRLS: w += (Z' S Z + R)^-1 (Z'(t - p) - R w), R = ridge on the weights, not the intercept.
+    Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
+    const double prior = static_cast<double>(fit.positives) / fit.samples;
+    w(0) = std::log(prior / (1 - prior));
+    Eigen::MatrixXd R = Eigen::MatrixXd::Identity(P, P) * ridge;
+    R(0, 0) = 0;
+    auto objective = [&](const Eigen::VectorXd& v) {
+        const Eigen::VectorXd z = Z * v;
+        double l = 0;
+        for (int r = 0; r < fit.samples; ++r) l += log1pexp(z(r)) - t(r) * z(r);
+        return l + 0.5 * v.dot(R * v);
+    };
+    double obj = objective(w);
+    for (fit.iterations = 0; fit.iterations < 100; ++fit.iterations) {
+        const Eigen::VectorXd z = Z * w;
+        Eigen::VectorXd p(fit.samples), s(fit.samples);
+        for (int r = 0; r < fit.samples; ++r) {
+            p(r) = sigmoid(z(r));
+            s(r) = std::max(p(r) * (1 - p(r)), 1e-12);
+        }
+        const Eigen::MatrixXd Hm = Z.transpose() * s.asDiagonal() * Z + R;
+        const Eigen::VectorXd g = Z.transpose() * (t - p) - R * w;
+        const Eigen::VectorXd step = Hm.ldlt().solve(g);
+        // Step halving keeps the (convex) objective decreasing when separation looms.
+        double a = 1;
+        Eigen::VectorXd wn = w + step;
+        double on = objective(wn);
+        while (on > obj && a > 1e-6) {
+            a *= 0.5;
+            wn = w + a * step;
+            on = objective(wn);
+        }
+        w = wn;
+        const bool converged = std::abs(obj - on) <= 1e-12 * std::max(1.0, std::abs(on)) || a * step.norm() < 1e-10;
+        obj = on;
+        if (converged) break;
+    }
+    if (!w.allFinite()) throw std::runtime_error("confidence fit: did not converge (non-finite weights)");
+
+    // Back to raw features: z = w0 + sum w_c (x_j - mean_j) / sd_j.
+    fit.model.bias = w(0);
+    fit.model.weight.fill(0);
+    for (int c = 1; c < P; ++c) {
+        const auto j = static_cast<std::size_t>(cols[static_cast<std::size_t>(c - 1)]);
+        fit.model.weight[j] = w(c) / sd[j];
+        fit.model.bias -= w(c) * mean[j] / sd[j];
+    }
+    double ll = 0;
+    for (std::size_t i : use) {
+        double z = fit.model.bias;
+        for (int j = 0; j < D; ++j) z += fit.model.weight[static_cast<std::size_t>(j)] * x[i][static_cast<std::size_t>(j)];
+        ll += log1pexp(z) - (y[i] != 0 ? z : 0.0);
+    }
+    fit.log_loss = ll / fit.samples;
+    return fit;
+}
+
+FitResult fit_confidence(const FitOptions& opt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    FitResult res;
+    auto phase = [&](const char* name) {
+        return [&, name](int done, int total, double s) {
+            if (opt.progress) opt.progress(name, done, total, s);
+        };
+    };
+    // Training: every frame and line the engine placed (found), both modes.
+    const auto train = run_sequences(opt.seed ^ kTrainKey, opt.train_sequences, opt.train_frames, opt.large_share,
+                                     opt.jobs, phase("training set"));
+    std::vector<vision::ConfidenceFeatures> x;
+    std::vector<int> y;
+    for (const auto& q : train)
+        for (const auto& mode_frames : q.frames)
+            for (const SweepFrame& f : mode_frames) {
+                if (!f.found) continue;
+                for (int line = 0; line < 2; ++line) {
+                    x.push_back(f.features[static_cast<std::size_t>(line)]);
+                    y.push_back(f.err[static_cast<std::size_t>(line)] <= q.tol_px ? 1 : 0);
+                }
+            }
+    res.fit = fit_logistic(x, y);
+
+    // Test: the new model on the test set's features, against the compiled one's
+    // confidences (frames not found: confidence 0 in both).
+    const auto test = run_sequences(opt.seed ^ kTestKey, opt.test_sequences, opt.test_frames, opt.large_share, opt.jobs,
+                                    phase("test set"));
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        std::vector<std::pair<double, bool>> s_new, s_cur;
+        for (const auto& q : test)
+            for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)])
+                for (int line = 0; line < 2; ++line) {
+                    const bool ok = f.err[static_cast<std::size_t>(line)] <= q.tol_px;
+                    const double c = f.found ? vision::calibrated_confidence(f.features[static_cast<std::size_t>(line)],
+                                                                             res.fit.model)
+                                             : 0.0;
+                    s_new.emplace_back(c, ok);
+                    s_cur.emplace_back(f.conf[static_cast<std::size_t>(line)], ok);
+                }
+        res.test_new[static_cast<std::size_t>(mode)] = reliability(s_new);
+        res.test_current[static_cast<std::size_t>(mode)] = reliability(s_cur);
+        res.test_samples += static_cast<int>(s_new.size());
+    }
+    res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return res;
+}
+
+void write_coefficients(const std::string& path, const FitResult& r, const FitOptions& opt) {
+    std::ostringstream o;
+    const LogisticFit& f = r.fit;
+    char b[256];
+    o << "// Fitted by `" << opt.command << "` (seamtrack sweep --fit-confidence).\n";
+    std::snprintf(b, sizeof b,
+                  "// Training set: %d sequences x %d frames, both modes; %d samples (line placed), %d correct, "
+                  "%d skipped (non-finite); train log-loss %.5f.\n",
+                  opt.train_sequences, opt.train_frames, f.samples, f.positives, f.skipped, f.log_loss);
+    o << b;
+    std::snprintf(b, sizeof b, "// Test set (%d sequences x %d frames): ECE detect %.4f, track %.4f (compiled model: %.4f, %.4f).\n",
+                  opt.test_sequences, opt.test_frames, r.test_new[0].ece, r.test_new[1].ece, r.test_current[0].ece,
+                  r.test_current[1].ece);
+    o << b;
+    o << "// bias, then one weight per feature in kConfidenceFeatureNames order:\n//";
+    for (const char* n : vision::kConfidenceFeatureNames) o << " " << n;
+    o << "\n" << literal(f.model.bias) << ",\n{";
+    for (std::size_t j = 0; j < f.model.weight.size(); ++j) o << (j ? ", " : "") << literal(f.model.weight[j]);
+    o << "}\n";
+
+    std::error_code ec;
+    const auto parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+    std::ofstream out(path, std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    out << o.str();
+    out.close();
+    if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+nlohmann::json fit_summary_json(const FitResult& r, const std::string& path) {
+    nlohmann::json j;
+    j["coefficients"] = path;
+    j["samples"] = r.fit.samples;
+    j["positives"] = r.fit.positives;
+    j["skipped"] = r.fit.skipped;
+    j["train_log_loss"] = r.fit.log_loss;
+    j["iterations"] = r.fit.iterations;
+    j["bias"] = r.fit.model.bias;
+    nlohmann::json w;
+    for (std::size_t k = 0; k < r.fit.model.weight.size(); ++k) w[vision::kConfidenceFeatureNames[k]] = r.fit.model.weight[k];
+    j["weights"] = w;
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        j[std::string("test_ece_") + kSweepModeNames[static_cast<std::size_t>(mode)]] = r.test_new[static_cast<std::size_t>(mode)].ece;
+        j[std::string("test_ece_compiled_") + kSweepModeNames[static_cast<std::size_t>(mode)]] =
+            r.test_current[static_cast<std::size_t>(mode)].ece;
+    }
+    j["test_samples"] = r.test_samples;
+    j["seconds"] = r.seconds;
+    return j;
+}
+
+}  // namespace seamtrack::eval

@@ -1,0 +1,239 @@
+// docs/accuracy.md and the reliability figure of `seamtrack sweep`.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "service/eval/sweep.hpp"
+
+namespace seamtrack::eval {
+
+namespace {
+
+std::string fmt(const char* f, double v) {
+    if (!std::isfinite(v)) return "-";
+    char b[64];
+    std::snprintf(b, sizeof b, f, v);
+    return b;
+}
+// Shares near 1 or 0 need more digits than a percent with one decimal shows.
+std::string share(double v) { return fmt(v > 0.999 || v < 0.001 ? "%.4f" : "%.3f", v); }
+
+const cv::Scalar kModeColour[kSweepModes] = {cv::Scalar(200, 110, 20), cv::Scalar(20, 120, 230)};  // BGR: blue, orange
+
+}  // namespace
+
+void write_reliability_png(const std::string& path, const SweepResult& r) {
+    const int Wc = 1000, Hc = 760;
+    cv::Mat img(Hc, Wc, CV_8UC3, cv::Scalar(255, 255, 255));
+    const int L = 100, T = 80, S = 580;  // plot square: x in [L, L+S], y in [T, T+S]
+    auto px = [&](double c) { return static_cast<int>(std::lround(L + c * S)); };
+    auto py = [&](double a) { return static_cast<int>(std::lround(T + (1 - a) * S)); };
+    const int font = cv::FONT_HERSHEY_SIMPLEX;
+
+    // Grid, axes, ticks.
+    for (int i = 0; i <= 10; ++i) {
+        const double v = i / 10.0;
+        cv::line(img, {px(v), T}, {px(v), T + S}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+        cv::line(img, {L, py(v)}, {L + S, py(v)}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+        char b[8];
+        std::snprintf(b, sizeof b, "%.1f", v);
+        cv::putText(img, b, {px(v) - 14, T + S + 24}, font, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+        cv::putText(img, b, {L - 42, py(v) + 5}, font, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+    }
+    cv::rectangle(img, {L, T}, {L + S, T + S}, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    // The diagonal (perfect calibration), dashed.
+    for (int k = 0; k < 40; k += 2)
+        cv::line(img, {px(k / 40.0), py(k / 40.0)}, {px((k + 1) / 40.0), py((k + 1) / 40.0)}, cv::Scalar(120, 120, 120), 1,
+                 cv::LINE_AA);
+
+    // Labels.
+    cv::putText(img, "Confidence reliability: share of lines within tolerance per confidence bin", {L - 60, 36}, font,
+                0.62, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::putText(img, "confidence (mean in bin)", {L + S / 2 - 110, T + S + 56}, font, 0.6, cv::Scalar(0, 0, 0), 1,
+                cv::LINE_AA);
+    {
+        cv::Mat label(30, 220, CV_8UC3, cv::Scalar(255, 255, 255));
+        cv::putText(label, "share correct", {20, 22}, font, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+        cv::Mat rot;
+        cv::rotate(label, rot, cv::ROTATE_90_COUNTERCLOCKWISE);
+        rot.copyTo(img(cv::Rect(12, T + S / 2 - 110, rot.cols, rot.rows)));
+    }
+
+    int max_count = 1;
+    for (const auto& rel : r.rel)
+        for (const auto& b : rel.bins) max_count = std::max(max_count, b.count);
+    auto radius = [&](int count) { return 3 + static_cast<int>(std::lround(15 * std::sqrt(static_cast<double>(count) / max_count))); };
+
+    // Pooled: a black polyline through the bins; per mode: discs sized by count.
+    std::vector<cv::Point> poly;
+    for (const auto& b : r.rel_pooled.bins)
+        if (b.count > 0) poly.emplace_back(px(b.mean_conf), py(b.share_correct));
+    if (poly.size() >= 2) cv::polylines(img, poly, false, cv::Scalar(0, 0, 0), 2, cv::LINE_AA);
+    for (const auto& p : poly) cv::circle(img, p, 3, cv::Scalar(0, 0, 0), cv::FILLED, cv::LINE_AA);
+    for (int mode = 0; mode < kSweepModes; ++mode)
+        for (const auto& b : r.rel[static_cast<std::size_t>(mode)].bins) {
+            if (b.count == 0) continue;
+            const cv::Point c(px(b.mean_conf), py(b.share_correct));
+            cv::circle(img, c, radius(b.count), kModeColour[mode], 2, cv::LINE_AA);
+        }
+
+    // Legend.
+    const int lx = L + S + 30;
+    int ly = T + 20;
+    auto legend = [&](const cv::Scalar& col, bool disc, const std::string& a, const std::string& b) {
+        if (disc)
+            cv::circle(img, {lx + 10, ly - 5}, 8, col, 2, cv::LINE_AA);
+        else
+            cv::line(img, {lx, ly - 5}, {lx + 20, ly - 5}, col, 2, cv::LINE_AA);
+        cv::putText(img, a, {lx + 30, ly}, font, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+        cv::putText(img, b, {lx + 30, ly + 22}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+        ly += 60;
+    };
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        const auto& rel = r.rel[static_cast<std::size_t>(mode)];
+        legend(kModeColour[mode], true, std::string(mode == 0 ? "detection alone" : "tracking engine"),
+               "ECE " + fmt("%.4f", rel.ece) + ", n = " + std::to_string(rel.samples));
+    }
+    legend(cv::Scalar(0, 0, 0), false, "both pooled", "ECE " + fmt("%.4f", r.rel_pooled.ece));
+    legend(cv::Scalar(120, 120, 120), false, "perfect calibration", "(the diagonal)");
+    ly += 10;
+    cv::putText(img, "disc area ~ samples in bin", {lx, ly}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+    cv::putText(img, "(largest: " + std::to_string(max_count) + ")", {lx, ly + 20}, font, 0.45, cv::Scalar(80, 80, 80), 1,
+                cv::LINE_AA);
+    cv::putText(img, "one sample = one line in one frame;", {lx, ly + 50}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+    cv::putText(img, "not found = confidence 0", {lx, ly + 70}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+
+    std::error_code ec;
+    const auto parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+    if (!cv::imwrite(path, img)) throw std::runtime_error(path + ": cannot write");
+}
+
+void write_sweep_report(const std::string& path, const SweepResult& r, const SweepOptions& opt,
+                        const SweepReportInfo& info) {
+    std::ostringstream o;
+    const auto& names = sweep_bucket_names();
+    const auto& defs = sweep_bucket_definitions();
+    int frames_total = 0;
+    std::map<std::string, int> sizes;
+    for (const auto& q : r.sequences) {
+        frames_total += static_cast<int>(q.frames[0].size());
+        ++sizes[std::to_string(q.scenario.spec.camera.width) + "x" + std::to_string(q.scenario.spec.camera.height)];
+    }
+    o << "# Accuracy over generated sequences\n\n"
+      << "Written by `seamtrack sweep` (service/eval/sweep.cpp, the scenes from vision/scene_generator.cpp); "
+         "regenerate rather than edit. Reproduce with\n\n"
+      << "    " << info.command << "\n\n"
+      << "Seed " << opt.seed << ": " << opt.sequences << " sequences of " << opt.frames << " frames (" << frames_total
+      << " frames, each run twice: detection alone with a fresh `GrooveDetector` per sequence, and the "
+         "`TrackingEngine` over the sequence). Frame sizes:";
+    bool first = true;
+    for (const auto& [k, v] : sizes) o << (first ? " " : ", ") << k << " " << v, first = false;
+    o << ". The results do not depend on `--jobs`; this run took " << fmt("%.1f", r.seconds / 60) << " min with "
+      << info.jobs << " job(s).\n\n";
+
+    o << "## What is drawn\n\n"
+         "Each sequence draws every knob of the scene generator across its range (uniform unless stated); "
+         "sequence *i* is also forced into condition bucket *i* mod 18, so that every bucket is populated. "
+         "The engine is told the nominal spacing (its prior) and the travel per frame; the torch row is the "
+         "bottom row.\n\n"
+         "| knob | range |\n|---|---|\n"
+         "| frame size | 640x480, 768x576, 1024x768, 1280x1024 (large share "
+      << fmt("%.2f", opt.large_share)
+      << " besides the forced ones) |\n"
+         "| field of view | focal 1700 px x width/640 x 0.85..1.15, camera height 234..286 mm |\n"
+         "| pitch | 0 (30%) or 0..20 degrees |\n"
+         "| groove | engraved or bevel (50%); bevel band 2..6 mm or 6..12 mm (30%), kerf 0.5..5 mm, edge step 25..55 "
+         "grey, brighter or darker |\n"
+         "| calibration line | bright (70%) or dark; width 0.2..0.35 mm (30%) or log-uniform 0.3..1.5 mm; contrast "
+         "20..60 |\n"
+         "| engraved groove | width as the calibration line; contrast 40..90 |\n"
+         "| exposure | target mean grey 30..60 (15%), 170..210 (12%) or 60..165, reached by a gain 0.3..1.8 on a "
+         "plate level 80..160; vignetting 0 or 0.1..1 (30%) |\n"
+         "| sensor noise | sigma 2..6, or 6..8 (20%); every line's contrast after the gain at least 3x sigma, except "
+         "the faint ones drawn at 3..4x |\n"
+         "| blur | optics sigma 0.4..1.1 px; motion blur 0, 0.5..3 or 3..6 px (25%) |\n"
+         "| motion | travel 0.5..3.5 or 3.5..5 mm/frame (25%); heading 0 or +-1..12 degrees (40%) half way; "
+         "curvature 0 or +-0.3..5 /m (35%), the travel reduced so the heading turns by at most +-12 degrees; "
+         "the camera follows the path's chord (drift); lateral oscillation 1..7 mm over 8..24 frames (25%) |\n"
+         "| spacing | prior 25..42 mm; the plate's off by 8..15% (20%) or within 5% |\n"
+         "| distractors | flame 0 or 0.3..1 (20%), glare 0..1, rust 0..1, nicks 0..0.6, texture 0.5..1, wear "
+         "0..0.5, scratches 0..1 (near-parallel share 0.35 or 0.5..0.9), grinding streaks 0 or 0.2..1 (25%) |\n\n";
+
+    o << "## Results per condition\n\n"
+         "Per frame, scored like `score.py` (mean absolute x error per line over the rows, every 4th, where the "
+         "truth is in the image; >= 80% of them estimated; tol = 2 px x max(1, width/768)). acc_both: both lines "
+         "correct; asserted: both confidences >= 0.5; confident_wrong: asserted while a line is wrong. The mm, "
+         "heading and curvature errors are at the torch row against the plate truth "
+         "(`vision::plate_truth_at_row`), over the asserted frames only: what the robot would act on.\n\n"
+         "| bucket | seqs | mode | frames | acc_both | asserted | confident_wrong | groove mm p95 | heading deg p95 "
+         "| curvature 1/m p95 |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (std::size_t b = 0; b < r.stats.size(); ++b)
+        for (int mode = 0; mode < kSweepModes; ++mode) {
+            const SweepStats& s = r.stats[b][static_cast<std::size_t>(mode)];
+            o << "| " << (mode == 0 ? names[b] : "") << " | " << (mode == 0 ? std::to_string(s.sequences) : "") << " | "
+              << kSweepModeNames[static_cast<std::size_t>(mode)] << " | " << s.frames << " | " << share(s.acc_both)
+              << " | " << share(s.asserted) << " | " << share(s.confident_wrong) << " | " << fmt("%.3f", s.groove_mm_p95)
+              << " | " << fmt("%.2f", s.heading_deg_p95) << " | " << fmt("%.2f", s.curvature_per_m_p95) << " |\n";
+        }
+    o << "\nBuckets (a sequence may be in several):\n\n";
+    for (std::size_t b = 0; b < names.size(); ++b) o << "- **" << names[b] << "**: " << defs[b] << "\n";
+
+    o << "\n## Confidence reliability\n\n"
+         "One sample per line and frame: its confidence (0 when no pair was placed) and whether that line is "
+         "within the tolerance. Expected calibration error (ECE, bins weighted by their counts): detection alone **"
+      << fmt("%.4f", r.rel[0].ece) << "**, tracking **" << fmt("%.4f", r.rel[1].ece) << "**, both pooled "
+      << fmt("%.4f", r.rel_pooled.ece) << ".\n\n"
+      << "![reliability](" << info.png_path << ")\n\n"
+      << "| confidence bin | detect: samples | mean conf | share correct | track: samples | mean conf | share correct "
+         "|\n|---|---:|---:|---:|---:|---:|---:|\n";
+    for (std::size_t b = 0; b < 10; ++b) {
+        char lbl[32];
+        std::snprintf(lbl, sizeof lbl, "%.1f-%.1f", b / 10.0, (b + 1) / 10.0);
+        o << "| " << lbl;
+        for (int mode = 0; mode < kSweepModes; ++mode) {
+            const auto& bin = r.rel[static_cast<std::size_t>(mode)].bins[b];
+            o << " | " << bin.count << " | " << (bin.count ? fmt("%.3f", bin.mean_conf) : "-") << " | "
+              << (bin.count ? fmt("%.3f", bin.share_correct) : "-");
+        }
+        o << " |\n";
+    }
+
+    o << "\n## How to read\n\n"
+         "Each bucket gathers the sequences that have one hard condition (they usually have others too: every "
+         "knob is drawn in every sequence), so a bucket's row says how the engine fares when that condition is "
+         "present, not in isolation; *all* is the overall figure. acc_both is the share of frames where both lines "
+         "are right whatever the engine claims; asserted is how often it claims so; confident_wrong is the "
+         "dangerous case (the robot would follow a wrong line) and must stay near zero. A low asserted share with "
+         "a high acc_both means the confidence is too shy; a confident_wrong above zero means it is too bold. The "
+         "reliability figure says the same per line: points on the diagonal mean that a confidence of 0.8 is right "
+         "80% of the time; points below it are over-confident. The error percentiles are over asserted frames, so "
+         "they describe the outputs the robot uses; '-' means no asserted frame. Buckets with fewer than 5 "
+         "sequences are indicative only.\n\n";
+
+    o << "## The CI subset\n\n"
+         "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 120 sequences of 30 frames, "
+         "mostly at the smaller sizes, covering every bucket, on one core (about 3-5 minutes), and fails with one "
+         "line per check when: tracking acc_both < 0.98 overall or < 0.95 in a bucket with >= 5 sequences; "
+         "confident_wrong > 0.001 overall in either mode; ECE > 0.05 in either mode; tracking acc_both below "
+         "detection's - 0.01 in any bucket.\n";
+
+    std::error_code ec;
+    const auto parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+    std::ofstream out(path, std::ios::trunc);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    out << o.str();
+    out.close();
+    if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+}  // namespace seamtrack::eval

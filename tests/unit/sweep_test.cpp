@@ -1,0 +1,171 @@
+// The sweep tool's parts (service/eval/sweep.*): the scenario draw, the scoring
+// of one sequence against eval's, the reliability/ECE arithmetic and the
+// logistic fit behind --fit-confidence.
+#include "service/eval/sweep.hpp"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "service/eval/evaluator.hpp"
+#include "service/eval/synth.hpp"
+#include "vision/random.hpp"
+
+namespace seamtrack::eval {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Sweep, ScenarioDrawIsDeterministicAndInRange) {
+    std::set<int> forced;
+    for (int i = 0; i < 72; ++i) {
+        const SweepScenario a = draw_scenario(5, i, 30, 0.4), b = draw_scenario(5, i, 30, 0.4);
+        EXPECT_EQ(a.scene_seed, b.scene_seed);
+        EXPECT_EQ(a.spec.camera.width, b.spec.camera.width);
+        EXPECT_EQ(a.spec.exposure_gain, b.spec.exposure_gain);
+        EXPECT_NE(a.scene_seed, draw_scenario(6, i, 30, 0.4).scene_seed);
+        forced.insert(a.forced);
+        const auto& s = a.spec;
+        EXPECT_GE(s.exposure_gain, 0.3);
+        EXPECT_LE(s.exposure_gain, 1.8);
+        EXPECT_GE(s.noise_sigma, 2.0);
+        EXPECT_LE(s.noise_sigma, 8.0);
+        EXPECT_LE(s.motion_blur_px, 6.0);
+        EXPECT_GE(s.calibration_width_mm, 0.2);
+        EXPECT_LE(s.calibration_width_mm, 1.5);
+        EXPECT_LE(s.bevel_width_mm, 12.0);
+        EXPECT_LE(s.gap_width_mm, 5.0);
+        EXPECT_LE(std::abs(s.line_spacing_mm / a.prior_spacing_mm - 1), 0.15 + 1e-12);
+        EXPECT_LE(s.travel_mm_per_frame, 5.0);
+        EXPECT_LE(std::abs(s.curvature_per_m), 5.0);
+        EXPECT_LE(s.camera.pitch_deg, 20.0);
+        EXPECT_TRUE(s.camera.width == 640 || s.camera.width == 768 || s.camera.width == 1024 || s.camera.width == 1280);
+    }
+    EXPECT_EQ(forced.size(), sweep_bucket_names().size() - 1);  // every bucket but "all"
+    EXPECT_EQ(sweep_bucket_names().size(), sweep_bucket_definitions().size());
+}
+
+// The sweep's in-memory scoring is eval's: the same sequence written by synth
+// (with the prior in meta.json) and run by `seamtrack eval` scores the same.
+TEST(Sweep, SequenceScoresLikeEvalOnTheWrittenDataset) {
+    SweepScenario sc = draw_scenario(3, 7, 4, 0.0);  // index 7: forced 'spacing off prior'
+    const SweepSequence q = run_sequence(sc, 4);
+    const fs::path dir = fs::temp_directory_path() / ("seamtrack_sweep_test_" + std::to_string(::getpid()));
+    SynthOptions so;
+    so.spec = sc.spec;
+    so.frames = 4;
+    so.seed = sc.scene_seed;
+    so.prior_spacing_mm = sc.prior_spacing_mm;
+    so.force = true;
+    write_synth_dataset(dir, so);
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        EvalOptions eo;
+        eo.mode = kSweepModeNames[static_cast<std::size_t>(mode)];
+        eo.threads = 1;
+        const EvalResult r = run_eval(dir, eo);
+        ASSERT_EQ(r.score.err.size(), 4u);
+        for (int n = 0; n < 4; ++n)
+            for (int line = 0; line < 2; ++line) {
+                const double a = q.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)].err[static_cast<std::size_t>(line)];
+                const double b = r.score.err[static_cast<std::size_t>(n)][static_cast<std::size_t>(line)];
+                if (std::isinf(b)) {
+                    EXPECT_TRUE(std::isinf(a));
+                } else {
+                    EXPECT_NEAR(a, b, 2e-3) << "mode " << mode << " frame " << n << " line " << line;  // truth.csv: 3 decimals
+                }
+                EXPECT_DOUBLE_EQ(q.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)].conf[static_cast<std::size_t>(line)],
+                                 r.predictions.entries.at({n, line}).confidence);
+            }
+    }
+    EXPECT_DOUBLE_EQ(q.tol_px, 2.0 * std::max(1.0, sc.spec.camera.width / 768.0));
+    fs::remove_all(dir);
+    // The synth command names every knob the sweep sets.
+    const std::string cmd = synth_command(sc, 4, "out");
+    for (const char* k : {"--exposure", "--motion-blur", "--prior-spacing", "--lateral-osc", "--grinding", "--kerf"})
+        EXPECT_NE(cmd.find(k), std::string::npos) << k;
+}
+
+TEST(Sweep, ReliabilityBinsAndEce) {
+    std::vector<std::pair<double, bool>> s;
+    for (int i = 0; i < 10; ++i) s.emplace_back(0.95, i < 9);  // bin 9: conf 0.95, 90% right
+    for (int i = 0; i < 10; ++i) s.emplace_back(0.0, false);   // not found: bin 0, 0% right
+    s.emplace_back(1.0, true);                                 // 1.0 falls in the last bin
+    const Reliability r = reliability(s);
+    EXPECT_EQ(r.samples, 21);
+    EXPECT_EQ(r.bins[0].count, 10);
+    EXPECT_EQ(r.bins[9].count, 11);
+    EXPECT_NEAR(r.bins[9].share_correct, 10.0 / 11, 1e-12);
+    EXPECT_NEAR(r.bins[9].mean_conf, (9.5 + 1.0) / 11, 1e-12);
+    EXPECT_NEAR(r.ece, 11.0 / 21 * std::abs(10.0 / 11 - 10.5 / 11), 1e-12);
+}
+
+TEST(Sweep, LogisticFitRecoversCoefficients) {
+    constexpr int D = vision::kConfidenceFeatures;
+    vision::ConfidenceModel truth;
+    truth.bias = 0.5;
+    for (int j = 0; j < D; ++j) truth.weight[static_cast<std::size_t>(j)] = (j % 2 ? -1.0 : 1.5) / (1 + j);
+    truth.weight[D - 1] = 0;  // the last feature is constant below
+    vision::Rng rng(11);
+    std::vector<vision::ConfidenceFeatures> x;
+    std::vector<int> y;
+    for (int i = 0; i < 40000; ++i) {
+        vision::ConfidenceFeatures f{};
+        for (int j = 0; j < D - 1; ++j) f[static_cast<std::size_t>(j)] = rng.uniform(-2, 2) * (1 + j) + j;  // raw scales differ
+        f[D - 1] = 3.0;
+        const double p = vision::calibrated_confidence(f, truth);
+        x.push_back(f);
+        y.push_back(rng.uniform() < p ? 1 : 0);
+    }
+    x.push_back({});
+    x.back()[0] = std::nan("");  // skipped
+    y.push_back(1);
+    const LogisticFit fit = fit_logistic(x, y, 1.0);
+    EXPECT_EQ(fit.skipped, 1);
+    EXPECT_EQ(fit.samples, 40000);
+    EXPECT_EQ(fit.model.weight[D - 1], 0.0);
+    for (int j = 0; j < D - 1; ++j)
+        EXPECT_NEAR(fit.model.weight[static_cast<std::size_t>(j)], truth.weight[static_cast<std::size_t>(j)], 0.06)
+            << "feature " << j;
+    // The bias absorbs the constant feature and the offsets: compare predictions instead.
+    double worst = 0;
+    for (int i = 0; i < 200; ++i)
+        worst = std::max(worst, std::abs(vision::calibrated_confidence(x[static_cast<std::size_t>(i)], fit.model) -
+                                         vision::calibrated_confidence(x[static_cast<std::size_t>(i)], truth)));
+    EXPECT_LT(worst, 0.05);
+    EXPECT_GT(fit.log_loss, 0.0);
+    EXPECT_LT(fit.log_loss, std::log(2.0));
+}
+
+TEST(Sweep, CoefficientsFileHasTheIncludeFormat) {
+    FitResult r;
+    r.fit.model.bias = -3;
+    for (int j = 0; j < vision::kConfidenceFeatures; ++j) r.fit.model.weight[static_cast<std::size_t>(j)] = 0.25 * j - 1e-7;
+    r.fit.samples = 10, r.fit.positives = 5;
+    FitOptions fo;
+    fo.command = "seamtrack sweep --fit-confidence x.inc";
+    const fs::path p = fs::temp_directory_path() / ("seamtrack_coeff_" + std::to_string(::getpid()) + ".inc");
+    write_coefficients(p.string(), r, fo);
+    std::ifstream in(p);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    fs::remove(p);
+    std::string code;  // without comment lines
+    std::istringstream lines(ss.str());
+    for (std::string l; std::getline(lines, l);)
+        if (l.rfind("//", 0) != 0) code += l + "\n";
+    EXPECT_NE(ss.str().find(fo.command), std::string::npos);
+    std::string num = R"(-?[0-9]+(\.[0-9]*)?(e[-+]?[0-9]+)?)";
+    std::string list = num;
+    for (int j = 1; j < vision::kConfidenceFeatures; ++j) list += ", " + num;
+    EXPECT_TRUE(std::regex_match(code, std::regex("-3\\.0,\n\\{" + list + "\\}\n"))) << code;
+}
+
+}  // namespace
+}  // namespace seamtrack::eval

@@ -33,3 +33,10 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/CMakeLists.txt)
   add_subdirectory(fuzz)
 endif()
+
+# The accuracy sweep's CI subset (docs/accuracy.md, service/eval/sweep.cpp): generated
+# sequences across every condition bucket, one core, about 3-5 minutes; fails with one
+# line per missed threshold (tracking accuracy overall and per bucket, confident_wrong,
+# the confidence's calibration error, tracking no worse than detection).
+add_test(NAME accuracy.sweep_ci COMMAND $<TARGET_FILE:seamtrack> sweep --ci --quiet)
+set_tests_properties(accuracy.sweep_ci PROPERTIES LABELS accuracy TIMEOUT 1200)

@@ -31,7 +31,7 @@ struct SweepArgs {
 };
 
 // CI subset: mostly the smaller frame sizes (the forced 'large frames' bucket still has its share).
-constexpr int kCiSequences = 120, kCiFrames = 30;
+constexpr int kCiSequences = 200, kCiFrames = 30;
 constexpr double kCiLargeShare = 0.1, kFullLargeShare = 0.4;
 
 void progress_line(const char* what, int done, int total, double s) {
@@ -128,7 +128,7 @@ CLI::App* add_sweep_subcommand(CLI::App& app, std::function<int()>& run) {
         "Accuracy over generated sequences drawn across every condition (docs/accuracy.md): per condition bucket, "
         "detection alone and the tracking engine, with the confidence's reliability; --ci checks thresholds; "
         "--fit-confidence fits the confidence model");
-    a->o_sequences = sw->add_option("--sequences", a->sequences, "number of sequences (default 300; --ci: 120)")
+    a->o_sequences = sw->add_option("--sequences", a->sequences, "number of sequences (default 300; --ci: 200)")
                          ->check(CLI::Range(1, 1000000));
     a->o_frames = sw->add_option("--frames", a->frames, "frames per sequence (default 30)")->check(CLI::Range(2, 100000));
     sw->add_option("--seed", a->seed, "seed of the sequence draw (default 1)");
@@ -138,7 +138,7 @@ CLI::App* add_sweep_subcommand(CLI::App& app, std::function<int()>& run) {
     a->o_report = sw->add_option("--report", a->report, "Markdown report to write (default docs/accuracy.md; --ci: none)");
     a->o_png = sw->add_option("--png", a->png, "reliability figure (default docs/accuracy-reliability.png)");
     sw->add_flag("--ci", a->ci,
-                 "the CI subset (120 sequences x 30 frames, mostly small frames, every bucket); exit 1 with one line "
+                 "the CI subset (200 sequences x 30 frames, mostly small frames, every bucket); exit 1 with one line "
                  "per failed threshold");
     sw->add_flag("--quiet", a->quiet, "no progress on stderr");
     sw->add_option("--per-sequence", a->per_sequence,

@@ -220,7 +220,7 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
          "sequences are indicative only.\n\n";
 
     o << "## The CI subset\n\n"
-         "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 120 sequences of 30 frames, "
+         "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 200 sequences of 30 frames, "
          "mostly at the smaller sizes, covering every bucket, on one core (about 3-5 minutes), and fails with one "
          "line per check when: tracking acc_both < 0.98 overall or < 0.95 in a bucket with >= 5 sequences; "
          "confident_wrong > 0.001 overall in either mode; ECE > 0.05 in either mode; tracking acc_both below "

@@ -75,6 +75,10 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const int step = std::max(1, n / 200);
 
+    // Plate-frame truth (heading, curvature, offsets at ref_row), when the dataset has it.
+    const std::optional<PlateTruthTable> plate_truth = load_plate_truth(dataset, meta);
+    std::map<std::int64_t, PlateTruthRow> plate_measured;
+
     for (int i = 0; i < n; ++i) {
         const auto frame_id = static_cast<std::uint64_t>(i);
         const cv::Mat img = load_frame(dataset, meta, frame_id);  // decoding is not engine time
@@ -100,6 +104,9 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
             }
             r.predictions.entries[{static_cast<std::int64_t>(i), line}] = std::move(e);
         }
+        // What the PLC would act on: the frames asserted valid (both confidences >= 0.5).
+        if (m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5)
+            plate_measured[i] = PlateTruthRow{m.offset_mm, m.spacing_mm, m.heading_deg, m.curvature_per_m};
         if (opt.progress && (i % step == 0 || i + 1 == n)) {
             std::fprintf(stderr, "\r%s: frame %d/%d  %.2f ms   ", meta.name.c_str(), i + 1, n, r.engine_ms.back());
             std::fflush(stderr);
@@ -114,6 +121,7 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
         r.relocks = static_cast<int>(st.relocks);
     }
 
+    if (plate_truth) r.plate = score_plate(*plate_truth, plate_measured);
     if (r.frames_limited) {
         SeamTable part;
         part.columns = truth.columns;
@@ -141,6 +149,7 @@ nlohmann::json summary_json(const EvalResult& r) {
         j["redetections"] = r.redetections;
         j["relocks"] = r.relocks;
     }
+    if (r.plate) j["plate"] = to_json(*r.plate);
     j["threads"] = r.threads;
     j["seed"] = r.seed;
     j["frames_evaluated"] = r.frames_evaluated;

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "service/eval/dataset.hpp"
+#include "service/eval/plate_score.hpp"
 #include "service/eval/scorer.hpp"
 
 namespace seamtrack::eval {
@@ -26,6 +27,7 @@ struct EvalOptions {
 
 struct EvalResult {
     DatasetMeta meta;
+    std::optional<PlateScore> plate;  // when the dataset has plate_truth.csv: asserted frames only
     SeamTable predictions;          // exactly what is (or would be) written
     Score score;
     std::vector<double> engine_ms;  // per frame

@@ -305,7 +305,7 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
         // prior already sits on that edge.)
         const double mu0 = spacing_for(m);
-        const int left = static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0])));
+        const int left = std::max(0, static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
         const double shift = fitter.groove_facing_edge(gray, m, left, so.half_window, 2 * row_base);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
         if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)

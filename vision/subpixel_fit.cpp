@@ -142,6 +142,10 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
                                    int row_step, std::vector<float>& out) {
     const int n = d_hi - d_lo + 1, cols = gray.cols;
     prof_.clear();
+    if (n < 8) {  // too narrow to say anything (e.g. a pair whose lines have crossed)
+        out.assign(static_cast<size_t>(std::max(n, 0)), 0.0f);
+        return 0;
+    }
     int rows = 0;
     for (int y = 0; y < gray.rows; y += row_step) {
         const double xl = m.x(line, y);

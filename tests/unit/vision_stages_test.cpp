@@ -9,6 +9,7 @@
 #include "vision/edge_image.hpp"
 #include "vision/map_score.hpp"
 #include "vision/random.hpp"
+#include "vision/subpixel_fit.hpp"
 #include "vision/tabu_search.hpp"
 
 using namespace seamtrack::vision;
@@ -197,4 +198,22 @@ TEST(MapScore, ProfileEqualsThePerPixelLikelihood) {
     }
     // No evidence between the lines.
     EXPECT_LT(prof.at(335), 0.05 * best_v);
+}
+
+// A pair whose groove lies left of its calibration line (lines crossed, or a wild coarse
+// hypothesis) asks for a profile of negative width: no result, and no exception. (The sweep
+// found std::length_error thrown from here on a dim, motion-blurred frame.)
+TEST(SubpixelFitter, DegenerateProfileWindowsAreRefusedNotThrown) {
+    cv::Mat img(480, 640, CV_8UC1, cv::Scalar(60));
+    img.colRange(300, 304).setTo(20);
+    LinePairModel m;
+    m.y0 = 239.5;
+    m.xc = 319.5;
+    m.a = {400, 302};
+    SubpixelFitter f;
+    double shift = 1;
+    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -40, 5, 2));
+    EXPECT_EQ(shift, 0.0);
+    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -3, 1, 2));
+    EXPECT_EQ(shift, 0.0);
 }

@@ -386,8 +386,19 @@ SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step) {
         }
 
         const auto id = static_cast<std::uint64_t>(n);
-        const std::array<vision::Measurement, kSweepModes> ms{detector.detect(f.image, id),
-                                                              tracker.process(f.image, id, s.travel_mm_per_frame)};
+        std::array<vision::Measurement, kSweepModes> ms{};
+        for (int mode = 0; mode < kSweepModes; ++mode) {
+            try {
+                ms[static_cast<std::size_t>(mode)] =
+                    mode == 0 ? detector.detect(f.image, id) : tracker.process(f.image, id, s.travel_mm_per_frame);
+            } catch (const std::exception& e) {
+                ms[static_cast<std::size_t>(mode)] = vision::Measurement{};  // not found
+                if (out.engine_errors[0] + out.engine_errors[1] == 0)
+                    out.first_error = "sequence " + std::to_string(sc.index) + " frame " + std::to_string(n) + " " +
+                                      kSweepModeNames[static_cast<std::size_t>(mode)] + ": " + e.what();
+                ++out.engine_errors[static_cast<std::size_t>(mode)];
+            }
+        }
         for (int mode = 0; mode < kSweepModes; ++mode) {
             const vision::Measurement& m = ms[static_cast<std::size_t>(mode)];
             SweepFrame& fr = out.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)];
@@ -507,9 +518,11 @@ std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int fram
             try {
                 const SweepScenario sc = draw_scenario(seed, i, frames, large_share);
                 out[static_cast<std::size_t>(i)] = run_sequence(sc, frames);
-            } catch (...) {
+            } catch (const std::exception& e) {
                 const std::lock_guard<std::mutex> lock(mutex);
-                if (!failure) failure = std::current_exception();
+                if (!failure)
+                    failure = std::make_exception_ptr(std::runtime_error("sequence " + std::to_string(i) + " (seed " +
+                                                                         std::to_string(seed) + "): " + e.what()));
                 next = count;
             }
             const int k = ++done;
@@ -599,6 +612,8 @@ nlohmann::json sequence_json(const SweepSequence& q) {
     j["peak_motion_px"] = q.measured.peak_motion_px;
     j["max_abs_heading_deg"] = q.measured.max_abs_heading_deg;
     j["seconds"] = q.seconds;
+    j["engine_errors"] = {{"detect", q.engine_errors[0]}, {"track", q.engine_errors[1]}};
+    if (!q.first_error.empty()) j["first_engine_error"] = q.first_error;
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const SweepStats st = stats_of({&q}, mode);
         j[kSweepModeNames[static_cast<std::size_t>(mode)]] = {
@@ -623,6 +638,10 @@ SweepResult run_sweep(const SweepOptions& opt) {
             if (std::find(q.buckets.begin(), q.buckets.end(), b) != q.buckets.end()) in.push_back(&q);
         for (int mode = 0; mode < kSweepModes; ++mode) r.stats[static_cast<std::size_t>(b)][static_cast<std::size_t>(mode)] = stats_of(in, mode);
     }
+    for (const auto& q : r.sequences) {
+        if (r.first_error.empty()) r.first_error = q.first_error;
+        for (int mode = 0; mode < kSweepModes; ++mode) r.engine_errors[static_cast<std::size_t>(mode)] += q.engine_errors[static_cast<std::size_t>(mode)];
+    }
     std::vector<std::pair<double, bool>> pooled;
     for (int mode = 0; mode < kSweepModes; ++mode) {
         std::vector<std::pair<double, bool>> samples;
@@ -642,6 +661,9 @@ std::vector<std::string> sweep_ci_checks(const SweepResult& r) {
     std::vector<std::string> failed;
     const auto& names = sweep_bucket_names();
     char buf[256];
+    if (r.engine_errors[0] + r.engine_errors[1] > 0)
+        failed.push_back("the engine threw on " + std::to_string(r.engine_errors[0]) + " detect and " +
+                         std::to_string(r.engine_errors[1]) + " track frames (first: " + r.first_error + ")");
     const SweepStats& det = r.stats[kAll][0];
     const SweepStats& trk = r.stats[kAll][1];
     if (!(trk.acc_both >= 0.98)) {
@@ -711,6 +733,8 @@ nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt)
         j[kSweepModeNames[static_cast<std::size_t>(mode)]] = m;
     }
     j["ece_pooled"] = num(r.rel_pooled.ece);
+    j["engine_errors"] = {{"detect", r.engine_errors[0]}, {"track", r.engine_errors[1]}};
+    if (!r.first_error.empty()) j["first_engine_error"] = r.first_error;
     if (opt.ci) {
         j["passed"] = r.failed_checks.empty();
         j["failed_checks"] = r.failed_checks;

@@ -67,11 +67,16 @@ struct SweepSequence {
     double tol_px = 2;
     std::array<std::vector<SweepFrame>, kSweepModes> frames;
     std::vector<int> buckets;       // indices into sweep_bucket_names()
+    // Frames where the engine threw (scored as not found); the first message.
+    std::array<int, kSweepModes> engine_errors{};
+    std::string first_error;
     double seconds = 0;             // render + engine, this sequence
 };
 
 // Renders and runs one sequence: a fresh GrooveDetector on every frame, a
-// TrackingEngine over the sequence; scored exactly like eval::score().
+// TrackingEngine over the sequence; scored exactly like eval::score(). An
+// exception from the engine on a frame is counted (engine_errors) and the frame
+// scored as not found, so one engine bug does not end a long sweep.
 SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step = 4);
 
 // Sequences 0..count-1 of the set keyed by seed, on `jobs` threads (results in
@@ -113,6 +118,8 @@ struct SweepResult {
     std::array<Reliability, kSweepModes> rel{};
     Reliability rel_pooled;
     double seconds = 0;
+    std::array<int, kSweepModes> engine_errors{};  // frames where the engine threw, all sequences
+    std::string first_error;                        // "sequence i frame n mode: what()"
     std::vector<std::string> failed_checks;  // --ci
 };
 
@@ -174,6 +181,7 @@ struct FitResult {
     LogisticFit fit;
     std::array<Reliability, kSweepModes> test_new{}, test_current{};  // test set: new vs compiled model
     int test_samples = 0;
+    int engine_errors = 0;          // frames where the engine threw (training + test; scored as not found)
     double seconds = 0;
 };
 FitResult fit_confidence(const FitOptions& opt);

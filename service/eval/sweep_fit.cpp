@@ -167,6 +167,7 @@ FitResult fit_confidence(const FitOptions& opt) {
                 }
             }
     res.fit = fit_logistic(x, y);
+    for (const auto& q : train) res.engine_errors += q.engine_errors[0] + q.engine_errors[1];
 
     // Test: the new model on the test set's features, against the compiled one's
     // confidences (frames not found: confidence 0 in both).
@@ -188,6 +189,7 @@ FitResult fit_confidence(const FitOptions& opt) {
         res.test_current[static_cast<std::size_t>(mode)] = reliability(s_cur);
         res.test_samples += static_cast<int>(s_new.size());
     }
+    for (const auto& q : test) res.engine_errors += q.engine_errors[0] + q.engine_errors[1];
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;
 }
@@ -240,6 +242,7 @@ nlohmann::json fit_summary_json(const FitResult& r, const std::string& path) {
             r.test_current[static_cast<std::size_t>(mode)].ece;
     }
     j["test_samples"] = r.test_samples;
+    j["engine_errors"] = r.engine_errors;
     j["seconds"] = r.seconds;
     return j;
 }

@@ -139,6 +139,10 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
     for (const auto& [k, v] : sizes) o << (first ? " " : ", ") << k << " " << v, first = false;
     o << ". The results do not depend on `--jobs`; this run took " << fmt("%.1f", r.seconds / 60) << " min with "
       << info.jobs << " job(s).\n\n";
+    if (r.engine_errors[0] + r.engine_errors[1] > 0)
+        o << "**The engine threw an exception on " << r.engine_errors[0] << " frames in detection and "
+          << r.engine_errors[1] << " in tracking** (scored as not found); the first: `" << r.first_error
+          << "`. `--per-sequence FILE` gives the `seamtrack synth` command that writes that sequence.\n\n";
 
     o << "## What is drawn\n\n"
          "Each sequence draws every knob of the scene generator across its range (uniform unless stated); "
@@ -225,6 +229,16 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
          "line per check when: tracking acc_both < 0.98 overall or < 0.95 in a bucket with >= 5 sequences; "
          "confident_wrong > 0.001 overall in either mode; ECE > 0.05 in either mode; tracking acc_both below "
          "detection's - 0.01 in any bucket.\n";
+
+    o << "\n## Fitting the confidence model\n\n"
+         "`seamtrack sweep --fit-confidence vision/confidence_coefficients.inc` renders a training set (400 "
+         "sequences x 20 frames, seeds disjoint from the sweep's), takes every line the engine placed in both modes "
+         "with its features (`Measurement::features`, `vision/confidence_model.hpp`) and the label \"within the "
+         "tolerance\", fits a logistic regression (Newton/IRLS, small L2 ridge on standardised features, written "
+         "as raw-feature coefficients), writes the file with the command, the sample counts and the train log-loss "
+         "in its header, and prints the ECE of the new model on a separate test set (100 x 20) next to the compiled "
+         "model's. The tracker's decisions depend on the confidence, so after rebuilding with new coefficients, "
+         "fit once more and rerun this sweep for the real figures.\n";
 
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();

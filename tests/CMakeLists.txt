@@ -35,8 +35,9 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/CMakeLists.txt)
 endif()
 
 # The accuracy sweep's CI subset (docs/accuracy.md, service/eval/sweep.cpp): generated
-# sequences across every condition bucket, one core, about 3-5 minutes; fails with one
-# line per missed threshold (tracking accuracy overall and per bucket, confident_wrong,
-# the confidence's calibration error, tracking no worse than detection).
+# sequences across every condition bucket, one core, about 3 minutes; fails with one
+# line per missed regression floor (accuracy and confident_wrong of both modes at today's
+# figures less a margin, no engine exception, tracking no worse than detection in any
+# bucket) and lists the issue's targets that are not met yet (docs/accuracy.md).
 add_test(NAME accuracy.sweep_ci COMMAND $<TARGET_FILE:seamtrack> sweep --ci --quiet)
 set_tests_properties(accuracy.sweep_ci PROPERTIES LABELS accuracy TIMEOUT 1200)

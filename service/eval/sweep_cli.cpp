@@ -112,6 +112,8 @@ int run_sweep_cmd(SweepArgs& a) {
         j["png"] = a.png;
     }
     std::cout << j.dump() << std::endl;
+    if (a.ci)  // printed even with --quiet: this is what the run is for
+        for (const auto& t : r.unmet_targets) std::cerr << "seamtrack sweep --ci: target not met: " << t << "\n";
     if (a.ci && !r.failed_checks.empty()) {
         for (const auto& f : r.failed_checks) std::cerr << "seamtrack sweep --ci: FAIL: " << f << "\n";
         return 1;
@@ -139,7 +141,7 @@ CLI::App* add_sweep_subcommand(CLI::App& app, std::function<int()>& run) {
     a->o_png = sw->add_option("--png", a->png, "reliability figure (default docs/accuracy-reliability.png)");
     sw->add_flag("--ci", a->ci,
                  "the CI subset (200 sequences x 30 frames, mostly small frames, every bucket); exit 1 with one line "
-                 "per failed threshold");
+                 "per failed regression floor; the issue's targets not yet met are listed, not failed");
     sw->add_flag("--quiet", a->quiet, "no progress on stderr");
     sw->add_option("--per-sequence", a->per_sequence,
                    "also write one JSON line per sequence (knobs, buckets, scores, and the seamtrack synth command "

@@ -9,7 +9,7 @@
 
 namespace seamtrack::vision {
 
-// Inputs of the calibrated confidence, per line (vision/confidence_model.hpp): what the
+// Inputs of the confidence model, per line (vision/confidence_model.hpp): what the
 // detector measured about how well the line was seen and how plausible the pair is.
 inline constexpr int kConfidenceFeatures = 10;
 using ConfidenceFeatures = std::array<double, kConfidenceFeatures>;
@@ -21,8 +21,10 @@ struct Measurement {
     EngineMode mode = EngineMode::kDetecting;
     bool found = false;                   // a line pair was placed at all
     LinePairModel model;                  // both lines in the image
-    // Per line: the probability that the line lies within the scoring tolerance (2 px at
-    // 768 px width, scaled above), from one fitted model in every mode (confidence_model.hpp).
+    // Per line, 0..1, from one model in every mode (confidence_model.hpp). Meant as the
+    // probability that the line lies within the scoring tolerance (2 px at 768 px width,
+    // scaled above); until the fitted coefficients are shipped it is the hand-set gate
+    // through a logistic (docs/algorithm.md section 8).
     std::array<double, 2> confidence{0, 0};
     std::array<ConfidenceFeatures, 2> features{};  // per line: the confidence model's inputs
     // Per line: how well the line itself was seen (coverage, contrast, fit), leaving out

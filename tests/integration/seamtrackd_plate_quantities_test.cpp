@@ -79,8 +79,11 @@ TEST_P(SeamtrackdPlateQuantities, RegistersMatchThePlateTruthAtTheTorchRow) {
     ASSERT_EQ(truth->frames.size(), static_cast<std::size_t>(meta.frames));
 
     // 15 frames/s: well within what the engine manages on a busy machine, so it sees most frames.
-    Daemon d(std::string("platequant-") + c.name, "camera: {frame_rate_hz: 15, loop: true}\n",
-             {"--camera", "file:" + ds});
+    // Under a sanitizer the engine manages a few frames a second: results would go stale
+    // (valid drops at 200 ms) before the PLC reads them. This test is about the values.
+    std::string yaml = "camera: {frame_rate_hz: 15, loop: true}\n";
+    if (!kTimingMeaningful) yaml += "modbus: {stale_limit_ms: 2000}\n";
+    Daemon d(std::string("platequant-") + c.name, yaml, {"--camera", "file:" + ds});
     RemoveOnExit daemon_dir{d.dir};
     ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
@@ -88,7 +91,7 @@ TEST_P(SeamtrackdPlateQuantities, RegistersMatchThePlateTruthAtTheTorchRow) {
 
     // Collect one valid reading per distinct dataset frame (frame ids continue across loops).
     std::map<std::int64_t, Reading> seen;
-    const auto end = std::chrono::steady_clock::now() + 15s;
+    const auto end = std::chrono::steady_clock::now() + (kTimingMeaningful ? 15s : 60s);
     for (int polls = 0; polls < 2000 && seen.size() < 20 && std::chrono::steady_clock::now() < end; ++polls) {
         std::this_thread::sleep_for(15ms);
         const auto r = plc.read_all();

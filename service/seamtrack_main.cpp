@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
 
     EvalArgs ea;
-    auto* ev = app.add_subcommand("eval", "Run the engine over a dataset (shared/datasets/FORMAT.md), write "
+    auto* ev = app.add_subcommand("eval", "Run the engine over a dataset (tests/data/datasets/FORMAT.md), write "
                                           "predictions, print one JSON line of scores (score.py semantics)");
     ev->add_option("DATASET", ea.dataset, "dataset folder (meta.json, truth.csv, frames/)")->required();
     ev->add_option("--predictions", ea.predictions,

@@ -1,4 +1,4 @@
-// Reader/writer for the seam dataset format (shared/datasets/FORMAT.md):
+// Reader/writer for the seam dataset format (tests/data/datasets/FORMAT.md):
 // meta.json, truth.csv / prediction CSVs and the frames/NNNNNN.png files.
 // Every input problem is reported as a DatasetError whose message is one line
 // naming the offending file, so the CLI can print it and exit 2.

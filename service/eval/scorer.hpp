@@ -1,4 +1,4 @@
-// C++ port of shared/datasets/score.py with identical semantics: same
+// C++ port of score.py (tests/data/datasets/score.py) with identical semantics: same
 // tolerance, per-line mean error, 80% coverage rule, asserted/confident_wrong
 // and the same percentile definition, so both print the same numbers.
 #pragma once

@@ -660,17 +660,35 @@ SweepResult run_sweep(const SweepOptions& opt) {
     return r;
 }
 
+namespace {
+// Checks both --ci verdicts share: no engine exception, and the tracker never below
+// detection - 0.01 in any bucket (the issue's own bound).
+void shared_checks(const SweepResult& r, std::vector<std::string>& failed) {
+    const auto& names = sweep_bucket_names();
+    char buf[256];
+    if (r.engine_errors[0] + r.engine_errors[1] > 0)
+        failed.push_back("the engine threw on " + std::to_string(r.engine_errors[0]) + " detect and " +
+                         std::to_string(r.engine_errors[1]) + " track frames (first: " + r.first_error + ")");
+    for (int b = 0; b < kBucketCount; ++b) {
+        const SweepStats& t = r.stats[static_cast<std::size_t>(b)][1];
+        const SweepStats& d = r.stats[static_cast<std::size_t>(b)][0];
+        if (t.sequences > 0 && !(t.acc_both >= d.acc_both - 0.01)) {
+            std::snprintf(buf, sizeof buf, "track acc_both %.4f < detect %.4f - 0.01 in bucket '%s' (%d sequences)",
+                          t.acc_both, d.acc_both, names[static_cast<std::size_t>(b)].c_str(), t.sequences);
+            failed.emplace_back(buf);
+        }
+    }
+}
+}  // namespace
+
 std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     // Regression floors: today's figures on the CI subset (seed 1, 200 x 30 frames) less a
     // small margin, so a change that makes the engine worse fails CI. They are not the
     // issue's targets (sweep_ci_checks); docs/accuracy.md gives both. Raise them as the
     // engine improves; never lower them to let a change through.
     std::vector<std::string> failed;
-    const auto& names = sweep_bucket_names();
     char buf[256];
-    if (r.engine_errors[0] + r.engine_errors[1] > 0)
-        failed.push_back("the engine threw on " + std::to_string(r.engine_errors[0]) + " detect and " +
-                         std::to_string(r.engine_errors[1]) + " track frames (first: " + r.first_error + ")");
+    shared_checks(r, failed);
     struct Floor { const char* mode; double min_acc, max_cw; };
     constexpr Floor kFloors[kSweepModes] = {{"detect", 0.72, 0.050}, {"track", 0.77, 0.055}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
@@ -686,16 +704,6 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
             failed.emplace_back(buf);
         }
     }
-    // The tracker is never worse than detection: this one is the issue's own bound.
-    for (int b = 0; b < kBucketCount; ++b) {
-        const SweepStats& t = r.stats[static_cast<std::size_t>(b)][1];
-        const SweepStats& d = r.stats[static_cast<std::size_t>(b)][0];
-        if (t.sequences > 0 && !(t.acc_both >= d.acc_both - 0.01)) {
-            std::snprintf(buf, sizeof buf, "track acc_both %.4f < detect %.4f - 0.01 in bucket '%s' (%d sequences)",
-                          t.acc_both, d.acc_both, names[static_cast<std::size_t>(b)].c_str(), t.sequences);
-            failed.emplace_back(buf);
-        }
-    }
     return failed;
 }
 
@@ -703,9 +711,7 @@ std::vector<std::string> sweep_ci_checks(const SweepResult& r) {
     std::vector<std::string> failed;
     const auto& names = sweep_bucket_names();
     char buf[256];
-    if (r.engine_errors[0] + r.engine_errors[1] > 0)
-        failed.push_back("the engine threw on " + std::to_string(r.engine_errors[0]) + " detect and " +
-                         std::to_string(r.engine_errors[1]) + " track frames (first: " + r.first_error + ")");
+    shared_checks(r, failed);
     const SweepStats& det = r.stats[kAll][0];
     const SweepStats& trk = r.stats[kAll][1];
     if (!(trk.acc_both >= 0.98)) {
@@ -731,15 +737,6 @@ std::vector<std::string> sweep_ci_checks(const SweepResult& r) {
         const double ece = r.rel[static_cast<std::size_t>(mode)].ece;
         if (!(ece <= 0.05)) {
             std::snprintf(buf, sizeof buf, "%s ECE %.4f > 0.05", kSweepModeNames[static_cast<std::size_t>(mode)], ece);
-            failed.emplace_back(buf);
-        }
-    }
-    for (int b = 0; b < kBucketCount; ++b) {
-        const SweepStats& t = r.stats[static_cast<std::size_t>(b)][1];
-        const SweepStats& d = r.stats[static_cast<std::size_t>(b)][0];
-        if (t.sequences > 0 && !(t.acc_both >= d.acc_both - 0.01)) {
-            std::snprintf(buf, sizeof buf, "track acc_both %.4f < detect %.4f - 0.01 in bucket '%s' (%d sequences)",
-                          t.acc_both, d.acc_both, names[static_cast<std::size_t>(b)].c_str(), t.sequences);
             failed.emplace_back(buf);
         }
     }

@@ -293,6 +293,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // ---- Full resolution: sub-pixel placement where each line really is. ----
     SubpixelOptions so;
     so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
+    // In pixels where the plate is nearest (widest in the image), one pixel for the edges'
+    // sub-pixel placement.
+    const double near_mm_px = std::min(cam.mm_per_px(0), cam.mm_per_px(cam.height - 1));
+    so.max_line_px = static_cast<int>(std::ceil(cfg.max_line_width_mm / near_mm_px)) + 1;
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     std::array<LineEvidence, 2> ev;
@@ -306,10 +310,21 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         // prior already sits on that edge.)
         const double mu0 = spacing_for(m);
         const int left = std::max(0, static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
-        const double shift = fitter.groove_facing_edge(gray, m, left, so.half_window, 2 * row_base);
+        const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
+                                                       so.max_line_px, 2 * row_base);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
-        if (shift < 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
+        if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
+    }
+    if (!hold) {
+        // A line wider than the template (an engraved groove, a wide scribed line): the
+        // coarse levels, which see edges, may sit on one of its edges; its centre is the
+        // truth. (Detecting, the groove was placed by its facing edge above.)
+        for (int line = prior ? 1 : 0; line >= 0; --line) {
+            const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, 2 * row_base);
+            const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
+            if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
+        }
     }
     if (hold) {
     } else if (prior && prior->single_pass) {

@@ -21,6 +21,9 @@ struct DetectorConfig {
     double line_spacing_mm = 35.0;  // prior mu of the paper, on the plate
     double spacing_sigma_rel = 0.12;  // prior width relative to mu
     double torch_row = -1;          // image row of the torch; <0 = bottom row
+    // Widest scribed line or engraved groove, edge to edge on the plate: a narrower pair of
+    // opposite edges is one line (its centre is the truth), a wider one is a bevel band.
+    double max_line_width_mm = 1.6;
     std::uint64_t seed = 1;
 };
 

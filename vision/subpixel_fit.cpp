@@ -74,7 +74,8 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
         if (tmpl_[i] > 0 && (ipos < 0 || tmpl_[i] > tmpl_[ipos])) ipos = i;
         if (tmpl_[i] < 0 && (ineg < 0 || tmpl_[i] < tmpl_[ineg])) ineg = i;
     }
-    const int thin_max = std::max(3, W);  // a scribed or engraved line is narrower than this
+    // A scribed or engraved line is narrower than this (edge to edge).
+    const int thin_max = std::max(3, opt.max_line_px > 0 ? opt.max_line_px : W);
 
     if (line == kCalibration) {
         // A thin scribed line: two significant edges of opposite sign, close together. Of
@@ -174,7 +175,7 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
 }
 
 double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
-                                          int row_step) {
+                                          int thin_px, int row_step) {
     if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_) < 8) return 0.0;
     const int n = static_cast<int>(wide_.size());
     // Smoothed derivative (over 2 px each side) of the median profile.
@@ -186,7 +187,7 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
     }
     // The current position must sit on the structure: one of its strong edges within a
     // thin line's width.
-    const int here = left_px, thin = right_px;
+    const int here = left_px, thin = std::min(thin_px, right_px - 3);
     float ghere = 0;
     for (int i = std::max(2, here - thin); i <= std::min(n - 3, here + thin); ++i) ghere = std::max(ghere, std::abs(grad_[i]));
     if (gmax <= 0 || ghere < 0.5f * gmax) return 0.0;
@@ -204,13 +205,49 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
     // whose centre is the truth; otherwise it is the bevel edge itself.
     for (int i = 3; i + 3 < n && i <= here + thin; ++i) {
         if (!is_edge(i)) continue;
-        double pos = i;
         for (int j = i + 2; j + 3 < n && j - i <= thin; ++j)
-            if (is_edge(j) && (grad_[j] > 0) != (grad_[i] > 0)) { pos = 0.5 * (i + j); break; }
-        const double shift = pos - here;
+            if (is_edge(j) && (grad_[j] > 0) != (grad_[i] > 0)) {
+                // An engraved groove: its centre, on whichever side (the coarse levels may
+                // sit on either of its edges, and the template only sees one of them then).
+                const double shift = 0.5 * (i + j) - here;
+                return std::abs(shift) > 1.0 ? shift : 0.0;
+            }
+        const double shift = i - here;
         return shift < -2.0 ? shift : 0.0;  // small corrections are the template's job
     }
     return 0.0;
+}
+
+double SubpixelFitter::ridge_centre(const cv::Mat& gray, const LinePairModel& m, int line, int thin_px,
+                                    int row_step) {
+    const int reach = thin_px + 3;
+    if (thin_px < 3 || median_profile(gray, m, line, -reach, reach, row_step, wide_) < 8) return 0.0;
+    const int n = static_cast<int>(wide_.size());
+    grad_.assign(n, 0.0f);
+    float gmax = 0;
+    for (int i = 2; i + 2 < n; ++i) {
+        grad_[i] = 0.25f * ((wide_[i + 1] + wide_[i + 2]) - (wide_[i - 1] + wide_[i - 2]));
+        gmax = std::max(gmax, std::abs(grad_[i]));
+    }
+    if (gmax <= 0) return 0.0;
+    auto is_edge = [&](int i) {
+        const float a = std::abs(grad_[i]);
+        return a >= 0.4f * gmax && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
+    };
+    const int here = reach;
+    double best_pos = here;
+    float best = 0;
+    for (int i = 3; i + 3 < n; ++i) {
+        if (!is_edge(i)) continue;
+        for (int j = i + 2; j + 3 < n && j - i <= thin_px; ++j) {
+            if (!is_edge(j) || (grad_[j] > 0) == (grad_[i] > 0)) continue;
+            const float s = std::min(std::abs(grad_[i]), std::abs(grad_[j]));
+            if (i - 2 <= here && here <= j + 2 && s > best) { best = s; best_pos = 0.5 * (i + j); }
+            break;  // the nearest opposite edge to the right pairs with i
+        }
+    }
+    const double shift = best_pos - here;
+    return std::abs(shift) > 1.0 ? shift : 0.0;
 }
 
 double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, int line, const LineEvidence& ev,

@@ -37,6 +37,9 @@ struct SubpixelOptions {
     double inlier_px = 1.5;
     bool fit = true;           // false: measure the evidence for the given model without moving it
     double tukey0 = 4.0;       // px: Tukey scale of the first robust iteration (then 2 px)
+    // Widest line (edge to edge, px) read as one line whose centre is the truth; two
+    // opposite edges farther apart are two structures (a bevel band). 0: half_window.
+    int max_line_px = 0;
 };
 
 class SubpixelFitter {
@@ -44,10 +47,20 @@ public:
     // Refines `m` in place (both lines jointly). Returns false when too little evidence to fit.
     bool refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt, std::array<LineEvidence, 2>& ev);
 
-    // The groove's truth is the edge of its structure facing the calibration line (left).
-    // Looks up to `left_px` left of the groove line in the line-aligned median profile for
-    // the leftmost coherent edge; returns how far to move the groove (<= 0), 0 if none.
-    double groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px, int row_step);
+    // The groove's truth is the edge of its structure facing the calibration line (left),
+    // or the centre of an engraved groove (two opposite edges at most `thin_px` apart).
+    // Looks from `left_px` left to `right_px` right of the groove line in the line-aligned
+    // median profile for the leftmost coherent edge; returns how far to move the groove:
+    // left onto a facing edge, or either way onto the centre of an engraved groove the
+    // coarse levels placed on one of its edges; 0 if none.
+    double groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px, int thin_px,
+                              int row_step);
+
+    // A line wider than the template sees (an engraved groove or a wide scribed line up to
+    // `thin_px` edge to edge) on which the coarse levels sit at one edge: the shift onto
+    // the centre of the strongest pair of opposite edges, at most `thin_px` apart, whose
+    // span holds the line's current position; 0 when there is none or it is under a pixel.
+    double ridge_centre(const cv::Mat& gray, const LinePairModel& m, int line, int thin_px, int row_step);
 
     // A second coherent structure close to a fitted line (a long parallel scratch a few
     // pixels away): strongest edge of the median profile within `reach_px` outside the

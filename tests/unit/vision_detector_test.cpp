@@ -167,3 +167,31 @@ TEST(GrooveDetector, ParallelScratchBesideTheLineIsNotAssertedAsTheLine) {
     }
     std::printf("on the line %d, elsewhere and unsure %d of 10 frames\n", on_line, on_scratch_unsure);
 }
+
+// An engraved groove or a scribed line up to 1.5 mm wide is wider than the sub-pixel
+// template at 640x480 (about 10 px edge to edge): the coarse levels, which see edges,
+// sit on one of its edges, and the engine must still report the centre (the truth),
+// not an edge half a width away with full confidence.
+TEST(GrooveDetector, WideEngravedGrooveAndWideScribedLineAreCentred) {
+    int checked = 0;
+    for (double width : {1.2, 1.5})
+        for (bool bright : {true, false})
+            for (std::uint64_t seed : {5u, 6u}) {
+                SceneSpec s;
+                s.camera = camera(640, 480, 6);
+                s.groove = GrooveStyle::kEngraved;
+                s.groove_width_mm = width;
+                s.calibration_width_mm = width;
+                s.calibration_bright = bright;
+                s.noise_sigma = 3;
+                SceneGenerator gen(s, seed);
+                GrooveDetector det(config_for(s));
+                const SceneFrame f = gen.render(0);
+                const Measurement m = det.detect(f.image, 0);
+                ASSERT_TRUE(m.found) << width << " mm, seed " << seed;
+                EXPECT_LT(mean_error(m, f, kCalibration), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
+                EXPECT_LT(mean_error(m, f, kGroove), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
+                ++checked;
+            }
+    EXPECT_EQ(checked, 8);
+}

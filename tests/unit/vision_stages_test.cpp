@@ -212,8 +212,8 @@ TEST(SubpixelFitter, DegenerateProfileWindowsAreRefusedNotThrown) {
     m.a = {400, 302};
     SubpixelFitter f;
     double shift = 1;
-    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -40, 5, 2));
+    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -40, 5, 5, 2));
     EXPECT_EQ(shift, 0.0);
-    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -3, 1, 2));
+    EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -3, 1, 1, 2));
     EXPECT_EQ(shift, 0.0);
 }

@@ -410,3 +410,27 @@ TEST(TrackingEngine, StageTimesComeFromTheInjectedClockAndChangeNothing) {
     EXPECT_TRUE(saw_detect);
     EXPECT_TRUE(saw_tracking);
 }
+
+// A wide engraved groove (1.5 mm, ~10 px here) has no edge at its centre: the tracker's
+// edge-based search drifts onto one of its edges unless the centring runs while tracking
+// too. Every frame must stay on the centre.
+TEST(TrackingEngine, StaysOnTheCentreOfAWideEngravedGroove) {
+    SceneSpec s = spec();
+    s.groove = GrooveStyle::kEngraved;
+    s.groove_width_mm = 1.5;
+    s.calibration_width_mm = 1.2;
+    s.drift_mm_per_frame = 0.2;
+    SceneGenerator gen(s, 8);
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(det_cfg(s), tc);
+    int tracked = 0;
+    for (int n = 0; n < 20; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
+        EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
+        if (m.mode == EngineMode::kTracking) ++tracked;
+    }
+    EXPECT_GE(tracked, 15);
+}

@@ -40,12 +40,18 @@ struct GrooveDetector::Impl {
     Rng rng;
 
     double y0 = 0, mu_px = 0, sigma_px = 1, torch_row = 0;
+    // The widest line, edge to edge, in pixels where the plate is nearest (widest in the
+    // image), plus one for the edges' sub-pixel placement (DetectorConfig::max_line_width_mm).
+    int max_line_px = 0;
+
 
     explicit Impl(const DetectorConfig& c) : cfg(c) {
         y0 = 0.5 * (cfg.camera.height - 1);
         mu_px = cfg.line_spacing_mm / cfg.camera.mm_per_px(y0);
         sigma_px = std::max(3.0, cfg.spacing_sigma_rel * mu_px);
         torch_row = cfg.torch_row >= 0 ? cfg.torch_row : cfg.camera.height - 1;
+        const double near_mm_px = std::min(cfg.camera.mm_per_px(0), cfg.camera.mm_per_px(cfg.camera.height - 1));
+        max_line_px = static_cast<int>(std::ceil(std::max(0.0, cfg.max_line_width_mm) / near_mm_px)) + 1;
         tabu_scratch.reserve(64);
         peaks.reserve(64);
     }
@@ -239,13 +245,15 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
         }
     }
     // Ambiguity: the best rival peak where the prior would also accept a line,
-    // excluding the groove's own structure to its right.
+    // excluding the line's own other edge (a wide line has two peaks, one per edge,
+    // either side of where the coarse level sits) and the groove's own structure to its right.
+    const double own_reach = std::max(2 * R4 * bin, static_cast<double>(max_line_px));
     for (int line = 0; line < 2; ++line) {
         const double own = profile.at(m.a[line]) - fl;
         double rival = 0;
         for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
             const double d = a - m.a[line];
-            if (std::abs(d) <= 2 * R4 * bin) continue;
+            if (std::abs(d) <= own_reach) continue;
             if (line == kGroove && d > 0 && d <= complex_px + 2 * R4 * bin) continue;
             if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
             rival = std::max(rival, profile.at(a) - fl);
@@ -293,10 +301,7 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // ---- Full resolution: sub-pixel placement where each line really is. ----
     SubpixelOptions so;
     so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
-    // In pixels where the plate is nearest (widest in the image), one pixel for the edges'
-    // sub-pixel placement.
-    const double near_mm_px = std::min(cam.mm_per_px(0), cam.mm_per_px(cam.height - 1));
-    so.max_line_px = static_cast<int>(std::ceil(cfg.max_line_width_mm / near_mm_px)) + 1;
+    so.max_line_px = max_line_px;
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     std::array<LineEvidence, 2> ev;

@@ -195,3 +195,30 @@ TEST(GrooveDetector, WideEngravedGrooveAndWideScribedLineAreCentred) {
             }
     EXPECT_EQ(checked, 8);
 }
+
+// At 1024x768 a 1.4 mm line is ~15 px wide: its two edges are two peaks of the coarse
+// profile, and the second must not count as a rival line (which made the engine shy:
+// right on every frame, asserted on none).
+TEST(GrooveDetector, AWideLinesOtherEdgeIsNotARival) {
+    int checked = 0;
+    for (std::uint64_t seed : {2u, 3u, 4u}) {
+        SceneSpec s;
+        s.camera = camera(1024, 768, 0);
+        s.groove = GrooveStyle::kEngraved;
+        s.groove_width_mm = 1.4;
+        s.calibration_width_mm = 1.4;
+        s.noise_sigma = 3;
+        s.rust = 0.2; s.scratches = 0.2; s.glare = 0.2;
+        SceneGenerator gen(s, seed);
+        GrooveDetector det(config_for(s));
+        const SceneFrame f = gen.render(0);
+        const Measurement m = det.detect(f.image, 0);
+        ASSERT_TRUE(m.found) << "seed " << seed;
+        EXPECT_LT(mean_error(m, f, kCalibration), 1.0) << "seed " << seed;
+        EXPECT_LT(mean_error(m, f, kGroove), 1.0) << "seed " << seed;
+        EXPECT_GE(m.confidence[kCalibration], 0.5) << "seed " << seed;
+        EXPECT_GE(m.confidence[kGroove], 0.5) << "seed " << seed;
+        ++checked;
+    }
+    EXPECT_EQ(checked, 3);
+}

@@ -24,8 +24,9 @@ endfunction()
 # Frame sources: Aravis GigE camera, the simulated GigE camera, files.
 seamtrack_room(seamtrack_sources sources
   seamtrack_vision seamtrack_eval PkgConfig::ARAVIS opencv_videoio opencv_imgcodecs spdlog::spdlog Threads::Threads)
-# HTTP (Beast + Asio compile slowly: they stay in this room only).
-seamtrack_room(seamtrack_http http Boost::headers Threads::Threads)
+# HTTP (Beast + Asio compile slowly: they stay in this room only). It shares the
+# Modbus server's connection-eviction policy (protocol/connection_policy).
+seamtrack_room(seamtrack_http http seamtrack_protocol Boost::headers Threads::Threads)
 # Configuration: YAML file + command line.
 seamtrack_room(seamtrack_config config seamtrack_vision yaml-cpp CLI11::CLI11)
 # The daemon's pipeline: engine thread, publishers, metrics, snapshot, status.

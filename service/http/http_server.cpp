@@ -33,6 +33,9 @@
 #include <system_error>
 #include <thread>
 #include <unordered_set>
+#include <vector>
+
+#include "protocol/connection_policy.hpp"
 
 namespace seamtrack::service::http {
 
@@ -414,19 +417,25 @@ void Core::on_accept(beast::error_code ec, tcp::socket socket) {
 }
 
 bool Core::evict_one() {
+    // The Modbus server's policy (protocol/connection_policy): the connection
+    // idle the longest, if at least evict_min_wait; one busy answering or closed
+    // (no waiting_since) is like a Modbus connection with a partial frame: kept.
     const auto now = std::chrono::steady_clock::now();
-    Closable* victim = nullptr;
-    std::chrono::steady_clock::time_point oldest{};
+    std::vector<Closable*> sessions;
+    std::vector<protocol::ConnectionTiming> timing;
+    sessions.reserve(live.size());
+    timing.reserve(live.size());
     for (Closable* c : live) {
         const auto since = c->waiting_since();
-        if (!since || now - *since < cfg.evict_min_wait) continue;
-        if (victim == nullptr || *since < oldest) {
-            victim = c;
-            oldest = *since;
-        }
+        protocol::ConnectionTiming t;
+        t.partial = !since;
+        t.last_request = since.value_or(now);
+        sessions.push_back(c);
+        timing.push_back(t);
     }
-    if (victim == nullptr) return false;
-    victim->close();
+    const std::optional<std::size_t> victim = protocol::choose_eviction(timing, now, cfg.evict_min_wait);
+    if (!victim) return false;
+    sessions[*victim]->close();
     evicted.fetch_add(1);
     return true;
 }

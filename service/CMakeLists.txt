@@ -34,6 +34,8 @@ seamtrack_room(seamtrack_daemon daemon
   seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision
   prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs)
 
-add_executable(seamtrackd seamtrackd_main.cpp)
+# The shipped binary has no main-loop hook (seamtrackd_loop_hook.hpp); the tests'
+# seamtrackd_stall_test_bin (tests/CMakeLists.txt) is the same main with one.
+add_executable(seamtrackd seamtrackd_main.cpp seamtrackd_no_loop_hook.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_daemon)
 target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -6,9 +6,9 @@
 // refused (logged, counted, shown in /status) and the service runs on as it was.
 #include <csignal>
 #include <cstdio>
-#include <cstdlib>
-#include <optional>
 #include <ctime>
+#include <memory>
+#include <optional>
 #include <exception>
 #include <iostream>
 
@@ -18,6 +18,7 @@
 #include "service/config/service_config.hpp"
 #include "service/daemon/daemon.hpp"
 #include "service/daemon/systemd_notify.hpp"
+#include "service/seamtrackd_loop_hook.hpp"
 #include "service/sources/aravis_runtime.hpp"
 
 #ifndef SEAMTRACK_VERSION
@@ -82,28 +83,15 @@ int main(int argc, char** argv) {
                      web);
         systemd.ready("running, camera " + cfg.camera.source);
 
-        // Fault injection for the tests only: SEAMTRACK_TEST_ENGINE_STALL=AFTER_MS:FOR_MS
-        // makes the engine thread hang for FOR_MS on a frame AFTER_MS after start.
-        std::optional<std::chrono::steady_clock::time_point> stall_at;
-        long stall_ms = 0;
-        if (const char* inj = std::getenv("SEAMTRACK_TEST_ENGINE_STALL")) {
-            long after_ms = 0;
-            if (std::sscanf(inj, "%ld:%ld", &after_ms, &stall_ms) == 2 && after_ms >= 0 && stall_ms > 0) {
-                stall_at = std::chrono::steady_clock::now() + std::chrono::milliseconds(after_ms);
-                spdlog::warn("test fault injection armed: engine stall of {} ms after {} ms", stall_ms, after_ms);
-            }
-        }
+        // A test build's hook (seamtrackd_loop_hook.hpp); none in the shipped binary.
+        const std::unique_ptr<MainLoopHook> hook = make_main_loop_hook();
 
         // Wait for a stop signal; meanwhile ping the systemd watchdog while the engine is healthy.
         const auto ping = systemd.recommended_ping_interval();
         long wait_ms = ping.count() > 0 ? std::max<long>(10, static_cast<long>(ping.count() / 1000)) : 1000;
-        if (stall_at) wait_ms = std::min<long>(wait_ms, 50);
+        if (hook) wait_ms = std::min<long>(wait_ms, static_cast<long>(hook->max_wait().count()));
         for (;;) {
-            if (stall_at && std::chrono::steady_clock::now() >= *stall_at) {
-                spdlog::warn("test fault injection: the engine stalls for {} ms", stall_ms);
-                daemon.pipeline().inject_engine_stall(std::chrono::milliseconds(stall_ms));
-                stall_at.reset();
-            }
+            if (hook) hook->on_tick(daemon);
             timespec ts{wait_ms / 1000, (wait_ms % 1000) * 1000000L};
             const int sig = sigtimedwait(&stop_signals, nullptr, &ts);
             if (sig == SIGINT || sig == SIGTERM) {

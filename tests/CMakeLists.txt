@@ -22,6 +22,18 @@ seamtrack_test_binary(unit_tests unit seamtrack_daemon)
 seamtrack_test_binary(accuracy_tests accuracy)
 seamtrack_test_binary(integration_tests integration seamtrack_daemon)
 
+# seamtrackd's own main with a test-only main-loop hook that makes the engine hang
+# on schedule (SEAMTRACK_TEST_ENGINE_STALL=AFTER_MS:FOR_MS), for the watchdog test.
+# The shipped seamtrackd links service/seamtrackd_no_loop_hook.cpp instead.
+add_executable(seamtrackd_stall_test_bin
+  ${PROJECT_SOURCE_DIR}/service/seamtrackd_main.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/integration/stall_injection/engine_stall_hook.cpp)
+target_link_libraries(seamtrackd_stall_test_bin PRIVATE seamtrack_daemon)
+target_compile_definitions(seamtrackd_stall_test_bin PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
+if(TARGET integration_tests)
+  add_dependencies(integration_tests seamtrackd_stall_test_bin seamtrackd)
+endif()
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)
   add_subdirectory(protocol)
 endif()

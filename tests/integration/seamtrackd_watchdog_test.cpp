@@ -1,6 +1,8 @@
 // The systemd watchdog end to end: seamtrackd with NOTIFY_SOCKET/WATCHDOG_USEC
-// pointing at this test, and its engine thread made to hang for 1.5 s (the
-// test-only SEAMTRACK_TEST_ENGINE_STALL). The WATCHDOG=1 pings must stop while
+// pointing at this test, and its engine thread made to hang for 1.5 s: the
+// test-only build seamtrackd_stall_test_bin (seamtrackd's main plus the hook in
+// stall_injection/engine_stall_hook.cpp, SEAMTRACK_TEST_ENGINE_STALL=AFTER_MS:FOR_MS;
+// the shipped seamtrackd has no such hook). The WATCHDOG=1 pings must stop while
 // the engine is stalled (so systemd would restart a service that stays stuck),
 // the PLC must see the fault bit and valid 0 (never both valid and fault), and
 // /healthz must say 503; afterwards pings, health and valid results come back.
@@ -11,6 +13,8 @@
 #include <csignal>
 #include <cstring>
 #include <ctime>
+#include <fstream>
+#include <iterator>
 
 #include "daemon_test_support.hpp"
 
@@ -23,7 +27,24 @@ namespace {
 
 double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
+std::string file_bytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
 }  // namespace
+
+// The stall injection is a test build's: the shipped seamtrackd does not even
+// contain the name of its setting, the test-only binary does.
+TEST(SeamtrackdWatchdog, TheShippedBinaryHasNoStallInjection) {
+    const std::string hook = "SEAMTRACK_TEST_ENGINE_STALL";
+    const std::string shipped = file_bytes(bin_dir() + "/seamtrackd");
+    const std::string test_bin = file_bytes(bin_dir() + "/seamtrackd_stall_test_bin");
+    ASSERT_GT(shipped.size(), 100000u) << bin_dir() + "/seamtrackd";
+    ASSERT_GT(test_bin.size(), 100000u) << bin_dir() + "/seamtrackd_stall_test_bin";
+    EXPECT_EQ(shipped.find(hook), std::string::npos) << "the shipped seamtrackd reads " << hook;
+    EXPECT_NE(test_bin.find(hook), std::string::npos);
+}
 
 TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRecovers) {
     const std::string dir = temp_dir("watchdog");
@@ -46,7 +67,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     ChildProcess proc;
     const auto t0 = Clock::now();
     proc.start({"/usr/bin/env", "NOTIFY_SOCKET=" + sock_path, "WATCHDOG_USEC=400000",
-                "SEAMTRACK_TEST_ENGINE_STALL=5000:1500", bin_dir() + "/seamtrackd", "--config",
+                "SEAMTRACK_TEST_ENGINE_STALL=5000:1500", bin_dir() + "/seamtrackd_stall_test_bin", "--config",
                 dir + "/seamtrack.yaml", "--modbus-listen", "127.0.0.1:" + std::to_string(modbus_port),
                 "--http-listen", "127.0.0.1:" + std::to_string(http_port)},
                dir + "/seamtrackd.log");

@@ -1,17 +1,15 @@
 #include "service/daemon/daemon.hpp"
 
-#include <cmath>
 #include <filesystem>
 #include <map>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
 
+#include "service/daemon/http_routes.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/eval/dataset.hpp"
 #include "service/daemon/snapshot_recorder.hpp"
-#include "service/daemon/snapshot_render.hpp"
-#include "service/daemon/status_json.hpp"
 #include "service/http/http_server.hpp"
 #include "service/sources/file_source.hpp"
 #include "service/sources/gige_camera_source.hpp"
@@ -150,6 +148,27 @@ void adopt_dataset_geometry(ServiceConfig& cfg) {
                  m.ref_row);
 }
 
+protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg) {
+    protocol::ServerConfig mc;
+    mc.bind_address = cfg.modbus.listen.host == "localhost" ? "127.0.0.1" : cfg.modbus.listen.host;
+    mc.port = cfg.modbus.listen.port;
+    mc.stale_limit = cfg.modbus.stale_limit;
+    mc.max_connections = cfg.modbus.max_connections;
+    mc.float_word_order = cfg.modbus.float_word_order == "cdab" ? protocol::WordOrder::cdab : protocol::WordOrder::abcd;
+    mc.allowed_clients = cfg.modbus.allowed_clients;
+    return mc;
+}
+
+http::ServerConfig make_http_server_config(const ServiceConfig& cfg) {
+    http::ServerConfig hc;
+    hc.host = cfg.http.listen.host == "localhost" ? "127.0.0.1" : cfg.http.listen.host;
+    hc.port = cfg.http.listen.port;
+    hc.max_connections = cfg.http.max_connections;
+    hc.request_timeout = cfg.http.request_timeout;
+    hc.max_request_bytes = cfg.http.max_request_bytes;
+    return hc;
+}
+
 void Daemon::start() {
     if (running_) return;
     started_ = std::chrono::steady_clock::now();
@@ -162,14 +181,7 @@ void Daemon::start() {
     recorder_ = std::make_unique<SnapshotRecorder>(cfg_.recording, cfg_.http.snapshot_quality);
     if (!cfg_.recording.dir.empty()) spdlog::info("recording snapshots to {}", cfg_.recording.dir);
 
-    protocol::ServerConfig mc;
-    mc.bind_address = cfg_.modbus.listen.host == "localhost" ? "127.0.0.1" : cfg_.modbus.listen.host;
-    mc.port = cfg_.modbus.listen.port;
-    mc.stale_limit = cfg_.modbus.stale_limit;
-    mc.max_connections = cfg_.modbus.max_connections;
-    mc.float_word_order = cfg_.modbus.float_word_order == "cdab" ? protocol::WordOrder::cdab : protocol::WordOrder::abcd;
-    mc.allowed_clients = cfg_.modbus.allowed_clients;
-    modbus_ = std::make_unique<protocol::Server>(mc);
+    modbus_ = std::make_unique<protocol::Server>(make_modbus_server_config(cfg_));
     metrics_ = std::make_unique<Metrics>(version_);
     pipeline_ = std::make_unique<Pipeline>(make_pipeline_config(cfg_), *source_, *modbus_, *metrics_);
     Pipeline* pipeline = pipeline_.get();
@@ -179,87 +191,12 @@ void Daemon::start() {
         recorder->observe(snap, valid, std::chrono::steady_clock::now());
     });
 
-    http::ServerConfig hc;
-    hc.host = cfg_.http.listen.host == "localhost" ? "127.0.0.1" : cfg_.http.listen.host;
-    hc.port = cfg_.http.listen.port;
-    hc.max_connections = cfg_.http.max_connections;
-    hc.request_timeout = cfg_.http.request_timeout;
-    hc.max_request_bytes = cfg_.http.max_request_bytes;
-    http_ = std::make_unique<http::HttpServer>(hc, [this](const http::Request& r) {
-        metrics_->http_request();
-        const double uptime = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
-        if (r.path == "/metrics") {
-            // Counters fed by the supervisor; uptime and recording set now.
-            const RecorderStats rs = recorder_->stats();
-            metrics_->update_recording(rs.enabled, rs.ok, rs.written, rs.failed, rs.skipped);
-            return http::Response{200, "text/plain; version=0.0.4; charset=utf-8", metrics_->text(uptime), {}};
-        }
-        if (r.path == "/status") {
-            StatusContext ctx{version_, uptime, kind_name(cfg_.camera.kind), modbus_->counters(),
-                              modbus_->command_state()};
-            nlohmann::json j = status_json(pipeline_->status(), ctx);
-            const RecorderStats rs = recorder_->stats();
-            j["recording"] = {{"enabled", rs.enabled},         {"dir", rs.dir},
-                              {"ok", rs.ok},                   {"written", rs.written},
-                              {"failed", rs.failed},           {"skipped", rs.skipped},
-                              {"last_error", rs.last_error},   {"last_file", rs.last_file}};
-            {
-                std::lock_guard lk(reload_mutex_);
-                j["config"] = {{"file", cfg_.config_file},
-                               {"reloads_applied", reloads_applied_},
-                               {"reloads_refused", reloads_refused_},
-                               {"last_reload_error", reload_error_},
-                               {"restart_required", restart_keys_}};
-            }
-            return http::Response{200, "application/json", j.dump(), {}};
-        }
-        if (r.path == "/snapshot.jpg") {
-            const std::shared_ptr<const SnapshotData> snap = pipeline_->snapshot();
-            if (!snap) return http::Response{503, "text/plain; charset=utf-8", "no frame yet\n", {}};
-            const PipelineStatus s = pipeline_->status();
-            SnapshotContext ctx;
-            ctx.valid = s.valid;
-            ctx.age_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
-                                                                   snap->published.capture_time)
-                             .count();
-            ctx.camera_state = to_string(s.camera.state);
-            ctx.stalled = s.stalled;
-            ctx.fault = s.fault;
-            {
-                std::lock_guard lk(reload_mutex_);
-                ctx.quality = applied_cfg_.http.snapshot_quality;
-            }
-            std::string body;
-            {
-                // Encoded on request; a valid frame already encoded is served again as it was.
-                std::lock_guard lock(jpeg_mutex_);
-                if (ctx.valid && jpeg_sequence_ == snap->published.sequence && !jpeg_.empty()) {
-                    body = jpeg_;
-                } else {
-                    const std::vector<unsigned char> jpg = render_snapshot_jpeg(*snap, ctx);
-                    body.assign(jpg.begin(), jpg.end());
-                    jpeg_sequence_ = ctx.valid ? snap->published.sequence : 0;
-                    jpeg_ = ctx.valid ? body : std::string();
-                }
-            }
-            return http::Response{200,
-                                  "image/jpeg",
-                                  std::move(body),
-                                  {{"X-Seamtrack-Frame-Id", std::to_string(snap->published.frame_id)},
-                                   {"X-Seamtrack-Frame-Age-Ms", std::to_string(std::lround(ctx.age_ms))},
-                                   {"X-Seamtrack-Valid", s.valid ? "1" : "0"}}};
-        }
-        if (r.path == "/healthz") {
-            const PipelineStatus s = pipeline_->status();
-            const bool ok = pipeline_->healthy();
-            std::string body = ok ? "ok" : "engine stalled";
-            body += std::string("\ncamera ") + to_string(s.camera.state) + (s.valid ? "\nresult valid\n" : "\nresult not valid\n");
-            return http::Response{ok ? 200 : 503, "text/plain; charset=utf-8", body, {}};
-        }
-        if (r.path == "/" || r.path == "/index.html")
-            return http::Response{200, "text/html; charset=utf-8", http::live_page_html(), {}};
-        return http::Response{404, "text/plain; charset=utf-8", "not found\n", {}};
-    });
+    routes_ = std::make_unique<HttpRoutes>(RouteSources{version_, started_, kind_name(cfg_.camera.kind), *metrics_,
+                                                        *recorder_, *pipeline_, *modbus_,
+                                                        [this] { return reload_state(); }});
+    HttpRoutes* routes = routes_.get();
+    http_ = std::make_unique<http::HttpServer>(make_http_server_config(cfg_),
+                                               [routes](const http::Request& r) { return routes->handle(r); });
 
     modbus_->start();  // throws std::system_error naming the address
     try {
@@ -273,6 +210,12 @@ void Daemon::start() {
         throw;
     }
     running_ = true;
+}
+
+ReloadState Daemon::reload_state() const {
+    std::lock_guard lk(reload_mutex_);
+    return ReloadState{cfg_.config_file, reloads_applied_, reloads_refused_, reload_error_, restart_keys_,
+                       applied_cfg_.http.snapshot_quality};
 }
 
 void Daemon::stop() {

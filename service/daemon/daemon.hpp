@@ -22,6 +22,8 @@ class HttpServer;
 }
 class Metrics;
 class SnapshotRecorder;
+class HttpRoutes;
+struct ReloadState;
 
 // What a configuration reload (SIGHUP) did.
 struct ReloadOutcome {
@@ -67,6 +69,8 @@ public:
     const ServiceConfig& config() const { return cfg_; }
 
 private:
+    ReloadState reload_state() const;  // for the HTTP routes, under reload_mutex_
+
     ServiceConfig cfg_;
     std::string version_;
     std::chrono::steady_clock::time_point started_;
@@ -74,6 +78,7 @@ private:
     std::unique_ptr<protocol::Server> modbus_;
     std::unique_ptr<Metrics> metrics_;
     std::unique_ptr<Pipeline> pipeline_;
+    std::unique_ptr<HttpRoutes> routes_;  // outlives http_, which calls it
     std::unique_ptr<http::HttpServer> http_;
     std::unique_ptr<SnapshotRecorder> recorder_;
     bool running_ = false;
@@ -83,10 +88,6 @@ private:
     std::uint64_t reloads_applied_ = 0, reloads_refused_ = 0;
     std::string reload_error_;               // of the last reload; "" = it was applied (or none yet)
     std::vector<std::string> restart_keys_;  // changed in the file since start, waiting for a restart
-    // The last encoded snapshot of a valid result, reused while no newer frame was processed.
-    std::mutex jpeg_mutex_;
-    std::uint64_t jpeg_sequence_ = 0;
-    std::string jpeg_;
 };
 
 }  // namespace seamtrack::service

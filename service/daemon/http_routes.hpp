@@ -1,0 +1,71 @@
+// seamtrackd's HTTP endpoints, one function each: /metrics, /status,
+// /snapshot.jpg, /healthz and the live page (/). handle() is the handler the
+// HttpServer calls on its I/O thread; everything it reads is thread-safe.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "service/http/http_server.hpp"
+
+namespace protocol {
+class Server;
+}
+
+namespace seamtrack::service {
+
+class Metrics;
+class Pipeline;
+class SnapshotRecorder;
+
+// The configuration side of /status and /snapshot.jpg, read from the daemon
+// under its reload lock.
+struct ReloadState {
+    std::string config_file;
+    std::uint64_t reloads_applied = 0, reloads_refused = 0;
+    std::string last_reload_error;             // "" = the last reload was applied (or none yet)
+    std::vector<std::string> restart_required;  // changed in the file since start
+    int snapshot_quality = 80;                 // in effect now (reloadable)
+};
+
+// What the endpoints read; every reference outlives the HttpRoutes.
+struct RouteSources {
+    std::string version;
+    std::chrono::steady_clock::time_point started;
+    std::string camera_kind;  // "sim", "gige", "file"
+    Metrics& metrics;
+    SnapshotRecorder& recorder;
+    Pipeline& pipeline;
+    protocol::Server& modbus;
+    std::function<ReloadState()> reload_state;  // thread-safe
+};
+
+class HttpRoutes {
+public:
+    explicit HttpRoutes(RouteSources sources);
+
+    // Counts the request and answers it from the endpoint its path names (404 otherwise).
+    http::Response handle(const http::Request& request);
+
+    http::Response metrics();
+    http::Response status();
+    http::Response snapshot();
+    http::Response healthz();
+    static http::Response live_page();
+    static http::Response not_found();
+
+private:
+    double uptime_s() const;
+
+    RouteSources src_;
+    // The last encoded snapshot of a valid result, reused while no newer frame was processed.
+    std::mutex jpeg_mutex_;
+    std::uint64_t jpeg_sequence_ = 0;
+    std::string jpeg_;
+};
+
+}  // namespace seamtrack::service

@@ -22,6 +22,28 @@ bool looks_dotted_numeric(std::string_view text);
 using FlagOrigins = std::map<std::string, std::string>;
 void validate_with_origins(const ServiceConfig& cfg, const FlagOrigins& flags);
 
+// validate()'s reporter: throws ConfigError "FILE: key: what (got VALUE)", or
+// "command line: --flag (key): ..." when a flag set the key.
+class Checker {
+public:
+    Checker(const ServiceConfig& cfg, const FlagOrigins& flags) : cfg_(cfg), flags_(flags) {}
+
+    [[noreturn]] void fail(const std::string& key, const std::string& what, const std::string& got) const;
+    void require(bool ok, const std::string& key, const std::string& what, double got) const {
+        if (!ok) fail(key, what, config_detail::format_number(got));
+    }
+    void require(bool ok, const std::string& key, const std::string& what, const std::string& got) const {
+        if (!ok) fail(key, what, config_detail::quoted(got));
+    }
+    void int_range(long long v, long long lo, long long hi, const std::string& key) const {
+        if (v < lo || v > hi) fail(key, "must be " + std::to_string(lo) + ".." + std::to_string(hi), std::to_string(v));
+    }
+
+private:
+    const ServiceConfig& cfg_;
+    const FlagOrigins& flags_;
+};
+
 // Levenshtein distance, for "did you mean".
 std::size_t edit_distance(std::string_view a, std::string_view b);
 

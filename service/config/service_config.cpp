@@ -1,6 +1,7 @@
 // The YAML side of the configuration: parse (strict: unknown keys, duplicate
 // keys and wrong types are refused with file:line: key: message), emit, the
-// HOST:PORT and camera-source interpretations.
+// HOST:PORT and camera-source interpretations. Which keys exist, where and of
+// what type comes from the key table (config_keys.cpp).
 #include "service/config/service_config.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -16,8 +17,10 @@
 #include <set>
 #include <sstream>
 #include <system_error>
+#include <variant>
 
 #include "service/config/config_detail.hpp"
+#include "service/config/config_keys.hpp"
 
 namespace seamtrack::service {
 
@@ -321,7 +324,88 @@ private:
     std::vector<std::string> known_;
 };
 
-const char* groove_name(vision::GrooveStyle g) { return g == vision::GrooveStyle::kBevel ? "bevel" : "engraved"; }
+template <class... F>
+struct Overloaded : F... {
+    using F::operator()...;
+};
+template <class... F>
+Overloaded(F...) -> Overloaded<F...>;
+
+// One key of the table, read with the reader of its type.
+void read_key(Section& s, const ConfigSection& leaf, ServiceConfig& cfg) {
+    const ConfigKey& key = *leaf.key;
+    const char* name = leaf.name.c_str();
+    std::visit(Overloaded{
+                   [&](double* v) { s.read(name, *v); },
+                   [&](int* v) { s.read(name, *v); },
+                   [&](SeedRef v) { s.read(name, *v.value); },
+                   [&](CountRef v) {
+                       const std::string range = std::to_string(static_cast<long long>(key.range.lo)) + ".." +
+                                                 std::to_string(static_cast<long long>(key.range.hi));
+                       s.read(name, *v.value, range.c_str());
+                   },
+                   [&](std::chrono::milliseconds* v) { s.read_ms(name, *v); },
+                   [&](bool* v) { s.read(name, *v); },
+                   [&](std::string* v) { s.read(name, *v); },
+                   [&](std::vector<std::string>* v) { s.read(name, *v); },
+                   [&](ListenAddress* v) { s.read(name, *v); },
+                   [&](CameraSourceRef v) {
+                       YAML::Node n;
+                       if (!s.value_node(name, n)) return;
+                       if (!n.IsScalar()) {
+                           s.fail(n, s.key_path(name),
+                                  "expected sim, file:PATH, an IPv4 address or a device id (got " + given(n) + ")");
+                       }
+                       set_camera_source(*v.camera, n.Scalar());
+                   },
+                   [&](vision::GrooveStyle* v) {
+                       YAML::Node g;
+                       if (!s.value_node(name, g)) return;
+                       if (g.IsScalar() && g.Scalar() == "engraved") {
+                           *v = vision::GrooveStyle::kEngraved;
+                       } else if (g.IsScalar() && g.Scalar() == "bevel") {
+                           *v = vision::GrooveStyle::kBevel;
+                       } else {
+                           s.fail(g, s.key_path(name), "expected engraved or bevel (got " + given(g) + ")");
+                       }
+                   },
+               },
+               value_ref(key, cfg));
+}
+
+// A section's keys and subsections in table order; unknown keys are then refused by finish().
+void read_section(Section& s, const ConfigSection& section, ServiceConfig& cfg) {
+    for (const ConfigSection& child : section.children) {
+        if (child.key != nullptr) {
+            read_key(s, child, cfg);
+        } else {
+            Section sub = s.section(child.name.c_str());
+            read_section(sub, child, cfg);
+            sub.finish();
+        }
+    }
+}
+
+// Sections at the top level as blocks, deeper ones (camera.roi) as one flow map.
+void write_section(std::ostringstream& o, const ConfigSection& section, const ServiceConfig& cfg, int depth) {
+    const std::string indent(depth > 0 ? 2 * static_cast<std::size_t>(depth) : 0, ' ');
+    for (const ConfigSection& child : section.children) {
+        if (child.key != nullptr) {
+            o << indent << child.name << ": " << value_text(*child.key, cfg) << "\n";
+        } else if (depth == 0) {
+            o << child.name << ":\n";
+            write_section(o, child, cfg, depth + 1);
+        } else {
+            o << indent << child.name << ": {";
+            for (std::size_t i = 0; i < child.children.size(); ++i) {
+                const ConfigSection& leaf = child.children[i];
+                if (leaf.key == nullptr) throw std::logic_error(leaf.path + ": sections nest two levels at most");
+                o << (i ? ", " : "") << leaf.name << ": " << value_text(*leaf.key, cfg);
+            }
+            o << "}\n";
+        }
+    }
+}
 
 }  // namespace
 
@@ -388,121 +472,7 @@ ServiceConfig parse_config_yaml(const std::string& text, const std::string& orig
     cfg.config_file = origin_in;
     try {
         Section top(root, "", origin);
-        {
-            Section s = top.section("camera");
-            auto& c = cfg.camera;
-            YAML::Node n;
-            if (s.value_node("source", n)) {
-                if (!n.IsScalar()) {
-                    s.fail(n, "camera.source",
-                           "expected sim, file:PATH, an IPv4 address or a device id (got " + given(n) + ")");
-                }
-                set_camera_source(c, n.Scalar());
-            }
-            s.read("pixel_format", c.pixel_format);
-            s.read("exposure_us", c.exposure_us);
-            s.read("gain", c.gain);
-            s.read("frame_rate_hz", c.frame_rate_hz);
-            {
-                Section r = s.section("roi");
-                r.read("x", c.roi_x);
-                r.read("y", c.roi_y);
-                r.read("width", c.roi_width);
-                r.read("height", c.roi_height);
-                r.finish();
-            }
-            s.read("packet_size", c.packet_size);
-            s.read("buffers", c.buffers);
-            s.read_ms("frame_timeout_ms", c.frame_timeout);
-            s.read_ms("reconnect_initial_ms", c.reconnect_initial);
-            s.read_ms("reconnect_max_ms", c.reconnect_max);
-            s.read("loop", c.loop);
-            s.finish();
-        }
-        {
-            Section s = top.section("simulation");
-            auto& m = cfg.simulation;
-            s.read("frame_rate_hz", m.frame_rate_hz);
-            s.read("interface_address", m.interface_address);
-            s.read("serial", m.serial);
-            s.read("ring_frames", m.ring_frames);
-            s.read("wobble_mm", m.wobble_mm);
-            s.read("seed", m.seed);
-            s.read("line_spacing_mm", m.line_spacing_mm);
-            s.read("calibration_x_mm", m.calibration_x_mm);
-            s.read("heading_deg", m.heading_deg);
-            YAML::Node g;
-            if (s.value_node("groove", g)) {
-                if (g.IsScalar() && g.Scalar() == "engraved") {
-                    m.groove = vision::GrooveStyle::kEngraved;
-                } else if (g.IsScalar() && g.Scalar() == "bevel") {
-                    m.groove = vision::GrooveStyle::kBevel;
-                } else {
-                    s.fail(g, "simulation.groove", "expected engraved or bevel (got " + given(g) + ")");
-                }
-            }
-            s.read("rust", m.rust);
-            s.read("scratches", m.scratches);
-            s.read("glare", m.glare);
-            s.read("flame", m.flame);
-            s.read("noise_sigma", m.noise_sigma);
-            s.finish();
-        }
-        {
-            Section s = top.section("geometry");
-            auto& g = cfg.geometry;
-            s.read("focal_px", g.focal_px);
-            s.read("cx", g.cx);
-            s.read("cy", g.cy);
-            s.read("height_mm", g.height_mm);
-            s.read("pitch_deg", g.pitch_deg);
-            s.read("width", g.width);
-            s.read("height", g.height);
-            s.finish();
-        }
-        {
-            Section s = top.section("engine");
-            auto& e = cfg.engine;
-            s.read("expected_spacing_mm", e.expected_spacing_mm);
-            s.read("spacing_sigma_rel", e.spacing_sigma_rel);
-            s.read("torch_row", e.torch_row);
-            s.read("travel_mm_per_frame", e.travel_mm_per_frame);
-            s.read("seed", e.seed);
-            s.read("threads", e.threads);
-            s.read_ms("stall_limit_ms", e.stall_limit);
-            s.finish();
-        }
-        {
-            Section s = top.section("modbus");
-            auto& m = cfg.modbus;
-            s.read("listen", m.listen);
-            s.read_ms("stale_limit_ms", m.stale_limit);
-            s.read("max_connections", m.max_connections, "1..1024");
-            s.read("float_word_order", m.float_word_order);
-            s.read("allowed_clients", m.allowed_clients);
-            s.finish();
-        }
-        {
-            Section s = top.section("http");
-            auto& h = cfg.http;
-            s.read("listen", h.listen);
-            s.read("max_connections", h.max_connections, "1..1024");
-            s.read_ms("request_timeout_ms", h.request_timeout);
-            s.read("max_request_bytes", h.max_request_bytes, "512..1048576");
-            s.read("snapshot_quality", h.snapshot_quality);
-            s.finish();
-        }
-        {
-            Section s = top.section("recording");
-            auto& rc = cfg.recording;
-            s.read("dir", rc.dir);
-            s.read("on_invalid", rc.on_invalid);
-            s.read_ms("every_ms", rc.every);
-            s.read_ms("min_interval_ms", rc.min_interval);
-            s.read("keep", rc.keep, "1..100000");
-            s.finish();
-        }
-        top.read("log_level", cfg.log_level);
+        read_section(top, config_tree(), cfg);
         top.finish();
     } catch (const YAML::Exception& e) {  // should not happen: every access is checked
         throw ConfigError(origin + ": " + e.what());
@@ -524,82 +494,7 @@ ServiceConfig load_config_file(const std::string& path) {
 
 std::string to_yaml(const ServiceConfig& cfg) {
     std::ostringstream o;
-    const auto num = [](double v) { return format_number(v); };
-    const auto ms = [](std::chrono::milliseconds v) { return std::to_string(v.count()); };
-    const auto& c = cfg.camera;
-    o << "camera:\n"
-      << "  source: " << quoted(c.source) << "\n"
-      << "  pixel_format: " << quoted(c.pixel_format) << "\n"
-      << "  exposure_us: " << num(c.exposure_us) << "\n"
-      << "  gain: " << num(c.gain) << "\n"
-      << "  frame_rate_hz: " << num(c.frame_rate_hz) << "\n"
-      << "  roi: {x: " << c.roi_x << ", y: " << c.roi_y << ", width: " << c.roi_width << ", height: " << c.roi_height
-      << "}\n"
-      << "  packet_size: " << c.packet_size << "\n"
-      << "  buffers: " << c.buffers << "\n"
-      << "  frame_timeout_ms: " << ms(c.frame_timeout) << "\n"
-      << "  reconnect_initial_ms: " << ms(c.reconnect_initial) << "\n"
-      << "  reconnect_max_ms: " << ms(c.reconnect_max) << "\n"
-      << "  loop: " << (c.loop ? "true" : "false") << "\n";
-    const auto& s = cfg.simulation;
-    o << "simulation:\n"
-      << "  frame_rate_hz: " << num(s.frame_rate_hz) << "\n"
-      << "  interface_address: " << quoted(s.interface_address) << "\n"
-      << "  serial: " << quoted(s.serial) << "\n"
-      << "  ring_frames: " << s.ring_frames << "\n"
-      << "  wobble_mm: " << num(s.wobble_mm) << "\n"
-      << "  seed: " << s.seed << "\n"
-      << "  line_spacing_mm: " << num(s.line_spacing_mm) << "\n"
-      << "  calibration_x_mm: " << num(s.calibration_x_mm) << "\n"
-      << "  heading_deg: " << num(s.heading_deg) << "\n"
-      << "  groove: " << groove_name(s.groove) << "\n"
-      << "  rust: " << num(s.rust) << "\n"
-      << "  scratches: " << num(s.scratches) << "\n"
-      << "  glare: " << num(s.glare) << "\n"
-      << "  flame: " << num(s.flame) << "\n"
-      << "  noise_sigma: " << num(s.noise_sigma) << "\n";
-    const auto& g = cfg.geometry;
-    o << "geometry:\n"
-      << "  focal_px: " << num(g.focal_px) << "\n"
-      << "  cx: " << num(g.cx) << "\n"
-      << "  cy: " << num(g.cy) << "\n"
-      << "  height_mm: " << num(g.height_mm) << "\n"
-      << "  pitch_deg: " << num(g.pitch_deg) << "\n"
-      << "  width: " << g.width << "\n"
-      << "  height: " << g.height << "\n";
-    const auto& e = cfg.engine;
-    o << "engine:\n"
-      << "  expected_spacing_mm: " << num(e.expected_spacing_mm) << "\n"
-      << "  spacing_sigma_rel: " << num(e.spacing_sigma_rel) << "\n"
-      << "  torch_row: " << num(e.torch_row) << "\n"
-      << "  travel_mm_per_frame: " << num(e.travel_mm_per_frame) << "\n"
-      << "  seed: " << e.seed << "\n"
-      << "  threads: " << e.threads << "\n"
-      << "  stall_limit_ms: " << ms(e.stall_limit) << "\n";
-    const auto& m = cfg.modbus;
-    o << "modbus:\n"
-      << "  listen: " << quoted(to_string(m.listen)) << "\n"
-      << "  stale_limit_ms: " << ms(m.stale_limit) << "\n"
-      << "  max_connections: " << m.max_connections << "\n"
-      << "  float_word_order: " << quoted(m.float_word_order) << "\n"
-      << "  allowed_clients: [";
-    for (std::size_t i = 0; i < m.allowed_clients.size(); ++i) o << (i ? ", " : "") << quoted(m.allowed_clients[i]);
-    o << "]\n";
-    const auto& h = cfg.http;
-    o << "http:\n"
-      << "  listen: " << quoted(to_string(h.listen)) << "\n"
-      << "  max_connections: " << h.max_connections << "\n"
-      << "  request_timeout_ms: " << ms(h.request_timeout) << "\n"
-      << "  max_request_bytes: " << h.max_request_bytes << "\n"
-      << "  snapshot_quality: " << h.snapshot_quality << "\n";
-    const auto& rc = cfg.recording;
-    o << "recording:\n"
-      << "  dir: " << quoted(rc.dir) << "\n"
-      << "  on_invalid: " << (rc.on_invalid ? "true" : "false") << "\n"
-      << "  every_ms: " << ms(rc.every) << "\n"
-      << "  min_interval_ms: " << ms(rc.min_interval) << "\n"
-      << "  keep: " << rc.keep << "\n";
-    o << "log_level: " << quoted(cfg.log_level) << "\n";
+    write_section(o, config_tree(), cfg, 0);
     return o.str();
 }
 

@@ -1,7 +1,8 @@
 // Everything seamtrackd can be told, with its defaults. Filled from a YAML
 // file (deploy/seamtrack.yaml documents every key) and then overridden by
 // command-line flags. validate() refuses bad values with a message naming the
-// key ("geometry.focal_px: must be > 0, got -3").
+// key ("geometry.focal_px: must be > 0, got -3"). The keys themselves (YAML
+// path, member, range, reloadable, flag) are the table in config_keys.hpp.
 #pragma once
 
 #include <chrono>

@@ -2,10 +2,10 @@
 
 #include <filesystem>
 #include <map>
-#include <sstream>
 
 #include <spdlog/spdlog.h>
 
+#include "service/config/config_keys.hpp"
 #include "service/daemon/http_routes.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/eval/dataset.hpp"
@@ -48,28 +48,24 @@ const char* kind_name(CameraKind k) {
     }
 }
 
-// "section.key" -> value, from to_yaml() (two-level, one key per line).
-std::map<std::string, std::string> flat_settings(const ServiceConfig& cfg) {
-    std::map<std::string, std::string> out;
-    std::istringstream in(to_yaml(cfg));
-    std::string line, section;
-    while (std::getline(in, line)) {
-        const auto colon = line.find(':');
-        if (colon == std::string::npos) continue;
-        const bool nested = line.rfind("  ", 0) == 0;
-        std::string key = line.substr(nested ? 2 : 0, colon - (nested ? 2 : 0));
-        std::string value = line.substr(colon + 1);
-        if (!nested && value.empty()) {
-            section = key;
-            continue;
-        }
-        out[nested ? section + "." + key : key] = value;
+// One setting of the reload diff: "section.key" with its value as to_yaml()
+// writes it. A sub-map (camera.roi) is one setting, as it is one line of YAML.
+struct Setting {
+    std::string value;
+    bool reloadable = true;  // every key of it is reloadable (config_keys.cpp)
+};
+
+std::map<std::string, Setting> flat_settings(const ServiceConfig& cfg) {
+    std::map<std::string, Setting> out;
+    for (const ConfigKey& key : config_keys()) {
+        const std::string path(key.path);
+        const auto first = path.find('.');
+        const auto second = first == std::string::npos ? std::string::npos : path.find('.', first + 1);
+        Setting& s = out[path.substr(0, second)];
+        s.value += (s.value.empty() ? "" : ", ") + value_text(key, cfg);
+        s.reloadable = s.reloadable && key.reloadable;
     }
     return out;
-}
-
-bool reloadable(const std::string& key) {
-    return key == "log_level" || key == "http.snapshot_quality" || key.rfind("recording.", 0) == 0;
 }
 
 }  // namespace
@@ -246,15 +242,17 @@ ReloadOutcome Daemon::reload(const std::function<ServiceConfig()>& load) {
     const auto before = flat_settings(applied_cfg_);
     const auto started_with = flat_settings(cfg_);
     const auto after = flat_settings(next);
-    for (const auto& [key, value] : after) {
+    for (const auto& [key, setting] : after) {
         const auto b = before.find(key);
-        if (b != before.end() && b->second == value) continue;
-        if (reloadable(key)) out.applied_keys.push_back(key);
+        if (b != before.end() && b->second.value == setting.value) continue;
+        if (setting.reloadable) out.applied_keys.push_back(key);
     }
     restart_keys_.clear();
-    for (const auto& [key, value] : after) {
+    for (const auto& [key, setting] : after) {
         const auto s0 = started_with.find(key);
-        if (!reloadable(key) && (s0 == started_with.end() || s0->second != value)) restart_keys_.push_back(key);
+        if (!setting.reloadable && (s0 == started_with.end() || s0->second.value != setting.value)) {
+            restart_keys_.push_back(key);
+        }
     }
     out.restart_keys = restart_keys_;
     applied_cfg_.log_level = next.log_level;

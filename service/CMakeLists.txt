@@ -24,8 +24,9 @@ endfunction()
 # Frame sources: Aravis GigE camera, the simulated GigE camera, files.
 seamtrack_room(seamtrack_sources sources
   seamtrack_vision seamtrack_eval PkgConfig::ARAVIS opencv_videoio opencv_imgcodecs spdlog::spdlog Threads::Threads)
-# HTTP (Beast + Asio compile slowly: they stay in this room only).
-seamtrack_room(seamtrack_http http Boost::headers Threads::Threads)
+# HTTP (Beast + Asio compile slowly: they stay in this room only). It shares the
+# Modbus server's connection-eviction policy (protocol/connection_policy).
+seamtrack_room(seamtrack_http http seamtrack_protocol Boost::headers Threads::Threads)
 # Configuration: YAML file + command line.
 seamtrack_room(seamtrack_config config seamtrack_vision yaml-cpp CLI11::CLI11)
 # The daemon's pipeline: engine thread, publishers, metrics, snapshot, status.
@@ -33,6 +34,8 @@ seamtrack_room(seamtrack_daemon daemon
   seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision
   prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs)
 
-add_executable(seamtrackd seamtrackd_main.cpp)
+# The shipped binary has no main-loop hook (seamtrackd_loop_hook.hpp); the tests'
+# seamtrackd_stall_test_bin (tests/CMakeLists.txt) is the same main with one.
+add_executable(seamtrackd seamtrackd_main.cpp seamtrackd_no_loop_hook.cpp)
 target_link_libraries(seamtrackd PRIVATE seamtrack_daemon)
 target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")

@@ -6,4 +6,4 @@ add_library(seamtrack_protocol STATIC
   connection_policy.cpp
   server.cpp)
 target_include_directories(seamtrack_protocol PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(seamtrack_protocol PUBLIC PkgConfig::MODBUS Threads::Threads)
+target_link_libraries(seamtrack_protocol PUBLIC seamtrack_clock PkgConfig::MODBUS Threads::Threads)

@@ -1,12 +1,16 @@
 // Stage timing without a clock in vision/: the caller may pass a StageClock
-// (the service's steady clock, a fake in tests); the engine only asks it for
-// the time between its stages and records the differences in the measurement.
+// (the project's injectable clock, clock/clock.hpp: the service's steady
+// clock, a fake in tests); the engine only asks it for the time between its
+// stages and records the differences in the measurement.
 // Results never depend on it.
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
+
+#include "clock/clock.hpp"
 
 namespace seamtrack::vision {
 
@@ -23,19 +27,16 @@ inline constexpr std::array<const char*, kStageCount> kStageNames{"detect", "edg
 // Milliseconds spent per stage in one frame; 0 = the stage did not run.
 using StageTimes = std::array<double, kStageCount>;
 
-class StageClock {
-public:
-    virtual ~StageClock() = default;
-    virtual double now_ms() const = 0;
-};
+// The one clock interface of the project; vision/ only reads the one it is handed.
+using StageClock = seamtrack::Clock;
 
 // Adds the time from construction to destruction to times[stage] (no-op without a clock).
 class StageSpan {
 public:
     StageSpan(const StageClock* clock, StageTimes& times, Stage stage)
-        : clock_(clock), slot_(times[static_cast<std::size_t>(stage)]), t0_(clock ? clock->now_ms() : 0) {}
+        : clock_(clock), slot_(times[static_cast<std::size_t>(stage)]), t0_(clock ? clock->now() : SteadyTime{}) {}
     ~StageSpan() {
-        if (clock_) slot_ += clock_->now_ms() - t0_;
+        if (clock_) slot_ += std::chrono::duration<double, std::milli>(clock_->now() - t0_).count();
     }
     StageSpan(const StageSpan&) = delete;
     StageSpan& operator=(const StageSpan&) = delete;
@@ -43,7 +44,7 @@ public:
 private:
     const StageClock* clock_;
     double& slot_;
-    double t0_;
+    SteadyTime t0_;
 };
 
 }  // namespace seamtrack::vision

@@ -5,7 +5,10 @@
 // metrics and the snapshot/status views; a supervisor thread watches the
 // engine (stall = fault) and the camera (lost = not connected, not valid) so a
 // stopped flow never leaves an old value looking fresh. PLC commands arrive
-// from the Modbus thread through on_command().
+// from the Modbus thread through on_command(). Every time it reads comes from
+// one injected clock (clock/clock.hpp): the steady clock in the service, a
+// fake one in tests, so stall, staleness and camera loss are tested without
+// waiting for real time to pass.
 #pragma once
 
 #include <array>
@@ -23,11 +26,15 @@
 
 #include <opencv2/core/mat.hpp>
 
+#include "clock/clock.hpp"
+#include "clock/steady_clock.hpp"
 #include "protocol/commands.hpp"
 #include "protocol/measurement.hpp"
 #include "protocol/server.hpp"
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
+#include "service/daemon/published_measurement.hpp"
+#include "service/daemon/supervisor_policy.hpp"
 #include "service/sources/frame_source.hpp"
 #include "vision/groove_detector.hpp"
 #include "vision/tracking_engine.hpp"
@@ -58,7 +65,7 @@ struct SnapshotData {
 };
 
 struct HistorySample {
-    std::chrono::steady_clock::time_point t;
+    SteadyTime t;
     double groove_mm = 0, calibration_mm = 0;  // NaN when not valid
     double confidence = 0;                      // the lower of the two lines
     bool valid = false;
@@ -85,7 +92,10 @@ struct PipelineStatus {
 
 class Pipeline {
 public:
-    Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics);
+    // `clock` gives every time the pipeline reads (stage times, latency, age, stall); the
+    // frames' capture times must come from the same clock.
+    Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics,
+             std::shared_ptr<const Clock> clock = steady_clock());
     ~Pipeline();
     Pipeline(const Pipeline&) = delete;
     Pipeline& operator=(const Pipeline&) = delete;
@@ -104,29 +114,43 @@ public:
     using ResultObserver = std::function<void(const std::shared_ptr<const SnapshotData>&, bool valid)>;
     void set_result_observer(ResultObserver observer) { observer_ = std::move(observer); }
 
-    // Fault injection for tests: the engine thread sleeps this long on its next frame.
+    // Fault injection for tests: the engine thread waits this long (on the pipeline's
+    // clock) on its next frame.
     void inject_engine_stall(std::chrono::milliseconds d) { stall_injection_ms_.store(d.count()); }
 
 private:
     void engine_loop();
     void supervisor_loop();
     void process(Frame& f);
+    std::string geometry_mismatch(const Frame& f) const;  // "" = the frame fits the configured camera
     void reject(const Frame& f, const std::string& why);
+    void wait_out_injected_stall(SteadyTime t0);
+    void apply_plc_commands();
+    double travel_since_last_frame(const Frame& f);  // mm, or -1 = the configured default
+    FrameStamp next_stamp(const Frame& f);
+    double publish(const Frame& f, const vision::Measurement& m, protocol::Measurement& p, double engine_ms,
+                   const vision::EngineStats& stats);  // returns the latency in s
+    void notify_observer(bool valid);
     void rebuild_engine(double spacing_mm);
-    bool result_valid(const protocol::Measurement& m, std::chrono::steady_clock::time_point now) const;
+    bool result_valid(const protocol::Measurement& m, SteadyTime now) const;
+    std::optional<SteadyTime> busy_since() const;
+    void log_camera_change(const SourceStats& cam, bool& was_connected) const;
+    void apply_verdict(const SupervisorVerdict& v, const SourceStats& cam);
+    void update_slow_views(SteadyTime now, bool stalled, const SourceStats& cam);
 
     PipelineConfig cfg_;
     FrameSource& source_;
     protocol::Server& server_;
     Metrics& metrics_;
+    std::shared_ptr<const Clock> clock_;
     LatestFrameSlot slot_;
 
     // Engine thread only.
     std::unique_ptr<vision::TrackingEngine> engine_;
     double engine_spacing_mm_ = 0;
     std::uint32_t seen_redetect_ = 0, seen_reset_ = 0;
-    std::optional<std::chrono::steady_clock::time_point> prev_capture_;
-    std::deque<std::chrono::steady_clock::time_point> recent_captures_;  // last second, for engine_fps_
+    std::optional<SteadyTime> prev_capture_;
+    std::deque<SteadyTime> recent_captures_;  // last second, for engine_fps_
     std::uint64_t sequence_ = 0;
     vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
 
@@ -139,7 +163,7 @@ private:
     std::atomic<std::uint32_t> expected_spacing_x100_{0};
 
     // Engine health.
-    std::atomic<std::int64_t> busy_since_ns_{0};  // steady ns when the current frame began; 0 = idle
+    std::atomic<std::int64_t> busy_since_ns_{0};  // clock ns when the current frame began; 0 = idle
     std::atomic<bool> engine_alive_{false};
     std::atomic<bool> stalled_{false};
     std::atomic<std::int64_t> stall_injection_ms_{0};

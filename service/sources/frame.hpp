@@ -1,14 +1,13 @@
 // One camera frame as the service passes it from a source to the engine.
 #pragma once
 
-#include <chrono>
 #include <cstdint>
 
 #include <opencv2/core/mat.hpp>
 
-namespace seamtrack::service {
+#include "clock/clock.hpp"  // seamtrack::SteadyTime
 
-using SteadyTime = std::chrono::steady_clock::time_point;
+namespace seamtrack::service {
 
 struct Frame {
     cv::Mat gray;                        // CV_8UC1, owns its pixels (never a view into a camera buffer)

@@ -112,7 +112,7 @@ _fuzz_library(seamtrack_fuzz_protocol SOURCES
   ${PROJECT_SOURCE_DIR}/protocol/register_map.cpp
   ${PROJECT_SOURCE_DIR}/protocol/request_handler.cpp
   ${PROJECT_SOURCE_DIR}/protocol/connection_policy.cpp
-  LIBS PkgConfig::SEAMTRACK_FUZZ_MODBUS)
+  LIBS seamtrack_clock PkgConfig::SEAMTRACK_FUZZ_MODBUS)
 
 set(_fuzz_work ${CMAKE_CURRENT_BINARY_DIR}/work)
 foreach(_name IN LISTS _fuzz_names)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "clock/fake_clock.hpp"
 #include "protocol/server.hpp"
 #include "test_support.hpp"
 
@@ -13,7 +14,7 @@ using namespace std::chrono_literals;
 namespace {
 
 struct ServerFixture : ::testing::Test {
-    std::shared_ptr<FakeClock> clock = std::make_shared<FakeClock>();
+    std::shared_ptr<seamtrack::FakeClock> clock = std::make_shared<seamtrack::FakeClock>();
     ServerConfig config = [] {
         ServerConfig c;
         c.bind_address = "127.0.0.1";

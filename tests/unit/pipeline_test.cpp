@@ -1,12 +1,16 @@
 // The pipeline without a camera: a fake source pushes generated frames (with
 // known truth) from the test thread, the engine thread publishes to a real
 // Modbus server object; checked through what /status and the registers use.
+// The stall, staleness and camera-loss tests run on a fake clock: they move
+// time on instead of waiting for it.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <mutex>
 #include <thread>
 
+#include "clock/fake_clock.hpp"
+#include "clock/steady_clock.hpp"
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/pipeline.hpp"
@@ -20,6 +24,7 @@ namespace {
 
 class FakeSource : public FrameSource {
 public:
+    explicit FakeSource(std::shared_ptr<const Clock> clock) : clock_(std::move(clock)) {}
     void start(Sink sink) override {
         std::lock_guard lock(mu_);
         sink_ = std::move(sink);
@@ -41,7 +46,7 @@ public:
         f.gray = img.clone();
         f.sequence = ++seq_;
         f.camera_frame_id = seq_;
-        f.capture_time = std::chrono::steady_clock::now();
+        f.capture_time = clock_->now();
         Sink s;
         {
             std::lock_guard lock(mu_);
@@ -57,6 +62,7 @@ public:
     }
 
 private:
+    std::shared_ptr<const Clock> clock_;
     mutable std::mutex mu_;
     Sink sink_;
     SourceStats stats_;
@@ -71,9 +77,10 @@ vision::SceneSpec scene() {
 }
 
 struct Rig {
+    std::shared_ptr<const Clock> clock;
     vision::SceneSpec spec = scene();
     vision::SceneGenerator gen{spec, 3};
-    FakeSource source;
+    FakeSource source{clock};
     protocol::Server server{[] {
         protocol::ServerConfig c;
         c.port = 0;
@@ -83,13 +90,14 @@ struct Rig {
     std::unique_ptr<Pipeline> pipeline;
     int n = 0;
 
-    explicit Rig(std::chrono::milliseconds stall_limit = 500ms) {
+    explicit Rig(std::chrono::milliseconds stall_limit = 500ms, std::shared_ptr<const Clock> c = steady_clock())
+        : clock(std::move(c)) {
         PipelineConfig pc;
         pc.detector.camera = spec.camera;
         pc.detector.line_spacing_mm = spec.line_spacing_mm;
         pc.stall_limit = stall_limit;
         pc.stale_limit = 1000ms;
-        pipeline = std::make_unique<Pipeline>(pc, source, server, metrics);
+        pipeline = std::make_unique<Pipeline>(pc, source, server, metrics, clock);
         server.start();
         pipeline->start();
     }
@@ -199,12 +207,18 @@ TEST(Pipeline, AFrameOfTheWrongSizeIsAFaultNotACrash) {
 }
 
 TEST(Pipeline, AStalledEngineIsFlaggedAndTheResultIsNotValid) {
-    Rig rig(100ms);
+    const auto clock = std::make_shared<FakeClock>();
+    Rig rig(100ms, clock);
     for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
     ASSERT_TRUE(rig.pipeline->status().valid);
-    rig.pipeline->inject_engine_stall(600ms);
+    // The engine waits on the pipeline's clock: the stall lasts until the test moves time past it.
+    rig.pipeline->inject_engine_stall(std::chrono::hours(1));
     rig.source.push(rig.gen.render(static_cast<std::uint64_t>(rig.n++)).image);
-    ASSERT_TRUE(Rig::wait([&] { return rig.pipeline->status().stalled; }, 400ms)) << "stall not noticed";
+    // Time moves on (20 ms a look) while the engine is on that frame: past the limit, it is a stall.
+    ASSERT_TRUE(Rig::wait([&] {
+        clock->advance(20ms);
+        return rig.pipeline->status().stalled;
+    }, 3s)) << "stall not noticed";
     const PipelineStatus s = rig.pipeline->status();
     EXPECT_FALSE(rig.pipeline->healthy());
     EXPECT_FALSE(s.valid);
@@ -212,14 +226,30 @@ TEST(Pipeline, AStalledEngineIsFlaggedAndTheResultIsNotValid) {
     EXPECT_TRUE(s.last->fault);  // re-published with the fault bit for the PLC
     EXPECT_EQ(s.fault, "engine stalled");
     // The engine comes back: healthy again, fresh results valid again.
+    clock->advance(std::chrono::hours(1));
     ASSERT_TRUE(Rig::wait([&] { return !rig.pipeline->status().stalled; }, 2s));
     ASSERT_TRUE(rig.step());
     EXPECT_TRUE(rig.pipeline->healthy());
     EXPECT_TRUE(rig.pipeline->status().valid);
 }
 
+TEST(Pipeline, AResultGoesStaleOnThePipelinesClock) {
+    const auto clock = std::make_shared<FakeClock>();
+    Rig rig(500ms, clock);  // stale limit 1000 ms
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    ASSERT_TRUE(rig.pipeline->status().valid);
+    clock->advance(1000ms);
+    EXPECT_TRUE(rig.pipeline->status().valid) << "at the limit: still valid";
+    EXPECT_DOUBLE_EQ(rig.pipeline->status().age_ms, 1000.0);
+    clock->advance(1ms);
+    EXPECT_FALSE(rig.pipeline->status().valid) << "past the limit: stale";
+    ASSERT_TRUE(rig.step());  // a fresh frame is valid again
+    EXPECT_TRUE(rig.pipeline->status().valid);
+}
+
 TEST(Pipeline, ALostCameraClearsTheConnectedBitOfTheLastResult) {
-    Rig rig;
+    const auto clock = std::make_shared<FakeClock>();
+    Rig rig(500ms, clock);
     for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
     ASSERT_TRUE(rig.pipeline->status().valid);
     rig.source.set_connected(false);

@@ -377,10 +377,10 @@ namespace {
 // Advances 0.25 ms on every reading, so each stage that runs gets a positive time.
 class SteppingClock : public StageClock {
 public:
-    double now_ms() const override { return t_ += 0.25; }
+    seamtrack::SteadyTime now() const override { return t_ += std::chrono::microseconds(250); }
 
 private:
-    mutable double t_ = 0;
+    mutable seamtrack::SteadyTime t_{};
 };
 }  // namespace
 

@@ -32,6 +32,37 @@ enum class FrameStatus { incomplete, complete, invalid };
 // or length field outside 2..254): the connection must be dropped.
 [[nodiscard]] FrameStatus check_frame(std::span<const std::uint8_t> buffer, std::size_t* adu_length);
 
+// What split_frames() did with a receive buffer.
+struct FrameSplit {
+    std::size_t consumed = 0;  // bytes of the complete ADUs handed on; the rest is an incomplete tail
+    bool invalid = false;      // bad framing at `consumed`: drop the connection
+    bool stopped = false;      // on_frame returned false: drop the connection
+};
+
+// The server's framing of one connection's receive buffer (Server::service_input,
+// and the Modbus fuzzer drives this same function): hands each complete ADU at
+// the front of `buffer` to on_frame(std::span<const std::uint8_t>) -> bool, in
+// order, until the buffer holds only an incomplete tail, the framing is invalid,
+// or on_frame returns false.
+template <class OnFrame>
+FrameSplit split_frames(std::span<const std::uint8_t> buffer, OnFrame&& on_frame) {
+    FrameSplit r;
+    for (;;) {
+        std::size_t len = 0;
+        const FrameStatus st = check_frame(buffer.subspan(r.consumed), &len);
+        if (st == FrameStatus::incomplete) return r;
+        if (st == FrameStatus::invalid) {
+            r.invalid = true;
+            return r;
+        }
+        if (!on_frame(buffer.subspan(r.consumed, len))) {
+            r.stopped = true;
+            return r;
+        }
+        r.consumed += len;
+    }
+}
+
 struct HandlerConfig {
     EncodeOptions encode{};
     CommandLimits limits{};

@@ -310,34 +310,31 @@ bool Server::service_input(Connection& c, SteadyTime now) {
         c.timing.last_byte = now;
         c.in.insert(c.in.end(), buf, buf + n);
 
-        std::size_t offset = 0;
-        for (;;) {
-            std::size_t len = 0;
-            const auto st = check_frame(std::span<const std::uint8_t>(c.in).subspan(offset), &len);
-            if (st == FrameStatus::incomplete) break;
-            if (st == FrameStatus::invalid) {
-                Counters::inc(counters_.frames_malformed);
-                Counters::inc(counters_.connections_closed_malformed);
-                return false;
-            }
+        const FrameSplit split = split_frames(c.in, [&](std::span<const std::uint8_t> adu) {
             {
                 std::lock_guard lock(snapshot_mutex_);
                 latest = latest_;
             }
-            const std::uint8_t fc = c.in[offset + kMbapHeaderLength];
-            if (!handler_->handle(std::span<const std::uint8_t>(c.in.data() + offset, len), latest, now, c.out)) {
-                Counters::inc(counters_.connections_closed_malformed);
-                return false;
-            }
+            const std::uint8_t fc = adu[kMbapHeaderLength];
+            if (!handler_->handle(adu, latest, now, c.out)) return false;
             if (fc == 0x06 || fc == 0x10) {
                 std::lock_guard lock(command_mutex_);
                 command_state_ = handler_->command_state();
             }
-            offset += len;
             c.timing.last_request = now;
+            return true;
+        });
+        if (split.invalid) {
+            Counters::inc(counters_.frames_malformed);
+            Counters::inc(counters_.connections_closed_malformed);
+            return false;
         }
-        if (offset > 0) {
-            c.in.erase(c.in.begin(), c.in.begin() + static_cast<std::ptrdiff_t>(offset));
+        if (split.stopped) {
+            Counters::inc(counters_.connections_closed_malformed);
+            return false;
+        }
+        if (split.consumed > 0) {
+            c.in.erase(c.in.begin(), c.in.begin() + static_cast<std::ptrdiff_t>(split.consumed));
             c.timing.frame_started = now;
         }
         c.timing.partial = !c.in.empty();

@@ -2,11 +2,12 @@
 // receives it, in arbitrary pieces, without sockets.
 //
 // Server::service_input() (protocol/server.cpp) appends each recv() to the
-// connection's buffer, splits complete ADUs off the front with check_frame(),
-// hands each to RequestHandler::handle(), drops the connection on bad framing
-// and keeps the incomplete tail for the next recv(). This target replays that
-// loop with piece sizes chosen by the input and checks that framing does not
-// depend on how TCP cut the stream: the replies, the drop decision, the
+// connection's buffer, splits complete ADUs off the front with split_frames()
+// (protocol/request_handler.hpp), hands each to RequestHandler::handle(), drops
+// the connection on bad framing and keeps the incomplete tail for the next
+// recv(). This target calls that same split_frames() with piece sizes chosen
+// by the input and checks that framing does not depend on how TCP cut the
+// stream: the replies, the drop decision, the
 // leftover bytes and the command state equal those of the same stream
 // delivered in one piece; every reply is well formed (fuzz_modbus_support.hpp).
 // The published measurement is also chosen by the input (NaN, inf, huge,
@@ -69,30 +70,29 @@ struct Connection {
     std::size_t requests = 0;
 };
 
-// One recv() worth of bytes, as Server::service_input() handles it.
+// One recv() worth of bytes, framed by the server's own split_frames() as
+// Server::service_input() does.
 void receive(Connection& c, RequestHandler& h, std::span<const std::uint8_t> piece,
              const std::optional<Measurement>& latest) {
     c.in.insert(c.in.end(), piece.begin(), piece.end());
-    std::size_t offset = 0;
-    for (;;) {
-        std::size_t len = 0;
-        const auto st = check_frame(std::span<const std::uint8_t>(c.in).subspan(offset), &len);
-        if (st == FrameStatus::incomplete) break;
-        if (st == FrameStatus::invalid) {
-            c.dropped = true;
-            return;
-        }
-        FUZZ_CHECK(len >= kMbapHeaderLength + 1 && offset + len <= c.in.size(), "check_frame length");
-        const std::span<const std::uint8_t> adu(c.in.data() + offset, len);
+    const std::uint8_t* const begin = c.in.data();
+    const std::uint8_t* const end = begin + c.in.size();
+    const FrameSplit split = split_frames(c.in, [&](std::span<const std::uint8_t> adu) {
+        FUZZ_CHECK(adu.size() >= kMbapHeaderLength + 1 && adu.data() >= begin && adu.data() + adu.size() <= end,
+                   "split_frames length");
         const std::size_t start = c.out.size();
         if (!h.handle(adu, latest, kNow, c.out)) {
             fuzz_finding("a well-framed request dropped the connection", fuzz_bytes(adu));
         }
         check_modbus_reply(adu, std::span<const std::uint8_t>(c.out).subspan(start));
         ++c.requests;
-        offset += len;
+        return true;
+    });
+    if (split.invalid) {
+        c.dropped = true;
+        return;
     }
-    if (offset > 0) c.in.erase(c.in.begin(), c.in.begin() + static_cast<std::ptrdiff_t>(offset));
+    if (split.consumed > 0) c.in.erase(c.in.begin(), c.in.begin() + static_cast<std::ptrdiff_t>(split.consumed));
 }
 
 // Piece sizes: mostly small (byte-by-byte to a few frames), sometimes a whole

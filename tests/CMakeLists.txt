@@ -1,3 +1,6 @@
+# Header-only helpers more than one test binary uses (tests/support/).
+add_subdirectory(support)
+
 # One GoogleTest binary per label; each TEST becomes its own CTest entry.
 function(seamtrack_test_binary name label)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${label}/*_test.cpp)
@@ -5,7 +8,7 @@ function(seamtrack_test_binary name label)
     return()
   endif()
   add_executable(${name} ${srcs})
-  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_vision GTest::gtest_main GTest::gmock ${ARGN})
+  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_vision seamtrack_test_support GTest::gtest_main GTest::gmock ${ARGN})
   target_compile_definitions(${name} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

@@ -29,6 +29,8 @@
 #include "protocol/register_map.hpp"
 #include "../sanitizer_build.hpp"
 #include "../unit/http_test_client.hpp"
+#include "tests/support/modbus_client.hpp"
+#include "tests/support/wait_until.hpp"
 
 namespace seamtrack::test {
 
@@ -52,14 +54,10 @@ inline std::uint16_t free_port() {
     return ntohs(a.sin_port);
 }
 
+// tests/support/wait_until.hpp, polling every 20 ms (HTTP and Modbus requests to a child).
 inline bool wait_for(const std::function<bool()>& pred, std::chrono::milliseconds timeout,
                      std::chrono::milliseconds step = 20ms) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < end) {
-        if (pred()) return true;
-        std::this_thread::sleep_for(step);
-    }
-    return pred();
+    return wait_until(pred, timeout, step);
 }
 
 // A child process with stdout+stderr to a log file; killed (SIGKILL) and reaped
@@ -137,34 +135,10 @@ private:
     std::string log_;
 };
 
-// A mock PLC: one libmodbus TCP connection.
-class MockPlc {
+// A mock PLC (tests/support/modbus_client.hpp) with a 1 s response timeout.
+class MockPlc : public ModbusClient {
 public:
-    explicit MockPlc(std::uint16_t port) : ctx_(modbus_new_tcp("127.0.0.1", port)) {
-        if (ctx_) {
-            modbus_set_response_timeout(ctx_, 1, 0);
-            modbus_set_slave(ctx_, 1);
-        }
-    }
-    ~MockPlc() {
-        if (ctx_) {
-            modbus_close(ctx_);
-            modbus_free(ctx_);
-        }
-    }
-    MockPlc(const MockPlc&) = delete;
-    MockPlc& operator=(const MockPlc&) = delete;
-    bool connect() { return ctx_ && modbus_connect(ctx_) == 0; }
-    // Registers 0..69 in one request (one consistent image), or nullopt.
-    std::optional<std::vector<std::uint16_t>> read_all() {
-        std::vector<std::uint16_t> r(protocol::reg::count);
-        if (modbus_read_registers(ctx_, 0, protocol::reg::count, r.data()) != protocol::reg::count) return std::nullopt;
-        return r;
-    }
-    bool write(int addr, std::uint16_t v) { return modbus_write_register(ctx_, addr, v) == 1; }
-
-private:
-    modbus_t* ctx_;
+    explicit MockPlc(std::uint16_t port) : ModbusClient(port, 1s) {}
 };
 
 inline std::int32_t i32(const std::vector<std::uint16_t>& r, int addr) {

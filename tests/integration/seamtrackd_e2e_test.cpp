@@ -72,8 +72,8 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
     EXPECT_GT(last_seq, first_seq) << "the sequence must advance with every new frame";
 
     // PLC commands reach the service: heartbeat echoed, a re-detect request honoured.
-    ASSERT_TRUE(plc.write(reg::cmd_plc_heartbeat, 4242));
-    ASSERT_TRUE(plc.write(reg::cmd_force_redetect, 1));
+    ASSERT_EQ(plc.write(reg::cmd_plc_heartbeat, 4242), 1);
+    ASSERT_EQ(plc.write(reg::cmd_force_redetect, 1), 1);
     EXPECT_TRUE(wait_for([&] { r = plc.read_all(); return r && (*r)[reg::plc_heartbeat_echo] == 4242; }, 2s));
 
     // /metrics passes promtool and carries the service's families.

@@ -34,12 +34,18 @@
 #include "service/sources/aravis_runtime.hpp"
 #include "service/sources/gige_camera_source.hpp"
 #include "service/sources/simulated_camera.hpp"
+#include "tests/support/gvcp_port.hpp"
+#include "tests/support/wait_until.hpp"
 
 extern char** environ;
 
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
+using seamtrack::test::gvcp_port_free;
+using seamtrack::test::GvcpPortLock;
+using seamtrack::test::wait_gvcp_port_free;
+using seamtrack::test::wait_until;
 
 namespace {
 
@@ -49,48 +55,6 @@ public:
     void TearDown() override { aravis_shutdown_at_exit(); }
 };
 [[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
-
-// Exclusive use of the GVCP port across processes (other test binaries).
-class PortLock {
-public:
-    PortLock() {
-        fd_ = ::open("/tmp/seamtrack-gvcp-3956.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
-        if (fd_ >= 0) {
-            const auto end = Clock::now() + 120s;
-            while (::flock(fd_, LOCK_EX | LOCK_NB) != 0 && Clock::now() < end) std::this_thread::sleep_for(50ms);
-        }
-    }
-    ~PortLock() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    PortLock(const PortLock&) = delete;
-    PortLock& operator=(const PortLock&) = delete;
-
-private:
-    int fd_ = -1;
-};
-
-bool gvcp_port_free() {
-    const int s = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-    if (s < 0) return false;
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(3956);
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    const bool ok = ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    ::close(s);
-    return ok;
-}
-
-// Someone else (another engineer's test) may be serving: wait, bounded.
-bool wait_port_free(std::chrono::seconds limit = 20s) {
-    const auto end = Clock::now() + limit;
-    while (!gvcp_port_free()) {
-        if (Clock::now() > end) return false;
-        std::this_thread::sleep_for(100ms);
-    }
-    return true;
-}
 
 std::optional<std::string> find_on_path(const std::string& name) {
     const char* path = std::getenv("PATH");
@@ -116,7 +80,7 @@ public:
     FakeCameraProcess& operator=(const FakeCameraProcess&) = delete;
 
     bool spawn() {
-        if (!wait_port_free()) return false;
+        if (!wait_gvcp_port_free()) return false;
         std::vector<std::string> args{exe_, "-i", "127.0.0.1"};
         std::vector<char*> argv;
         for (auto& a : args) argv.push_back(a.data());
@@ -156,16 +120,6 @@ bool cam_running_hint(const FakeCameraProcess&) { return !gvcp_port_free(); }
 // receive path (the raw packet socket path is very slow under TSan).
 bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
 
-template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds limit, std::chrono::milliseconds step = 10ms) {
-    const auto end = Clock::now() + limit;
-    while (!pred()) {
-        if (Clock::now() > end) return false;
-        std::this_thread::sleep_for(step);
-    }
-    return true;
-}
-
 seamtrack::vision::SceneSpec small_scene(int w, int h) {
     seamtrack::vision::SceneSpec s;
     s.camera.width = w;
@@ -188,8 +142,8 @@ struct Record {
 // ------------------------------------------------------------ simulated camera
 
 TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
     cfg.scene = small_scene(640, 480);
@@ -281,8 +235,8 @@ TEST(SourcesSimCamera, BadConfigThrows) {
 TEST(SourcesSimCamera, Measure768x576At100Fps) {
     if (std::getenv("SEAMTRACK_SOURCES_PERF") == nullptr)
         GTEST_SKIP() << "opt-in manual measurement (about 12 s): set SEAMTRACK_SOURCES_PERF=1 to run it";
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free());
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free());
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
     cfg.scene = small_scene(768, 576);
@@ -324,7 +278,7 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
 TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     const auto exe = find_on_path("arv-fake-gv-camera-0.8");
     ASSERT_TRUE(exe) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
-    PortLock lock;
+    GvcpPortLock lock;
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn()) << "cannot start the fake camera (port busy?)";
 
@@ -431,10 +385,10 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
 }
 
 TEST(SourcesGigE, MissingCameraKeepsConnecting) {
-    PortLock lock;
+    GvcpPortLock lock;
     // Like the other camera tests: a port still taken after the lock and 20 s is a stray
     // camera process (not one of ours, they take the lock), which fails, not skips.
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1: a camera is serving there, cannot test a missing one";
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1: a camera is serving there, cannot test a missing one";
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";
     cfg.packet_socket = use_packet_socket();
@@ -461,7 +415,7 @@ TEST(SourcesGigE, MissingCameraKeepsConnecting) {
 TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
     const auto exe = find_on_path("arv-fake-gv-camera-0.8");
     ASSERT_TRUE(exe) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
-    PortLock lock;
+    GvcpPortLock lock;
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn());
     GigECameraConfig cfg;
@@ -497,8 +451,8 @@ TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
 // heartbeat thread emits control-lost, the source tears down and reconnects.
 // frame_timeout is long here, so only control-lost can end the session quickly.
 TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free());
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free());
     aravis_runtime_acquire();
     ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "CTRL-LOST");
     ASSERT_NE(gv, nullptr);
@@ -535,8 +489,8 @@ TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
 
 // Mono16 from the in-process fake camera (its default ramp) arrives shifted to 8 bit.
 TEST(SourcesGigE, Mono16IsShiftedTo8Bit) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free());
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free());
     aravis_runtime_acquire();
     ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "MONO16");
     ASSERT_NE(gv, nullptr);

@@ -38,10 +38,16 @@
 #include "service/sources/simulated_camera.hpp"
 #include "vision/tracking_engine.hpp"
 #include "../sanitizer_build.hpp"
+#include "tests/support/gvcp_port.hpp"
+#include "tests/support/wait_until.hpp"
 
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
+using seamtrack::test::gvcp_port_free;
+using seamtrack::test::GvcpPortLock;
+using seamtrack::test::wait_gvcp_port_free;
+using seamtrack::test::wait_until;
 
 using seamtrack::test::kTimingMeaningful;  // tests/sanitizer_build.hpp
 
@@ -52,57 +58,6 @@ public:
     void TearDown() override { aravis_shutdown_at_exit(); }
 };
 [[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
-
-// Exclusive use of the GVCP port across test processes (same file as the integration tests').
-class PortLock {
-public:
-    PortLock() {
-        fd_ = ::open("/tmp/seamtrack-gvcp-3956.lock", O_CREAT | O_RDWR | O_CLOEXEC, 0666);
-        if (fd_ >= 0) {
-            const auto end = Clock::now() + 120s;
-            while (::flock(fd_, LOCK_EX | LOCK_NB) != 0 && Clock::now() < end) std::this_thread::sleep_for(50ms);
-        }
-    }
-    ~PortLock() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    PortLock(const PortLock&) = delete;
-    PortLock& operator=(const PortLock&) = delete;
-
-private:
-    int fd_ = -1;
-};
-
-bool gvcp_port_free() {
-    const int s = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-    if (s < 0) return false;
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(3956);
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    const bool ok = ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    ::close(s);
-    return ok;
-}
-
-bool wait_port_free(std::chrono::seconds limit = 20s) {
-    const auto end = Clock::now() + limit;
-    while (!gvcp_port_free()) {
-        if (Clock::now() > end) return false;
-        std::this_thread::sleep_for(100ms);
-    }
-    return true;
-}
-
-template <class Pred>
-bool wait_until(Pred pred, std::chrono::milliseconds limit, std::chrono::milliseconds step = 10ms) {
-    const auto end = Clock::now() + limit;
-    while (!pred()) {
-        if (Clock::now() > end) return false;
-        std::this_thread::sleep_for(step);
-    }
-    return true;
-}
 
 bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
 
@@ -247,8 +202,8 @@ TEST(SourcesFault, ParsesFaultKindsAndRefusesBadSchedules) {
 }
 
 TEST(SourcesFault, WrongSizeFramesAreRejectedCountedNeverDeliveredAndStreamingResumes) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     FaultRun run(fault_config({CameraFault::kWrongSize}, 2));
     run.start();
     ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
@@ -282,8 +237,8 @@ TEST(SourcesFault, WrongSizeFramesAreRejectedCountedNeverDeliveredAndStreamingRe
 }
 
 TEST(SourcesFault, WrongFormatFramesAreRejectedCountedNeverDeliveredAndStreamingResumes) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     FaultRun run(fault_config({CameraFault::kWrongFormat}, 2));
     run.start();
     ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
@@ -319,8 +274,8 @@ TEST(SourcesFault, WrongFormatFramesAreRejectedCountedNeverDeliveredAndStreaming
 }
 
 TEST(SourcesFault, IncompleteBuffersAreCountedNeverDeliveredAndStreamingResumes) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     SimulatedCameraConfig cfg = fault_config({CameraFault::kIncomplete}, 2);
     cfg.faults.loss_ratio = 0.2;  // 320x240 at packet 8192: 12 packets a frame, ~7 % arrive complete
     FaultRun run(cfg);
@@ -357,8 +312,8 @@ TEST(SourcesFault, IncompleteBuffersAreCountedNeverDeliveredAndStreamingResumes)
 // 100 um of the truth. Truth: the ring frame's lateral positions (wobble 1.5 mm,
 // so a held old result would show as an error).
 TEST(SourcesFault, CorruptContentNeverGivesAConfidentWrongOffset) {
-    PortLock lock;
-    ASSERT_TRUE(wait_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     ServiceConfig scfg;  // the service's defaults: 768x576, pitch 0, spacing 35 mm
     scfg.simulation.frame_rate_hz = 30;
     scfg.simulation.ring_frames = 48;

@@ -396,7 +396,7 @@ TEST_F(ProtocolServer, AllowListRefusesOtherAddresses) {
 
 TEST_F(ProtocolServer, BindAddressIsHonoured) {
     start();  // 127.0.0.1 only
-    ptest::Client other(server->port(), "127.0.0.2");
+    ptest::Client other(server->port(), 2s, "127.0.0.2");
     EXPECT_FALSE(other.connect());
     ptest::Client c(server->port());
     EXPECT_TRUE(c.connect());

@@ -1,5 +1,6 @@
-// Helpers shared by the protocol tests: deterministic measurements, a libmodbus
-// client (mock PLC), raw sockets with bounded waits, RSS.
+// Helpers shared by the protocol tests: deterministic measurements, raw
+// sockets with bounded waits, RSS; the libmodbus client (mock PLC) and
+// wait_until are the shared ones of tests/support/.
 #pragma once
 
 #include <arpa/inet.h>
@@ -21,6 +22,8 @@
 
 #include "protocol/measurement.hpp"
 #include "protocol/register_map.hpp"
+#include "tests/support/modbus_client.hpp"
+#include "tests/support/wait_until.hpp"
 
 namespace ptest {
 
@@ -81,47 +84,8 @@ inline std::string check_consistent(const std::uint16_t* r, int n, protocol::Wor
     return {};
 }
 
-struct Client {
-    modbus_t* ctx = nullptr;
-    explicit Client(std::uint16_t port, const char* ip = "127.0.0.1") {
-        ctx = modbus_new_tcp(ip, port);
-        if (ctx) {
-            modbus_set_response_timeout(ctx, 2, 0);
-            modbus_set_slave(ctx, 1);
-        }
-    }
-    ~Client() {
-        if (ctx) {
-            modbus_close(ctx);
-            modbus_free(ctx);
-        }
-    }
-    Client(const Client&) = delete;
-    Client& operator=(const Client&) = delete;
-    bool connect() { return ctx && modbus_connect(ctx) == 0; }
-    int read(int addr, int n, std::uint16_t* dst) { return modbus_read_registers(ctx, addr, n, dst); }
-    int read_input(int addr, int n, std::uint16_t* dst) { return modbus_read_input_registers(ctx, addr, n, dst); }
-    int write(int addr, std::uint16_t v) { return modbus_write_register(ctx, addr, v); }
-    int write_many(int addr, const std::vector<std::uint16_t>& v) {
-        return modbus_write_registers(ctx, addr, static_cast<int>(v.size()), v.data());
-    }
-    // Sends a raw PDU (unit id + function + data); returns the exception code
-    // (errno - MODBUS_ENOBASE) for an exception reply, 0 for a normal reply,
-    // -1 for any other failure.
-    int raw(const std::vector<std::uint8_t>& unit_and_pdu) {
-        if (modbus_send_raw_request(ctx, const_cast<std::uint8_t*>(unit_and_pdu.data()),
-                                    static_cast<int>(unit_and_pdu.size())) < 0)
-            return -1;
-        std::uint8_t rsp[MODBUS_TCP_MAX_ADU_LENGTH];
-        const int rc = modbus_receive_confirmation(ctx, rsp);
-        if (rc >= 0) {
-            if (rc > 7 && (rsp[7] & 0x80)) return rsp[8];
-            return 0;
-        }
-        if (errno > MODBUS_ENOBASE && errno < MODBUS_ENOBASE + 16) return errno - MODBUS_ENOBASE;
-        return -1;
-    }
-};
+// The mock PLC (tests/support/modbus_client.hpp): 2 s response timeout.
+using Client = seamtrack::test::ModbusClient;
 
 inline int exception_of_last_error() {
     return (errno > MODBUS_ENOBASE && errno < MODBUS_ENOBASE + 16) ? errno - MODBUS_ENOBASE : -1;
@@ -211,15 +175,7 @@ inline std::vector<std::uint8_t> read_pdu(std::uint8_t fc, std::uint16_t addr, s
             static_cast<std::uint8_t>(qty >> 8), static_cast<std::uint8_t>(qty)};
 }
 
-// Bounded wait: polls pred every 2 ms until true or timeout.
-inline bool wait_until(const std::function<bool()>& pred, std::chrono::milliseconds timeout = 3000ms) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < deadline) {
-        if (pred()) return true;
-        std::this_thread::sleep_for(2ms);
-    }
-    return pred();
-}
+using seamtrack::test::wait_until;  // tests/support/wait_until.hpp
 
 inline long rss_kb() {
     std::ifstream f("/proc/self/status");

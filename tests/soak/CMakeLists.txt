@@ -4,7 +4,7 @@
 # Runs with a plain `ctest`; alone: `ctest -L soak`.
 set(SEAMTRACK_SOAK_DEFAULT_SECONDS 180)
 add_executable(soak_tests soak_test.cpp)
-target_link_libraries(soak_tests PRIVATE seamtrack_protocol GTest::gtest_main nlohmann_json::nlohmann_json
+target_link_libraries(soak_tests PRIVATE seamtrack_protocol seamtrack_test_support GTest::gtest_main nlohmann_json::nlohmann_json
   Threads::Threads)
 target_compile_definitions(soak_tests PRIVATE
   SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -218,40 +218,15 @@ void set_once(std::atomic<std::int64_t>& a, std::int64_t v) {
 }
 
 // ------------------------------------------------------------------ mock PLC
-class Plc {
+// The mock PLC (tests/support/modbus_client.hpp) with a 0.5 s response timeout.
+class Plc : public seamtrack::test::ModbusClient {
 public:
-    explicit Plc(std::uint16_t port) : port_(port) {}
-    ~Plc() { close(); }
-    Plc(const Plc&) = delete;
-    Plc& operator=(const Plc&) = delete;
-    bool connect() {
-        close();
-        ctx_ = modbus_new_tcp("127.0.0.1", port_);
-        if (ctx_ == nullptr) return false;
-        modbus_set_response_timeout(ctx_, 0, 500000);
-        modbus_set_slave(ctx_, 1);
-        if (modbus_connect(ctx_) != 0) {
-            close();
-            return false;
-        }
-        return true;
-    }
-    void close() {
-        if (ctx_ != nullptr) {
-            modbus_close(ctx_);
-            modbus_free(ctx_);
-        }
-        ctx_ = nullptr;
-    }
-    bool connected() const { return ctx_ != nullptr; }
+    explicit Plc(std::uint16_t port) : ModbusClient(port, 500ms) {}
     bool read_all(std::vector<std::uint16_t>& r) {
-        r.assign(reg::count, 0);
-        return ctx_ != nullptr && modbus_read_registers(ctx_, 0, reg::count, r.data()) == reg::count;
+        auto all = ModbusClient::read_all();
+        r = all ? std::move(*all) : std::vector<std::uint16_t>(reg::count, 0);
+        return all.has_value();
     }
-
-private:
-    std::uint16_t port_;
-    modbus_t* ctx_ = nullptr;
 };
 
 // Per client, written by its thread only; read by the main thread after the join.

@@ -14,6 +14,7 @@
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/pipeline.hpp"
+#include "tests/support/wait_until.hpp"
 #include "vision/scene_generator.hpp"
 
 using namespace seamtrack;
@@ -112,12 +113,7 @@ struct Rig {
         return wait([&] { return pipeline->status().frames_processed > before; }, 3s);
     }
     static bool wait(const std::function<bool()>& pred, std::chrono::milliseconds t) {
-        const auto end = std::chrono::steady_clock::now() + t;
-        while (std::chrono::steady_clock::now() < end) {
-            if (pred()) return true;
-            std::this_thread::sleep_for(5ms);
-        }
-        return pred();
+        return test::wait_until(pred, t, 5ms);
     }
 };
 

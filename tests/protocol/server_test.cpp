@@ -4,6 +4,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "clock/fake_clock.hpp"
 #include "protocol/server.hpp"
 #include "test_support.hpp"
 
@@ -13,7 +14,7 @@ using namespace std::chrono_literals;
 namespace {
 
 struct ServerFixture : ::testing::Test {
-    std::shared_ptr<FakeClock> clock = std::make_shared<FakeClock>();
+    std::shared_ptr<seamtrack::FakeClock> clock = std::make_shared<seamtrack::FakeClock>();
     ServerConfig config = [] {
         ServerConfig c;
         c.bind_address = "127.0.0.1";
@@ -395,7 +396,7 @@ TEST_F(ProtocolServer, AllowListRefusesOtherAddresses) {
 
 TEST_F(ProtocolServer, BindAddressIsHonoured) {
     start();  // 127.0.0.1 only
-    ptest::Client other(server->port(), "127.0.0.2");
+    ptest::Client other(server->port(), 2s, "127.0.0.2");
     EXPECT_FALSE(other.connect());
     ptest::Client c(server->port());
     EXPECT_TRUE(c.connect());

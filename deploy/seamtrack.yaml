@@ -91,6 +91,10 @@ engine:
   expected_spacing_mm: 35
   # Width of that prior relative to the spacing, (0, 1].
   spacing_sigma_rel: 0.12
+  # Widest calibration line or engraved groove on the plate, edge to edge, in mm,
+  # (0, 10]: the engine reports the centre of a line up to this wide; a wider
+  # band is read as a bevel, whose edge facing the calibration line is the groove.
+  max_line_width_mm: 1.6
   # Image row of the torch where offsets are reported, < geometry.height;
   # negative = the bottom row.
   torch_row: -1

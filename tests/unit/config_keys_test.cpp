@@ -12,6 +12,7 @@
 
 #include "service/config/config_keys.hpp"
 #include "service/config/service_config.hpp"
+#include "service/daemon/daemon.hpp"
 
 namespace {
 
@@ -142,3 +143,16 @@ TEST(ConfigKeys, ReloadableKeysAreLogLevelSnapshotQualityAndRecording) {
 }
 
 }  // namespace
+
+// The engine keys reach the detector the daemon builds (a key that parses but is never
+// passed on would be a silent no-op for the installer).
+TEST(ConfigKeys, EngineKeysReachTheDetector) {
+    svc::ServiceConfig cfg;
+    cfg.engine.expected_spacing_mm = 41;
+    cfg.engine.spacing_sigma_rel = 0.2;
+    cfg.engine.max_line_width_mm = 2.5;
+    const auto p = svc::make_pipeline_config(cfg);
+    EXPECT_DOUBLE_EQ(p.detector.line_spacing_mm, 41);
+    EXPECT_DOUBLE_EQ(p.detector.spacing_sigma_rel, 0.2);
+    EXPECT_DOUBLE_EQ(p.detector.max_line_width_mm, 2.5);
+}

@@ -690,7 +690,7 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     char buf[256];
     shared_checks(r, failed);
     struct Floor { const char* mode; double min_acc, max_cw; };
-    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.72, 0.050}, {"track", 0.77, 0.055}};
+    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.84, 0.010}, {"track", 0.90, 0.012}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const SweepStats& st = r.stats[kAll][static_cast<std::size_t>(mode)];
         const Floor& f = kFloors[mode];

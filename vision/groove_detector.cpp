@@ -44,7 +44,6 @@ struct GrooveDetector::Impl {
     // image), plus one for the edges' sub-pixel placement (DetectorConfig::max_line_width_mm).
     int max_line_px = 0;
 
-
     explicit Impl(const DetectorConfig& c) : cfg(c) {
         y0 = 0.5 * (cfg.camera.height - 1);
         mu_px = cfg.line_spacing_mm / cfg.camera.mm_per_px(y0);

@@ -174,17 +174,22 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
     return rows;
 }
 
-double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
-                                          int thin_px, int row_step) {
-    if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_) < 8) return 0.0;
+float SubpixelFitter::smoothed_gradient() {
     const int n = static_cast<int>(wide_.size());
-    // Smoothed derivative (over 2 px each side) of the median profile.
     grad_.assign(n, 0.0f);
     float gmax = 0;
     for (int i = 2; i + 2 < n; ++i) {
         grad_[i] = 0.25f * ((wide_[i + 1] + wide_[i + 2]) - (wide_[i - 1] + wide_[i - 2]));
         gmax = std::max(gmax, std::abs(grad_[i]));
     }
+    return gmax;
+}
+
+double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
+                                          int thin_px, int row_step) {
+    if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_) < 8) return 0.0;
+    const int n = static_cast<int>(wide_.size());
+    const float gmax = smoothed_gradient();
     // The current position must sit on the structure: one of its strong edges within a
     // thin line's width.
     const int here = left_px, thin = std::min(thin_px, right_px - 3);
@@ -223,12 +228,7 @@ double SubpixelFitter::ridge_centre(const cv::Mat& gray, const LinePairModel& m,
     const int reach = thin_px + 3;
     if (thin_px < 3 || median_profile(gray, m, line, -reach, reach, row_step, wide_) < 8) return 0.0;
     const int n = static_cast<int>(wide_.size());
-    grad_.assign(n, 0.0f);
-    float gmax = 0;
-    for (int i = 2; i + 2 < n; ++i) {
-        grad_[i] = 0.25f * ((wide_[i + 1] + wide_[i + 2]) - (wide_[i - 1] + wide_[i - 2]));
-        gmax = std::max(gmax, std::abs(grad_[i]));
-    }
+    const float gmax = smoothed_gradient();
     if (gmax <= 0) return 0.0;
     auto is_edge = [&](int i) {
         const float a = std::abs(grad_[i]);

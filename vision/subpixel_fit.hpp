@@ -74,6 +74,8 @@ private:
                        std::vector<float>& out);
     bool build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
                         LineEvidence& ev);
+    // grad_ = derivative of wide_ smoothed over 2 px each side (0 at the two ends); returns max |grad_|.
+    float smoothed_gradient();
     std::vector<float> prof_;      // rows x width samples
     std::vector<float> col_;
     std::vector<float> tmpl_;

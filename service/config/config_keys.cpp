@@ -170,8 +170,7 @@ void check_allowed_clients(const Checker& k, const ServiceConfig& cfg) {
 
 bool same_socket(const ListenAddress& a, const ListenAddress& b) {
     if (a.port == 0 || b.port == 0 || a.port != b.port) return false;
-    const auto norm = [](const std::string& h) { return h == "localhost" ? std::string("127.0.0.1") : h; };
-    const std::string ha = norm(a.host), hb = norm(b.host);
+    const std::string ha = bind_host(a), hb = bind_host(b);
     return ha == hb || ha == "0.0.0.0" || hb == "0.0.0.0";
 }
 

@@ -410,6 +410,9 @@ void write_section(std::ostringstream& o, const ConfigSection& section, const Se
 }  // namespace
 
 std::string to_string(const ListenAddress& address) { return address.host + ":" + std::to_string(address.port); }
+std::string bind_host(const ListenAddress& address) {
+    return address.host == "localhost" ? std::string("127.0.0.1") : address.host;
+}
 
 bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
     const auto& ga = a.geometry;

@@ -30,6 +30,8 @@ struct ListenAddress {
 };
 // "HOST:PORT".
 std::string to_string(const ListenAddress& address);
+// The IPv4 address to bind ("localhost" is 127.0.0.1).
+std::string bind_host(const ListenAddress& address);
 
 enum class CameraKind : std::uint8_t { kSimulated, kGigE, kFiles };
 

@@ -147,7 +147,7 @@ void adopt_dataset_geometry(ServiceConfig& cfg) {
 
 protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg) {
     protocol::ServerConfig mc;
-    mc.bind_address = cfg.modbus.listen.host == "localhost" ? "127.0.0.1" : cfg.modbus.listen.host;
+    mc.bind_address = bind_host(cfg.modbus.listen);
     mc.port = cfg.modbus.listen.port;
     mc.stale_limit = cfg.modbus.stale_limit;
     mc.max_connections = cfg.modbus.max_connections;
@@ -158,7 +158,7 @@ protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg) {
 
 http::ServerConfig make_http_server_config(const ServiceConfig& cfg) {
     http::ServerConfig hc;
-    hc.host = cfg.http.listen.host == "localhost" ? "127.0.0.1" : cfg.http.listen.host;
+    hc.host = bind_host(cfg.http.listen);
     hc.port = cfg.http.listen.port;
     hc.max_connections = cfg.http.max_connections;
     hc.request_timeout = cfg.http.request_timeout;

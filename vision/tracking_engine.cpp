@@ -1,5 +1,7 @@
 #include "vision/tracking_engine.hpp"
 
+#include "vision/confidence_model.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -8,16 +10,19 @@ namespace seamtrack::vision {
 namespace {
 double min_conf(const Measurement& m) { return std::min(m.confidence[0], m.confidence[1]); }
 double min_support(const Measurement& m) { return std::min(m.support[0], m.support[1]); }
-// Both lines right, if the two confidences were independent.
-double joint_conf(const Measurement& m) { return m.found ? m.confidence[0] * m.confidence[1] : 0.0; }
+// Per line, the gate's score (vision/confidence_model.hpp): candidates that do not assert are
+// ranked by the evidence, not by their calibrated probabilities, which sit at the withheld cap.
+double score(const Measurement& m, int line) { return gate_score(m.features[static_cast<std::size_t>(line)]); }
+// Both lines right, if the two scores were independent chances.
+double joint_score(const Measurement& m) { return m.found ? score(m, 0) * score(m, 1) : 0.0; }
 // `a` is more likely right than `b` by more than `margin`: on the chance that both lines are
 // right, and where that does not separate them (e.g. the groove unsure under the flame in
 // both), on the expected number of right lines.
 bool more_likely(const Measurement& a, const Measurement& b, double margin) {
-    const double ja = joint_conf(a), jb = joint_conf(b);
+    const double ja = joint_score(a), jb = joint_score(b);
     if (std::abs(ja - jb) > margin) return ja > jb;
-    const double sa = a.found ? a.confidence[0] + a.confidence[1] : 0.0;
-    const double sb = b.found ? b.confidence[0] + b.confidence[1] : 0.0;
+    const double sa = a.found ? score(a, 0) + score(a, 1) : 0.0;
+    const double sb = b.found ? score(b, 0) + score(b, 1) : 0.0;
     return sa > sb + margin;
 }
 }  // namespace

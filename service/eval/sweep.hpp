@@ -164,7 +164,7 @@ void write_reliability_png(const std::string& path, const SweepResult& r);
 // ---- Confidence fit --------------------------------------------------------
 
 struct LogisticFit {
-    vision::ConfidenceModel model;  // raw-feature coefficients
+    vision::LogisticModel model;    // raw-feature coefficients
     int samples = 0, positives = 0, skipped = 0;
     double log_loss = 0;            // mean, on the training samples
     int iterations = 0;
@@ -183,8 +183,15 @@ struct FitOptions {
     std::function<void(const char* phase, int done, int total, double seconds)> progress;
 };
 struct FitResult {
-    LogisticFit fit;
+    // One fit per side of the hand-set gate (vision/confidence_model.hpp): the lines it
+    // asserts and the lines it withholds.
+    LogisticFit asserted, withheld;
+    vision::ConfidenceModel model() const { return {asserted.model, withheld.model}; }
     std::array<Reliability, kSweepModes> test_new{}, test_current{};  // test set: new vs compiled model
+    // Test set, per mode: share of frames asserted (both confidences >= 0.5) with a line
+    // wrong, under the new model and the compiled one (the features come from the compiled
+    // engine, so in tracking this is indicative: the tracker acts on the confidence).
+    std::array<double, kSweepModes> test_cw_new{}, test_cw_current{};
     int test_samples = 0;
     int engine_errors = 0;          // frames where the engine threw (training + test; scored as not found)
     double seconds = 0;

@@ -155,18 +155,23 @@ FitResult fit_confidence(const FitOptions& opt) {
     // Training: every frame and line the engine placed (found), both modes.
     const auto train = run_sequences(opt.seed ^ kTrainKey, opt.train_sequences, opt.train_frames, opt.large_share,
                                      opt.jobs, phase("training set"));
-    std::vector<vision::ConfidenceFeatures> x;
-    std::vector<int> y;
+    // Split by the gate's own decision: each side gets its own model.
+    std::array<std::vector<vision::ConfidenceFeatures>, 2> x;  // [0] asserted, [1] withheld
+    std::array<std::vector<int>, 2> y;
     for (const auto& q : train)
         for (const auto& mode_frames : q.frames)
             for (const SweepFrame& f : mode_frames) {
                 if (!f.found) continue;
                 for (int line = 0; line < 2; ++line) {
-                    x.push_back(f.features[static_cast<std::size_t>(line)]);
-                    y.push_back(f.err[static_cast<std::size_t>(line)] <= q.tol_px ? 1 : 0);
+                    const auto& fe = f.features[static_cast<std::size_t>(line)];
+                    const std::size_t side = vision::gate_asserts(fe) ? 0 : 1;
+                    x[side].push_back(fe);
+                    y[side].push_back(f.err[static_cast<std::size_t>(line)] <= q.tol_px ? 1 : 0);
                 }
             }
-    res.fit = fit_logistic(x, y);
+    res.asserted = fit_logistic(x[0], y[0]);
+    res.withheld = fit_logistic(x[1], y[1]);
+    const vision::ConfidenceModel model = res.model();
     for (const auto& q : train) res.engine_errors += q.engine_errors[0] + q.engine_errors[1];
 
     // Test: the new model on the test set's features, against the compiled one's
@@ -175,16 +180,26 @@ FitResult fit_confidence(const FitOptions& opt) {
                                     phase("test set"));
     for (int mode = 0; mode < kSweepModes; ++mode) {
         std::vector<std::pair<double, bool>> s_new, s_cur;
+        int frames = 0, cw_new = 0, cw_cur = 0;
         for (const auto& q : test)
-            for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)])
+            for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)]) {
+                ++frames;
+                bool wrong = false, asserted_new = f.found, asserted_cur = f.found;
                 for (int line = 0; line < 2; ++line) {
                     const bool ok = f.err[static_cast<std::size_t>(line)] <= q.tol_px;
-                    const double c = f.found ? vision::calibrated_confidence(f.features[static_cast<std::size_t>(line)],
-                                                                             res.fit.model)
-                                             : 0.0;
+                    const double c =
+                        f.found ? vision::calibrated_confidence(f.features[static_cast<std::size_t>(line)], model) : 0.0;
                     s_new.emplace_back(c, ok);
                     s_cur.emplace_back(f.conf[static_cast<std::size_t>(line)], ok);
+                    wrong = wrong || !ok;
+                    asserted_new = asserted_new && c >= 0.5;
+                    asserted_cur = asserted_cur && f.conf[static_cast<std::size_t>(line)] >= 0.5;
                 }
+                cw_new += wrong && asserted_new;
+                cw_cur += wrong && asserted_cur;
+            }
+        res.test_cw_new[static_cast<std::size_t>(mode)] = frames ? static_cast<double>(cw_new) / frames : 0.0;
+        res.test_cw_current[static_cast<std::size_t>(mode)] = frames ? static_cast<double>(cw_cur) / frames : 0.0;
         res.test_new[static_cast<std::size_t>(mode)] = reliability(s_new);
         res.test_current[static_cast<std::size_t>(mode)] = reliability(s_cur);
         res.test_samples += static_cast<int>(s_new.size());
@@ -194,25 +209,37 @@ FitResult fit_confidence(const FitOptions& opt) {
     return res;
 }
 
+namespace {
+void write_side(std::ostringstream& o, const char* name, const LogisticFit& f, bool last) {
+    char b[256];
+    std::snprintf(b, sizeof b, "// %s: %d samples (line placed), %d correct, %d skipped (non-finite); train log-loss %.5f.\n",
+                  name, f.samples, f.positives, f.skipped, f.log_loss);
+    o << b << "{" << literal(f.model.bias) << ",\n {";
+    for (std::size_t j = 0; j < f.model.weight.size(); ++j) o << (j ? ", " : "") << literal(f.model.weight[j]);
+    o << "}}" << (last ? "" : ",") << "\n";
+}
+}  // namespace
+
 void write_coefficients(const std::string& path, const FitResult& r, const FitOptions& opt) {
     std::ostringstream o;
-    const LogisticFit& f = r.fit;
     char b[256];
     o << "// Fitted by `" << opt.command << "` (seamtrack sweep --fit-confidence).\n";
-    std::snprintf(b, sizeof b,
-                  "// Training set: %d sequences x %d frames, both modes; %d samples (line placed), %d correct, "
-                  "%d skipped (non-finite); train log-loss %.5f.\n",
-                  opt.train_sequences, opt.train_frames, f.samples, f.positives, f.skipped, f.log_loss);
+    std::snprintf(b, sizeof b, "// Training set: %d sequences x %d frames, both modes.\n", opt.train_sequences,
+                  opt.train_frames);
     o << b;
     std::snprintf(b, sizeof b, "// Test set (%d sequences x %d frames): ECE detect %.4f, track %.4f (compiled model: %.4f, %.4f).\n",
                   opt.test_sequences, opt.test_frames, r.test_new[0].ece, r.test_new[1].ece, r.test_current[0].ece,
                   r.test_current[1].ece);
     o << b;
-    o << "// bias, then one weight per feature in kConfidenceFeatureNames order:\n//";
+    std::snprintf(b, sizeof b, "// Test set confident_wrong: detect %.4f, track %.4f (compiled model: %.4f, %.4f).\n",
+                  r.test_cw_new[0], r.test_cw_new[1], r.test_cw_current[0], r.test_cw_current[1]);
+    o << b;
+    o << "// Two models {bias, {one weight per feature}}: the lines the gate asserts, then those it\n"
+         "// withholds (capped below 0.5, vision/confidence_model.hpp). Features in order:\n//";
     for (const char* n : vision::kConfidenceFeatureNames) o << " " << n;
-    o << "\n" << literal(f.model.bias) << ",\n{";
-    for (std::size_t j = 0; j < f.model.weight.size(); ++j) o << (j ? ", " : "") << literal(f.model.weight[j]);
-    o << "}\n";
+    o << "\n";
+    write_side(o, "asserted", r.asserted, false);
+    write_side(o, "withheld", r.withheld, true);
 
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();
@@ -227,19 +254,29 @@ void write_coefficients(const std::string& path, const FitResult& r, const FitOp
 nlohmann::json fit_summary_json(const FitResult& r, const std::string& path) {
     nlohmann::json j;
     j["coefficients"] = path;
-    j["samples"] = r.fit.samples;
-    j["positives"] = r.fit.positives;
-    j["skipped"] = r.fit.skipped;
-    j["train_log_loss"] = r.fit.log_loss;
-    j["iterations"] = r.fit.iterations;
-    j["bias"] = r.fit.model.bias;
-    nlohmann::json w;
-    for (std::size_t k = 0; k < r.fit.model.weight.size(); ++k) w[vision::kConfidenceFeatureNames[k]] = r.fit.model.weight[k];
-    j["weights"] = w;
+    const auto side = [](const LogisticFit& f) {
+        nlohmann::json s;
+        s["samples"] = f.samples;
+        s["positives"] = f.positives;
+        s["skipped"] = f.skipped;
+        s["train_log_loss"] = f.log_loss;
+        s["iterations"] = f.iterations;
+        s["bias"] = f.model.bias;
+        nlohmann::json w;
+        for (std::size_t k = 0; k < f.model.weight.size(); ++k) w[vision::kConfidenceFeatureNames[k]] = f.model.weight[k];
+        s["weights"] = w;
+        return s;
+    };
+    j["asserted"] = side(r.asserted);
+    j["withheld"] = side(r.withheld);
     for (int mode = 0; mode < kSweepModes; ++mode) {
         j[std::string("test_ece_") + kSweepModeNames[static_cast<std::size_t>(mode)]] = r.test_new[static_cast<std::size_t>(mode)].ece;
         j[std::string("test_ece_compiled_") + kSweepModeNames[static_cast<std::size_t>(mode)]] =
             r.test_current[static_cast<std::size_t>(mode)].ece;
+        j[std::string("test_confident_wrong_") + kSweepModeNames[static_cast<std::size_t>(mode)]] =
+            r.test_cw_new[static_cast<std::size_t>(mode)];
+        j[std::string("test_confident_wrong_compiled_") + kSweepModeNames[static_cast<std::size_t>(mode)]] =
+            r.test_cw_current[static_cast<std::size_t>(mode)];
     }
     j["test_samples"] = r.test_samples;
     j["engine_errors"] = r.engine_errors;

@@ -108,7 +108,7 @@ TEST(Sweep, ReliabilityBinsAndEce) {
 
 TEST(Sweep, LogisticFitRecoversCoefficients) {
     constexpr int D = vision::kConfidenceFeatures;
-    vision::ConfidenceModel truth;
+    vision::LogisticModel truth;
     truth.bias = 0.5;
     for (int j = 0; j < D; ++j) truth.weight[static_cast<std::size_t>(j)] = (j % 2 ? -1.0 : 1.5) / (1 + j);
     truth.weight[D - 1] = 0;  // the last feature is constant below
@@ -119,7 +119,7 @@ TEST(Sweep, LogisticFitRecoversCoefficients) {
         vision::ConfidenceFeatures f{};
         for (int j = 0; j < D - 1; ++j) f[static_cast<std::size_t>(j)] = rng.uniform(-2, 2) * (1 + j) + j;  // raw scales differ
         f[D - 1] = 3.0;
-        const double p = vision::calibrated_confidence(f, truth);
+        const double p = vision::logistic_probability(f, truth);
         x.push_back(f);
         y.push_back(rng.uniform() < p ? 1 : 0);
     }
@@ -136,8 +136,8 @@ TEST(Sweep, LogisticFitRecoversCoefficients) {
     // The bias absorbs the constant feature and the offsets: compare predictions instead.
     double worst = 0;
     for (int i = 0; i < 200; ++i)
-        worst = std::max(worst, std::abs(vision::calibrated_confidence(x[static_cast<std::size_t>(i)], fit.model) -
-                                         vision::calibrated_confidence(x[static_cast<std::size_t>(i)], truth)));
+        worst = std::max(worst, std::abs(vision::logistic_probability(x[static_cast<std::size_t>(i)], fit.model) -
+                                         vision::logistic_probability(x[static_cast<std::size_t>(i)], truth)));
     EXPECT_LT(worst, 0.05);
     EXPECT_GT(fit.log_loss, 0.0);
     EXPECT_LT(fit.log_loss, std::log(2.0));
@@ -145,9 +145,13 @@ TEST(Sweep, LogisticFitRecoversCoefficients) {
 
 TEST(Sweep, CoefficientsFileHasTheIncludeFormat) {
     FitResult r;
-    r.fit.model.bias = -3;
-    for (int j = 0; j < vision::kConfidenceFeatures; ++j) r.fit.model.weight[static_cast<std::size_t>(j)] = 0.25 * j - 1e-7;
-    r.fit.samples = 10, r.fit.positives = 5;
+    r.asserted.model.bias = -3;
+    r.withheld.model.bias = 2;
+    for (int j = 0; j < vision::kConfidenceFeatures; ++j) {
+        r.asserted.model.weight[static_cast<std::size_t>(j)] = 0.25 * j - 1e-7;
+        r.withheld.model.weight[static_cast<std::size_t>(j)] = -0.5 * j;
+    }
+    r.asserted.samples = 10, r.asserted.positives = 5;
     FitOptions fo;
     fo.command = "seamtrack sweep --fit-confidence x.inc";
     const fs::path p = fs::temp_directory_path() / ("seamtrack_coeff_" + std::to_string(::getpid()) + ".inc");
@@ -164,7 +168,28 @@ TEST(Sweep, CoefficientsFileHasTheIncludeFormat) {
     std::string num = R"(-?[0-9]+(\.[0-9]*)?(e[-+]?[0-9]+)?)";
     std::string list = num;
     for (int j = 1; j < vision::kConfidenceFeatures; ++j) list += ", " + num;
-    EXPECT_TRUE(std::regex_match(code, std::regex("-3\\.0,\n\\{" + list + "\\}\n"))) << code;
+    EXPECT_TRUE(std::regex_match(code, std::regex("\\{-3\\.0,\n \\{" + list + "\\}\\},\n\\{2\\.0,\n \\{" + list +
+                                                  "\\}\\}\n")))
+        << code;
+}
+
+// The compiled model's contract: calibration may withdraw an assertion the gate makes,
+// never make one the gate withholds.
+TEST(Sweep, CalibrationNeverAssertsWhatTheGateWithholds) {
+    vision::ConfidenceModel m;
+    m.asserted.bias = -10;  // would withdraw every asserted line
+    m.withheld.bias = 10;   // would assert every withheld one
+    vision::ConfidenceFeatures f{};
+    f[vision::kGateFeature] = 0.49;
+    EXPECT_LE(vision::calibrated_confidence(f, m), vision::kWithheldMax);
+    EXPECT_LT(vision::kWithheldMax, 0.5);
+    f[vision::kGateFeature] = 0.5;
+    EXPECT_LT(vision::calibrated_confidence(f, m), 0.01);
+    // And the compiled coefficients keep it too, over the gate's range.
+    for (double g = 0; g < vision::kGateAsserts; g += 0.01) {
+        f[vision::kGateFeature] = g;
+        EXPECT_LT(vision::calibrated_confidence(f), 0.5) << "gate " << g;
+    }
 }
 
 }  // namespace

@@ -21,10 +21,10 @@ struct Measurement {
     EngineMode mode = EngineMode::kDetecting;
     bool found = false;                   // a line pair was placed at all
     LinePairModel model;                  // both lines in the image
-    // Per line, 0..1, from one model in every mode (confidence_model.hpp). Meant as the
-    // probability that the line lies within the scoring tolerance (2 px at 768 px width,
-    // scaled above); until the fitted coefficients are shipped it is the hand-set gate
-    // through a logistic (docs/algorithm.md section 8).
+    // Per line, 0..1, from one model in every mode (confidence_model.hpp): the probability
+    // that the line lies within the scoring tolerance (2 px at 768 px width, scaled above),
+    // fitted on generated sequences; for lines the hand-set gate withholds it is capped at
+    // 0.49, so calibration never asserts what the gate does not (docs/algorithm.md 8).
     std::array<double, 2> confidence{0, 0};
     std::array<ConfidenceFeatures, 2> features{};  // per line: the confidence model's inputs
     // Per line: how well the line itself was seen (coverage, contrast, fit), leaving out

@@ -689,8 +689,8 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     std::vector<std::string> failed;
     char buf[256];
     shared_checks(r, failed);
-    struct Floor { const char* mode; double min_acc, max_cw; };
-    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.84, 0.010}, {"track", 0.90, 0.012}};
+    struct Floor { const char* mode; double min_acc, max_cw, max_ece; };
+    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.85, 0.010, 0.05}, {"track", 0.91, 0.012, 0.05}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const SweepStats& st = r.stats[kAll][static_cast<std::size_t>(mode)];
         const Floor& f = kFloors[mode];
@@ -701,6 +701,11 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
         if (!(st.confident_wrong <= f.max_cw)) {
             std::snprintf(buf, sizeof buf, "floor: %s confident_wrong %.4f > %.3f overall", f.mode, st.confident_wrong,
                           f.max_cw);
+            failed.emplace_back(buf);
+        }
+        const double ece = r.rel[static_cast<std::size_t>(mode)].ece;
+        if (!(ece <= f.max_ece)) {
+            std::snprintf(buf, sizeof buf, "floor: %s ECE %.4f > %.2f", f.mode, ece, f.max_ece);
             failed.emplace_back(buf);
         }
     }

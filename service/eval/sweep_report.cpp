@@ -226,22 +226,29 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
     o << "## The CI subset\n\n"
          "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 200 sequences of 30 frames, "
          "mostly at the smaller sizes, covering every bucket, on one core (about 3 minutes). It fails, with one "
-         "line per check, on a regression: detection acc_both < 0.84 or tracking < 0.90 overall, confident_wrong "
-         "> 0.010 (detection) or > 0.012 (tracking) overall, any engine exception, or tracking acc_both below "
+         "line per check, on a regression: detection acc_both < 0.85 or tracking < 0.91 overall, confident_wrong "
+         "> 0.010 (detection) or > 0.012 (tracking) overall, ECE > 0.05 in either mode, any engine exception, or "
+         "tracking acc_both below "
          "detection's - 0.01 in any bucket (floors: today's CI figures less a margin, `sweep_floor_checks` in "
          "service/eval/sweep.cpp; raise them as the engine improves). It also lists, without failing, the issue's "
          "targets not yet met: tracking acc_both >= 0.98 overall and >= 0.95 in every bucket with >= 5 sequences, "
          "confident_wrong <= 0.001 in either mode, ECE <= 0.05 in either mode.\n";
 
     o << "\n## Fitting the confidence model\n\n"
+         "The confidence is two logistic models of the per-line features (`Measurement::features`, "
+         "`vision/confidence_model.hpp`), split by the hand-set gate (docs/algorithm.md section 8): one for the "
+         "lines the gate asserts, which may lower a line's probability even below 0.5, and one for the lines it "
+         "withholds, capped at 0.49. So calibration can withdraw an assertion the gate makes, never make one it "
+         "withholds (`Sweep.CalibrationNeverAssertsWhatTheGateWithholds`); the price is the 0.4-0.5 bin above, "
+         "where withheld lines that are mostly right sit at the cap. "
          "`seamtrack sweep --fit-confidence vision/confidence_coefficients.inc` renders a training set (400 "
          "sequences x 20 frames, seeds disjoint from the sweep's), takes every line the engine placed in both modes "
-         "with its features (`Measurement::features`, `vision/confidence_model.hpp`) and the label \"within the "
-         "tolerance\", fits a logistic regression (Newton/IRLS, small L2 ridge on standardised features, written "
-         "as raw-feature coefficients), writes the file with the command, the sample counts and the train log-loss "
-         "in its header, and prints the ECE of the new model on a separate test set (100 x 20) next to the compiled "
-         "model's. The tracker's decisions depend on the confidence, so after rebuilding with new coefficients, "
-         "fit once more and rerun this sweep for the real figures.\n";
+         "with its features and the label \"within the tolerance\", fits each side by logistic regression "
+         "(Newton/IRLS, small L2 ridge on standardised features, written as raw-feature coefficients), writes the "
+         "file with the command, the sample counts and the train log-loss in its header, and prints the ECE and "
+         "confident_wrong of the new model on a separate test set (100 x 20) next to the compiled model's. The "
+         "tracker's decisions depend on the confidence, so after rebuilding with new coefficients, fit once more "
+         "and rerun this sweep for the real figures.\n";
 
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();

@@ -230,6 +230,8 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
     // bevel edge left of a darker gap. Move to the leftmost coherent edge of the groove
     // complex (within a few mm) that carries a fair share of the chosen peak's evidence.
     const double bin = profile.bin_width();
+    // (10 mm at this coarse level: further, a glare's soft flank beside a hidden groove
+    // passes for a bevel edge; the full-resolution facing-edge step reaches max_bevel_width_mm.)
     const double complex_px = std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
     const double peak_g = profile.at(m.a[1]) - fl;
     for (double a = m.a[1] - complex_px; a < m.a[1] - 2 * R4 * bin; a += bin) {
@@ -313,7 +315,8 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
         // prior already sits on that edge.)
         const double mu0 = spacing_for(m);
-        const int left = std::max(0, static_cast<int>(std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
+        const int left = std::max(
+            0, static_cast<int>(std::min(cfg.max_bevel_width_mm / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
         const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
                                                        so.max_line_px, 2 * row_base);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.

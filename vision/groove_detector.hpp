@@ -24,6 +24,10 @@ struct DetectorConfig {
     // Widest scribed line or engraved groove, edge to edge on the plate: a narrower pair of
     // opposite edges is one line (its centre is the truth), a wider one is a bevel band.
     double max_line_width_mm = 1.6;
+    // Widest bevel band (plate edge to kerf): the groove's truth is the band's edge facing
+    // the calibration line, so the detector looks this far left of the strongest groove
+    // edge for it (at most 0.35 of the spacing).
+    double max_bevel_width_mm = 13.0;
     std::uint64_t seed = 1;
 };
 

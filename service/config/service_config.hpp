@@ -13,8 +13,8 @@
 #include <string_view>
 #include <vector>
 
+#include "sim/scene_generator.hpp"
 #include "vision/camera_geometry.hpp"
-#include "vision/scene_generator.hpp"
 
 namespace seamtrack::service {
 

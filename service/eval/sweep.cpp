@@ -15,8 +15,8 @@
 
 #include "service/eval/dataset.hpp"
 #include "service/eval/scorer.hpp"
+#include "sim/plate_truth.hpp"
 #include "vision/groove_detector.hpp"
-#include "vision/plate_quantities.hpp"
 #include "vision/random.hpp"
 #include "vision/tracking_engine.hpp"
 

@@ -15,9 +15,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sim/scene_generator.hpp"
 #include "vision/confidence_model.hpp"
 #include "vision/measurement.hpp"
-#include "vision/scene_generator.hpp"
 
 namespace seamtrack::eval {
 

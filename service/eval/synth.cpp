@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "service/eval/dataset.hpp"
-#include "vision/plate_quantities.hpp"
+#include "sim/plate_truth.hpp"
 
 namespace seamtrack::eval {
 

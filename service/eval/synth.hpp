@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <string>
 
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 namespace seamtrack::eval {
 

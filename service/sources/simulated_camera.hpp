@@ -59,7 +59,7 @@
 
 #include "service/sources/frame_source.hpp"
 #include "service/sources/gige_camera_source.hpp"
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 namespace seamtrack::service {
 

@@ -15,8 +15,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "sim/scene_generator.hpp"
 #include "vision/groove_detector.hpp"
-#include "vision/scene_generator.hpp"
 #include "vision/tracking_engine.hpp"
 
 using namespace seamtrack::vision;

@@ -4,7 +4,7 @@
 
 #include <gtest/gtest.h>
 
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 namespace seamtrack::vision {
 namespace {

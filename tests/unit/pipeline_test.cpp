@@ -14,8 +14,8 @@
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/pipeline.hpp"
+#include "sim/scene_generator.hpp"
 #include "tests/support/wait_until.hpp"
-#include "vision/scene_generator.hpp"
 
 using namespace seamtrack;
 using namespace seamtrack::service;

@@ -1,4 +1,5 @@
 #include "vision/plate_quantities.hpp"
+#include "sim/plate_truth.hpp"
 
 #include <algorithm>
 #include <cmath>

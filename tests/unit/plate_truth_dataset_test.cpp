@@ -14,7 +14,7 @@
 #include "service/eval/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
-#include "vision/plate_quantities.hpp"
+#include "sim/plate_truth.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;

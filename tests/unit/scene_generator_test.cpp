@@ -1,4 +1,4 @@
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 #include <cmath>
 #include <numbers>

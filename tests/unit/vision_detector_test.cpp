@@ -7,8 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "sim/scene_generator.hpp"
 #include "vision/groove_detector.hpp"
-#include "vision/scene_generator.hpp"
 
 using namespace seamtrack::vision;
 

@@ -7,7 +7,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 #include "vision/tracking_engine.hpp"
 
 using namespace seamtrack::vision;

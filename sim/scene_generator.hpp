@@ -1,5 +1,5 @@
-// Synthetic plate scenes with exact ground truth, for tests, benchmarks and
-// (later) the simulated camera. Deterministic for (spec, seed, frame index).
+// Synthetic plate scenes with exact ground truth, for tests, benchmarks, the
+// tools and the simulated camera. Deterministic for (spec, seed, frame index).
 #pragma once
 
 #include <array>

@@ -1,4 +1,4 @@
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -285,7 +285,7 @@ void add_blob(cv::Mat& img, double mx, double my, double sx, double sy, double a
 }
 
 // Separable gaussian with mirrored borders, done here rather than with
-// cv::GaussianBlur so vision/ rendering stays single threaded and exact-repeatable.
+// cv::GaussianBlur so scene rendering stays single threaded and exact-repeatable.
 void gaussian_blur(cv::Mat& img, double sigma) {
     const int r = std::max(1, static_cast<int>(std::ceil(3.0 * sigma)));
     std::vector<float> k(static_cast<std::size_t>(2 * r + 1));

@@ -1,9 +1,13 @@
 #include "sim/scene_generator.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numbers>
+#include <utility>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -519,312 +523,367 @@ void apply_exposure(cv::Mat& img, const CameraGeometry& cam, double gain, double
     }
 }
 
-}  // namespace
+// What every layer of one frame shares: the scene, its look, where the path is
+// and which plate strip each image row sees.
+struct FrameContext {
+    const SceneSpec& s;
+    const CameraGeometry& cam;
+    std::uint64_t seed = 0;
+    std::uint64_t n = 0;  // frame number
+    int W = 1, H = 1;
+    Look look;
+    double T = 0;  // travel, mm
+    Path path;
+    std::array<double, 2> line_off{0.0, 0.0};  // lateral offset of each line from the path
+    // Per row: plate Z, plate mm per px (NaN at or above the horizon), so a pixel maps to X = (x - cx) * mmpx.
+    std::vector<double> rowZ, rowS;
+};
 
-SceneGenerator::SceneGenerator(const SceneSpec& spec, std::uint64_t seed) : spec_(spec), seed_(seed) {}
-
-SceneFrame SceneGenerator::render(std::uint64_t n) const {
-    const SceneSpec& s = spec_;
+FrameContext frame_context(const SceneSpec& s, std::uint64_t seed, std::uint64_t n) {
     const CameraGeometry& cam = s.camera;
     const int W = std::clamp(cam.width, 1, 8192);
     const int H = std::clamp(cam.height, 1, 8192);
-    const Look look = draw_look(s, seed_);
     const double T = static_cast<double>(n) * s.travel_mm_per_frame;
-    const Path path{path_x0(s, n), std::tan(s.heading_deg * kPi / 180.0), s.curvature_per_m / 1000.0};
-    const std::array<double, 2> line_off{0.0, s.line_spacing_mm};
-
-    SceneFrame f;
-    f.travel_mm = T;
-    for (int i = 0; i < 2; ++i) {
-        f.truth_x[static_cast<std::size_t>(i)].assign(static_cast<std::size_t>(H), kNaN);
-        f.visible_rows[static_cast<std::size_t>(i)].assign(static_cast<std::size_t>(H), 0);
-        f.lateral_mm[static_cast<std::size_t>(i)] = path.X(T) + line_off[static_cast<std::size_t>(i)];
-    }
-    f.heading_deg = std::atan(path.dX(T)) * 180.0 / kPi;
-    f.curvature_per_m = s.curvature_per_m;
-
-    // Per row: plate Z, plate mm per px, so a pixel maps to X = (x - cx) * mmpx.
-    std::vector<double> rowZ(static_cast<std::size_t>(H), kNaN), rowS(static_cast<std::size_t>(H), kNaN);
+    FrameContext c{s, cam, seed, n, W, H, draw_look(s, seed), T,
+                   Path{path_x0(s, n), std::tan(s.heading_deg * kPi / 180.0), s.curvature_per_m / 1000.0},
+                   {0.0, s.line_spacing_mm}, {}, {}};
+    c.rowZ.assign(static_cast<std::size_t>(H), kNaN);
+    c.rowS.assign(static_cast<std::size_t>(H), kNaN);
     for (int y = 0; y < H; ++y) {
         double X = 0, Z = 0;
         if (cam.image_to_plate(cam.cx, y, X, Z)) {
-            rowZ[static_cast<std::size_t>(y)] = Z;
-            rowS[static_cast<std::size_t>(y)] = cam.mm_per_px(y);
+            c.rowZ[static_cast<std::size_t>(y)] = Z;
+            c.rowS[static_cast<std::size_t>(y)] = cam.mm_per_px(y);
         }
     }
+    return c;
+}
 
-    // Truth per row.
-    if (s.lines_visible) {
-        for (int y = 0; y < H; ++y) {
-            const double Z = rowZ[static_cast<std::size_t>(y)];
-            if (!std::isfinite(Z)) continue;
-            for (int i = 0; i < 2; ++i) {
-                double x = 0, yy = 0;
-                if (!cam.plate_to_image(path.X(Z + T) + line_off[static_cast<std::size_t>(i)], Z, x, yy)) continue;
-                if (x >= -0.5 && x <= W - 0.5) f.truth_x[static_cast<std::size_t>(i)][static_cast<std::size_t>(y)] = x;
-            }
+// The path's pose in this frame and the truth x of each line per row.
+void place_truth(const FrameContext& c, SceneFrame& f) {
+    const int H = c.H, W = c.W;
+    f.travel_mm = c.T;
+    for (int i = 0; i < 2; ++i) {
+        f.truth_x[static_cast<std::size_t>(i)].assign(static_cast<std::size_t>(H), kNaN);
+        f.visible_rows[static_cast<std::size_t>(i)].assign(static_cast<std::size_t>(H), 0);
+        f.lateral_mm[static_cast<std::size_t>(i)] = c.path.X(c.T) + c.line_off[static_cast<std::size_t>(i)];
+    }
+    f.heading_deg = std::atan(c.path.dX(c.T)) * 180.0 / kPi;
+    f.curvature_per_m = c.s.curvature_per_m;
+    if (!c.s.lines_visible) return;
+    for (int y = 0; y < H; ++y) {
+        const double Z = c.rowZ[static_cast<std::size_t>(y)];
+        if (!std::isfinite(Z)) continue;
+        for (int i = 0; i < 2; ++i) {
+            double x = 0, yy = 0;
+            if (!c.cam.plate_to_image(c.path.X(Z + c.T) + c.line_off[static_cast<std::size_t>(i)], Z, x, yy)) continue;
+            if (x >= -0.5 && x <= W - 0.5) f.truth_x[static_cast<std::size_t>(i)][static_cast<std::size_t>(y)] = x;
         }
     }
+}
 
-    // Exact model of the truth, computed in the model's own well-conditioned
-    // terms (no detour through eq 1, whose c blows up as pitch -> 0). With
-    // D = f cos p + (y - cy) sin p:  x - cx = X(Z) D / H,  dZ/dy = -H f / D^2, so
-    //   a_i = cx + X_i(Z0) D0 / H,  dx_0/dy = -X'(Z0) f / D0 + X_0(Z0) sin p / H,
-    //   k = K = c / u0^3 = kappa H f^2 / (2 D0^3).
-    {
-        const double y0 = H / 2.0;
-        const double fl = cam.focal_px, Hc = cam.height_mm, p = cam.pitch_rad();
-        const double D0 = fl * std::cos(p) + (y0 - cam.cy) * std::sin(p);
-        const double Z0 = Hc * (fl * std::sin(p) - (y0 - cam.cy) * std::cos(p)) / D0;
-        LinePairModel m = LinePairModel::for_geometry(cam, y0);
-        for (int i = 0; i < 2; ++i)
-            m.a[static_cast<std::size_t>(i)] = cam.cx + (path.X(Z0 + T) + line_off[static_cast<std::size_t>(i)]) * D0 / Hc;
-        const double B0 = -path.dX(Z0 + T) * fl / D0 + path.X(Z0 + T) * std::sin(p) / Hc;
-        m.b = B0 - m.eps * (m.a[0] - m.xc);
-        m.k = 0.5 * path.kappa * Hc * fl * fl / (D0 * D0 * D0);
-        f.truth_model = m;
-    }
+// Exact model of the truth, computed in the model's own well-conditioned
+// terms (no detour through eq 1, whose c blows up as pitch -> 0). With
+// D = f cos p + (y - cy) sin p:  x - cx = X(Z) D / H,  dZ/dy = -H f / D^2, so
+//   a_i = cx + X_i(Z0) D0 / H,  dx_0/dy = -X'(Z0) f / D0 + X_0(Z0) sin p / H,
+//   k = K = c / u0^3 = kappa H f^2 / (2 D0^3).
+LinePairModel truth_model(const FrameContext& c) {
+    const CameraGeometry& cam = c.cam;
+    const Path& path = c.path;
+    const double T = c.T;
+    const double y0 = c.H / 2.0;
+    const double fl = cam.focal_px, Hc = cam.height_mm, p = cam.pitch_rad();
+    const double D0 = fl * std::cos(p) + (y0 - cam.cy) * std::sin(p);
+    const double Z0 = Hc * (fl * std::sin(p) - (y0 - cam.cy) * std::cos(p)) / D0;
+    LinePairModel m = LinePairModel::for_geometry(cam, y0);
+    for (int i = 0; i < 2; ++i)
+        m.a[static_cast<std::size_t>(i)] = cam.cx + (path.X(Z0 + T) + c.line_off[static_cast<std::size_t>(i)]) * D0 / Hc;
+    const double B0 = -path.dX(Z0 + T) * fl / D0 + path.X(Z0 + T) * std::sin(p) / Hc;
+    m.b = B0 - m.eps * (m.a[0] - m.xc);
+    m.k = 0.5 * path.kappa * Hc * fl * fl / (D0 * D0 * D0);
+    return m;
+}
 
-    cv::Mat img(H, W, CV_32F);
+// Layer 1, the bare plate: its grey level and multi-scale texture on every row
+// (rows above the horizon are plain plate grey).
+void paint_plate(const FrameContext& c, cv::Mat& img) {
+    const int W = c.W;
     std::vector<float> cols;
-    std::vector<float> tmp(static_cast<std::size_t>(W)), rt(static_cast<std::size_t>(W));
     std::vector<float> coarse(static_cast<std::size_t>(coarse_samples(W)), 0.0f);
-    const std::uint64_t tex_seed = hash_of(seed_, kTagTexture);
-    const std::uint64_t rust_seed = hash_of(seed_, kTagRustMask);
-    const std::uint64_t rtex_seed = hash_of(seed_, kTagRustTex);
+    const std::uint64_t tex_seed = hash_of(c.seed, kTagTexture);
     // Octaves of plate texture: mill-scale grain up to slow brightness waves (mm, weight).
     constexpr std::array<std::pair<double, float>, 5> kTex{{{0.35, 0.5f}, {1.2, 0.5f}, {4.0, 0.45f}, {15.0, 0.6f}, {50.0, 0.8f}}};
-    const double rust = std::clamp(s.rust, 0.0, 1.0);
-    const double rust_th = 0.75 - 1.1 * rust;  // rust 0.5 covers roughly a quarter of the plate
-
-    for (int y = 0; y < H; ++y) {
+    for (int y = 0; y < c.H; ++y) {
         auto* row = img.ptr<float>(y);
-        const double Z = rowZ[static_cast<std::size_t>(y)];
-        const double mmpx = rowS[static_cast<std::size_t>(y)];
+        const double Z = c.rowZ[static_cast<std::size_t>(y)];
+        const double mmpx = c.rowS[static_cast<std::size_t>(y)];
         if (!std::isfinite(Z)) {
-            std::fill(row, row + W, static_cast<float>(look.plate));
+            std::fill(row, row + W, static_cast<float>(c.look.plate));
             continue;
         }
-        const double Zp = Z + T;
-        const double X0 = (0.0 - cam.cx) * mmpx;
+        const double Zp = Z + c.T;
+        const double X0 = (0.0 - c.cam.cx) * mmpx;
         std::fill(row, row + W, 0.0f);
-        if (look.tex_amp > 0) {
+        if (c.look.tex_amp > 0) {
             for (std::size_t o = 0; o < kTex.size(); ++o)
                 noise_row(row, W, X0, mmpx, Zp, kTex[o].first, tex_seed + o, cols, kTex[o].second, coarse);
             flush_coarse(row, W, coarse);
         }
-        const auto tex_amp = static_cast<float>(look.tex_amp), plate = static_cast<float>(look.plate);
+        const auto tex_amp = static_cast<float>(c.look.tex_amp), plate = static_cast<float>(c.look.plate);
         for (int x = 0; x < W; ++x) row[x] = plate + tex_amp * row[x];
+    }
+}
 
-        if (rust > 0) {
-            std::fill(tmp.begin(), tmp.end(), 0.0f);
-            noise_row(tmp.data(), W, X0, mmpx, Zp, 25.0, rust_seed, cols, 0.7f, coarse);
-            noise_row(tmp.data(), W, X0, mmpx, Zp, 6.0, rust_seed + 1, cols, 0.35f, coarse);
-            noise_row(tmp.data(), W, X0, mmpx, Zp, 1.5, rust_seed + 2, cols, 0.15f, coarse);  // ragged edges
-            flush_coarse(tmp.data(), W, coarse);
-            bool any = false;
-            for (int x = 0; x < W && !any; ++x) any = tmp[static_cast<std::size_t>(x)] > rust_th;
-            if (any) {
-                std::fill(rt.begin(), rt.end(), 0.0f);
-                noise_row(rt.data(), W, X0, mmpx, Zp, 0.3, rtex_seed, cols, 0.6f, coarse);
-                noise_row(rt.data(), W, X0, mmpx, Zp, 1.1, rtex_seed + 1, cols, 0.5f, coarse);
-                flush_coarse(rt.data(), W, coarse);
-                for (int x = 0; x < W; ++x) {
-                    const auto m = static_cast<float>(smoothstep(rust_th, rust_th + 0.2, tmp[static_cast<std::size_t>(x)]));
-                    if (m <= 0) continue;
-                    row[x] = row[x] * (1.0f - m * static_cast<float>(look.rust_depth)) +
-                             m * static_cast<float>(look.rust_tex) * rt[static_cast<std::size_t>(x)];
-                }
-            }
+// Layer 2, rust patches on the plate: a ragged mask darkens the plate and
+// carries a texture of its own.
+void add_rust(const FrameContext& c, cv::Mat& img) {
+    const double rust = std::clamp(c.s.rust, 0.0, 1.0);
+    if (!(rust > 0)) return;
+    const int W = c.W;
+    const double rust_th = 0.75 - 1.1 * rust;  // rust 0.5 covers roughly a quarter of the plate
+    std::vector<float> cols;
+    std::vector<float> tmp(static_cast<std::size_t>(W)), rt(static_cast<std::size_t>(W));
+    std::vector<float> coarse(static_cast<std::size_t>(coarse_samples(W)), 0.0f);
+    const std::uint64_t rust_seed = hash_of(c.seed, kTagRustMask);
+    const std::uint64_t rtex_seed = hash_of(c.seed, kTagRustTex);
+    for (int y = 0; y < c.H; ++y) {
+        const double Z = c.rowZ[static_cast<std::size_t>(y)];
+        if (!std::isfinite(Z)) continue;
+        auto* row = img.ptr<float>(y);
+        const double mmpx = c.rowS[static_cast<std::size_t>(y)];
+        const double Zp = Z + c.T;
+        const double X0 = (0.0 - c.cam.cx) * mmpx;
+        std::fill(tmp.begin(), tmp.end(), 0.0f);
+        noise_row(tmp.data(), W, X0, mmpx, Zp, 25.0, rust_seed, cols, 0.7f, coarse);
+        noise_row(tmp.data(), W, X0, mmpx, Zp, 6.0, rust_seed + 1, cols, 0.35f, coarse);
+        noise_row(tmp.data(), W, X0, mmpx, Zp, 1.5, rust_seed + 2, cols, 0.15f, coarse);  // ragged edges
+        flush_coarse(tmp.data(), W, coarse);
+        bool any = false;
+        for (int x = 0; x < W && !any; ++x) any = tmp[static_cast<std::size_t>(x)] > rust_th;
+        if (!any) continue;
+        std::fill(rt.begin(), rt.end(), 0.0f);
+        noise_row(rt.data(), W, X0, mmpx, Zp, 0.3, rtex_seed, cols, 0.6f, coarse);
+        noise_row(rt.data(), W, X0, mmpx, Zp, 1.1, rtex_seed + 1, cols, 0.5f, coarse);
+        flush_coarse(rt.data(), W, coarse);
+        for (int x = 0; x < W; ++x) {
+            const auto m = static_cast<float>(smoothstep(rust_th, rust_th + 0.2, tmp[static_cast<std::size_t>(x)]));
+            if (m <= 0) continue;
+            row[x] = row[x] * (1.0f - m * static_cast<float>(c.look.rust_depth)) +
+                     m * static_cast<float>(c.look.rust_tex) * rt[static_cast<std::size_t>(x)];
         }
+    }
+}
 
-        if (!s.lines_visible) continue;
-        // Lines: exact area coverage of each profile piece over the pixel's
-        // footprint across the line (perpendicular distance d, mm).
-        const double wear = wear_factor(s.calibration_wear, seed_, Zp);
-        const double cosr = 1.0 / std::sqrt(1.0 + path.dX(Zp) * path.dX(Zp));
-        const double half = 0.5 * mmpx * cosr;
-        const double bevel_dir = s.line_spacing_mm >= 0 ? 1.0 : -1.0;
-        for (int i = 0; i < 2; ++i) {
-            const double Xl = path.X(Zp) + line_off[static_cast<std::size_t>(i)];
-            double lo_mm = 0, hi_mm = 0;
+// Layer 3, the two lines on one row: exact area coverage of each profile piece
+// over the pixel's footprint across the line (perpendicular distance d, mm).
+void paint_lines_row(const FrameContext& c, float* row, double Zp, double mmpx) {
+    const SceneSpec& s = c.s;
+    const Look& look = c.look;
+    const CameraGeometry& cam = c.cam;
+    const int W = c.W;
+    const double wear = wear_factor(s.calibration_wear, c.seed, Zp);
+    const double cosr = 1.0 / std::sqrt(1.0 + c.path.dX(Zp) * c.path.dX(Zp));
+    const double half = 0.5 * mmpx * cosr;
+    const double bevel_dir = s.line_spacing_mm >= 0 ? 1.0 : -1.0;
+    for (int i = 0; i < 2; ++i) {
+        const double Xl = c.path.X(Zp) + c.line_off[static_cast<std::size_t>(i)];
+        double lo_mm = 0, hi_mm = 0;
+        if (i == kCalibration) {
+            lo_mm = -0.5 * look.cal_w, hi_mm = 0.5 * look.cal_w;
+        } else if (s.groove == GrooveStyle::kEngraved) {
+            lo_mm = -0.5 * look.eng_w, hi_mm = 0.5 * look.eng_w;
+        } else {
+            // The band lies on the far side from the calibration line.
+            lo_mm = bevel_dir > 0 ? 0.0 : -(look.bev_w + look.gap_w);
+            hi_mm = bevel_dir > 0 ? look.bev_w + look.gap_w : 0.0;
+        }
+        const double xa = cam.cx + (Xl + lo_mm / cosr) / mmpx - 2.0;
+        const double xb = cam.cx + (Xl + hi_mm / cosr) / mmpx + 2.0;
+        if (xb < 0 || xa > W - 1) continue;
+        const int x0 = std::max(0, static_cast<int>(std::floor(xa)));
+        const int x1 = std::min(W - 1, static_cast<int>(std::ceil(xb)));
+        for (int x = x0; x <= x1; ++x) {
+            const double d = ((x - cam.cx) * mmpx - Xl) * cosr;
+            const double a = d - half, b = d + half, len = b - a;
+            const double bg = row[x];
+            double delta = 0;
             if (i == kCalibration) {
-                lo_mm = -0.5 * look.cal_w, hi_mm = 0.5 * look.cal_w;
+                const double cov = overlap(a, b, lo_mm, hi_mm) / len;
+                delta = (s.calibration_bright ? 1.0 : -bg / look.plate) * look.cal_c * wear * cov;
             } else if (s.groove == GrooveStyle::kEngraved) {
-                lo_mm = -0.5 * look.eng_w, hi_mm = 0.5 * look.eng_w;
+                delta = -bg / look.plate * look.eng_c * overlap(a, b, lo_mm, hi_mm) / len;
             } else {
-                // The band lies on the far side from the calibration line.
-                lo_mm = bevel_dir > 0 ? 0.0 : -(look.bev_w + look.gap_w);
-                hi_mm = bevel_dir > 0 ? look.bev_w + look.gap_w : 0.0;
-            }
-            const double xa = cam.cx + (Xl + lo_mm / cosr) / mmpx - 2.0;
-            const double xb = cam.cx + (Xl + hi_mm / cosr) / mmpx + 2.0;
-            if (xb < 0 || xa > W - 1) continue;
-            const int x0 = std::max(0, static_cast<int>(std::floor(xa)));
-            const int x1 = std::min(W - 1, static_cast<int>(std::ceil(xb)));
-            for (int x = x0; x <= x1; ++x) {
-                const double d = ((x - cam.cx) * mmpx - Xl) * cosr;
-                const double a = d - half, b = d + half, len = b - a;
-                const double bg = row[x];
-                double delta = 0;
-                if (i == kCalibration) {
-                    const double cov = overlap(a, b, lo_mm, hi_mm) / len;
-                    delta = (s.calibration_bright ? 1.0 : -bg / look.plate) * look.cal_c * wear * cov;
-                } else if (s.groove == GrooveStyle::kEngraved) {
-                    delta = -bg / look.plate * look.eng_c * overlap(a, b, lo_mm, hi_mm) / len;
-                } else {
-                    // Bevel: linear shading d0 -> d1 over [0, bev_w], then the gap
-                    // (in the band's own direction, mirrored for a negative spacing).
-                    const double a2 = bevel_dir > 0 ? a : -b, b2 = bevel_dir > 0 ? b : -a;
-                    const double u0 = std::max(a2, 0.0), u1 = std::min(b2, look.bev_w);
-                    if (u1 > u0) {
-                        const double slope = (look.bev_d1 - look.bev_d0) / look.bev_w;
-                        delta += look.bev_d0 * (u1 - u0) + 0.5 * slope * (u1 * u1 - u0 * u0);
-                    }
-                    delta += (look.gap_level - bg) * overlap(a2, b2, look.bev_w, look.bev_w + look.gap_w);
-                    delta /= len;
+                // Bevel: linear shading d0 -> d1 over [0, bev_w], then the gap
+                // (in the band's own direction, mirrored for a negative spacing).
+                const double a2 = bevel_dir > 0 ? a : -b, b2 = bevel_dir > 0 ? b : -a;
+                const double u0 = std::max(a2, 0.0), u1 = std::min(b2, look.bev_w);
+                if (u1 > u0) {
+                    const double slope = (look.bev_d1 - look.bev_d0) / look.bev_w;
+                    delta += look.bev_d0 * (u1 - u0) + 0.5 * slope * (u1 * u1 - u0 * u0);
                 }
-                row[x] = static_cast<float>(bg + delta);
+                delta += (look.gap_level - bg) * overlap(a2, b2, look.bev_w, look.bev_w + look.gap_w);
+                delta /= len;
             }
+            row[x] = static_cast<float>(bg + delta);
         }
     }
+}
 
-    // Sparse plate marks (nicks, scratches) live in plate cells so they move
-    // with the plate; the cell size depends on the camera only.
-    const double nicks = std::clamp(s.nicks, 0.0, 1.0), scratches = std::clamp(s.scratches, 0.0, 1.0);
-    const double scratch_par = std::clamp(s.scratches_parallel, 0.0, 1.0);
-    const PlateView view = plate_view(cam, W, H);
-    if ((nicks > 0 || scratches > 0) && W > 1 && H > 1) {
-        double Zmin = view.Zmin, Zmax = view.Zmax, Xmin = view.Xmin, Xmax = view.Xmax;
-        const double mm_c = view.mm_c;
-        const double ref_area = view.ref_area;
-        const double Lmax = 150.0 * mm_c;
-        if (view.ok) {
-            Zmin -= Lmax, Zmax += Lmax, Xmin -= Lmax, Xmax += Lmax;
-            const double area = (Zmax - Zmin) * (Xmax - Xmin);
-            const double cell = std::max({20.0, std::sqrt(area / 400.0), Lmax / 4});
-            // Densities per plate area; at knob 1 about 60 scratches and 80 nicks per image area.
-            const double lam_s = std::min(60.0 * scratches / ref_area * cell * cell, 50.0);
-            const double lam_n = std::min(80.0 * nicks / ref_area * cell * cell, 50.0);
-            const auto j0 = static_cast<std::int64_t>(std::floor((Zmin + T) / cell));
-            const auto j1 = static_cast<std::int64_t>(std::floor((Zmax + T) / cell));
-            const auto i0 = static_cast<std::int64_t>(std::floor(Xmin / cell));
-            const auto i1 = static_cast<std::int64_t>(std::floor(Xmax / cell));
-            for (std::int64_t j = j0; j <= j1; ++j)
-                for (std::int64_t i = i0; i <= i1; ++i) {
-                    Rng rn(hash_of(seed_, kTagNicks, as_key(i), as_key(j)));
-                    const int nn = rn.poisson(lam_n);
-                    for (int q = 0; q < nn; ++q) {
-                        const double X = (i + rn.uni()) * cell, Zp = (j + rn.uni()) * cell;
-                        const double r_mm = rn.uni(0.1, 0.5), factor = rn.uni(0.35, 0.8);
-                        double px = 0, py = 0;
-                        if (!cam.plate_to_image(X, Zp - T, px, py)) continue;
-                        if (px < -20 || py < -20 || px > W + 20 || py > H + 20) continue;
-                        draw_disc(img, px, py, r_mm / cam.mm_per_px(py), factor);
-                    }
-                    Rng rs(hash_of(seed_, kTagScratches, as_key(i), as_key(j)));
-                    const int ns = rs.poisson(lam_s);
-                    for (int q = 0; q < ns; ++q) {
-                        const double X = (i + rs.uni()) * cell, Zp = (j + rs.uni()) * cell;
-                        // A third run nearly along the lines (the travel direction), the rest anywhere.
-                        const double ang = rs.uni() < scratch_par ? rs.uni(-0.1, 0.1) : rs.uni(0, kPi);
-                        const double L = rs.uni(10.0, 150.0) * mm_c;
-                        const double w_mm = rs.uni(0.08, 0.25) * (mm_c / 0.15);
-                        const double amp = (rs.uni() < 0.5 ? -1.0 : 1.0) * rs.uni(10, 45);
-                        const double Xb = X + L * std::sin(ang), Zb = Zp + L * std::cos(ang);
-                        double ax = 0, ay = 0, bx = 0, by = 0;
-                        if (!cam.plate_to_image(X, Zp - T, ax, ay) || !cam.plate_to_image(Xb, Zb - T, bx, by)) continue;
-                        if (std::max(ax, bx) < -2 || std::min(ax, bx) > W + 2 || std::max(ay, by) < -2 || std::min(ay, by) > H + 2) continue;
-                        const double wpx = w_mm / cam.mm_per_px(0.5 * (ay + by));
-                        draw_segment(img, ax, ay, bx, by, wpx, amp, true);
-                    }
-                }
-        }
+void paint_lines(const FrameContext& c, cv::Mat& img) {
+    if (!c.s.lines_visible) return;
+    for (int y = 0; y < c.H; ++y) {
+        const double Z = c.rowZ[static_cast<std::size_t>(y)];
+        if (!std::isfinite(Z)) continue;
+        paint_lines_row(c, img.ptr<float>(y), Z + c.T, c.rowS[static_cast<std::size_t>(y)]);
     }
+}
 
-    if (W > 1 && H > 1) add_grinding(img, cam, rowZ, rowS, T, grinding_bands(std::clamp(s.grinding, 0.0, 1.0), seed_, view, T));
+// Layer 4, sparse plate marks: the nicks, then the scratches of one plate cell
+// (cell i across, j along the plate, `cell` mm square).
+void add_cell_marks(const FrameContext& c, cv::Mat& img, std::int64_t i, std::int64_t j, double cell, double lam_n,
+                    double lam_s, double scratch_par, double mm_c) {
+    const CameraGeometry& cam = c.cam;
+    const int W = c.W, H = c.H;
+    const double T = c.T;
+    Rng rn(hash_of(c.seed, kTagNicks, as_key(i), as_key(j)));
+    const int nn = rn.poisson(lam_n);
+    for (int q = 0; q < nn; ++q) {
+        const double X = (i + rn.uni()) * cell, Zp = (j + rn.uni()) * cell;
+        const double r_mm = rn.uni(0.1, 0.5), factor = rn.uni(0.35, 0.8);
+        double px = 0, py = 0;
+        if (!cam.plate_to_image(X, Zp - T, px, py)) continue;
+        if (px < -20 || py < -20 || px > W + 20 || py > H + 20) continue;
+        draw_disc(img, px, py, r_mm / cam.mm_per_px(py), factor);
+    }
+    Rng rs(hash_of(c.seed, kTagScratches, as_key(i), as_key(j)));
+    const int ns = rs.poisson(lam_s);
+    for (int q = 0; q < ns; ++q) {
+        const double X = (i + rs.uni()) * cell, Zp = (j + rs.uni()) * cell;
+        // A third run nearly along the lines (the travel direction), the rest anywhere.
+        const double ang = rs.uni() < scratch_par ? rs.uni(-0.1, 0.1) : rs.uni(0, kPi);
+        const double L = rs.uni(10.0, 150.0) * mm_c;
+        const double w_mm = rs.uni(0.08, 0.25) * (mm_c / 0.15);
+        const double amp = (rs.uni() < 0.5 ? -1.0 : 1.0) * rs.uni(10, 45);
+        const double Xb = X + L * std::sin(ang), Zb = Zp + L * std::cos(ang);
+        double ax = 0, ay = 0, bx = 0, by = 0;
+        if (!cam.plate_to_image(X, Zp - T, ax, ay) || !cam.plate_to_image(Xb, Zb - T, bx, by)) continue;
+        if (std::max(ax, bx) < -2 || std::min(ax, bx) > W + 2 || std::max(ay, by) < -2 || std::min(ay, by) > H + 2) continue;
+        const double wpx = w_mm / cam.mm_per_px(0.5 * (ay + by));
+        draw_segment(img, ax, ay, bx, by, wpx, amp, true);
+    }
+}
 
-    if (s.blur_px > 0) gaussian_blur(img, s.blur_px);
-    motion_blur_vertical(img, s.motion_blur_px);
+// Sparse plate marks (nicks, scratches) live in plate cells so they move
+// with the plate; the cell size depends on the camera only.
+void add_plate_marks(const FrameContext& c, const PlateView& view, cv::Mat& img) {
+    const double nicks = std::clamp(c.s.nicks, 0.0, 1.0), scratches = std::clamp(c.s.scratches, 0.0, 1.0);
+    const double scratch_par = std::clamp(c.s.scratches_parallel, 0.0, 1.0);
+    if (!(nicks > 0 || scratches > 0) || c.W <= 1 || c.H <= 1 || !view.ok) return;
+    const double mm_c = view.mm_c;
+    const double Lmax = 150.0 * mm_c;
+    const double Zmin = view.Zmin - Lmax, Zmax = view.Zmax + Lmax, Xmin = view.Xmin - Lmax, Xmax = view.Xmax + Lmax;
+    const double area = (Zmax - Zmin) * (Xmax - Xmin);
+    const double cell = std::max({20.0, std::sqrt(area / 400.0), Lmax / 4});
+    // Densities per plate area; at knob 1 about 60 scratches and 80 nicks per image area.
+    const double lam_s = std::min(60.0 * scratches / view.ref_area * cell * cell, 50.0);
+    const double lam_n = std::min(80.0 * nicks / view.ref_area * cell * cell, 50.0);
+    const auto j0 = static_cast<std::int64_t>(std::floor((Zmin + c.T) / cell));
+    const auto j1 = static_cast<std::int64_t>(std::floor((Zmax + c.T) / cell));
+    const auto i0 = static_cast<std::int64_t>(std::floor(Xmin / cell));
+    const auto i1 = static_cast<std::int64_t>(std::floor(Xmax / cell));
+    for (std::int64_t j = j0; j <= j1; ++j)
+        for (std::int64_t i = i0; i <= i1; ++i) add_cell_marks(c, img, i, j, cell, lam_n, lam_s, scratch_par, mm_c);
+}
 
-    // Light in image coordinates: glare blobs drift slowly across frames; the
-    // flame sits at the groove at the bottom edge and flickers.
-    std::vector<float> gx;
-    const double glare = std::clamp(s.glare, 0.0, 1.0);
+// Layer 6, light in image coordinates: glare blobs drift slowly across frames.
+void add_glare(const FrameContext& c, cv::Mat& img, std::vector<float>& gx) {
+    const double glare = std::clamp(c.s.glare, 0.0, 1.0);
+    if (!(glare > 0)) return;
+    const int W = c.W, H = c.H;
     const double dim = std::min(W, H);
-    if (glare > 0) {
-        Rng r(hash_of(seed_, kTagGlare));
-        const int K = std::max(1, r.poisson(0.5 + 2.0 * glare));
-        Rng rf(hash_of(seed_, kTagGlareFrame, n));
-        for (int k = 0; k < K; ++k) {
-            const double bx = r.uni(0, W), by = r.uni(0, H);
-            const double ax = r.uni(0.05, 0.3) * W, ay = r.uni(0.05, 0.3) * H;
-            const double w1 = r.uni(0.003, 0.03), w2 = r.uni(0.003, 0.03), ph1 = r.uni(0, 2 * kPi), ph2 = r.uni(0, 2 * kPi);
-            const double sx = r.uni(0.08, 0.3) * dim, sy = r.uni(0.08, 0.3) * dim;
-            const double amp = glare * r.uni(50, 220) * (1.0 + 0.1 * rf.gauss());
-            const double nd = static_cast<double>(n);
-            add_blob(img, bx + ax * std::sin(w1 * nd + ph1), by + ay * std::sin(w2 * nd + ph2), sx, sy, amp, gx);
-        }
+    Rng r(hash_of(c.seed, kTagGlare));
+    const int K = std::max(1, r.poisson(0.5 + 2.0 * glare));
+    Rng rf(hash_of(c.seed, kTagGlareFrame, c.n));
+    for (int k = 0; k < K; ++k) {
+        const double bx = r.uni(0, W), by = r.uni(0, H);
+        const double ax = r.uni(0.05, 0.3) * W, ay = r.uni(0.05, 0.3) * H;
+        const double w1 = r.uni(0.003, 0.03), w2 = r.uni(0.003, 0.03), ph1 = r.uni(0, 2 * kPi), ph2 = r.uni(0, 2 * kPi);
+        const double sx = r.uni(0.08, 0.3) * dim, sy = r.uni(0.08, 0.3) * dim;
+        const double amp = glare * r.uni(50, 220) * (1.0 + 0.1 * rf.gauss());
+        const double nd = static_cast<double>(c.n);
+        add_blob(img, bx + ax * std::sin(w1 * nd + ph1), by + ay * std::sin(w2 * nd + ph2), sx, sy, amp, gx);
     }
-    const double flame = std::clamp(s.flame, 0.0, 1.0);
-    if (flame > 0) {
-        Rng r(hash_of(seed_, kTagFlame, n));
-        double fx = W / 2.0;
-        {
-            double x = 0, yy = 0;
-            const double Zb = rowZ[static_cast<std::size_t>(H - 1)];
-            if (s.lines_visible && std::isfinite(Zb) && cam.plate_to_image(path.X(Zb + T) + s.line_spacing_mm, Zb, x, yy)) fx = x;
-        }
-        const double flick = std::clamp(1.0 + 0.15 * r.gauss(), 0.6, 1.4);
-        const double fy = H - 1 + 0.05 * H;
-        const double sx = (0.04 + 0.07 * flame) * W * flick, sy = (0.06 + 0.2 * flame) * H * flick;
-        add_blob(img, fx + r.gauss() * 0.01 * W, fy, sx, sy, flame * r.uni(300, 500) * flick, gx);
-        add_blob(img, fx, fy, sx * 0.35, sy * 0.35, flame * 400, gx);
-        Rng rsp(hash_of(seed_, kTagSparks, n));
-        const int nsparks = rsp.poisson(flame * 30);
-        const double scale = dim / 480.0;
-        for (int q = 0; q < nsparks; ++q) {
-            const double ang = -kPi / 2 + rsp.uni(-1.3, 1.3);
-            const double r0 = std::abs(rsp.gauss()) * 1.5;
-            const double x0 = fx + r0 * sx * std::cos(ang), y0 = fy + r0 * sy * std::sin(ang);
-            const double L = rsp.uni(4, 40) * scale;
-            draw_segment(img, x0, y0, x0 + L * std::cos(ang), y0 + L * std::sin(ang), rsp.uni(0.8, 1.8) * std::max(1.0, scale),
-                         rsp.uni(120, 255), true);
-        }
+}
+
+// Layer 7, the flame: it sits at the groove at the bottom edge, flickers and
+// throws sparks.
+void add_flame(const FrameContext& c, cv::Mat& img, std::vector<float>& gx) {
+    const double flame = std::clamp(c.s.flame, 0.0, 1.0);
+    if (!(flame > 0)) return;
+    const int W = c.W, H = c.H;
+    const double dim = std::min(W, H);
+    Rng r(hash_of(c.seed, kTagFlame, c.n));
+    double fx = W / 2.0;
+    {
+        double x = 0, yy = 0;
+        const double Zb = c.rowZ[static_cast<std::size_t>(H - 1)];
+        if (c.s.lines_visible && std::isfinite(Zb) &&
+            c.cam.plate_to_image(c.path.X(Zb + c.T) + c.s.line_spacing_mm, Zb, x, yy))
+            fx = x;
     }
+    const double flick = std::clamp(1.0 + 0.15 * r.gauss(), 0.6, 1.4);
+    const double fy = H - 1 + 0.05 * H;
+    const double sx = (0.04 + 0.07 * flame) * W * flick, sy = (0.06 + 0.2 * flame) * H * flick;
+    add_blob(img, fx + r.gauss() * 0.01 * W, fy, sx, sy, flame * r.uni(300, 500) * flick, gx);
+    add_blob(img, fx, fy, sx * 0.35, sy * 0.35, flame * 400, gx);
+    Rng rsp(hash_of(c.seed, kTagSparks, c.n));
+    const int nsparks = rsp.poisson(flame * 30);
+    const double scale = dim / 480.0;
+    for (int q = 0; q < nsparks; ++q) {
+        const double ang = -kPi / 2 + rsp.uni(-1.3, 1.3);
+        const double r0 = std::abs(rsp.gauss()) * 1.5;
+        const double x0 = fx + r0 * sx * std::cos(ang), y0 = fy + r0 * sy * std::sin(ang);
+        const double L = rsp.uni(4, 40) * scale;
+        draw_segment(img, x0, y0, x0 + L * std::cos(ang), y0 + L * std::sin(ang), rsp.uni(0.8, 1.8) * std::max(1.0, scale),
+                     rsp.uni(120, 255), true);
+    }
+}
 
-    apply_exposure(img, cam, s.exposure_gain, s.vignetting);
-
-    // Visibility: in view, not worn away, and not clipped to white around the truth.
+// Visibility: in view, not worn away, and not clipped to white around the truth.
+void measure_visibility(const FrameContext& c, const cv::Mat& img, SceneFrame& f) {
     for (int i = 0; i < 2; ++i) {
         int in_view = 0, vis = 0;
         auto& tx = f.truth_x[static_cast<std::size_t>(i)];
-        for (int y = 0; y < H; ++y) {
+        for (int y = 0; y < c.H; ++y) {
             const double x = tx[static_cast<std::size_t>(y)];
             if (!std::isfinite(x)) continue;
             ++in_view;
-            if (i == kCalibration && wear_factor(s.calibration_wear, seed_, rowZ[static_cast<std::size_t>(y)] + T) < 0.35) continue;
+            if (i == kCalibration && wear_factor(c.s.calibration_wear, c.seed, c.rowZ[static_cast<std::size_t>(y)] + c.T) < 0.35)
+                continue;
             const auto* row = img.ptr<float>(y);
             const int xr = static_cast<int>(std::lround(x));
             float mn = std::numeric_limits<float>::infinity();
-            for (int xx = std::max(0, xr - 3); xx <= std::min(W - 1, xr + 3); ++xx) mn = std::min(mn, row[xx]);
+            for (int xx = std::max(0, xr - 3); xx <= std::min(c.W - 1, xr + 3); ++xx) mn = std::min(mn, row[xx]);
             if (mn >= 254.5f) continue;
             ++vis;
             f.visible_rows[static_cast<std::size_t>(i)][static_cast<std::size_t>(y)] = 1;
         }
         f.visible_fraction[static_cast<std::size_t>(i)] = in_view > 0 ? static_cast<double>(vis) / in_view : 0.0;
     }
+}
 
-    // Sensor noise (Irwin-Hall of four 16-bit uniforms: near-gaussian, one hash per pixel), then 8 bit.
-    f.image.create(H, W, CV_8UC1);
-    const double sigma = std::max(0.0, s.noise_sigma);
-    const std::uint64_t noise_seed = hash_of(seed_, kTagNoise, n);
+// The sensor: noise (Irwin-Hall of four 16-bit uniforms: near-gaussian, one
+// hash per pixel), then 8 bit.
+cv::Mat read_out(const FrameContext& c, const cv::Mat& img) {
+    cv::Mat out(c.H, c.W, CV_8UC1);
+    const double sigma = std::max(0.0, c.s.noise_sigma);
+    const std::uint64_t noise_seed = hash_of(c.seed, kTagNoise, c.n);
     const auto kNorm = static_cast<float>(sigma * std::sqrt(3.0) / 65536.0);
-    for (int y = 0; y < H; ++y) {
+    for (int y = 0; y < c.H; ++y) {
         const auto* src = img.ptr<float>(y);
-        auto* dst = f.image.ptr<std::uint8_t>(y);
+        auto* dst = out.ptr<std::uint8_t>(y);
         std::uint64_t st = mix64(noise_seed ^ as_key(y));
-        for (int x = 0; x < W; ++x) {
+        for (int x = 0; x < c.W; ++x) {
             float v = src[x];
             if (sigma > 0) {
                 st += 0x9E3779B97F4A7C15ull;
@@ -839,6 +898,43 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
             dst[x] = static_cast<std::uint8_t>(v + 0.5f);
         }
     }
+    return out;
+}
+
+}  // namespace
+
+SceneGenerator::SceneGenerator(const SceneSpec& spec, std::uint64_t seed) : spec_(spec), seed_(seed) {}
+
+// The layers in order, each on the float radiance image: the plate (texture,
+// rust, lines), its sparse marks and grinding, the optics (blur, motion blur),
+// the light in image coordinates (glare, flame), exposure; then visibility is
+// measured and the sensor reads the frame out.
+SceneFrame SceneGenerator::render(std::uint64_t n) const {
+    const FrameContext c = frame_context(spec_, seed_, n);
+    SceneFrame f;
+    place_truth(c, f);
+    f.truth_model = truth_model(c);
+
+    cv::Mat img(c.H, c.W, CV_32F);
+    paint_plate(c, img);
+    add_rust(c, img);
+    paint_lines(c, img);
+    const PlateView view = plate_view(c.cam, c.W, c.H);
+    add_plate_marks(c, view, img);
+    if (c.W > 1 && c.H > 1)
+        add_grinding(img, c.cam, c.rowZ, c.rowS, c.T, grinding_bands(std::clamp(spec_.grinding, 0.0, 1.0), seed_, view, c.T));
+
+    // Layer 5, the optics.
+    if (spec_.blur_px > 0) gaussian_blur(img, spec_.blur_px);
+    motion_blur_vertical(img, spec_.motion_blur_px);
+
+    std::vector<float> gx;  // scratch row shared by the light blobs
+    add_glare(c, img, gx);
+    add_flame(c, img, gx);
+    apply_exposure(img, c.cam, spec_.exposure_gain, spec_.vignetting);
+
+    measure_visibility(c, img, f);
+    f.image = read_out(c, img);
     return f;
 }
 

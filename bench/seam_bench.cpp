@@ -16,11 +16,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bench/hough_baseline.hpp"
 #include "sim/scene_generator.hpp"
 #include "vision/arht.hpp"
 #include "vision/edge_image.hpp"
 #include "vision/groove_detector.hpp"
-#include "vision/hough_baseline.hpp"
 #include "vision/map_score.hpp"
 #include "vision/subpixel_fit.hpp"
 #include "vision/tabu_search.hpp"

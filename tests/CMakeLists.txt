@@ -21,7 +21,7 @@ function(seamtrack_test_binary name label)
   endif()
 endfunction()
 
-seamtrack_test_binary(unit_tests unit seamtrack_daemon)
+seamtrack_test_binary(unit_tests unit seamtrack_daemon seamtrack_hough_baseline)
 seamtrack_test_binary(accuracy_tests accuracy)
 seamtrack_test_binary(integration_tests integration seamtrack_daemon)
 

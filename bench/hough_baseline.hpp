@@ -1,7 +1,7 @@
 // The plain OpenCV pipeline a user would otherwise write (blur, Canny,
 // probabilistic Hough, pick the pair by spacing, least-squares fit): the
-// reference the paper's detector is compared against. Pure, single threaded
-// apart from OpenCV's own internals.
+// reference the paper's detector is compared against (seam_bench), not part
+// of the engine. Pure, single threaded apart from OpenCV's own internals.
 #pragma once
 
 #include <cstdint>

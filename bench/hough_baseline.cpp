@@ -1,4 +1,4 @@
-#include "vision/hough_baseline.hpp"
+#include "bench/hough_baseline.hpp"
 
 #include <algorithm>
 #include <array>

@@ -36,6 +36,7 @@ add_subdirectory(vision)
 # The engine's stage timing reads an injected clock (vision::StageClock).
 target_link_libraries(seamtrack_vision PUBLIC seamtrack_clock)
 add_subdirectory(sim)
+add_subdirectory(dataset)
 add_subdirectory(service)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)
   add_subdirectory(protocol)

@@ -2,7 +2,7 @@
 file(GLOB EVAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/eval/*.cpp)
 add_library(seamtrack_eval STATIC ${EVAL_SOURCES})
 target_include_directories(seamtrack_eval PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(seamtrack_eval PUBLIC seamtrack_vision seamtrack_sim opencv_imgcodecs nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(seamtrack_eval PUBLIC seamtrack_vision seamtrack_sim seamtrack_dataset opencv_imgcodecs nlohmann_json::nlohmann_json CLI11::CLI11)
 
 add_executable(seamtrack seamtrack_main.cpp)
 target_link_libraries(seamtrack PRIVATE seamtrack_eval seamtrack_daemon CLI11::CLI11)
@@ -23,7 +23,7 @@ endfunction()
 
 # Frame sources: Aravis GigE camera, the simulated GigE camera, files.
 seamtrack_room(seamtrack_sources sources
-  seamtrack_vision seamtrack_sim seamtrack_eval PkgConfig::ARAVIS opencv_videoio opencv_imgcodecs spdlog::spdlog Threads::Threads)
+  seamtrack_vision seamtrack_sim seamtrack_dataset PkgConfig::ARAVIS opencv_videoio opencv_imgcodecs spdlog::spdlog Threads::Threads)
 # HTTP (Beast + Asio compile slowly: they stay in this room only). It shares the
 # Modbus server's connection-eviction policy (protocol/connection_policy).
 seamtrack_room(seamtrack_http http seamtrack_protocol Boost::headers Threads::Threads)
@@ -31,7 +31,7 @@ seamtrack_room(seamtrack_http http seamtrack_protocol Boost::headers Threads::Th
 seamtrack_room(seamtrack_config config seamtrack_vision seamtrack_sim yaml-cpp CLI11::CLI11)
 # The daemon's pipeline: engine thread, publishers, metrics, snapshot, status.
 seamtrack_room(seamtrack_daemon daemon
-  seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision
+  seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision seamtrack_dataset
   prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs)
 
 # The shipped binary has no main-loop hook (seamtrackd_loop_hook.hpp); the tests'

@@ -23,12 +23,12 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utils/logger.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
+#include "service/config/service_config.hpp"
+#include "service/daemon/daemon.hpp"
 #include "service/eval/evaluator.hpp"
 #include "service/eval/sweep_cli.hpp"
 #include "service/eval/synth.hpp"
-#include "service/config/service_config.hpp"
-#include "service/daemon/daemon.hpp"
 #include "service/sources/aravis_runtime.hpp"
 
 #include <csignal>

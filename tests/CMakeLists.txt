@@ -8,7 +8,7 @@ function(seamtrack_test_binary name label)
     return()
   endif()
   add_executable(${name} ${srcs})
-  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_sim seamtrack_vision seamtrack_test_support GTest::gtest_main GTest::gmock ${ARGN})
+  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_dataset seamtrack_sim seamtrack_vision seamtrack_test_support GTest::gtest_main GTest::gmock ${ARGN})
   target_compile_definitions(${name} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

@@ -5,10 +5,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include "dataset/dataset.hpp"
 #include "service/config/config_keys.hpp"
 #include "service/daemon/http_routes.hpp"
 #include "service/daemon/metrics.hpp"
-#include "service/eval/dataset.hpp"
 #include "service/daemon/snapshot_recorder.hpp"
 #include "service/http/http_server.hpp"
 #include "service/sources/file_source.hpp"

@@ -11,7 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/scorer.hpp"
 

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 
 namespace seamtrack::eval {
 

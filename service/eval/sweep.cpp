@@ -13,7 +13,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/scorer.hpp"
 #include "sim/plate_truth.hpp"
 #include "vision/groove_detector.hpp"

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "sim/plate_truth.hpp"
 
 namespace seamtrack::eval {

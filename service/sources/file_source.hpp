@@ -24,7 +24,7 @@
 #include <thread>
 #include <vector>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/sources/frame_source.hpp"
 #include "service/sources/rate_meter.hpp"
 

@@ -23,13 +23,13 @@ foreach(_line IN LISTS _fuzz_lines)
   set(_fuzz_max_len_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
 endforeach()
 
-# Which reader each target drives: config (service/config), eval (service/eval
-# dataset reader), protocol (protocol/ framing + request handler).
+# Which reader each target drives: config (service/config), dataset (dataset/
+# reader), protocol (protocol/ framing + request handler).
 function(_fuzz_area name out)
   if(name MATCHES "^fuzz_config_")
     set(${out} config PARENT_SCOPE)
   elseif(name MATCHES "^fuzz_(dataset|truth)_")
-    set(${out} eval PARENT_SCOPE)
+    set(${out} dataset PARENT_SCOPE)
   elseif(name MATCHES "^fuzz_(request_handler|modbus_)")
     set(${out} protocol PARENT_SCOPE)
   else()
@@ -39,7 +39,7 @@ endfunction()
 
 # --- every build: the replay test ---------------------------------------------
 set(_replay_lib_config seamtrack_config)
-set(_replay_lib_eval seamtrack_eval)
+set(_replay_lib_dataset seamtrack_dataset)
 set(_replay_lib_protocol seamtrack_protocol)
 set(_replay_objects)
 set(_replay_libs)
@@ -106,7 +106,7 @@ file(GLOB _fuzz_config_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/c
 _fuzz_library(seamtrack_fuzz_vision SOURCES ${PROJECT_SOURCE_DIR}/vision/camera_geometry.cpp)
 _fuzz_library(seamtrack_fuzz_config SOURCES ${_fuzz_config_sources}
   LIBS seamtrack_fuzz_vision yaml-cpp CLI11::CLI11 opencv_core)
-_fuzz_library(seamtrack_fuzz_eval SOURCES ${PROJECT_SOURCE_DIR}/service/eval/dataset.cpp
+_fuzz_library(seamtrack_fuzz_dataset SOURCES ${PROJECT_SOURCE_DIR}/dataset/dataset.cpp
   LIBS seamtrack_fuzz_vision nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
 _fuzz_library(seamtrack_fuzz_protocol SOURCES
   ${PROJECT_SOURCE_DIR}/protocol/register_map.cpp

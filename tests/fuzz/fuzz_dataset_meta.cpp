@@ -13,7 +13,7 @@
 #include <set>
 #include <string>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "tests/fuzz/fuzz_support.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

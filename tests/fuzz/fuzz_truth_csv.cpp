@@ -21,7 +21,7 @@
 #include <limits>
 #include <string>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "tests/fuzz/fuzz_support.hpp"
 
 namespace {

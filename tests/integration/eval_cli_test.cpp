@@ -19,7 +19,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/scorer.hpp"
 
 namespace fs = std::filesystem;

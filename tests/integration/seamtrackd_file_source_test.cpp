@@ -6,7 +6,7 @@
 #include <cmath>
 
 #include "daemon_test_support.hpp"
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 
 using namespace seamtrack;
 using namespace seamtrack::test;

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "daemon_test_support.hpp"
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/synth.hpp"
 
 using namespace seamtrack;

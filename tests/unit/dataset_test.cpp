@@ -12,7 +12,7 @@
 
 #include <unistd.h>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack::eval;

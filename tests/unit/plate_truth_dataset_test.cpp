@@ -11,7 +11,7 @@
 
 #include <unistd.h>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
 #include "sim/plate_truth.hpp"

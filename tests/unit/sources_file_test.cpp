@@ -16,7 +16,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/sources/file_source.hpp"
 
 namespace fs = std::filesystem;

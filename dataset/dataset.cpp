@@ -1,4 +1,4 @@
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 
 #include <algorithm>
 #include <charconv>

@@ -1,11 +1,8 @@
-# service/: wiring of sources, engine and publishers; the command-line tools.
+# service/: wiring of sources, engine and publishers; the evaluation tools' library.
 file(GLOB EVAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/eval/*.cpp)
 add_library(seamtrack_eval STATIC ${EVAL_SOURCES})
 target_include_directories(seamtrack_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(seamtrack_eval PUBLIC seamtrack_vision seamtrack_sim seamtrack_dataset opencv_imgcodecs nlohmann_json::nlohmann_json CLI11::CLI11)
-
-add_executable(seamtrack seamtrack_main.cpp)
-target_link_libraries(seamtrack PRIVATE seamtrack_eval seamtrack_daemon CLI11::CLI11)
 
 # --- seamtrackd: one static library per room, so a change recompiles one room.
 pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)

@@ -6,7 +6,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <numbers>
 #include <stdexcept>
 #include <thread>
 #include <utility>
@@ -160,16 +159,16 @@ SimulatedCameraSource::SimulatedCameraSource(SimulatedCameraConfig cfg) : cfg_(s
 
 SimulatedCameraSource::~SimulatedCameraSource() { stop(); }
 
+vision::SceneLoop SimulatedCameraSource::scene_loop(const SimulatedCameraConfig& cfg) {
+    return {cfg.scene, cfg.seed, cfg.ring_frames, cfg.wobble_mm};
+}
+
 vision::SceneSpec SimulatedCameraSource::ring_spec(const SimulatedCameraConfig& cfg, int ring_index) {
-    vision::SceneSpec s = cfg.scene;
-    const int n = std::max(1, cfg.ring_frames);
-    s.calibration_x_mm += cfg.wobble_mm * std::sin(2.0 * std::numbers::pi * ring_index / n);
-    return s;
+    return scene_loop(cfg).frame_spec(ring_index);
 }
 
 std::array<double, 2> SimulatedCameraSource::truth_lateral_mm(const SimulatedCameraConfig& cfg, int ring_index) {
-    const vision::SceneSpec s = ring_spec(cfg, ring_index);
-    return {s.calibration_x_mm, s.calibration_x_mm + s.line_spacing_mm};
+    return scene_loop(cfg).truth_lateral_mm(ring_index);
 }
 
 int SimulatedCameraSource::ring_index(std::uint64_t camera_frame_id) const {
@@ -260,9 +259,9 @@ void SimulatedCameraSource::serve() {
     // 1. Render the ring (2 threads).
     ring_.assign(static_cast<std::size_t>(cfg_.ring_frames), vision::SceneFrame{});
     {
-        auto work = [this](int first) {
-            for (int i = first; i < cfg_.ring_frames; i += 2)
-                ring_[static_cast<std::size_t>(i)] = vision::SceneGenerator(ring_spec(cfg_, i), cfg_.seed).render(0);
+        const vision::SceneLoop loop = scene_loop(cfg_);
+        auto work = [this, &loop](int first) {
+            for (int i = first; i < cfg_.ring_frames; i += 2) ring_[static_cast<std::size_t>(i)] = loop.render(i);
         };
         std::thread t(work, 1);
         work(0);

@@ -14,10 +14,9 @@
 // packets.
 //
 // Ring: `ring_frames` frames are rendered at start() on 2 threads. Ring frame
-// i is SceneGenerator(spec_i, seed).render(0) with
-//   spec_i.calibration_x_mm = scene.calibration_x_mm + wobble_mm * sin(2 pi i / ring_frames),
-// so the plate texture is the same in every ring frame, the lines sway
-// smoothly and the loop is seamless. The k-th frame the fake camera emits
+// i is frame i of the scene loop (sim/scene_loop.hpp: the plate texture is the
+// same in every ring frame, the lines sway by wobble_mm * sin(2 pi i / ring_frames),
+// so the loop is seamless). The k-th frame the fake camera emits
 // after start() (k = 0, 1, ...) carries ring frame k % ring_frames; frames lost
 // on the way still advance k. ring_index() maps a delivered frame's camera id
 // back to its ring frame.
@@ -60,6 +59,7 @@
 #include "service/sources/frame_source.hpp"
 #include "service/sources/gige_camera_source.hpp"
 #include "sim/scene_generator.hpp"
+#include "sim/scene_loop.hpp"
 
 namespace seamtrack::service {
 
@@ -130,6 +130,8 @@ public:
     void serve();
     SourceStats stats() const override;
 
+    // The scene loop the ring is rendered from (scene, seed, ring_frames, wobble_mm).
+    static vision::SceneLoop scene_loop(const SimulatedCameraConfig& cfg);
     // The spec ring frame `ring_index` is rendered from.
     static vision::SceneSpec ring_spec(const SimulatedCameraConfig& cfg, int ring_index);
     // Lateral position (mm, at Z = 0) of {calibration, groove} in ring frame `ring_index`:

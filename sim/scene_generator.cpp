@@ -604,7 +604,7 @@ LinePairModel truth_model(const FrameContext& c) {
     return m;
 }
 
-// Layer 1, the bare plate: its grey level and multi-scale texture on every row
+// The bare plate: its grey level and multi-scale texture on every row
 // (rows above the horizon are plain plate grey).
 void paint_plate(const FrameContext& c, cv::Mat& img) {
     const int W = c.W;
@@ -634,7 +634,7 @@ void paint_plate(const FrameContext& c, cv::Mat& img) {
     }
 }
 
-// Layer 2, rust patches on the plate: a ragged mask darkens the plate and
+// Rust patches on the plate: a ragged mask darkens the plate and
 // carries a texture of its own.
 void add_rust(const FrameContext& c, cv::Mat& img) {
     const double rust = std::clamp(c.s.rust, 0.0, 1.0);
@@ -674,7 +674,7 @@ void add_rust(const FrameContext& c, cv::Mat& img) {
     }
 }
 
-// Layer 3, the two lines on one row: exact area coverage of each profile piece
+// The two lines on one row: exact area coverage of each profile piece
 // over the pixel's footprint across the line (perpendicular distance d, mm).
 void paint_lines_row(const FrameContext& c, float* row, double Zp, double mmpx) {
     const SceneSpec& s = c.s;
@@ -738,7 +738,7 @@ void paint_lines(const FrameContext& c, cv::Mat& img) {
     }
 }
 
-// Layer 4, sparse plate marks: the nicks, then the scratches of one plate cell
+// Sparse plate marks: the nicks, then the scratches of one plate cell
 // (cell i across, j along the plate, `cell` mm square).
 void add_cell_marks(const FrameContext& c, cv::Mat& img, std::int64_t i, std::int64_t j, double cell, double lam_n,
                     double lam_s, double scratch_par, double mm_c) {
@@ -795,7 +795,7 @@ void add_plate_marks(const FrameContext& c, const PlateView& view, cv::Mat& img)
         for (std::int64_t i = i0; i <= i1; ++i) add_cell_marks(c, img, i, j, cell, lam_n, lam_s, scratch_par, mm_c);
 }
 
-// Layer 6, light in image coordinates: glare blobs drift slowly across frames.
+// Light in image coordinates: glare blobs drift slowly across frames.
 void add_glare(const FrameContext& c, cv::Mat& img, std::vector<float>& gx) {
     const double glare = std::clamp(c.s.glare, 0.0, 1.0);
     if (!(glare > 0)) return;
@@ -815,7 +815,7 @@ void add_glare(const FrameContext& c, cv::Mat& img, std::vector<float>& gx) {
     }
 }
 
-// Layer 7, the flame: it sits at the groove at the bottom edge, flickers and
+// The flame: it sits at the groove at the bottom edge, flickers and
 // throws sparks.
 void add_flame(const FrameContext& c, cv::Mat& img, std::vector<float>& gx) {
     const double flame = std::clamp(c.s.flame, 0.0, 1.0);
@@ -924,7 +924,7 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
     if (c.W > 1 && c.H > 1)
         add_grinding(img, c.cam, c.rowZ, c.rowS, c.T, grinding_bands(std::clamp(spec_.grinding, 0.0, 1.0), seed_, view, c.T));
 
-    // Layer 5, the optics.
+    // The optics.
     if (spec_.blur_px > 0) gaussian_blur(img, spec_.blur_px);
     motion_blur_vertical(img, spec_.motion_blur_px);
 

@@ -1,5 +1,5 @@
 // The `seamtrack sweep` subcommand's options and run (service/eval/sweep.hpp),
-// so seamtrack_main.cpp registers it in one line.
+// so tools/sweep_command.cpp registers it in one line.
 #pragma once
 
 #include <functional>

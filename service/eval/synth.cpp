@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "service/eval/dataset.hpp"
-#include "vision/plate_quantities.hpp"
+#include "dataset/dataset.hpp"
+#include "sim/plate_truth.hpp"
 
 namespace seamtrack::eval {
 

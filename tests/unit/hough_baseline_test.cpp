@@ -1,10 +1,10 @@
-#include "vision/hough_baseline.hpp"
+#include "bench/hough_baseline.hpp"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "vision/scene_generator.hpp"
+#include "sim/scene_generator.hpp"
 
 namespace seamtrack::vision {
 namespace {

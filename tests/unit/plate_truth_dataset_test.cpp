@@ -11,10 +11,10 @@
 
 #include <unistd.h>
 
-#include "service/eval/dataset.hpp"
+#include "dataset/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
-#include "vision/plate_quantities.hpp"
+#include "sim/plate_truth.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;

@@ -95,6 +95,10 @@ engine:
   # (0, 10]: the engine reports the centre of a line up to this wide; a wider
   # band is read as a bevel, whose edge facing the calibration line is the groove.
   max_line_width_mm: 1.6
+  # Widest bevel band on the plate, plate edge to kerf, in mm, (0, 40]: the engine
+  # looks this far left of the band's far edge for the edge facing the calibration
+  # line (at most 0.35 of the spacing).
+  max_bevel_width_mm: 13
   # Image row of the torch where offsets are reported, < geometry.height;
   # negative = the bottom row.
   torch_row: -1

@@ -78,6 +78,7 @@ struct EngineConfig {
     double expected_spacing_mm = 35.0;  // prior mu (the PLC may override it)
     double spacing_sigma_rel = 0.12;
     double max_line_width_mm = 1.6;     // widest scribed line / engraved groove (vision::DetectorConfig)
+    double max_bevel_width_mm = 13.0;   // widest bevel band, plate edge to kerf (vision::DetectorConfig)
     double torch_row = -1;              // image row of the torch; <0: bottom row
     double travel_mm_per_frame = 1.5;   // when the PLC gives no travel speed
     std::uint64_t seed = 1;

@@ -117,6 +117,7 @@ PipelineConfig make_pipeline_config(const ServiceConfig& cfg) {
     p.detector.line_spacing_mm = cfg.engine.expected_spacing_mm;
     p.detector.spacing_sigma_rel = cfg.engine.spacing_sigma_rel;
     p.detector.max_line_width_mm = cfg.engine.max_line_width_mm;
+    p.detector.max_bevel_width_mm = cfg.engine.max_bevel_width_mm;
     p.detector.torch_row = cfg.engine.torch_row;
     p.detector.seed = cfg.engine.seed;
     p.tracking.travel_mm_per_frame = cfg.engine.travel_mm_per_frame;

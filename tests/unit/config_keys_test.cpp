@@ -151,8 +151,10 @@ TEST(ConfigKeys, EngineKeysReachTheDetector) {
     cfg.engine.expected_spacing_mm = 41;
     cfg.engine.spacing_sigma_rel = 0.2;
     cfg.engine.max_line_width_mm = 2.5;
+    cfg.engine.max_bevel_width_mm = 17;
     const auto p = svc::make_pipeline_config(cfg);
     EXPECT_DOUBLE_EQ(p.detector.line_spacing_mm, 41);
     EXPECT_DOUBLE_EQ(p.detector.spacing_sigma_rel, 0.2);
     EXPECT_DOUBLE_EQ(p.detector.max_line_width_mm, 2.5);
+    EXPECT_DOUBLE_EQ(p.detector.max_bevel_width_mm, 17);
 }

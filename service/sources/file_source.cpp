@@ -12,6 +12,8 @@
 #include <opencv2/videoio.hpp>
 #include <spdlog/spdlog.h>
 
+#include "clock/steady_clock.hpp"
+
 namespace seamtrack::service {
 namespace fs = std::filesystem;
 
@@ -53,12 +55,12 @@ cv::Mat to_gray8(const cv::Mat& in) {
 
 }  // namespace
 
-FileSource::FileSource(FileSourceConfig cfg) : cfg_(std::move(cfg)) {}
+FileSource::FileSource(FileSourceConfig cfg) : ThreadedSource(steady_clock()), cfg_(std::move(cfg)) {}
 
 FileSource::~FileSource() { stop(); }
 
 void FileSource::start(Sink sink) {
-    if (thread_.joinable()) throw std::runtime_error("file source " + cfg_.path + ": already started");
+    if (thread_running()) throw std::runtime_error("file source " + cfg_.path + ": already started");
     if (!(cfg_.frame_rate_hz >= 0) || !std::isfinite(cfg_.frame_rate_hz))
         throw std::runtime_error("file source " + cfg_.path + ": frame rate must be >= 0");
     const fs::path p(cfg_.path);
@@ -124,51 +126,14 @@ void FileSource::start(Sink sink) {
                std::to_string(static_cast<int>(video_->get(cv::CAP_PROP_FRAME_WIDTH))) + "x" +
                std::to_string(static_cast<int>(video_->get(cv::CAP_PROP_FRAME_HEIGHT))) + ")";
     }
-    sink_ = std::move(sink);
-    {
-        std::lock_guard lk(wait_mu_);
-        stop_requested_ = false;
-    }
-    {
-        std::lock_guard lk(mu_);
-        stats_ = SourceStats{};
-        stats_.state = SourceState::kStreaming;
-        stats_.connected = true;
-        stats_.description = desc;
-        rate_.reset(std::chrono::steady_clock::now());
-    }
-    thread_ = std::thread([this] { run(); });
+    SourceStats initial;
+    initial.state = SourceState::kStreaming;
+    initial.connected = true;
+    initial.description = desc;
+    start_thread(std::move(sink), std::move(initial));
 }
 
-void FileSource::stop() {
-    if (!thread_.joinable()) return;
-    {
-        std::lock_guard lk(wait_mu_);
-        stop_requested_ = true;
-    }
-    wait_cv_.notify_all();
-    thread_.join();
-    sink_ = nullptr;
-    video_.reset();
-    std::lock_guard lk(mu_);
-    if (stats_.state != SourceState::kFinished) stats_.state = SourceState::kStopped;
-    stats_.connected = false;
-    stats_.frame_rate_hz = 0;
-}
-
-SourceStats FileSource::stats() const {
-    std::lock_guard lk(mu_);
-    SourceStats s = stats_;
-    if (s.state != SourceState::kStreaming ||
-        std::chrono::steady_clock::now() - last_frame_time_ > std::chrono::seconds(2))
-        s.frame_rate_hz = 0;
-    return s;
-}
-
-bool FileSource::wait_until(std::chrono::steady_clock::time_point t) {
-    std::unique_lock lk(wait_mu_);
-    return !wait_cv_.wait_until(lk, t, [this] { return stop_requested_; });
-}
+void FileSource::on_stopped() { video_.reset(); }
 
 void FileSource::reject(const std::string& why) {
     spdlog::warn("file source: {}", why);
@@ -178,11 +143,11 @@ void FileSource::reject(const std::string& why) {
 }
 
 void FileSource::run() {
-    using clock = std::chrono::steady_clock;
+    using Duration = SteadyTime::duration;
     const bool paced = cfg_.frame_rate_hz > 0;
-    const auto period = paced ? std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(1.0 / cfg_.frame_rate_hz))
-                              : clock::duration::zero();
-    auto t0 = clock::now();
+    const auto period = paced ? std::chrono::duration_cast<Duration>(std::chrono::duration<double>(1.0 / cfg_.frame_rate_hz))
+                              : Duration::zero();
+    auto t0 = now();
     std::uint64_t slot = 0;       // delivery slots used (pacing schedule)
     std::uint64_t sequence = 0;
     std::uint64_t skipped = 0;    // rejected since the last delivered frame
@@ -191,10 +156,7 @@ void FileSource::run() {
     for (std::uint64_t pass = 0;; ++pass) {
         std::uint64_t n = 0;
         for (;; ++n) {
-            {
-                std::lock_guard lk(wait_mu_);
-                if (stop_requested_) return;
-            }
+            if (stop_requested()) return;
             if (kind_ != Kind::kVideo && n >= count_) break;
             cv::Mat img;
             std::string why;
@@ -234,9 +196,9 @@ void FileSource::run() {
             if (paced) {
                 // Absolute schedule (no drift); after a stall of more than two
                 // periods (slow sink or disk) re-anchor instead of bursting.
-                const auto due = t0 + period * static_cast<clock::rep>(slot);
-                const auto now = clock::now();
-                if (now > due + 2 * period) t0 = now - period * static_cast<clock::rep>(slot);
+                const auto due = t0 + period * static_cast<Duration::rep>(slot);
+                const auto t = now();
+                if (t > due + 2 * period) t0 = t - period * static_cast<Duration::rep>(slot);
                 else if (!wait_until(due)) return;
             }
             ++slot;
@@ -246,15 +208,13 @@ void FileSource::run() {
             f.camera_frame_id = pass * pass_count + n;
             f.missing_before = skipped;
             skipped = 0;
-            const auto now = clock::now();
-            f.capture_time = now;
+            const SteadyTime t = now();
+            f.capture_time = t;
             {
                 std::lock_guard lk(mu_);
-                ++stats_.frames_delivered;
-                last_frame_time_ = now;
-                if (const auto hz = rate_.tick(now)) stats_.frame_rate_hz = *hz;
+                count_delivered(t, 0);
             }
-            if (sink_) sink_(std::move(f));
+            deliver(std::move(f));
         }
         if (kind_ == Kind::kVideo) {
             if (pass == 0) pass_count = std::max<std::uint64_t>(n, pass_count);

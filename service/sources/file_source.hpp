@@ -14,19 +14,14 @@
 // the next delivered frame's missing_before says how many were skipped.
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "service/eval/dataset.hpp"
-#include "service/sources/frame_source.hpp"
-#include "service/sources/rate_meter.hpp"
+#include "service/sources/threaded_source.hpp"
 
 namespace cv {
 class VideoCapture;
@@ -40,20 +35,16 @@ struct FileSourceConfig {
     bool loop = false;
 };
 
-class FileSource : public FrameSource {
+class FileSource : public ThreadedSource {
 public:
     enum class Kind : std::uint8_t { kDataset, kImages, kVideo };
 
     explicit FileSource(FileSourceConfig cfg);
     ~FileSource() override;
-    FileSource(const FileSource&) = delete;
-    FileSource& operator=(const FileSource&) = delete;
 
     // Throws std::runtime_error (one line naming the path) when the path does
     // not exist, is not readable, holds no images, or the video cannot be opened.
     void start(Sink sink) override;
-    void stop() override;
-    SourceStats stats() const override;
 
     // Valid after a successful start().
     Kind kind() const { return kind_; }
@@ -61,8 +52,8 @@ public:
     std::uint64_t frame_count() const { return count_; }
 
 private:
-    void run();
-    bool wait_until(std::chrono::steady_clock::time_point t);  // false when stopping
+    void run() override;
+    void on_stopped() override;
     void reject(const std::string& why);
 
     FileSourceConfig cfg_;
@@ -72,16 +63,6 @@ private:
     std::uint64_t count_ = 0;
     eval::DatasetMeta meta_;                    // kDataset
     std::unique_ptr<cv::VideoCapture> video_;   // kVideo
-    Sink sink_;
-    std::thread thread_;
-    std::mutex wait_mu_;
-    std::condition_variable wait_cv_;
-    bool stop_requested_ = false;  // guarded by wait_mu_
-
-    mutable std::mutex mu_;
-    SourceStats stats_;
-    std::chrono::steady_clock::time_point last_frame_time_{};
-    RateMeter rate_;
 };
 
 }  // namespace seamtrack::service

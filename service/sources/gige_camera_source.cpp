@@ -19,6 +19,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "clock/steady_clock.hpp"
 #include "service/sources/aravis_runtime.hpp"
 
 namespace seamtrack::service {
@@ -237,12 +238,12 @@ Probe probe_gvcp(const std::string& address, std::chrono::milliseconds limit, co
 
 }  // namespace
 
-GigECameraSource::GigECameraSource(GigECameraConfig cfg) : cfg_(std::move(cfg)) {}
+GigECameraSource::GigECameraSource(GigECameraConfig cfg) : ThreadedSource(steady_clock()), cfg_(std::move(cfg)) {}
 
 GigECameraSource::~GigECameraSource() { stop(); }
 
 void GigECameraSource::start(Sink sink) {
-    if (thread_.joinable()) throw std::runtime_error("GigE source " + cfg_.address + ": already started");
+    if (thread_running()) throw std::runtime_error("GigE source " + cfg_.address + ": already started");
     if (cfg_.address.empty()) throw std::runtime_error("GigE source: empty camera address");
     const std::string& pf = cfg_.pixel_format;
     if (pf != "Mono8" && pf != "Mono10" && pf != "Mono12" && pf != "Mono16")
@@ -253,53 +254,26 @@ void GigECameraSource::start(Sink sink) {
         throw std::runtime_error("GigE source " + cfg_.address + ": negative ROI");
     if (cfg_.frame_timeout.count() <= 0) throw std::runtime_error("GigE source " + cfg_.address + ": frame_timeout must be > 0");
     aravis_runtime_acquire();
-    sink_ = std::move(sink);
-    stop_requested_ = false;
     {
         std::lock_guard lk(mu_);
-        stats_ = SourceStats{};
-        stats_.state = SourceState::kConnecting;
-        stats_.description = "GigE " + cfg_.address;
         arv_completed_base_ = arv_failures_base_ = arv_underruns_base_ = 0;
         arv_failures_now_ = 0;
-        running_ = true;
     }
     unwrapper_ = gige_detail::FrameIdUnwrapper{};
     sequence_ = 0;
     ever_streamed_ = false;
-    thread_ = std::thread([this] { run(); });
+    SourceStats initial;
+    initial.state = SourceState::kConnecting;
+    initial.description = "GigE " + cfg_.address;
+    start_thread(std::move(sink), std::move(initial));
 }
 
-void GigECameraSource::stop() {
-    if (!thread_.joinable()) return;
-    {
-        std::lock_guard lk(wait_mu_);
-        stop_requested_ = true;
-    }
-    wait_cv_.notify_all();
-    thread_.join();
-    sink_ = nullptr;
-    {
-        std::lock_guard lk(mu_);
-        running_ = false;
-        stats_.state = SourceState::kStopped;
-        stats_.connected = false;
-        stats_.frame_rate_hz = 0;
-    }
-    aravis_runtime_release();
-}
+void GigECameraSource::on_stopped() { aravis_runtime_release(); }
 
-SourceStats GigECameraSource::stats() const {
-    std::lock_guard lk(mu_);
-    SourceStats s = stats_;
+void GigECameraSource::complete_stats(SourceStats& s) const {
     s.connected = s.state == SourceState::kStreaming;
     // Aravis' own failure count (same events as our popped failed buffers).
     s.stream_errors = std::max(s.stream_errors, arv_failures_base_ + arv_failures_now_);
-    // A rate that is no longer being refreshed decays to 0.
-    if (s.state != SourceState::kStreaming ||
-        std::chrono::steady_clock::now() - last_frame_time_ > std::chrono::seconds(2))
-        s.frame_rate_hz = 0;
-    return s;
 }
 
 void GigECameraSource::set_state(SourceState st) {
@@ -314,20 +288,15 @@ void GigECameraSource::note_error(const std::string& msg) {
     stats_.last_error = msg;
 }
 
-bool GigECameraSource::wait_for(std::chrono::milliseconds d) {
-    std::unique_lock lk(wait_mu_);
-    return !wait_cv_.wait_for(lk, d, [this] { return stop_requested_.load(); });
-}
-
 void GigECameraSource::run() {
     std::uint64_t failures = 0;  // consecutive failed attempts
-    while (!stop_requested_) {
+    while (!stop_requested()) {
         set_state(SourceState::kConnecting);
         Session s;
         std::string err;
         if (!open_session(s, err)) {
             close_session(s);
-            if (stop_requested_) break;
+            if (stop_requested()) break;
             {
                 std::lock_guard lk(mu_);
                 ++stats_.connect_failures;
@@ -343,14 +312,14 @@ void GigECameraSource::run() {
             stats_.description = s.description;
             stats_.state = SourceState::kStreaming;
             stats_.connected = true;
-            rate_.reset(std::chrono::steady_clock::now());
+            restart_rate(now());
         }
         ever_streamed_ = true;
         spdlog::info("GigE {}: streaming, {}", cfg_.address, s.description);
         stream_session(s);
-        if (!stop_requested_) set_state(SourceState::kDisconnected);
+        if (!stop_requested()) set_state(SourceState::kDisconnected);
         close_session(s);
-        if (stop_requested_) break;
+        if (stop_requested()) break;
         // Back off once before the first re-open: a camera that just dropped us
         // (or restarted) needs a moment; a controller heartbeat may still hold it.
         if (!wait_for(gige_detail::backoff_delay(0, cfg_.reconnect_initial, cfg_.reconnect_max))) break;
@@ -361,7 +330,7 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
     GError* e = nullptr;
     control_lost_.store(false);
     const std::string& addr = cfg_.address;
-    switch (probe_gvcp(addr, std::chrono::milliseconds(300), stop_requested_)) {
+    switch (probe_gvcp(addr, std::chrono::milliseconds(300), stop_flag())) {
         case Probe::kNoAnswer: err = "cannot open camera " + addr + ": no answer to GVCP discovery"; return false;
         case Probe::kStopped: err = "stopped"; return false;
         case Probe::kAnswered:
@@ -372,7 +341,7 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         err = "cannot open camera " + addr + ": " + take_error(e);
         return false;
     }
-    if (stop_requested_) {
+    if (stop_requested()) {
         err = "stopped";
         return false;
     }
@@ -599,7 +568,7 @@ void GigECameraSource::stream_session(Session& s) {
     auto last_progress = std::chrono::steady_clock::now();
     auto last_stats = last_progress;
     const auto first_frame_timeout = std::max<std::chrono::milliseconds>(s.frame_timeout, std::chrono::milliseconds(2000));
-    while (!stop_requested_) {
+    while (!stop_requested()) {
         if (control_lost_.load(std::memory_order_acquire)) {
             std::lock_guard lk(mu_);
             stats_.last_error = "camera " + cfg_.address + ": control lost";
@@ -705,12 +674,9 @@ void GigECameraSource::handle_buffer(Session& s, void* buffer) {
     f.capture_time = gige_detail::realtime_ns_to_steady(arv_buffer_get_system_timestamp(buf), steady_now, real_now_ns);
     {
         std::lock_guard lk(mu_);
-        ++stats_.frames_delivered;
-        stats_.missing_frames += unseen;
-        last_frame_time_ = steady_now;
-        if (const auto hz = rate_.tick(steady_now)) stats_.frame_rate_hz = *hz;
+        count_delivered(steady_now, unseen);
     }
-    if (sink_ && !stop_requested_) sink_(std::move(f));
+    if (!stop_requested()) deliver(std::move(f));
 }
 
 }  // namespace seamtrack::service

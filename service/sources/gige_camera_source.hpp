@@ -33,13 +33,9 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
-#include <mutex>
 #include <string>
-#include <thread>
-#include <condition_variable>
 
-#include "service/sources/frame_source.hpp"
-#include "service/sources/rate_meter.hpp"
+#include "service/sources/threaded_source.hpp"
 
 namespace seamtrack::service {
 
@@ -100,48 +96,36 @@ SteadyTime realtime_ns_to_steady(std::uint64_t system_ns, SteadyTime steady_now,
 
 }  // namespace gige_detail
 
-class GigECameraSource : public FrameSource {
+class GigECameraSource : public ThreadedSource {
 public:
     explicit GigECameraSource(GigECameraConfig cfg);
     ~GigECameraSource() override;
-    GigECameraSource(const GigECameraSource&) = delete;
-    GigECameraSource& operator=(const GigECameraSource&) = delete;
 
     // Throws std::runtime_error on a bad config (empty address, unsupported
     // pixel format, buffers < 1, negative ROI) or when already started.
     void start(Sink sink) override;
-    void stop() override;
-    SourceStats stats() const override;
 
     const GigECameraConfig& config() const { return cfg_; }
 
     struct Session;  // Aravis objects of one connection (grab thread only)
 
 private:
-    void run();
+    void run() override;
+    void on_stopped() override;
+    void complete_stats(SourceStats& s) const override;
     bool open_session(Session& s, std::string& err);
     void close_session(Session& s);
     void stream_session(Session& s);
     void handle_buffer(Session& s, void* buffer);  // ArvBuffer*
     void set_state(SourceState st);
     void note_error(const std::string& msg);
-    bool wait_for(std::chrono::milliseconds d);  // false when stop was requested
 
     GigECameraConfig cfg_;
-    Sink sink_;
-    std::thread thread_;
-    std::atomic<bool> stop_requested_{false};
     std::atomic<bool> control_lost_{false};
-    std::mutex wait_mu_;
-    std::condition_variable wait_cv_;
 
-    mutable std::mutex mu_;          // guards stats_ and the fields below
-    SourceStats stats_;
+    // Guarded by mu_ (with the stats).
     std::uint64_t arv_completed_base_ = 0, arv_failures_base_ = 0, arv_underruns_base_ = 0;
     std::uint64_t arv_failures_now_ = 0;
-    SteadyTime last_frame_time_{};
-    RateMeter rate_;
-    bool running_ = false;
 
     // Grab-thread only.
     gige_detail::FrameIdUnwrapper unwrapper_;

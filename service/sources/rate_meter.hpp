@@ -5,11 +5,13 @@
 #include <cstdint>
 #include <optional>
 
+#include "clock/clock.hpp"
+
 namespace seamtrack::service {
 
 class RateMeter {
 public:
-    using Time = std::chrono::steady_clock::time_point;
+    using Time = SteadyTime;
     void reset(Time now) {
         start_ = now;
         frames_ = 0;

@@ -2,15 +2,9 @@
 
 #include <arv.h>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
 #include <sys/mman.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -21,6 +15,7 @@
 
 #include "clock/steady_clock.hpp"
 #include "service/sources/aravis_runtime.hpp"
+#include "service/sources/gvcp_probe.hpp"
 
 namespace seamtrack::service {
 
@@ -106,6 +101,7 @@ struct GigECameraSource::Session {
     ArvCamera* camera = nullptr;
     ArvStream* stream = nullptr;
     ArvDevice* device = nullptr;  // borrowed from camera
+    bool gv = false;              // a GigE Vision camera (packet size, stream options)
     gulong control_lost_handler = 0;
     bool acquiring = false;
     int width = 0, height = 0;
@@ -191,50 +187,6 @@ struct TsanIgnoreScope {
 #else
 struct TsanIgnoreScope {};
 #endif
-
-enum class Probe { kAnswered, kNoAnswer, kNotAnIp, kStopped };
-
-// One GVCP DISCOVERY_CMD sent unicast to address:3956, waiting up to `limit`
-// for the DISCOVERY_ACK in short slices so a stop request is seen promptly.
-// arv_camera_new() on an absent camera blocks for ~2.5 s (GVCP retries), so
-// the grab thread asks first and only calls Aravis when something answers.
-Probe probe_gvcp(const std::string& address, std::chrono::milliseconds limit, const std::atomic<bool>& stop) {
-    in_addr ip{};
-    if (inet_pton(AF_INET, address.c_str(), &ip) != 1) return Probe::kNotAnIp;
-    const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
-    if (fd < 0) return Probe::kNotAnIp;  // let Aravis try and report
-    sockaddr_in dst{};
-    dst.sin_family = AF_INET;
-    dst.sin_port = htons(3956);
-    dst.sin_addr = ip;
-    // GVCP header: key 0x42, flags 0x11 (ack required, broadcast ack allowed),
-    // command 0x0002 DISCOVERY_CMD, length 0, request id 0x5353.
-    const unsigned char cmd[8] = {0x42, 0x11, 0x00, 0x02, 0x00, 0x00, 0x53, 0x53};
-    Probe result = Probe::kNoAnswer;
-    if (::sendto(fd, cmd, sizeof cmd, 0, reinterpret_cast<const sockaddr*>(&dst), sizeof dst) == sizeof cmd) {
-        const auto end = std::chrono::steady_clock::now() + limit;
-        while (result == Probe::kNoAnswer) {
-            if (stop.load()) {
-                result = Probe::kStopped;
-                break;
-            }
-            const auto now = std::chrono::steady_clock::now();
-            if (now >= end) break;
-            pollfd pfd{fd, POLLIN, 0};
-            const int slice = static_cast<int>(std::min<std::int64_t>(
-                25, std::chrono::duration_cast<std::chrono::milliseconds>(end - now).count() + 1));
-            if (::poll(&pfd, 1, slice) > 0) {
-                unsigned char ack[600];
-                const ssize_t n = ::recv(fd, ack, sizeof ack, 0);
-                // ACK header: status(2) answer 0x0003 DISCOVERY_ACK, length(2), id(2).
-                if (n >= 8 && ack[2] == 0x00 && ack[3] == 0x03) result = Probe::kAnswered;
-                else if (n < 0 && errno == ECONNREFUSED) break;  // ICMP port unreachable: nobody there
-            }
-        }
-    }
-    ::close(fd);
-    return result;
-}
 
 }  // namespace
 
@@ -326,15 +278,32 @@ void GigECameraSource::run() {
     }
 }
 
+// Connect, configure, read back, stream, start: each step either succeeds or
+// says why in `err` (what a failed attempt reports); settings a camera may
+// refuse (exposure, gain, ...) are only warnings.
 bool GigECameraSource::open_session(Session& s, std::string& err) {
+    if (!connect(s, err) || !set_format_and_region(s, err)) return false;
+    apply_optional_settings(s);
+    const guint packet = negotiate_packet_size(s);
+    std::size_t buffer_size = 0;
+    std::string format_name;
+    if (!read_back_format(s, format_name, buffer_size, err) || !create_stream(s, buffer_size, err) ||
+        !start_acquisition(s, err))
+        return false;
+    s.description = describe(s, format_name, packet);
+    return true;
+}
+
+// Probe, open the camera by address, and watch for control-lost.
+bool GigECameraSource::connect(Session& s, std::string& err) {
     GError* e = nullptr;
     control_lost_.store(false);
     const std::string& addr = cfg_.address;
     switch (probe_gvcp(addr, std::chrono::milliseconds(300), stop_flag())) {
-        case Probe::kNoAnswer: err = "cannot open camera " + addr + ": no answer to GVCP discovery"; return false;
-        case Probe::kStopped: err = "stopped"; return false;
-        case Probe::kAnswered:
-        case Probe::kNotAnIp: break;
+        case GvcpProbe::kNoAnswer: err = "cannot open camera " + addr + ": no answer to GVCP discovery"; return false;
+        case GvcpProbe::kStopped: err = "stopped"; return false;
+        case GvcpProbe::kAnswered:
+        case GvcpProbe::kNotAnIp: break;
     }
     s.camera = arv_camera_new(addr.c_str(), &e);
     if (s.camera == nullptr) {
@@ -345,13 +314,18 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         err = "stopped";
         return false;
     }
-    const bool gv = arv_camera_is_gv_device(s.camera);
-    if (gv) {
+    s.gv = arv_camera_is_gv_device(s.camera);
+    if (s.gv) {
         s.device = arv_camera_get_device(s.camera);
         s.control_lost_handler =
             g_signal_connect(s.device, "control-lost", G_CALLBACK(on_control_lost), &control_lost_);
     }
+    return true;
+}
 
+bool GigECameraSource::set_format_and_region(Session& s, std::string& err) {
+    GError* e = nullptr;
+    const std::string& addr = cfg_.address;
     // A previous controller (our own lost session, or a crashed client) may
     // have left the camera acquiring, streaming to a dead port, with its
     // transport parameters locked: stop first (best effort).
@@ -364,28 +338,32 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         return false;
     }
     // Region: width/height 0 = the maximum at the offset.
-    {
-        gint wmin = 0, wmax = 0, hmin = 0, hmax = 0;
-        arv_camera_get_width_bounds(s.camera, &wmin, &wmax, &e);
-        if (e == nullptr) arv_camera_get_height_bounds(s.camera, &hmin, &hmax, &e);
-        if (e != nullptr) {
-            err = "camera " + addr + ": cannot read the size bounds: " + take_error(e);
-            return false;
-        }
-        const int w = cfg_.roi_width > 0 ? cfg_.roi_width : wmax - cfg_.roi_x;
-        const int h = cfg_.roi_height > 0 ? cfg_.roi_height : hmax - cfg_.roi_y;
-        if (w <= 0 || h <= 0 || cfg_.roi_x + w > wmax || cfg_.roi_y + h > hmax) {
-            err = "camera " + addr + ": ROI " + std::to_string(cfg_.roi_x) + "," + std::to_string(cfg_.roi_y) + " " +
-                  std::to_string(w) + "x" + std::to_string(h) + " outside the sensor " + std::to_string(wmax) + "x" +
-                  std::to_string(hmax);
-            return false;
-        }
-        arv_camera_set_region(s.camera, cfg_.roi_x, cfg_.roi_y, w, h, &e);
-        if (e != nullptr) {
-            err = "camera " + addr + ": cannot set ROI: " + take_error(e);
-            return false;
-        }
+    gint wmin = 0, wmax = 0, hmin = 0, hmax = 0;
+    arv_camera_get_width_bounds(s.camera, &wmin, &wmax, &e);
+    if (e == nullptr) arv_camera_get_height_bounds(s.camera, &hmin, &hmax, &e);
+    if (e != nullptr) {
+        err = "camera " + addr + ": cannot read the size bounds: " + take_error(e);
+        return false;
     }
+    const int w = cfg_.roi_width > 0 ? cfg_.roi_width : wmax - cfg_.roi_x;
+    const int h = cfg_.roi_height > 0 ? cfg_.roi_height : hmax - cfg_.roi_y;
+    if (w <= 0 || h <= 0 || cfg_.roi_x + w > wmax || cfg_.roi_y + h > hmax) {
+        err = "camera " + addr + ": ROI " + std::to_string(cfg_.roi_x) + "," + std::to_string(cfg_.roi_y) + " " +
+              std::to_string(w) + "x" + std::to_string(h) + " outside the sensor " + std::to_string(wmax) + "x" +
+              std::to_string(hmax);
+        return false;
+    }
+    arv_camera_set_region(s.camera, cfg_.roi_x, cfg_.roi_y, w, h, &e);
+    if (e != nullptr) {
+        err = "camera " + addr + ": cannot set ROI: " + take_error(e);
+        return false;
+    }
+    return true;
+}
+
+// Continuous acquisition, exposure, gain, frame rate: a refusal is logged, not fatal.
+void GigECameraSource::apply_optional_settings(Session& s) {
+    GError* e = nullptr;
     arv_camera_set_acquisition_mode(s.camera, ARV_ACQUISITION_MODE_CONTINUOUS, &e);
     if (e != nullptr) note_error("cannot set continuous acquisition: " + take_error(e));
     if (cfg_.exposure_us >= 0) {
@@ -404,25 +382,37 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         arv_camera_set_frame_rate(s.camera, cfg_.frame_rate_hz, &e);
         if (e != nullptr) note_error("cannot set frame rate: " + take_error(e));
     }
+}
+
+// GigE only: the configured packet size, else (or when refused) negotiated.
+// Returns the packet size in force, 0 when not a GigE camera or unknown.
+guint GigECameraSource::negotiate_packet_size(Session& s) {
+    if (!s.gv) return 0;
+    GError* e = nullptr;
     guint packet = 0;
-    if (gv) {
-        if (cfg_.packet_size > 0) {
-            arv_camera_gv_set_packet_size(s.camera, cfg_.packet_size, &e);
-            if (e != nullptr) {
-                note_error("packet size " + std::to_string(cfg_.packet_size) + " refused (" + take_error(e) +
-                           "), negotiating");
-                packet = arv_camera_gv_auto_packet_size(s.camera, &e);
-            }
-        } else {
+    if (cfg_.packet_size > 0) {
+        arv_camera_gv_set_packet_size(s.camera, cfg_.packet_size, &e);
+        if (e != nullptr) {
+            note_error("packet size " + std::to_string(cfg_.packet_size) + " refused (" + take_error(e) +
+                       "), negotiating");
             packet = arv_camera_gv_auto_packet_size(s.camera, &e);
         }
-        if (e != nullptr) {
-            note_error("packet size negotiation failed: " + take_error(e));
-        }
-        packet = arv_camera_gv_get_packet_size(s.camera, &e);
-        if (e != nullptr) g_clear_error(&e);
+    } else {
+        packet = arv_camera_gv_auto_packet_size(s.camera, &e);
     }
+    if (e != nullptr) {
+        note_error("packet size negotiation failed: " + take_error(e));
+    }
+    packet = arv_camera_gv_get_packet_size(s.camera, &e);
+    if (e != nullptr) g_clear_error(&e);
+    return packet;
+}
 
+// What the camera will send: size, pixel layout, and the buffer size that holds it.
+bool GigECameraSource::read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size,
+                                        std::string& err) {
+    GError* e = nullptr;
+    const std::string& addr = cfg_.address;
     gint x = 0, y = 0;
     arv_camera_get_region(s.camera, &x, &y, &s.width, &s.height, &e);
     if (e == nullptr) s.format = arv_camera_get_pixel_format(s.camera, &e);
@@ -430,12 +420,11 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
         err = "camera " + addr + ": cannot read back the format: " + take_error(e);
         return false;
     }
-    std::string fmt_name;
     switch (s.format) {
-        case ARV_PIXEL_FORMAT_MONO_8: s.bytes_per_pixel = 1; s.shift = 0; fmt_name = "Mono8"; break;
-        case ARV_PIXEL_FORMAT_MONO_10: s.bytes_per_pixel = 2; s.shift = 2; fmt_name = "Mono10"; break;
-        case ARV_PIXEL_FORMAT_MONO_12: s.bytes_per_pixel = 2; s.shift = 4; fmt_name = "Mono12"; break;
-        case ARV_PIXEL_FORMAT_MONO_16: s.bytes_per_pixel = 2; s.shift = 8; fmt_name = "Mono16"; break;
+        case ARV_PIXEL_FORMAT_MONO_8: s.bytes_per_pixel = 1; s.shift = 0; format_name = "Mono8"; break;
+        case ARV_PIXEL_FORMAT_MONO_10: s.bytes_per_pixel = 2; s.shift = 2; format_name = "Mono10"; break;
+        case ARV_PIXEL_FORMAT_MONO_12: s.bytes_per_pixel = 2; s.shift = 4; format_name = "Mono12"; break;
+        case ARV_PIXEL_FORMAT_MONO_16: s.bytes_per_pixel = 2; s.shift = 8; format_name = "Mono16"; break;
         default:
             err = "camera " + addr + ": unsupported pixel format 0x" + [&] {
                 char b[16];
@@ -455,12 +444,17 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
     }
     const std::size_t need = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.height) *
                              static_cast<std::size_t>(s.bytes_per_pixel);
-    const std::size_t buffer_size = std::max<std::size_t>(payload, need);
+    buffer_size = std::max<std::size_t>(payload, need);
+    return true;
+}
 
-    if (gv && !cfg_.packet_socket) arv_camera_gv_set_stream_options(s.camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+// The stream, its socket buffer, and cfg_.buffers buffers of `buffer_size`.
+bool GigECameraSource::create_stream(Session& s, std::size_t buffer_size, std::string& err) {
+    GError* e = nullptr;
+    if (s.gv && !cfg_.packet_socket) arv_camera_gv_set_stream_options(s.camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
     s.stream = arv_camera_create_stream(s.camera, nullptr, nullptr, &e);
     if (s.stream == nullptr) {
-        err = "camera " + addr + ": cannot create the stream: " + take_error(e);
+        err = "camera " + cfg_.address + ": cannot create the stream: " + take_error(e);
         return false;
     }
     if (ARV_IS_GV_STREAM(s.stream)) {
@@ -472,23 +466,29 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
                      static_cast<gint>(sockbuf), nullptr);
     }
     for (int i = 0; i < cfg_.buffers; ++i) arv_stream_push_buffer(s.stream, new_stream_buffer(buffer_size));
+    return true;
+}
 
+bool GigECameraSource::start_acquisition(Session& s, std::string& err) {
+    GError* e = nullptr;
     arv_camera_start_acquisition(s.camera, &e);
     if (e != nullptr) {
-        err = "camera " + addr + ": cannot start acquisition: " + take_error(e);
+        err = "camera " + cfg_.address + ": cannot start acquisition: " + take_error(e);
         return false;
     }
     s.acquiring = true;
     s.started = std::chrono::steady_clock::now();
     // A slow camera (e.g. 1 fps) must not look lost between two frames.
     s.frame_timeout = cfg_.frame_timeout;
-    {
-        const double fps = arv_camera_get_frame_rate(s.camera, &e);
-        if (e != nullptr) g_clear_error(&e);
-        else if (fps > 0 && std::isfinite(fps))
-            s.frame_timeout = std::max(s.frame_timeout, std::chrono::milliseconds(static_cast<std::int64_t>(3000.0 / fps)));
-    }
+    const double fps = arv_camera_get_frame_rate(s.camera, &e);
+    if (e != nullptr) g_clear_error(&e);
+    else if (fps > 0 && std::isfinite(fps))
+        s.frame_timeout = std::max(s.frame_timeout, std::chrono::milliseconds(static_cast<std::int64_t>(3000.0 / fps)));
+    return true;
+}
 
+// "GigE ADDRESS (VENDOR MODEL SERIAL) WxH FORMAT[, packet N]"
+std::string GigECameraSource::describe(const Session& s, const std::string& format_name, guint packet) const {
     auto str = [](const char* p) { return std::string(p != nullptr ? p : ""); };
     std::string vendor = str(arv_camera_get_vendor_name(s.camera, nullptr));
     std::string model = str(arv_camera_get_model_name(s.camera, nullptr));
@@ -497,10 +497,10 @@ bool GigECameraSource::open_session(Session& s, std::string& err) {
     std::string id = vendor;
     for (const std::string* part : {&model, &serial})
         if (!part->empty()) id += (id.empty() ? "" : " ") + *part;
-    s.description = "GigE " + addr + " (" + id + ") " + std::to_string(s.width) + "x" + std::to_string(s.height) +
-                    " " + fmt_name;
-    if (packet > 0) s.description += ", packet " + std::to_string(packet);
-    return true;
+    std::string d = "GigE " + cfg_.address + " (" + id + ") " + std::to_string(s.width) + "x" +
+                    std::to_string(s.height) + " " + format_name;
+    if (packet > 0) d += ", packet " + std::to_string(packet);
+    return d;
 }
 
 void GigECameraSource::close_session(Session& s) {
@@ -524,7 +524,7 @@ void GigECameraSource::close_session(Session& s) {
     bool alive = true;
     if (s.camera != nullptr && arv_camera_is_gv_device(s.camera)) {
         const std::atomic<bool> never{false};
-        alive = probe_gvcp(cfg_.address, std::chrono::milliseconds(200), never) != Probe::kNoAnswer;
+        alive = probe_gvcp(cfg_.address, std::chrono::milliseconds(200), never) != GvcpProbe::kNoAnswer;
     }
     ArvCamera* camera = std::exchange(s.camera, nullptr);
     ArvStream* stream = std::exchange(s.stream, nullptr);

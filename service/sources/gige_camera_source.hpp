@@ -8,8 +8,8 @@
 // kDisconnected, teardown, and re-open after reconnect_initial; failed opens
 // back off reconnect_initial * 2^n up to reconnect_max (state kConnecting).
 // Before calling arv_camera_new() on an IPv4 address the grab thread sends one
-// GVCP discovery (<= 300 ms): an absent camera then costs no 2.5 s Aravis
-// timeout and stop() stays quick. A camera that no longer answers is released
+// GVCP discovery (<= 300 ms, gvcp_probe.hpp): an absent camera then costs no
+// 2.5 s Aravis timeout and stop() stays quick. A camera that no longer answers is released
 // on a background thread (aravis_reap_async), since each GVCP command to it
 // waits out Aravis' retries.
 // stats().timeouts counts sessions ended by the frame timeout.
@@ -32,6 +32,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -113,7 +114,16 @@ private:
     void run() override;
     void on_stopped() override;
     void complete_stats(SourceStats& s) const override;
+    // The steps of open_session(): false with `err` set when the attempt failed.
     bool open_session(Session& s, std::string& err);
+    bool connect(Session& s, std::string& err);
+    bool set_format_and_region(Session& s, std::string& err);
+    void apply_optional_settings(Session& s);
+    unsigned negotiate_packet_size(Session& s);
+    bool read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size, std::string& err);
+    bool create_stream(Session& s, std::size_t buffer_size, std::string& err);
+    bool start_acquisition(Session& s, std::string& err);
+    std::string describe(const Session& s, const std::string& format_name, unsigned packet) const;
     void close_session(Session& s);
     void stream_session(Session& s);
     void handle_buffer(Session& s, void* buffer);  // ArvBuffer*

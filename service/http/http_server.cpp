@@ -74,7 +74,7 @@ struct Closable {
     virtual void close() = 0;
     // Since when it has waited for a complete request (nullopt: busy answering,
     // closed, or not a session): what eviction at the cap looks at.
-    [[nodiscard]] virtual std::optional<std::chrono::steady_clock::time_point> waiting_since() const {
+    [[nodiscard]] virtual std::optional<SteadyTime> waiting_since() const {
         return std::nullopt;
     }
     // Closed, its aborted handlers not yet run: leaves its set soon, holds no slot.
@@ -86,6 +86,7 @@ struct Closable {
 struct Core {
     ServerConfig cfg;
     Handler handler;
+    std::shared_ptr<const Clock> clock;
 
     // Counters (read from any thread).
     std::atomic<std::uint64_t> accepted{0}, open{0}, refused{0}, evicted{0}, requests{0}, bad{0}, timeouts{0};
@@ -107,7 +108,8 @@ struct Core {
     std::thread thread;
     std::promise<void> thread_done;
 
-    Core(ServerConfig c, Handler h) : cfg(std::move(c)), handler(std::move(h)) {}
+    Core(ServerConfig c, Handler h, std::shared_ptr<const Clock> k)
+        : cfg(std::move(c)), handler(std::move(h)), clock(std::move(k)) {}
 
     void do_accept();
     void on_accept(beast::error_code ec, tcp::socket socket);
@@ -176,7 +178,7 @@ public:
         stream_.close();
     }
 
-    [[nodiscard]] std::optional<std::chrono::steady_clock::time_point> waiting_since() const override {
+    [[nodiscard]] std::optional<SteadyTime> waiting_since() const override {
         if (closed_) return std::nullopt;
         return waiting_since_;
     }
@@ -186,7 +188,7 @@ private:
     // From the start of a wait for the next request (keep-alive idle included)
     // until the whole request is here; then nullopt while it is answered.
     void start_waiting() {
-        if (!waiting_since_) waiting_since_ = std::chrono::steady_clock::now();
+        if (!waiting_since_) waiting_since_ = srv_.clock->now();
     }
 
     // --- reading ------------------------------------------------------------
@@ -203,7 +205,7 @@ private:
                                     if (ec) return self->close();  // idle timeout, peer closed, stop()
                                     // A request begins: its wait counts from now, not from
                                     // the idle time before it (a browser's next poll).
-                                    self->waiting_since_ = std::chrono::steady_clock::now();
+                                    self->waiting_since_ = self->srv_.clock->now();
                                     self->read_request();
                                 });
     }
@@ -375,7 +377,7 @@ private:
     std::array<char, 1024> scratch_{};
     std::size_t drained_ = 0;
     bool closed_ = false;
-    std::optional<std::chrono::steady_clock::time_point> waiting_since_;
+    std::optional<SteadyTime> waiting_since_;
 };
 
 }  // namespace
@@ -420,7 +422,7 @@ bool Core::evict_one() {
     // The Modbus server's policy (protocol/connection_policy): the connection
     // idle the longest, if at least evict_min_wait; one busy answering or closed
     // (no waiting_since) is like a Modbus connection with a partial frame: kept.
-    const auto now = std::chrono::steady_clock::now();
+    const SteadyTime now = clock->now();
     std::vector<Closable*> sessions;
     std::vector<protocol::ConnectionTiming> timing;
     sessions.reserve(live.size());
@@ -457,8 +459,8 @@ struct HttpServer::Impl : Core {
 };
 
 // ---------------------------------------------------------------------------
-HttpServer::HttpServer(ServerConfig cfg, Handler handler)
-    : impl_(std::make_unique<Impl>(std::move(cfg), std::move(handler))) {}
+HttpServer::HttpServer(ServerConfig cfg, Handler handler, std::shared_ptr<const Clock> clock)
+    : impl_(std::make_unique<Impl>(std::move(cfg), std::move(handler), std::move(clock))) {}
 
 HttpServer::~HttpServer() { stop(); }
 

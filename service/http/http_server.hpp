@@ -12,6 +12,9 @@
 #include <utility>
 #include <vector>
 
+#include "clock/clock.hpp"
+#include "clock/steady_clock.hpp"
+
 namespace seamtrack::service::http {
 
 struct Request {
@@ -56,7 +59,9 @@ struct ServerStats {
 
 class HttpServer {
 public:
-    HttpServer(ServerConfig cfg, Handler handler);
+    // `clock` measures how long a connection has waited for its request (eviction
+    // at the cap); the read and write deadlines are Asio timers in real time.
+    HttpServer(ServerConfig cfg, Handler handler, std::shared_ptr<const Clock> clock = steady_clock());
     ~HttpServer();  // stops
     HttpServer(const HttpServer&) = delete;
     HttpServer& operator=(const HttpServer&) = delete;

@@ -477,7 +477,7 @@ bool GigECameraSource::start_acquisition(Session& s, std::string& err) {
         return false;
     }
     s.acquiring = true;
-    s.started = std::chrono::steady_clock::now();
+    s.started = now();
     // A slow camera (e.g. 1 fps) must not look lost between two frames.
     s.frame_timeout = cfg_.frame_timeout;
     const double fps = arv_camera_get_frame_rate(s.camera, &e);
@@ -565,7 +565,7 @@ void GigECameraSource::note_unusable(bool failed, const std::string& why, bool i
 void GigECameraSource::stream_session(Session& s) {
     unwrapper_.new_session();
     unusable_since_delivery_ = 0;  // the first frame of a session has no id gap
-    auto last_progress = std::chrono::steady_clock::now();
+    SteadyTime last_progress = now();
     auto last_stats = last_progress;
     const auto first_frame_timeout = std::max<std::chrono::milliseconds>(s.frame_timeout, std::chrono::milliseconds(2000));
     while (!stop_requested()) {
@@ -577,13 +577,13 @@ void GigECameraSource::stream_session(Session& s) {
         }
         ArvBuffer* buf = arv_stream_timeout_pop_buffer(
             s.stream, static_cast<guint64>(std::chrono::duration_cast<std::chrono::microseconds>(kPopTimeout).count()));
-        const auto now = std::chrono::steady_clock::now();
+        const SteadyTime t = now();
         if (buf != nullptr) {
             const ArvBufferStatus status = arv_buffer_get_status(buf);
             if (status == ARV_BUFFER_STATUS_SUCCESS) {
                 handle_buffer(s, buf);
                 s.got_frame = true;
-                last_progress = now;
+                last_progress = t;
             } else {
                 note_unusable(true, "camera " + cfg_.address + ": incomplete buffer, frame " +
                                         std::to_string(arv_buffer_get_frame_id(buf)) + " (" +
@@ -591,16 +591,16 @@ void GigECameraSource::stream_session(Session& s) {
             }
             arv_stream_push_buffer(s.stream, buf);  // always give it back
         }
-        if (now - last_stats >= std::chrono::milliseconds(250)) {
+        if (t - last_stats >= std::chrono::milliseconds(250)) {
             guint64 completed = 0, failures = 0, underruns = 0;
             arv_stream_get_statistics(s.stream, &completed, &failures, &underruns);
             std::lock_guard lk(mu_);
             stats_.underruns = arv_underruns_base_ + underruns;
             arv_failures_now_ = failures;
-            last_stats = now;
+            last_stats = t;
         }
         const auto limit = s.got_frame ? s.frame_timeout : first_frame_timeout;
-        if (now - last_progress > limit) {
+        if (t - last_progress > limit) {
             std::lock_guard lk(mu_);
             ++stats_.timeouts;
             stats_.last_error = "camera " + cfg_.address + ": no frame for " +
@@ -614,7 +614,7 @@ void GigECameraSource::stream_session(Session& s) {
 
 void GigECameraSource::handle_buffer(Session& s, void* buffer) {
     auto* buf = static_cast<ArvBuffer*>(buffer);
-    const SteadyTime steady_now = std::chrono::steady_clock::now();
+    const SteadyTime steady_now = now();
     const std::int64_t real_now_ns = g_get_real_time() * 1000;
 
     auto reject = [&](const std::string& why) { note_unusable(false, why); };

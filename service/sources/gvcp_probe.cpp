@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <cerrno>
 
+#include "clock/steady_clock.hpp"
+
 namespace seamtrack::service {
 
 GvcpProbe probe_gvcp(const std::string& address, std::chrono::milliseconds limit, const std::atomic<bool>& stop) {
@@ -25,13 +27,14 @@ GvcpProbe probe_gvcp(const std::string& address, std::chrono::milliseconds limit
     const unsigned char cmd[8] = {0x42, 0x11, 0x00, 0x02, 0x00, 0x00, 0x53, 0x53};
     GvcpProbe result = GvcpProbe::kNoAnswer;
     if (::sendto(fd, cmd, sizeof cmd, 0, reinterpret_cast<const sockaddr*>(&dst), sizeof dst) == sizeof cmd) {
-        const auto end = std::chrono::steady_clock::now() + limit;
+        const SteadyClock clock;  // real time: the waits are poll() timeouts
+        const SteadyTime end = clock.now() + limit;
         while (result == GvcpProbe::kNoAnswer) {
             if (stop.load()) {
                 result = GvcpProbe::kStopped;
                 break;
             }
-            const auto now = std::chrono::steady_clock::now();
+            const SteadyTime now = clock.now();
             if (now >= end) break;
             pollfd pfd{fd, POLLIN, 0};
             const int slice = static_cast<int>(std::min<std::int64_t>(

@@ -13,6 +13,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "clock/steady_clock.hpp"
 #include "service/sources/aravis_runtime.hpp"
 
 namespace seamtrack::service {
@@ -221,9 +222,9 @@ void SimulatedCameraSource::apply_fault(CameraFault f, bool on) {
 
 void SimulatedCameraSource::fault_loop() {
     const FaultInjection& fi = cfg_.faults;
-    const auto t0 = std::chrono::steady_clock::now();
+    const SteadyTime t0 = SteadyClock().now();  // real time: the windows are condition-variable waits
     std::unique_lock lk(fault_mu_);
-    auto wait_until = [&](std::chrono::steady_clock::time_point t) {
+    auto wait_until = [&](SteadyTime t) {
         return !fault_cv_.wait_until(lk, t, [this] { return fault_stop_; });  // false: stop requested
     };
     for (std::uint64_t n = 0; fi.windows == 0 || n < static_cast<std::uint64_t>(fi.windows); ++n) {

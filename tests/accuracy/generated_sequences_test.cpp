@@ -18,8 +18,11 @@
 #include "vision/groove_detector.hpp"
 #include "vision/scene_generator.hpp"
 #include "vision/tracking_engine.hpp"
+#include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
+using seamtrack::test::centred_camera;
+using seamtrack::test::detector_config_for;
 
 namespace {
 
@@ -41,16 +44,9 @@ const Case kCases[] = {
     {"pitched-engraved-1280", 1280, 1024, 15, -2, 0, 0.2, 0.4, 0.5, 0.6, GrooveStyle::kEngraved, false},
 };
 
-CameraGeometry camera(int w, int h, double pitch) {
-    CameraGeometry g;
-    g.width = w; g.height = h; g.cx = (w - 1) / 2.0; g.cy = (h - 1) / 2.0;
-    g.focal_px = 1700.0 * w / 640.0; g.pitch_deg = pitch; g.height_mm = 260;
-    return g;
-}
-
 SceneSpec spec_for(const Case& c) {
     SceneSpec s;
-    s.camera = camera(c.w, c.h, c.pitch);
+    s.camera = centred_camera(c.w, c.h, c.pitch, 260);
     s.curvature_per_m = c.curvature;
     s.heading_deg = c.heading;
     s.flame = c.flame;
@@ -61,13 +57,6 @@ SceneSpec spec_for(const Case& c) {
     s.calibration_bright = c.bright_cal;
     s.drift_mm_per_frame = 0.05;
     return s;
-}
-
-DetectorConfig detector_config(const SceneSpec& s) {
-    DetectorConfig dc;
-    dc.camera = s.camera;
-    dc.line_spacing_mm = s.line_spacing_mm;
-    return dc;
 }
 
 struct Tally {
@@ -106,10 +95,10 @@ void score(const Measurement& m, const SceneFrame& f, int w, Tally& t) {
 Tally run(const Case& c, std::uint64_t seed, bool track) {
     const SceneSpec s = spec_for(c);
     const SceneGenerator gen(s, seed);
-    GrooveDetector det(detector_config(s));
+    GrooveDetector det(detector_config_for(s));
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     Tally t;
     for (int n = 0; n < kFrames; ++n) {
         const SceneFrame f = gen.render(static_cast<std::uint64_t>(n));

@@ -35,6 +35,7 @@
 #include "service/sources/gige_camera_source.hpp"
 #include "service/sources/simulated_camera.hpp"
 #include "tests/support/gvcp_port.hpp"
+#include "tests/support/vision_scenes.hpp"
 #include "tests/support/wait_until.hpp"
 
 extern char** environ;
@@ -45,6 +46,7 @@ using Clock = std::chrono::steady_clock;
 using seamtrack::test::gvcp_port_free;
 using seamtrack::test::GvcpPortLock;
 using seamtrack::test::wait_gvcp_port_free;
+using seamtrack::test::centred_scene;
 using seamtrack::test::wait_until;
 
 namespace {
@@ -120,15 +122,6 @@ bool cam_running_hint(const FakeCameraProcess&) { return !gvcp_port_free(); }
 // receive path (the raw packet socket path is very slow under TSan).
 bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
 
-seamtrack::vision::SceneSpec small_scene(int w, int h) {
-    seamtrack::vision::SceneSpec s;
-    s.camera.width = w;
-    s.camera.height = h;
-    s.camera.cx = (w - 1) / 2.0;
-    s.camera.cy = (h - 1) / 2.0;
-    return s;
-}
-
 struct Record {
     std::uint64_t sequence, id, missing;
     int ring;          // sim: ring frame found by id, -1 unknown
@@ -146,7 +139,7 @@ TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
     ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = small_scene(640, 480);
+    cfg.scene = centred_scene(640, 480);
     cfg.frame_rate_hz = 30;
     cfg.ring_frames = 8;
     cfg.wobble_mm = 1.5;
@@ -202,7 +195,7 @@ TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
 
 TEST(SourcesSimCamera, TruthIsConstantWithoutWobble) {
     SimulatedCameraConfig cfg;
-    cfg.scene = small_scene(320, 240);
+    cfg.scene = centred_scene(320, 240);
     cfg.ring_frames = 6;
     cfg.wobble_mm = 0;
     for (int i = 0; i < 6; ++i) {
@@ -222,9 +215,9 @@ TEST(SourcesSimCamera, TruthIsConstantWithoutWobble) {
 
 TEST(SourcesSimCamera, BadConfigThrows) {
     SimulatedCameraConfig cfg;
-    cfg.scene = small_scene(0, 480);
+    cfg.scene = centred_scene(0, 480);
     EXPECT_THROW(SimulatedCameraSource(cfg).start([](Frame&&) {}), std::runtime_error);
-    cfg.scene = small_scene(64, 48);
+    cfg.scene = centred_scene(64, 48);
     cfg.frame_rate_hz = 0;
     EXPECT_THROW(SimulatedCameraSource(cfg).start([](Frame&&) {}), std::runtime_error);
 }
@@ -239,7 +232,7 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
     ASSERT_TRUE(wait_gvcp_port_free());
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = small_scene(768, 576);
+    cfg.scene = centred_scene(768, 576);
     cfg.frame_rate_hz = 100;
     cfg.ring_frames = 48;
     SimulatedCameraSource src(cfg);

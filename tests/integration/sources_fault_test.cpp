@@ -39,6 +39,7 @@
 #include "vision/tracking_engine.hpp"
 #include "../sanitizer_build.hpp"
 #include "tests/support/gvcp_port.hpp"
+#include "tests/support/vision_scenes.hpp"
 #include "tests/support/wait_until.hpp"
 
 using namespace seamtrack::service;
@@ -47,6 +48,7 @@ using Clock = std::chrono::steady_clock;
 using seamtrack::test::gvcp_port_free;
 using seamtrack::test::GvcpPortLock;
 using seamtrack::test::wait_gvcp_port_free;
+using seamtrack::test::centred_scene;
 using seamtrack::test::wait_until;
 
 using seamtrack::test::kTimingMeaningful;  // tests/sanitizer_build.hpp
@@ -60,15 +62,6 @@ public:
 [[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
 
 bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
-
-seamtrack::vision::SceneSpec small_scene(int w, int h) {
-    seamtrack::vision::SceneSpec s;
-    s.camera.width = w;
-    s.camera.height = h;
-    s.camera.cx = (w - 1) / 2.0;
-    s.camera.cy = (h - 1) / 2.0;
-    return s;
-}
 
 struct Delivered {
     Clock::time_point at;
@@ -133,7 +126,7 @@ struct FaultRun {
 SimulatedCameraConfig fault_config(std::vector<CameraFault> kinds, int windows) {
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = small_scene(320, 240);
+    cfg.scene = centred_scene(320, 240);
     cfg.frame_rate_hz = 50;
     cfg.ring_frames = 8;
     cfg.wobble_mm = 1.0;
@@ -196,7 +189,7 @@ TEST(SourcesFault, ParsesFaultKindsAndRefusesBadSchedules) {
     fi.period = 1000ms;
     EXPECT_NE(fi.invalid_reason(768, 576), "");
     SimulatedCameraConfig cfg;
-    cfg.scene = small_scene(64, 48);
+    cfg.scene = centred_scene(64, 48);
     cfg.faults = fi;
     EXPECT_THROW(SimulatedCameraSource(cfg).serve(), std::runtime_error) << "a bad schedule is refused at start";
 }

@@ -5,35 +5,19 @@
 #include <gtest/gtest.h>
 
 #include "vision/scene_generator.hpp"
+#include "tests/support/vision_scenes.hpp"
 
 namespace seamtrack::vision {
 namespace {
 
 SceneSpec clean_spec(double pitch_deg, GrooveStyle style) {
     SceneSpec s;
-    s.camera.width = 768;
-    s.camera.height = 576;
-    s.camera.cx = 383.5;
-    s.camera.cy = 287.5;
-    s.camera.focal_px = 2040;
-    s.camera.pitch_deg = pitch_deg;
+    s.camera = test::centred_camera(768, 576, pitch_deg);  // focal 2040 px
     s.heading_deg = 2.0;
     s.groove = style;
-    s.calibration_wear = 0;
-    s.rust = 0;
-    s.scratches = 0;
-    s.nicks = 0;
-    s.glare = 0;
-    s.flame = 0;
+    test::remove_distractors(s);
     s.noise_sigma = 2;
     return s;
-}
-
-DetectorConfig config_for(const SceneSpec& s) {
-    DetectorConfig c;
-    c.camera = s.camera;
-    c.line_spacing_mm = s.line_spacing_mm;
-    return c;
 }
 
 TEST(HoughBaseline, FindsBothLinesOnCleanScene) {
@@ -41,7 +25,7 @@ TEST(HoughBaseline, FindsBothLinesOnCleanScene) {
         for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel}) {
             const SceneSpec s = clean_spec(pitch, style);
             const SceneFrame f = SceneGenerator(s, 17).render(2);
-            HoughBaseline hb(config_for(s));
+            HoughBaseline hb(test::detector_config_for(s));
             const Measurement m = hb.detect(f.image, 2);
             ASSERT_TRUE(m.found) << "pitch " << pitch;
             EXPECT_EQ(m.frame_id, 2u);
@@ -64,7 +48,7 @@ TEST(HoughBaseline, NothingOnBlankPlate) {
     s.lines_visible = false;
     s.texture = 0;
     const SceneFrame f = SceneGenerator(s, 3).render(0);
-    HoughBaseline hb(config_for(s));
+    HoughBaseline hb(test::detector_config_for(s));
     EXPECT_FALSE(hb.detect(f.image, 0).found);
 }
 

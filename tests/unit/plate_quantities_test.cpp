@@ -8,29 +8,23 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/vision_scenes.hpp"
+
 namespace seamtrack::vision {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+using test::centred_camera;
+using test::remove_distractors;
 
-CameraGeometry camera(int w, int h, double pitch_deg) {
-    CameraGeometry g;
-    g.width = w;
-    g.height = h;
-    g.cx = (w - 1) / 2.0;
-    g.cy = (h - 1) / 2.0;
-    g.focal_px = 1700.0 * w / 640.0;
-    g.pitch_deg = pitch_deg;
-    return g;
-}
+constexpr double kDeg = std::numbers::pi / 180.0;
 
 SceneSpec path_spec(int w, int h, double pitch_deg, double heading_deg, double curvature_per_m) {
     SceneSpec s;
-    s.camera = camera(w, h, pitch_deg);
+    s.camera = centred_camera(w, h, pitch_deg);
     s.heading_deg = heading_deg;
     s.curvature_per_m = curvature_per_m;
     s.drift_mm_per_frame = 0.3;
-    s.calibration_wear = s.rust = s.scratches = s.nicks = s.glare = s.flame = 0;
+    remove_distractors(s);
     s.noise_sigma = 0;
     s.texture = 0;
     return s;
@@ -133,7 +127,7 @@ TEST(PlateQuantities, ExactModelGivesTruthAtTheTorchRow) {
 TEST(PlateQuantities, AgreesWithFiniteDifferencesOfTheMappedModel) {
     for (double pitch : {0.0, 6.0, 20.0})
         for (double row : {0.0, 100.0, 479.0}) {
-            const CameraGeometry cam = camera(640, 480, pitch);
+            const CameraGeometry cam = centred_camera(640, 480, pitch);
             LinePairModel m = LinePairModel::for_geometry(cam, 239.5);
             m.a = {250.0, 420.0};
             m.b = -0.07;
@@ -159,7 +153,7 @@ TEST(PlateQuantities, AgreesWithFiniteDifferencesOfTheMappedModel) {
 }
 
 TEST(PlateQuantities, RowAboveTheHorizonIsInvalid) {
-    const CameraGeometry cam = camera(640, 480, 20);
+    const CameraGeometry cam = centred_camera(640, 480, 20);
     LinePairModel m = LinePairModel::for_geometry(cam, 239.5);
     const PlateQuantities q = plate_quantities(cam, m, cam.horizon_row() - 1);
     EXPECT_FALSE(q.valid);

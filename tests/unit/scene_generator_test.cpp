@@ -6,30 +6,19 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "tests/support/vision_scenes.hpp"
+
 namespace seamtrack::vision {
 namespace {
 
-CameraGeometry camera(int w, int h, double pitch_deg = 0.0) {
-    CameraGeometry g;
-    g.width = w;
-    g.height = h;
-    g.cx = (w - 1) / 2.0;
-    g.cy = (h - 1) / 2.0;
-    g.focal_px = 1700.0 * w / 640.0;
-    g.pitch_deg = pitch_deg;
-    return g;
-}
+using test::centred_camera;
+using test::remove_distractors;
 
 // No distractors, no noise, known plate level: what is left is the lines.
 SceneSpec clean_spec(int w, int h, double pitch_deg = 0.0) {
     SceneSpec s;
-    s.camera = camera(w, h, pitch_deg);
-    s.calibration_wear = 0;
-    s.rust = 0;
-    s.scratches = 0;
-    s.nicks = 0;
-    s.glare = 0;
-    s.flame = 0;
+    s.camera = centred_camera(w, h, pitch_deg);
+    remove_distractors(s);
     s.noise_sigma = 0;
     s.texture = 0;
     s.plate_level = 120;
@@ -42,7 +31,7 @@ bool identical(const cv::Mat& a, const cv::Mat& b) {
 
 TEST(SceneGenerator, DeterministicPerSeedAndFrame) {
     SceneSpec s;
-    s.camera = camera(320, 240);
+    s.camera = centred_camera(320, 240);
     s.flame = 0.5;
     const SceneFrame a = SceneGenerator(s, 7).render(3);
     const SceneFrame b = SceneGenerator(s, 7).render(3);
@@ -61,7 +50,7 @@ TEST(SceneGenerator, SizesHonoured) {
     for (auto [w, h] : {std::pair{640, 480}, {1280, 1024}, {97, 61}, {16, 16}, {61, 97}}) {
         for (double pitch : {0.0, 12.0}) {
             SceneSpec s;
-            s.camera = camera(w, h, pitch);
+            s.camera = centred_camera(w, h, pitch);
             s.groove = GrooveStyle::kBevel;
             const SceneFrame f = SceneGenerator(s, 1).render(2);
             EXPECT_EQ(f.image.cols, w);
@@ -77,7 +66,7 @@ TEST(SceneGenerator, SizesHonoured) {
 
 TEST(SceneGenerator, StraightDownTruthIsConstantColumn) {
     SceneSpec s;
-    s.camera = camera(640, 480);
+    s.camera = centred_camera(640, 480);
     s.drift_mm_per_frame = 0;
     const CameraGeometry& g = s.camera;
     for (std::uint64_t n : {0u, 5u}) {
@@ -96,7 +85,7 @@ TEST(SceneGenerator, StraightDownTruthIsConstantColumn) {
 TEST(SceneGenerator, PitchedStraightTruthMatchesEq1) {
     for (double pitch : {15.0, -10.0}) {
         SceneSpec s;
-        s.camera = camera(640, 480, pitch);
+        s.camera = centred_camera(640, 480, pitch);
         s.heading_deg = 2.0;
         s.drift_mm_per_frame = 0;
         const CameraGeometry& g = s.camera;
@@ -134,7 +123,7 @@ TEST(SceneGenerator, PitchedStraightTruthMatchesEq1) {
 //   td = cx + f tan h / sin p - kappa H f cos p / sin^2 p.
 TEST(SceneGenerator, PitchedCurvedTruthMatchesEq1) {
     SceneSpec s;
-    s.camera = camera(640, 480, 15.0);
+    s.camera = centred_camera(640, 480, 15.0);
     s.heading_deg = 1.5;
     s.curvature_per_m = 2.0;
     const CameraGeometry& g = s.camera;
@@ -163,7 +152,7 @@ TEST(SceneGenerator, PitchedCurvedTruthMatchesEq1) {
 TEST(SceneGenerator, TruthModelMatchesTruthRows) {
     for (double pitch : {0.0, 1e-4, 20.0, -8.0}) {
         SceneSpec s;
-        s.camera = camera(800, 600, pitch);
+        s.camera = centred_camera(800, 600, pitch);
         s.heading_deg = -3.0;
         s.curvature_per_m = 1.5;
         s.drift_mm_per_frame = 0.2;
@@ -266,7 +255,7 @@ TEST(SceneGenerator, NegativeFramesHaveNoTruthAndNoLines) {
 TEST(SceneGenerator, FlameReducesGrooveVisibility) {
     for (std::uint64_t seed : {1u, 2u, 3u}) {
         SceneSpec s;
-        s.camera = camera(640, 480);
+        s.camera = centred_camera(640, 480);
         s.glare = 0;
         s.flame = 0;
         const SceneFrame calm = SceneGenerator(s, seed).render(4);
@@ -295,7 +284,7 @@ TEST(SceneGenerator, WearReducesCalibrationVisibility) {
 // one shifted down by 8 rows.
 TEST(SceneGenerator, PlateContentMovesWithTravel) {
     SceneSpec s;
-    s.camera = camera(320, 240);
+    s.camera = centred_camera(320, 240);
     s.glare = 0;
     s.flame = 0;
     s.noise_sigma = 0;
@@ -318,7 +307,7 @@ TEST(SceneGenerator, PlateContentMovesWithTravel) {
 TEST(SceneGenerator, ExtremeSettingsStaySane) {
     for (double pitch : {0.0, 25.0, -25.0}) {
         SceneSpec s;
-        s.camera = camera(257, 193, pitch);
+        s.camera = centred_camera(257, 193, pitch);
         s.rust = 1;
         s.scratches = 1;
         s.nicks = 1;
@@ -346,7 +335,7 @@ TEST(SceneGenerator, ExtremeSettingsStaySane) {
 // the defaults they must not change a pixel either.
 TEST(SceneGenerator, NewKnobsAtDefaultsChangeNothing) {
     SceneSpec s;
-    s.camera = camera(320, 240, 8);
+    s.camera = centred_camera(320, 240, 8);
     s.flame = 0.5;
     SceneSpec t = s;
     t.exposure_gain = 1.0;

@@ -9,24 +9,13 @@
 
 #include "vision/groove_detector.hpp"
 #include "vision/scene_generator.hpp"
+#include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
+using seamtrack::test::centred_camera;
+using seamtrack::test::detector_config_for;
 
 namespace {
-
-CameraGeometry camera(int w, int h, double pitch) {
-    CameraGeometry g;
-    g.width = w; g.height = h; g.cx = (w - 1) / 2.0; g.cy = (h - 1) / 2.0;
-    g.focal_px = 1700.0 * w / 640.0; g.pitch_deg = pitch; g.height_mm = 260;
-    return g;
-}
-
-DetectorConfig config_for(const SceneSpec& s) {
-    DetectorConfig c;
-    c.camera = s.camera;
-    c.line_spacing_mm = s.line_spacing_mm;
-    return c;
-}
 
 // Mean |x - truth| over the rows where the truth is in the image (the scorer's metric).
 double mean_error(const Measurement& m, const SceneFrame& f, int line) {
@@ -47,11 +36,11 @@ TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
     for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel})
         for (double pitch : {0.0, 10.0}) {
             SceneSpec s;
-            s.camera = camera(640, 480, pitch);
+            s.camera = centred_camera(640, 480, pitch, 260);
             s.groove = style;
             s.rust = 0; s.scratches = 0; s.glare = 0; s.calibration_wear = 0; s.noise_sigma = 2;
             SceneGenerator gen(s, 3);
-            GrooveDetector det(config_for(s));
+            GrooveDetector det(detector_config_for(s));
             const SceneFrame f = gen.render(0);
             const Measurement m = det.detect(f.image, 0);
             ASSERT_TRUE(m.found);
@@ -64,11 +53,11 @@ TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
 
 TEST(GrooveDetector, CurvedPathAndHighResolution) {
     SceneSpec s;
-    s.camera = camera(1280, 1024, 8);
+    s.camera = centred_camera(1280, 1024, 8, 260);
     s.curvature_per_m = 3.0;
     s.heading_deg = 4;
     SceneGenerator gen(s, 11);
-    GrooveDetector det(config_for(s));
+    GrooveDetector det(detector_config_for(s));
     const SceneFrame f = gen.render(5);
     const Measurement m = det.detect(f.image, 5);
     ASSERT_TRUE(m.found);
@@ -78,12 +67,12 @@ TEST(GrooveDetector, CurvedPathAndHighResolution) {
 
 TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
     SceneSpec s;
-    s.camera = camera(640, 480, 0);
+    s.camera = centred_camera(640, 480, 0, 260);
     s.rust = 0; s.scratches = 0; s.glare = 0;
     s.line_spacing_mm = 35;
     s.calibration_x_mm = -17;
     SceneGenerator gen(s, 5);
-    DetectorConfig c = config_for(s);
+    DetectorConfig c = detector_config_for(s);
     c.torch_row = 479;
     GrooveDetector det(c);
     const SceneFrame f = gen.render(0);
@@ -99,11 +88,11 @@ TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
 
 TEST(GrooveDetector, NoLinesMeansLowConfidence) {
     SceneSpec s;
-    s.camera = camera(640, 480, 5);
+    s.camera = centred_camera(640, 480, 5, 260);
     s.lines_visible = false;
     s.rust = 0.8; s.scratches = 0.8; s.glare = 0.5;
     SceneGenerator gen(s, 9);
-    GrooveDetector det(config_for(s));
+    GrooveDetector det(detector_config_for(s));
     for (std::uint64_t n = 0; n < 5; ++n) {
         const Measurement m = det.detect(gen.render(n).image, n);
         EXPECT_LT(std::min(m.confidence[0], m.confidence[1]), 0.5) << "blank plate frame " << n;
@@ -118,8 +107,8 @@ TEST(GrooveDetector, NoLinesMeansLowConfidence) {
 
 TEST(GrooveDetector, WrongInputIsRefusedNotCrashed) {
     SceneSpec s;
-    s.camera = camera(640, 480, 0);
-    GrooveDetector det(config_for(s));
+    s.camera = centred_camera(640, 480, 0, 260);
+    GrooveDetector det(detector_config_for(s));
     EXPECT_FALSE(det.detect(cv::Mat(), 0).found);
     EXPECT_FALSE(det.detect(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), 0).found);
     EXPECT_FALSE(det.detect(cv::Mat(480, 640, CV_8UC3, cv::Scalar(0)), 0).found);
@@ -127,11 +116,11 @@ TEST(GrooveDetector, WrongInputIsRefusedNotCrashed) {
 
 TEST(GrooveDetector, DeterministicForSeedAndFrame) {
     SceneSpec s;
-    s.camera = camera(640, 480, 12);
+    s.camera = centred_camera(640, 480, 12, 260);
     s.curvature_per_m = 2;
     SceneGenerator gen(s, 4);
     const SceneFrame f = gen.render(2);
-    GrooveDetector d1(config_for(s)), d2(config_for(s));
+    GrooveDetector d1(detector_config_for(s)), d2(detector_config_for(s));
     d2.detect(gen.render(7).image, 7);  // different history must not matter
     const Measurement a = d1.detect(f.image, 2), b = d2.detect(f.image, 2);
     EXPECT_EQ(a.model.a, b.model.a);
@@ -144,12 +133,12 @@ TEST(GrooveDetector, ParallelScratchBesideTheLineIsNotAssertedAsTheLine) {
     // height: from one frame either could be the line, so the detector may pick either,
     // but it must not claim the wrong one with confidence.
     SceneSpec s;
-    s.camera = camera(640, 480, 0);
+    s.camera = centred_camera(640, 480, 0, 260);
     s.scratches = 0;
     s.rust = 0.4;
     s.glare = 0.3;
     SceneGenerator gen(s, 8);
-    GrooveDetector det(config_for(s));
+    GrooveDetector det(detector_config_for(s));
     int on_line = 0, on_scratch_unsure = 0;
     for (std::uint64_t n = 5; n < 15; ++n) {
         SceneFrame f = gen.render(n);
@@ -178,14 +167,14 @@ TEST(GrooveDetector, WideEngravedGrooveAndWideScribedLineAreCentred) {
         for (bool bright : {true, false})
             for (std::uint64_t seed : {5u, 6u}) {
                 SceneSpec s;
-                s.camera = camera(640, 480, 6);
+                s.camera = centred_camera(640, 480, 6, 260);
                 s.groove = GrooveStyle::kEngraved;
                 s.groove_width_mm = width;
                 s.calibration_width_mm = width;
                 s.calibration_bright = bright;
                 s.noise_sigma = 3;
                 SceneGenerator gen(s, seed);
-                GrooveDetector det(config_for(s));
+                GrooveDetector det(detector_config_for(s));
                 const SceneFrame f = gen.render(0);
                 const Measurement m = det.detect(f.image, 0);
                 ASSERT_TRUE(m.found) << width << " mm, seed " << seed;
@@ -203,14 +192,14 @@ TEST(GrooveDetector, AWideLinesOtherEdgeIsNotARival) {
     int checked = 0;
     for (std::uint64_t seed : {2u, 3u, 4u}) {
         SceneSpec s;
-        s.camera = camera(1024, 768, 0);
+        s.camera = centred_camera(1024, 768, 0, 260);
         s.groove = GrooveStyle::kEngraved;
         s.groove_width_mm = 1.4;
         s.calibration_width_mm = 1.4;
         s.noise_sigma = 3;
         s.rust = 0.2; s.scratches = 0.2; s.glare = 0.2;
         SceneGenerator gen(s, seed);
-        GrooveDetector det(config_for(s));
+        GrooveDetector det(detector_config_for(s));
         const SceneFrame f = gen.render(0);
         const Measurement m = det.detect(f.image, 0);
         ASSERT_TRUE(m.found) << "seed " << seed;

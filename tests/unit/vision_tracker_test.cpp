@@ -9,24 +9,19 @@
 
 #include "vision/scene_generator.hpp"
 #include "vision/tracking_engine.hpp"
+#include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
+using seamtrack::test::centred_camera;
+using seamtrack::test::detector_config_for;
 
 namespace {
 
 SceneSpec spec(double pitch = 6) {
     SceneSpec s;
-    s.camera.width = 640; s.camera.height = 480; s.camera.cx = 319.5; s.camera.cy = 239.5;
-    s.camera.focal_px = 1700; s.camera.pitch_deg = pitch;
+    s.camera = centred_camera(640, 480, pitch);
     s.rust = 0.4; s.scratches = 0.4; s.glare = 0.3;
     return s;
-}
-
-DetectorConfig det_cfg(const SceneSpec& s) {
-    DetectorConfig c;
-    c.camera = s.camera;
-    c.line_spacing_mm = s.line_spacing_mm;
-    return c;
 }
 
 double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
@@ -50,7 +45,7 @@ TEST(ParticleTracker, FollowsADriftingCurvedLine) {
     SceneGenerator gen(s, 21);
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     int tracked = 0;
     for (int n = 0; n < 40; ++n) {
         const SceneFrame f = gen.render(n);
@@ -90,7 +85,7 @@ TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
     moved.calibration_x_mm = s.calibration_x_mm + 6;  // the lines come back ~40 px to the right
     SceneGenerator gen_moved(moved, 7);
     TrackingConfig tc;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     std::uint64_t id = 0;
     Measurement m = eng.process(gen.render(0).image, id++);
     EXPECT_EQ(m.mode, EngineMode::kTracking);  // locked on the first clear frame
@@ -118,7 +113,7 @@ TEST(TrackingEngine, DoesNotLockOntoAParallelScratch) {
     s.scratches = 0;
     SceneGenerator gen(s, 8);
     TrackingConfig tc;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     for (int n = 0; n < 30; ++n) {
         SceneFrame f = gen.render(n);
         // A bright scratch 9 px right of the calibration line, parallel, over 60% of the height,
@@ -142,7 +137,7 @@ TEST(TrackingEngine, DeterministicWithAFixedSeed) {
     SceneSpec s = spec();
     s.drift_mm_per_frame = 0.1;
     SceneGenerator gen(s, 12);
-    TrackingEngine a(det_cfg(s), TrackingConfig{}), b(det_cfg(s), TrackingConfig{});
+    TrackingEngine a(detector_config_for(s), TrackingConfig{}), b(detector_config_for(s), TrackingConfig{});
     for (int n = 0; n < 8; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement ma = a.process(f.image, n), mb = b.process(f.image, n);
@@ -156,7 +151,7 @@ TEST(TrackingEngine, GrooveHiddenByFlameIsCarriedAndSaysHowMuchWasSeen) {
     s.groove = GrooveStyle::kBevel;
     s.flame = 1.0;
     SceneGenerator gen(s, 31);
-    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    TrackingEngine eng(detector_config_for(s), TrackingConfig{});
     // The generator's flame leaves at least half of the groove in view (about 0.5..0.9):
     // from frame 20 on, a saturated glare over the whole height hides the groove entirely.
     constexpr int kCoveredFrom = 20, kFrames = 26;
@@ -200,8 +195,8 @@ TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTra
     TrackingConfig tc;
     tc.redetect_every = 3;
     tc.disagree_to_switch = 3;
-    TrackingEngine eng(det_cfg(s), tc);
-    GrooveDetector det(det_cfg(s));
+    TrackingEngine eng(detector_config_for(s), tc);
+    GrooveDetector det(detector_config_for(s));
     auto with_pair_b = [](SceneFrame f) {
         for (int line = 0; line < 2; ++line) {
             const cv::Point p0(static_cast<int>(std::lround(f.truth_x[line][0] + 100)), 0);
@@ -241,7 +236,7 @@ namespace {
 // `scene(n)` renders frame n.
 int expect_tracking_never_worse(const SceneSpec& s, const std::function<SceneFrame(int)>& scene, int frames,
                                 TrackingEngine& eng) {
-    GrooveDetector det(det_cfg(s));
+    GrooveDetector det(detector_config_for(s));
     int detection_right = 0;
     for (int n = 0; n < frames; ++n) {
         const SceneFrame f = scene(n);
@@ -268,7 +263,7 @@ TEST(TrackingEngine, FollowsFastLateralMotionAtLeastAsWellAsDetection) {
     SceneSpec s = spec();
     s.drift_mm_per_frame = 1.5;   // 9.8 px per frame at the image centre
     s.calibration_x_mm = -45;     // start at the left, end at the right after 36 frames
-    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    TrackingEngine eng(detector_config_for(s), TrackingConfig{});
     SceneGenerator gen(s, 41);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 36, eng);
     EXPECT_GE(right, 30) << "precondition: detection alone is right on most frames";
@@ -288,7 +283,7 @@ TEST(TrackingEngine, FollowsQuickLateralCorrectionsBackAndForth) {
     s.calibration_x_mm = -30;
     TrackingConfig tc;
     tc.travel_mm_per_frame = 0;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     SceneGenerator gen(s, 42);
     const auto triangle = [](int n) { return static_cast<std::uint64_t>(n % 20 < 10 ? n % 20 : 20 - n % 20); };
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(triangle(n)); }, 40, eng);
@@ -308,7 +303,7 @@ TEST(TrackingEngine, FollowsMotionThatReversesAtFiveMillimetresAFrame) {
     s.calibration_x_mm = -5;
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     SceneGenerator gen(s, 43);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 28, eng);
     EXPECT_GE(right, 24) << "precondition: detection alone is right on most frames";
@@ -324,7 +319,7 @@ TEST(TrackingEngine, ReDetectsOnTheSameFrameWhenTheLinesJump) {
     SceneSpec moved = s;
     moved.calibration_x_mm = s.calibration_x_mm + 6;
     SceneGenerator gen_moved(moved, 5);
-    TrackingEngine eng(det_cfg(s), TrackingConfig{});
+    TrackingEngine eng(detector_config_for(s), TrackingConfig{});
     for (int n = 0; n < 5; ++n) ASSERT_EQ(eng.process(gen.render(n).image, n).mode, EngineMode::kTracking);
     for (int n = 5; n < 8; ++n) {
         const SceneFrame f = gen_moved.render(n);
@@ -349,8 +344,8 @@ TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
     SceneSpec blank = s;
     blank.lines_visible = false;
     SceneGenerator gen_blank(blank, 9);
-    TrackingEngine eng(det_cfg(s), TrackingConfig{});
-    GrooveDetector judge(det_cfg(s));
+    TrackingEngine eng(detector_config_for(s), TrackingConfig{});
+    GrooveDetector judge(detector_config_for(s));
     int compared = 0;
     for (int n = 0; n < 16; ++n) {
         SceneFrame f = n < 12 ? gen.render(n) : gen_blank.render(n);
@@ -388,7 +383,7 @@ TEST(TrackingEngine, StageTimesComeFromTheInjectedClockAndChangeNothing) {
     const SceneSpec s = spec();
     SceneGenerator gen(s, 5);
     TrackingConfig tc;
-    TrackingEngine timed(det_cfg(s), tc), plain(det_cfg(s), tc);
+    TrackingEngine timed(detector_config_for(s), tc), plain(detector_config_for(s), tc);
     SteppingClock clock;
     bool saw_detect = false, saw_tracking = false;
     for (int n = 0; n < 6; ++n) {
@@ -423,7 +418,7 @@ TEST(TrackingEngine, StaysOnTheCentreOfAWideEngravedGroove) {
     SceneGenerator gen(s, 8);
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(det_cfg(s), tc);
+    TrackingEngine eng(detector_config_for(s), tc);
     int tracked = 0;
     for (int n = 0; n < 20; ++n) {
         const SceneFrame f = gen.render(n);

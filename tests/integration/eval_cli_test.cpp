@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -21,6 +20,7 @@
 
 #include "service/eval/dataset.hpp"
 #include "service/eval/scorer.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -39,19 +39,9 @@ std::string quote(const std::string& s) {
     return out + "'";
 }
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("seamtrack_evalcli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
+// This file's folders: seamtrack_evalcli_PID_N.
+struct TempDir : seamtrack::test::TempDir {
+    TempDir() : seamtrack::test::TempDir("seamtrack_evalcli") {}
 };
 
 std::string slurp(const fs::path& p) {

@@ -5,14 +5,12 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <random>
 #include <string>
 
-#include <unistd.h>
-
 #include "service/eval/dataset.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack::eval;
@@ -47,23 +45,9 @@ void expect_error(F&& f, std::initializer_list<std::string> needles) {
     }
 }
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("seamtrack_dataset_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    void write(const std::string& rel, const std::string& text) const {
-        fs::create_directories((path / rel).parent_path());
-        std::ofstream(path / rel, std::ios::binary) << text;
-    }
+// This file's folders: seamtrack_dataset_test_PID_N.
+struct TempDir : seamtrack::test::TempDir {
+    TempDir() : seamtrack::test::TempDir("seamtrack_dataset_test") {}
 };
 
 fs::path samples() { return fs::path(SEAMTRACK_SOURCE_DIR) / "tests" / "data" / "datasets"; }

@@ -5,16 +5,14 @@
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <string>
-
-#include <unistd.h>
 
 #include "service/eval/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
 #include "vision/plate_quantities.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;
@@ -47,22 +45,9 @@ void expect_error(F&& f, std::initializer_list<std::string> needles) {
     }
 }
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("seamtrack_plate_truth_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    void write(const std::string& rel, const std::string& text) const {
-        std::ofstream(path / rel, std::ios::binary) << text;
-    }
+// This file's folders: seamtrack_plate_truth_test_PID_N.
+struct TempDir : seamtrack::test::TempDir {
+    TempDir() : seamtrack::test::TempDir("seamtrack_plate_truth_test") {}
 };
 
 const char* kHeader = "frame,calibration_mm,groove_mm,spacing_mm,heading_deg,curvature_per_m\n";

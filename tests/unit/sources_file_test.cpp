@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
-#include <random>
 #include <thread>
 #include <vector>
 
@@ -18,6 +17,7 @@
 
 #include "service/eval/dataset.hpp"
 #include "service/sources/file_source.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack::service;
@@ -50,17 +50,9 @@ bool wait_state(const FrameSource& s, SourceState state, std::chrono::millisecon
     return s.stats().state == state;
 }
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        std::random_device rd;
-        path = fs::temp_directory_path() / ("seamtrack_sources_" + std::to_string(rd()) + std::to_string(rd()));
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
+// This file's folders: seamtrack_sources_PID_N.
+struct TempDir : seamtrack::test::TempDir {
+    TempDir() : seamtrack::test::TempDir("seamtrack_sources") {}
 };
 
 cv::Mat pattern(int w, int h, int k) {

@@ -142,6 +142,30 @@ void FileSource::reject(const std::string& why) {
     stats_.last_error = why;
 }
 
+bool FileSource::read_frame(std::uint64_t n, cv::Mat& img, std::string& why) {
+    if (kind_ == Kind::kDataset) {
+        try {
+            img = eval::load_frame(dir_, meta_, n);
+        } catch (const std::exception& e) {
+            why = e.what();
+        }
+    } else if (kind_ == Kind::kImages) {
+        const std::string f = files_[n].string();
+        try {
+            img = to_gray8(cv::imread(f, cv::IMREAD_UNCHANGED));
+        } catch (const cv::Exception& e) {
+            img.release();
+        }
+        if (img.empty()) why = "cannot decode image " + f;
+    } else {
+        cv::Mat raw;
+        if (!video_->read(raw)) return false;
+        img = to_gray8(raw);
+        if (img.empty()) why = cfg_.path + ": cannot convert video frame " + std::to_string(n);
+    }
+    return true;
+}
+
 void FileSource::run() {
     using Duration = SteadyTime::duration;
     const bool paced = cfg_.frame_rate_hz > 0;
@@ -160,26 +184,7 @@ void FileSource::run() {
             if (kind_ != Kind::kVideo && n >= count_) break;
             cv::Mat img;
             std::string why;
-            if (kind_ == Kind::kDataset) {
-                try {
-                    img = eval::load_frame(dir_, meta_, n);
-                } catch (const std::exception& e) {
-                    why = e.what();
-                }
-            } else if (kind_ == Kind::kImages) {
-                const std::string f = files_[n].string();
-                try {
-                    img = to_gray8(cv::imread(f, cv::IMREAD_UNCHANGED));
-                } catch (const cv::Exception& e) {
-                    img.release();
-                }
-                if (img.empty()) why = "cannot decode image " + f;
-            } else {
-                cv::Mat raw;
-                if (!video_->read(raw)) break;  // end of the video
-                img = to_gray8(raw);
-                if (img.empty()) why = cfg_.path + ": cannot convert video frame " + std::to_string(n);
-            }
+            if (!read_frame(n, img, why)) break;  // end of the video
             if (img.empty()) {
                 reject(why.empty() ? "unreadable frame " + std::to_string(n) : why);
                 ++skipped;

@@ -24,6 +24,7 @@
 #include "service/sources/threaded_source.hpp"
 
 namespace cv {
+class Mat;
 class VideoCapture;
 }
 
@@ -54,6 +55,8 @@ public:
 private:
     void run() override;
     void on_stopped() override;
+    // Frame n of the input in 8-bit grey, or empty with `why` said; false at the end of a video.
+    bool read_frame(std::uint64_t n, cv::Mat& img, std::string& why);
     void reject(const std::string& why);
 
     FileSourceConfig cfg_;

@@ -120,10 +120,35 @@ struct Core {
 namespace {
 
 // ---------------------------------------------------------------------------
+// A connection that ends in a lingering close: after our last byte, what the
+// peer still sends is read and discarded (at most kLingerMaxBytes, until the
+// stream's deadline) until it closes, so it reads our answer, not a reset.
+template <class Derived>
+class LingeringConnection : public Closable, public std::enable_shared_from_this<Derived> {
+protected:
+    explicit LingeringConnection(tcp::socket&& sock) : stream_(std::move(sock)) {}
+
+    void drain() {
+        stream_.async_read_some(asio::buffer(scratch_),
+                                [self = this->shared_from_this()](beast::error_code ec, std::size_t n) {
+                                    self->drained_ += n;
+                                    if (ec || self->drained_ > kLingerMaxBytes) return self->close();
+                                    self->drain();
+                                });
+    }
+
+    beast::tcp_stream stream_;
+
+private:
+    std::array<char, 1024> scratch_{};
+    std::size_t drained_ = 0;
+};
+
+// ---------------------------------------------------------------------------
 // 503 to a connection over the cap: non-blocking, tight deadline, then close.
-class Refuser : public Closable, public std::enable_shared_from_this<Refuser> {
+class Refuser : public LingeringConnection<Refuser> {
 public:
-    Refuser(Core& s, tcp::socket&& sock) : srv_(s), stream_(std::move(sock)) {
+    Refuser(Core& s, tcp::socket&& sock) : LingeringConnection(std::move(sock)), srv_(s) {
         srv_.refusers.insert(this);
     }
     ~Refuser() override { srv_.refusers.erase(this); }
@@ -135,31 +160,19 @@ public:
                               if (ec) return self->close();
                               beast::error_code ignored;
                               self->stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
-                              self->drain();
+                              self->drain();  // same deadline as the write: discard the request, wait for the FIN
                           });
     }
     void close() override { stream_.close(); }
 
 private:
-    void drain() {  // same deadline as the write: discard the request, wait for the peer's FIN
-        stream_.async_read_some(asio::buffer(scratch_),
-                                [self = shared_from_this()](beast::error_code ec, std::size_t n) {
-                                    self->drained_ += n;
-                                    if (ec || self->drained_ > kLingerMaxBytes) return self->close();
-                                    self->drain();
-                                });
-    }
-
     Core& srv_;
-    beast::tcp_stream stream_;
-    std::array<char, 1024> scratch_{};
-    std::size_t drained_ = 0;
 };
 
 // ---------------------------------------------------------------------------
-class Session : public Closable, public std::enable_shared_from_this<Session> {
+class Session : public LingeringConnection<Session> {
 public:
-    Session(Core& s, tcp::socket&& sock) : srv_(s), stream_(std::move(sock)) {
+    Session(Core& s, tcp::socket&& sock) : LingeringConnection(std::move(sock)), srv_(s) {
         srv_.live.insert(this);
         srv_.open.store(to_u64(srv_.live.size()));
         srv_.accepted.fetch_add(1);
@@ -361,21 +374,10 @@ private:
         stream_.expires_after(kLingerTimeout);
         drain();
     }
-    void drain() {
-        stream_.async_read_some(asio::buffer(scratch_),
-                                [self = shared_from_this()](beast::error_code ec, std::size_t n) {
-                                    self->drained_ += n;
-                                    if (ec || self->drained_ > kLingerMaxBytes) return self->close();
-                                    self->drain();
-                                });
-    }
 
     Core& srv_;
-    beast::tcp_stream stream_;
     beast::flat_buffer buffer_;
     std::optional<bhttp::request_parser<bhttp::string_body>> parser_;
-    std::array<char, 1024> scratch_{};
-    std::size_t drained_ = 0;
     bool closed_ = false;
     std::optional<SteadyTime> waiting_since_;
 };

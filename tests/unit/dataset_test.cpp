@@ -11,9 +11,11 @@
 
 #include "service/eval/dataset.hpp"
 #include "tests/support/temp_dir.hpp"
+#include "tests/unit/expect_dataset_error.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack::eval;
+using seamtrack::test::expect_dataset_error;
 
 namespace {
 
@@ -30,19 +32,6 @@ std::string replace_once(std::string s, const std::string& from, const std::stri
     EXPECT_NE(p, std::string::npos) << from;
     if (p != std::string::npos) s.replace(p, from.size(), to);
     return s;
-}
-
-// Expects a DatasetError whose one-line message contains every needle.
-template <class F>
-void expect_error(F&& f, std::initializer_list<std::string> needles) {
-    try {
-        f();
-        ADD_FAILURE() << "no DatasetError";
-    } catch (const DatasetError& e) {
-        const std::string msg = e.what();
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-        for (const auto& n : needles) EXPECT_NE(msg.find(n), std::string::npos) << "'" << n << "' not in: " << msg;
-    }
 }
 
 // This file's folders: seamtrack_dataset_test_PID_N.
@@ -78,41 +67,41 @@ TEST(DatasetMeta, ParsesAllKeysAndIgnoresUnknown) {
 }
 
 TEST(DatasetMeta, MissingRequiredKeyNamesFileAndKey) {
-    expect_error([] { parse_meta(replace_once(kMeta, R"("focal_px": 1700,)", ""), "d/meta.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("focal_px": 1700,)", ""), "d/meta.json"); },
                  {"d/meta.json", "camera.focal_px"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479,)", ""), "d/meta.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479,)", ""), "d/meta.json"); },
                  {"d/meta.json", "ref_row"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8],)", ""), "d/meta.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8],)", ""), "d/meta.json"); },
                  {"d/meta.json", "rows"});
 }
 
 TEST(DatasetMeta, WrongTypeNamesKey) {
-    expect_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": "640")"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": "640")"), "m.json"); },
                  {"m.json", "width"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("frames": 2)", R"("frames": 2.5)"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("frames": 2)", R"("frames": 2.5)"), "m.json"); },
                  {"m.json", "frames"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8])", R"("rows": [0, "4"])"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8])", R"("rows": [0, "4"])"), "m.json"); },
                  {"m.json", "rows[1]"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("camera": {)", R"("camera": 3, "x": {)"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("camera": {)", R"("camera": 3, "x": {)"), "m.json"); },
                  {"m.json", "camera"});
 }
 
 TEST(DatasetMeta, RejectsValuesThatCannotDescribeTheDataset) {
-    expect_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 480]"), "m.json"); }, {"m.json", "rows[1]"});
-    expect_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 4, 4]"), "m.json"); }, {"m.json", "repeated"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479)", R"("ref_row": 480)"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 480]"), "m.json"); }, {"m.json", "rows[1]"});
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 4, 4]"), "m.json"); }, {"m.json", "repeated"});
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479)", R"("ref_row": 480)"), "m.json"); },
                  {"m.json", "ref_row"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": 0)"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": 0)"), "m.json"); },
                  {"m.json", "width"});
-    expect_error([] { parse_meta(replace_once(kMeta, R"("pitch_deg": 0)", R"("pitch_deg": 80)"), "m.json"); },
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("pitch_deg": 0)", R"("pitch_deg": 80)"), "m.json"); },
                  {"m.json", "camera"});
-    expect_error([] { parse_meta(replace_once(kMeta, "seam-dataset/1", "other/2"), "m.json"); }, {"m.json", "format"});
+    expect_dataset_error([] { parse_meta(replace_once(kMeta, "seam-dataset/1", "other/2"), "m.json"); }, {"m.json", "format"});
 }
 
 TEST(DatasetMeta, MalformedJsonNeverCrashes) {
     const std::string cases[] = {"", "{", "[1,2]", "null", "{]", "\xff\xfe\x00", "{\"width\": 640,", "123",
                                  std::string(kMeta).substr(0, 200)};
-    for (const auto& c : cases) expect_error([&] { parse_meta(c, "x/meta.json"); }, {"x/meta.json"});
+    for (const auto& c : cases) expect_dataset_error([&] { parse_meta(c, "x/meta.json"); }, {"x/meta.json"});
     // Random truncations and byte flips of a valid file: parse or DatasetError, nothing else.
     std::mt19937 rng(7);
     const std::string base = kMeta;
@@ -128,9 +117,9 @@ TEST(DatasetMeta, MalformedJsonNeverCrashes) {
 }
 
 TEST(DatasetMeta, LoadMetaMissingDirOrFile) {
-    expect_error([] { load_meta("/nonexistent/seamtrack/dir"); }, {"/nonexistent/seamtrack/dir"});
+    expect_dataset_error([] { load_meta("/nonexistent/seamtrack/dir"); }, {"/nonexistent/seamtrack/dir"});
     TempDir d;
-    expect_error([&] { load_meta(d.path); }, {"meta.json", "missing"});
+    expect_dataset_error([&] { load_meta(d.path); }, {"meta.json", "missing"});
     d.write("meta.json", replace_once(kMeta, R"("name": "t1", )", ""));
     EXPECT_EQ(load_meta(d.path).name, d.path.filename().string());  // folder name when no "name"
 }
@@ -201,7 +190,7 @@ TEST(DatasetCsv, MalformedInputNamesFile) {
         {h + "0,groove,0.5,\"1\"x,2\n", "quote"},
         {"\x89PNG\r\n\x1a\n\0\0\0\rIHDR", "p.csv"},
     };
-    for (const auto& [text, needle] : cases) expect_error([&] { parse_table(text, "p.csv"); }, {"p.csv", needle});
+    for (const auto& [text, needle] : cases) expect_dataset_error([&] { parse_table(text, "p.csv"); }, {"p.csv", needle});
 }
 
 TEST(DatasetCsv, RandomGarbageNeverCrashes) {
@@ -233,25 +222,25 @@ TEST(DatasetFiles, TruthMustCoverEveryFrameAndMatchRows) {
     d.write("meta.json", kMeta);
     const DatasetMeta m = load_meta(d.path);
     d.write("truth.csv", "frame,line,y0,y4,y8\n0,calibration,1,2,3\n0,groove,4,5,6\n1,calibration,1,2,3\n");
-    expect_error([&] { load_truth(d.path, m); }, {"truth.csv", "frame 1"});
+    expect_dataset_error([&] { load_truth(d.path, m); }, {"truth.csv", "frame 1"});
     d.write("truth.csv", "frame,line,y0,y4,y9\n0,calibration,1,2,3\n0,groove,4,5,6\n");
-    expect_error([&] { load_truth(d.path, m); }, {"truth.csv", "rows"});
+    expect_dataset_error([&] { load_truth(d.path, m); }, {"truth.csv", "rows"});
     d.write("truth.csv",
             "frame,line,y0,y4,y8\n0,calibration,1,2,3\n0,groove,4,5,6\n1,calibration,1,2,3\n1,groove,1,2,3\n"
             "2,groove,1,2,3\n");
-    expect_error([&] { load_truth(d.path, m); }, {"truth.csv", "frame 2"});
+    expect_dataset_error([&] { load_truth(d.path, m); }, {"truth.csv", "frame 2"});
     d.write("truth.csv",
             "frame,line,y0,y4,y8\n0,calibration,1,2,3\n0,groove,4,5,6\n1,calibration,1,2,3\n1,groove,1,2,3\n");
     EXPECT_EQ(load_truth(d.path, m).entries.size(), 4u);
     // frames/ missing, then a frame file missing.
-    expect_error([&] { check_frame_files(d.path, m); }, {"frames"});
+    expect_dataset_error([&] { check_frame_files(d.path, m); }, {"frames"});
     d.write("frames/000000.png", "x");
-    expect_error([&] { check_frame_files(d.path, m); }, {"000001.png", "missing"});
+    expect_dataset_error([&] { check_frame_files(d.path, m); }, {"000001.png", "missing"});
     d.write("frames/000001.png", "x");
     check_frame_files(d.path, m);
-    expect_error([&] { load_frame(d.path, m, 1); }, {"000001.png", "not a PNG"});
+    expect_dataset_error([&] { load_frame(d.path, m, 1); }, {"000001.png", "not a PNG"});
     d.write("frames/000002.png", "x");
-    expect_error([&] { check_frame_files(d.path, m); }, {"frames", "3 PNG files"});
+    expect_dataset_error([&] { check_frame_files(d.path, m); }, {"frames", "3 PNG files"});
 }
 
 TEST(DatasetFiles, LoadsEverySampleDataset) {

@@ -13,10 +13,12 @@
 #include "service/eval/synth.hpp"
 #include "vision/plate_quantities.hpp"
 #include "tests/support/temp_dir.hpp"
+#include "tests/unit/expect_dataset_error.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;
 using namespace seamtrack::eval;
+using seamtrack::test::expect_dataset_error;
 
 namespace {
 
@@ -31,18 +33,6 @@ std::string meta_with(const std::string& extra) {
     std::string s = kMeta;
     s.replace(s.find("%s"), 2, extra);
     return s;
-}
-
-template <class F>
-void expect_error(F&& f, std::initializer_list<std::string> needles) {
-    try {
-        f();
-        ADD_FAILURE() << "no DatasetError";
-    } catch (const DatasetError& e) {
-        const std::string msg = e.what();
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-        for (const auto& n : needles) EXPECT_NE(msg.find(n), std::string::npos) << "'" << n << "' not in: " << msg;
-    }
 }
 
 // This file's folders: seamtrack_plate_truth_test_PID_N.
@@ -87,7 +77,7 @@ TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     const DatasetMeta m = load_meta(d.path);
     EXPECT_EQ(m.plate_truth, "pt.csv");
     // Named but missing: the meta promised it.
-    expect_error([&] { load_plate_truth(d.path, m); }, {"pt.csv", "missing"});
+    expect_dataset_error([&] { load_plate_truth(d.path, m); }, {"pt.csv", "missing"});
     // Columns in another order, one extra column: fine.
     d.write("pt.csv", "heading_deg,frame,x,calibration_mm,groove_mm,spacing_mm,curvature_per_m\n"
                       "1.5,0,9,-17,18,35,2\n2.5,1,9,-16,19,35,2\n");
@@ -98,7 +88,7 @@ TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     for (const char* bad : {R"(, "plate_truth": 3)", R"(, "plate_truth": "../x.csv")", R"(, "plate_truth": "")",
                             R"(, "plate_truth": "/etc/passwd")"}) {
         d.write("meta.json", meta_with(bad));
-        expect_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
+        expect_dataset_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
     }
 }
 
@@ -120,7 +110,7 @@ TEST(PlateTruthDataset, MalformedFileNamesFileAndProblem) {
     for (const auto& [text, needle] : cases) {
         SCOPED_TRACE(text);
         d.write(kPlateTruthFile, text);
-        expect_error([&] { load_plate_truth(d.path, m); }, {"plate_truth.csv", needle});
+        expect_dataset_error([&] { load_plate_truth(d.path, m); }, {"plate_truth.csv", needle});
     }
 }
 

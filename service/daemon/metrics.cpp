@@ -32,6 +32,22 @@ prometheus::Histogram::BucketBoundaries time_buckets() {
     return {0.0005, 0.001, 0.002, 0.003, 0.005, 0.0075, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.25};
 }
 
+// The one series of an unlabelled metric, and the family of a labelled one.
+prometheus::Gauge* gauge(prometheus::Registry& r, const std::string& name, const std::string& help) {
+    return &BuildGauge().Name(name).Help(help).Register(r).Add({});
+}
+prometheus::Counter* counter(prometheus::Registry& r, const std::string& name, const std::string& help) {
+    return &BuildCounter().Name(name).Help(help).Register(r).Add({});
+}
+prometheus::Family<prometheus::Gauge>& gauge_family(prometheus::Registry& r, const std::string& name,
+                                                    const std::string& help) {
+    return BuildGauge().Name(name).Help(help).Register(r);
+}
+prometheus::Family<prometheus::Counter>& counter_family(prometheus::Registry& r, const std::string& name,
+                                                        const std::string& help) {
+    return BuildCounter().Name(name).Help(help).Register(r);
+}
+
 }  // namespace
 
 struct Metrics::Impl {
@@ -65,17 +81,14 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
     auto& I = *impl_;
     BuildGauge().Name("seamtrack_build_info").Help("Build information; always 1").Register(r)
         .Add({{"version", version}}).Set(1);
-    I.uptime = &BuildGauge().Name("seamtrack_uptime_seconds").Help("Seconds since the service started")
-                    .Register(r).Add({});
-    I.frames = &BuildCounter().Name("seamtrack_frames_processed_total")
-                    .Help("Frames the engine processed").Register(r).Add({});
-    auto& dropped = BuildCounter().Name("seamtrack_frames_dropped_total")
-                        .Help("Frames not processed: superseded = a newer frame arrived while the engine was "
-                              "busy; camera = lost, incomplete or rejected before the engine")
-                        .Register(r);
+    I.uptime = gauge(r, "seamtrack_uptime_seconds", "Seconds since the service started");
+    I.frames = counter(r, "seamtrack_frames_processed_total", "Frames the engine processed");
+    auto& dropped = counter_family(r, "seamtrack_frames_dropped_total",
+                                   "Frames not processed: superseded = a newer frame arrived while the engine was "
+                                   "busy; camera = lost, incomplete or rejected before the engine");
     I.dropped_superseded.counter = &dropped.Add({{"reason", "superseded"}});
     I.dropped_camera.counter = &dropped.Add({{"reason", "camera"}});
-    auto& rate = BuildGauge().Name("seamtrack_frame_rate_hz").Help("Recent frame rate").Register(r);
+    auto& rate = gauge_family(r, "seamtrack_frame_rate_hz", "Recent frame rate");
     I.rate_camera = &rate.Add({{"stage", "camera"}});
     I.rate_engine = &rate.Add({{"stage", "engine"}});
     auto& stage = BuildHistogram().Name("seamtrack_engine_stage_seconds")
@@ -86,73 +99,58 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
     I.latency = &BuildHistogram().Name("seamtrack_capture_to_registers_seconds")
                      .Help("From frame capture to the result in the Modbus registers").Register(r)
                      .Add({}, time_buckets());
-    auto& conf = BuildGauge().Name("seamtrack_confidence").Help("Confidence per line of the newest result (0..1)")
-                     .Register(r);
-    auto& off = BuildGauge().Name("seamtrack_offset_mm")
-                    .Help("Lateral offset per line at the torch row, mm (NaN when not valid)").Register(r);
+    auto& conf = gauge_family(r, "seamtrack_confidence", "Confidence per line of the newest result (0..1)");
+    auto& off = gauge_family(r, "seamtrack_offset_mm",
+                             "Lateral offset per line at the torch row, mm (NaN when not valid)");
     I.confidence[0] = &conf.Add({{"line", "calibration"}});
     I.confidence[1] = &conf.Add({{"line", "groove"}});
     I.offset[0] = &off.Add({{"line", "calibration"}});
     I.offset[1] = &off.Add({{"line", "groove"}});
-    I.valid = &BuildGauge().Name("seamtrack_result_valid")
-                   .Help("1 when the newest result is valid to steer by (as the Modbus valid bit)").Register(r).Add({});
-    auto& mode = BuildGauge().Name("seamtrack_mode").Help("Engine mode of the newest result (1 = active)").Register(r);
+    I.valid = gauge(r, "seamtrack_result_valid",
+                    "1 when the newest result is valid to steer by (as the Modbus valid bit)");
+    auto& mode = gauge_family(r, "seamtrack_mode", "Engine mode of the newest result (1 = active)");
     I.mode[0] = &mode.Add({{"mode", "detecting"}});
     I.mode[1] = &mode.Add({{"mode", "tracking"}});
     I.mode[2] = &mode.Add({{"mode", "lost"}});
-    I.redetections.counter = &BuildCounter().Name("seamtrack_redetections_total")
-                                  .Help("Full detections run after the first lock").Register(r).Add({});
-    I.relocks.counter = &BuildCounter().Name("seamtrack_relocks_total")
-                             .Help("Tracks replaced by a disagreeing re-detection").Register(r).Add({});
-    I.stalled = &BuildGauge().Name("seamtrack_engine_stalled")
-                     .Help("1 while the engine is stuck on one frame longer than its stall limit").Register(r).Add({});
-    I.camera_connected = &BuildGauge().Name("seamtrack_camera_connected")
-                              .Help("1 while the camera delivers frames").Register(r).Add({});
-    I.reconnects.counter = &BuildCounter().Name("seamtrack_camera_reconnects_total")
-                                .Help("Camera re-opened after a loss").Register(r).Add({});
-    auto& err = BuildCounter().Name("seamtrack_camera_errors_total").Help("Camera and stream problems by kind")
-                    .Register(r);
+    I.redetections.counter = counter(r, "seamtrack_redetections_total", "Full detections run after the first lock");
+    I.relocks.counter = counter(r, "seamtrack_relocks_total", "Tracks replaced by a disagreeing re-detection");
+    I.stalled = gauge(r, "seamtrack_engine_stalled",
+                      "1 while the engine is stuck on one frame longer than its stall limit");
+    I.camera_connected = gauge(r, "seamtrack_camera_connected", "1 while the camera delivers frames");
+    I.reconnects.counter = counter(r, "seamtrack_camera_reconnects_total", "Camera re-opened after a loss");
+    auto& err = counter_family(r, "seamtrack_camera_errors_total", "Camera and stream problems by kind");
     I.err_timeout.counter = &err.Add({{"kind", "timeout"}});
     I.err_stream.counter = &err.Add({{"kind", "stream"}});
     I.err_rejected.counter = &err.Add({{"kind", "rejected"}});
     I.err_underrun.counter = &err.Add({{"kind", "underrun"}});
     I.err_connect.counter = &err.Add({{"kind", "connect"}});
     I.err_missing.counter = &err.Add({{"kind", "missing"}});
-    I.modbus_clients = &BuildGauge().Name("seamtrack_modbus_clients").Help("Open Modbus TCP connections")
-                            .Register(r).Add({});
-    I.modbus_requests.counter = &BuildCounter().Name("seamtrack_modbus_requests_total")
-                                     .Help("Well-formed Modbus requests").Register(r).Add({});
-    I.modbus_exceptions.counter = &BuildCounter().Name("seamtrack_modbus_exceptions_total")
-                                       .Help("Modbus exception replies").Register(r).Add({});
-    auto& conns = BuildCounter().Name("seamtrack_modbus_connections_total").Help("Modbus TCP connections by result")
-                      .Register(r);
+    I.modbus_clients = gauge(r, "seamtrack_modbus_clients", "Open Modbus TCP connections");
+    I.modbus_requests.counter = counter(r, "seamtrack_modbus_requests_total", "Well-formed Modbus requests");
+    I.modbus_exceptions.counter = counter(r, "seamtrack_modbus_exceptions_total", "Modbus exception replies");
+    auto& conns = counter_family(r, "seamtrack_modbus_connections_total", "Modbus TCP connections by result");
     I.modbus_accepted.counter = &conns.Add({{"result", "accepted"}});
     I.modbus_refused.counter = &conns.Add({{"result", "refused"}});
-    I.plc_heartbeat_age = &BuildGauge().Name("seamtrack_plc_heartbeat_age_seconds")
-                               .Help("Seconds since the PLC heartbeat register last changed (+Inf: never)")
-                               .Register(r).Add({});
-    I.http_requests = &BuildCounter().Name("seamtrack_http_requests_total").Help("HTTP requests served")
-                           .Register(r).Add({});
-    I.recording_enabled = &BuildGauge().Name("seamtrack_recording_enabled")
-                               .Help("1 when snapshots are recorded to disk (recording.dir set)").Register(r).Add({});
-    I.recording_ok = &BuildGauge().Name("seamtrack_recording_ok")
-                          .Help("0 when the last snapshot write failed (disk full, folder unwritable)")
-                          .Register(r).Add({});
-    auto& rec = BuildCounter().Name("seamtrack_recording_snapshots_total")
-                    .Help("Snapshots to disk by result: written, failed (nothing kept), skipped (writer busy or "
-                          "within min_interval)")
-                    .Register(r);
+    I.plc_heartbeat_age = gauge(r, "seamtrack_plc_heartbeat_age_seconds",
+                                "Seconds since the PLC heartbeat register last changed (+Inf: never)");
+    I.http_requests = counter(r, "seamtrack_http_requests_total", "HTTP requests served");
+    I.recording_enabled = gauge(r, "seamtrack_recording_enabled",
+                                "1 when snapshots are recorded to disk (recording.dir set)");
+    I.recording_ok = gauge(r, "seamtrack_recording_ok",
+                           "0 when the last snapshot write failed (disk full, folder unwritable)");
+    auto& rec = counter_family(r, "seamtrack_recording_snapshots_total",
+                               "Snapshots to disk by result: written, failed (nothing kept), skipped (writer busy or "
+                               "within min_interval)");
     I.rec_written.counter = &rec.Add({{"result", "written"}});
     I.rec_failed.counter = &rec.Add({{"result", "failed"}});
     I.rec_skipped.counter = &rec.Add({{"result", "skipped"}});
-    auto& reload = BuildCounter().Name("seamtrack_config_reloads_total")
-                       .Help("Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
-                             "running configuration stays)")
-                       .Register(r);
+    auto& reload = counter_family(r, "seamtrack_config_reloads_total",
+                                  "Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
+                                  "running configuration stays)");
     I.reload_applied = &reload.Add({{"result", "applied"}});
     I.reload_refused = &reload.Add({{"result", "refused"}});
-    I.reload_ok = &BuildGauge().Name("seamtrack_config_last_reload_ok")
-                       .Help("0 when the last configuration reload was refused, else 1").Register(r).Add({});
+    I.reload_ok = gauge(r, "seamtrack_config_last_reload_ok",
+                        "0 when the last configuration reload was refused, else 1");
     I.recording_ok->Set(1);
     I.reload_ok->Set(1);
     I.offset[0]->Set(NAN);

@@ -116,6 +116,26 @@ private:
     pid_t pid_ = -1;
 };
 
+// Aravis' fake GigE camera served inside this process on 127.0.0.1 (an Aravis
+// user while it lives), released at the end of the test.
+class InProcessFakeCamera {
+public:
+    explicit InProcessFakeCamera(const char* serial) {
+        aravis_runtime_acquire();
+        gv_ = arv_gv_fake_camera_new("127.0.0.1", serial);
+    }
+    ~InProcessFakeCamera() {
+        if (gv_ != nullptr) g_object_unref(gv_);
+        aravis_runtime_release();
+    }
+    InProcessFakeCamera(const InProcessFakeCamera&) = delete;
+    InProcessFakeCamera& operator=(const InProcessFakeCamera&) = delete;
+    ArvGvFakeCamera* get() const { return gv_; }
+
+private:
+    ArvGvFakeCamera* gv_ = nullptr;
+};
+
 bool cam_running_hint(const FakeCameraProcess&) { return !gvcp_port_free(); }
 
 // SEAMTRACK_SOURCES_UDP=1 runs every camera test with the plain UDP socket
@@ -446,16 +466,9 @@ TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
 TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
-    aravis_runtime_acquire();
-    ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "CTRL-LOST");
+    const InProcessFakeCamera fake("CTRL-LOST");
+    ArvGvFakeCamera* gv = fake.get();
     ASSERT_NE(gv, nullptr);
-    struct Unref {
-        ArvGvFakeCamera* gv;
-        ~Unref() {
-            g_object_unref(gv);
-            aravis_runtime_release();
-        }
-    } unref{gv};
     ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";
@@ -484,16 +497,9 @@ TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
 TEST(SourcesGigE, Mono16IsShiftedTo8Bit) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
-    aravis_runtime_acquire();
-    ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "MONO16");
+    const InProcessFakeCamera fake("MONO16");
+    ArvGvFakeCamera* gv = fake.get();
     ASSERT_NE(gv, nullptr);
-    struct Unref {
-        ArvGvFakeCamera* gv;
-        ~Unref() {
-            g_object_unref(gv);
-            aravis_runtime_release();
-        }
-    } unref{gv};
     ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "clock/fake_clock.hpp"
+
 #include <atomic>
 #include <stdexcept>
 #include <system_error>
@@ -47,8 +49,9 @@ sh::ServerConfig test_config() {
 }
 
 struct Started {
-    explicit Started(sh::ServerConfig cfg = test_config(), sh::Handler h = demo_handler)
-        : server(std::move(cfg), std::move(h)) {
+    explicit Started(sh::ServerConfig cfg = test_config(), sh::Handler h = demo_handler,
+                     std::shared_ptr<const seamtrack::Clock> clock = seamtrack::steady_clock())
+        : server(std::move(cfg), std::move(h), std::move(clock)) {
         server.start();
     }
     std::uint16_t port() const { return server.port(); }
@@ -467,6 +470,31 @@ TEST(HttpServer, AnIdleKeepAliveConnectionIsEvictedOnlyAfterTheMinimumWait) {
     EXPECT_EQ(r->status, 200);
     EXPECT_TRUE(idle.closed_by_peer());
     EXPECT_EQ(s.server.stats().connections_evicted, 1u);
+}
+
+// The wait that earns eviction is read from the injected clock: with a fake one
+// the minimum wait passes without sleeping, and not before the clock says so.
+TEST(HttpServer, EvictionWaitIsMeasuredOnTheInjectedClock) {
+    auto clock = std::make_shared<seamtrack::FakeClock>();
+    sh::ServerConfig cfg = test_config();
+    cfg.max_connections = 1;
+    cfg.evict_min_wait = 60s;  // never passes in real time during this test
+    Started s(cfg, demo_handler, clock);
+    th::Conn idle(s.port());
+    ASSERT_TRUE(idle.send(th::get_request("/hello")));
+    ASSERT_TRUE(idle.read_response());
+
+    auto early = th::fetch(s.port(), "/hello");  // 0 s waited on the clock: refused
+    ASSERT_TRUE(early);
+    EXPECT_EQ(early->status, 503);
+
+    clock->advance(61s);
+    auto r = th::fetch(s.port(), "/hello");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    EXPECT_TRUE(idle.closed_by_peer());
+    EXPECT_EQ(s.server.stats().connections_evicted, 1u);
+    EXPECT_EQ(s.server.stats().connections_refused, 1u);
 }
 
 TEST(HttpServer, StopWithIdleConnectionsReturnsQuickly) {

@@ -8,8 +8,8 @@
 // kDisconnected, teardown, and re-open after reconnect_initial; failed opens
 // back off reconnect_initial * 2^n up to reconnect_max (state kConnecting).
 // Before calling arv_camera_new() on an IPv4 address the grab thread sends one
-// GVCP discovery (<= 300 ms): an absent camera then costs no 2.5 s Aravis
-// timeout and stop() stays quick. A camera that no longer answers is released
+// GVCP discovery (<= 300 ms, gvcp_probe.hpp): an absent camera then costs no
+// 2.5 s Aravis timeout and stop() stays quick. A camera that no longer answers is released
 // on a background thread (aravis_reap_async), since each GVCP command to it
 // waits out Aravis' retries.
 // stats().timeouts counts sessions ended by the frame timeout.
@@ -32,14 +32,11 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
-#include <mutex>
 #include <string>
-#include <thread>
-#include <condition_variable>
 
-#include "service/sources/frame_source.hpp"
-#include "service/sources/rate_meter.hpp"
+#include "service/sources/threaded_source.hpp"
 
 namespace seamtrack::service {
 
@@ -100,48 +97,45 @@ SteadyTime realtime_ns_to_steady(std::uint64_t system_ns, SteadyTime steady_now,
 
 }  // namespace gige_detail
 
-class GigECameraSource : public FrameSource {
+class GigECameraSource : public ThreadedSource {
 public:
     explicit GigECameraSource(GigECameraConfig cfg);
     ~GigECameraSource() override;
-    GigECameraSource(const GigECameraSource&) = delete;
-    GigECameraSource& operator=(const GigECameraSource&) = delete;
 
     // Throws std::runtime_error on a bad config (empty address, unsupported
     // pixel format, buffers < 1, negative ROI) or when already started.
     void start(Sink sink) override;
-    void stop() override;
-    SourceStats stats() const override;
 
     const GigECameraConfig& config() const { return cfg_; }
 
     struct Session;  // Aravis objects of one connection (grab thread only)
 
 private:
-    void run();
+    void run() override;
+    void on_stopped() override;
+    void complete_stats(SourceStats& s) const override;
+    // The steps of open_session(): false with `err` set when the attempt failed.
     bool open_session(Session& s, std::string& err);
+    bool connect(Session& s, std::string& err);
+    bool set_format_and_region(Session& s, std::string& err);
+    void apply_optional_settings(Session& s);
+    unsigned negotiate_packet_size(Session& s);
+    bool read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size, std::string& err);
+    bool create_stream(Session& s, std::size_t buffer_size, std::string& err);
+    bool start_acquisition(Session& s, std::string& err);
+    std::string describe(const Session& s, const std::string& format_name, unsigned packet) const;
     void close_session(Session& s);
     void stream_session(Session& s);
     void handle_buffer(Session& s, void* buffer);  // ArvBuffer*
     void set_state(SourceState st);
     void note_error(const std::string& msg);
-    bool wait_for(std::chrono::milliseconds d);  // false when stop was requested
 
     GigECameraConfig cfg_;
-    Sink sink_;
-    std::thread thread_;
-    std::atomic<bool> stop_requested_{false};
     std::atomic<bool> control_lost_{false};
-    std::mutex wait_mu_;
-    std::condition_variable wait_cv_;
 
-    mutable std::mutex mu_;          // guards stats_ and the fields below
-    SourceStats stats_;
+    // Guarded by mu_ (with the stats).
     std::uint64_t arv_completed_base_ = 0, arv_failures_base_ = 0, arv_underruns_base_ = 0;
     std::uint64_t arv_failures_now_ = 0;
-    SteadyTime last_frame_time_{};
-    RateMeter rate_;
-    bool running_ = false;
 
     // Grab-thread only.
     gige_detail::FrameIdUnwrapper unwrapper_;

@@ -35,6 +35,7 @@
 #include "service/sources/gige_camera_source.hpp"
 #include "service/sources/simulated_camera.hpp"
 #include "tests/support/gvcp_port.hpp"
+#include "tests/support/vision_scenes.hpp"
 #include "tests/support/wait_until.hpp"
 
 extern char** environ;
@@ -45,6 +46,7 @@ using Clock = std::chrono::steady_clock;
 using seamtrack::test::gvcp_port_free;
 using seamtrack::test::GvcpPortLock;
 using seamtrack::test::wait_gvcp_port_free;
+using seamtrack::test::centred_scene;
 using seamtrack::test::wait_until;
 
 namespace {
@@ -114,20 +116,31 @@ private:
     pid_t pid_ = -1;
 };
 
+// Aravis' fake GigE camera served inside this process on 127.0.0.1 (an Aravis
+// user while it lives), released at the end of the test.
+class InProcessFakeCamera {
+public:
+    explicit InProcessFakeCamera(const char* serial) {
+        aravis_runtime_acquire();
+        gv_ = arv_gv_fake_camera_new("127.0.0.1", serial);
+    }
+    ~InProcessFakeCamera() {
+        if (gv_ != nullptr) g_object_unref(gv_);
+        aravis_runtime_release();
+    }
+    InProcessFakeCamera(const InProcessFakeCamera&) = delete;
+    InProcessFakeCamera& operator=(const InProcessFakeCamera&) = delete;
+    ArvGvFakeCamera* get() const { return gv_; }
+
+private:
+    ArvGvFakeCamera* gv_ = nullptr;
+};
+
 bool cam_running_hint(const FakeCameraProcess&) { return !gvcp_port_free(); }
 
 // SEAMTRACK_SOURCES_UDP=1 runs every camera test with the plain UDP socket
 // receive path (the raw packet socket path is very slow under TSan).
 bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
-
-seamtrack::vision::SceneSpec small_scene(int w, int h) {
-    seamtrack::vision::SceneSpec s;
-    s.camera.width = w;
-    s.camera.height = h;
-    s.camera.cx = (w - 1) / 2.0;
-    s.camera.cy = (h - 1) / 2.0;
-    return s;
-}
 
 struct Record {
     std::uint64_t sequence, id, missing;
@@ -146,7 +159,7 @@ TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
     ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = small_scene(640, 480);
+    cfg.scene = centred_scene(640, 480);
     cfg.frame_rate_hz = 30;
     cfg.ring_frames = 8;
     cfg.wobble_mm = 1.5;
@@ -202,7 +215,7 @@ TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
 
 TEST(SourcesSimCamera, TruthIsConstantWithoutWobble) {
     SimulatedCameraConfig cfg;
-    cfg.scene = small_scene(320, 240);
+    cfg.scene = centred_scene(320, 240);
     cfg.ring_frames = 6;
     cfg.wobble_mm = 0;
     for (int i = 0; i < 6; ++i) {
@@ -222,9 +235,9 @@ TEST(SourcesSimCamera, TruthIsConstantWithoutWobble) {
 
 TEST(SourcesSimCamera, BadConfigThrows) {
     SimulatedCameraConfig cfg;
-    cfg.scene = small_scene(0, 480);
+    cfg.scene = centred_scene(0, 480);
     EXPECT_THROW(SimulatedCameraSource(cfg).start([](Frame&&) {}), std::runtime_error);
-    cfg.scene = small_scene(64, 48);
+    cfg.scene = centred_scene(64, 48);
     cfg.frame_rate_hz = 0;
     EXPECT_THROW(SimulatedCameraSource(cfg).start([](Frame&&) {}), std::runtime_error);
 }
@@ -239,7 +252,7 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
     ASSERT_TRUE(wait_gvcp_port_free());
     SimulatedCameraConfig cfg;
     cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = small_scene(768, 576);
+    cfg.scene = centred_scene(768, 576);
     cfg.frame_rate_hz = 100;
     cfg.ring_frames = 48;
     SimulatedCameraSource src(cfg);
@@ -453,16 +466,9 @@ TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
 TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
-    aravis_runtime_acquire();
-    ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "CTRL-LOST");
+    const InProcessFakeCamera fake("CTRL-LOST");
+    ArvGvFakeCamera* gv = fake.get();
     ASSERT_NE(gv, nullptr);
-    struct Unref {
-        ArvGvFakeCamera* gv;
-        ~Unref() {
-            g_object_unref(gv);
-            aravis_runtime_release();
-        }
-    } unref{gv};
     ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";
@@ -491,16 +497,9 @@ TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
 TEST(SourcesGigE, Mono16IsShiftedTo8Bit) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
-    aravis_runtime_acquire();
-    ArvGvFakeCamera* gv = arv_gv_fake_camera_new("127.0.0.1", "MONO16");
+    const InProcessFakeCamera fake("MONO16");
+    ArvGvFakeCamera* gv = fake.get();
     ASSERT_NE(gv, nullptr);
-    struct Unref {
-        ArvGvFakeCamera* gv;
-        ~Unref() {
-            g_object_unref(gv);
-            aravis_runtime_release();
-        }
-    } unref{gv};
     ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
     GigECameraConfig cfg;
     cfg.address = "127.0.0.1";

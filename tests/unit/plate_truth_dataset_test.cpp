@@ -5,20 +5,20 @@
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <string>
-
-#include <unistd.h>
 
 #include "dataset/dataset.hpp"
 #include "service/eval/plate_score.hpp"
 #include "service/eval/synth.hpp"
 #include "sim/plate_truth.hpp"
+#include "tests/support/temp_dir.hpp"
+#include "tests/unit/expect_dataset_error.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;
 using namespace seamtrack::eval;
+using seamtrack::test::expect_dataset_error;
 
 namespace {
 
@@ -35,34 +35,9 @@ std::string meta_with(const std::string& extra) {
     return s;
 }
 
-template <class F>
-void expect_error(F&& f, std::initializer_list<std::string> needles) {
-    try {
-        f();
-        ADD_FAILURE() << "no DatasetError";
-    } catch (const DatasetError& e) {
-        const std::string msg = e.what();
-        EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-        for (const auto& n : needles) EXPECT_NE(msg.find(n), std::string::npos) << "'" << n << "' not in: " << msg;
-    }
-}
-
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("seamtrack_plate_truth_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    void write(const std::string& rel, const std::string& text) const {
-        std::ofstream(path / rel, std::ios::binary) << text;
-    }
+// This file's folders: seamtrack_plate_truth_test_PID_N.
+struct TempDir : seamtrack::test::TempDir {
+    TempDir() : seamtrack::test::TempDir("seamtrack_plate_truth_test") {}
 };
 
 const char* kHeader = "frame,calibration_mm,groove_mm,spacing_mm,heading_deg,curvature_per_m\n";
@@ -102,7 +77,7 @@ TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     const DatasetMeta m = load_meta(d.path);
     EXPECT_EQ(m.plate_truth, "pt.csv");
     // Named but missing: the meta promised it.
-    expect_error([&] { load_plate_truth(d.path, m); }, {"pt.csv", "missing"});
+    expect_dataset_error([&] { load_plate_truth(d.path, m); }, {"pt.csv", "missing"});
     // Columns in another order, one extra column: fine.
     d.write("pt.csv", "heading_deg,frame,x,calibration_mm,groove_mm,spacing_mm,curvature_per_m\n"
                       "1.5,0,9,-17,18,35,2\n2.5,1,9,-16,19,35,2\n");
@@ -113,7 +88,7 @@ TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     for (const char* bad : {R"(, "plate_truth": 3)", R"(, "plate_truth": "../x.csv")", R"(, "plate_truth": "")",
                             R"(, "plate_truth": "/etc/passwd")"}) {
         d.write("meta.json", meta_with(bad));
-        expect_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
+        expect_dataset_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
     }
 }
 
@@ -135,7 +110,7 @@ TEST(PlateTruthDataset, MalformedFileNamesFileAndProblem) {
     for (const auto& [text, needle] : cases) {
         SCOPED_TRACE(text);
         d.write(kPlateTruthFile, text);
-        expect_error([&] { load_plate_truth(d.path, m); }, {"plate_truth.csv", needle});
+        expect_dataset_error([&] { load_plate_truth(d.path, m); }, {"plate_truth.csv", needle});
     }
 }
 

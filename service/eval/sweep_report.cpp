@@ -129,7 +129,7 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
         ++sizes[std::to_string(q.scenario.spec.camera.width) + "x" + std::to_string(q.scenario.spec.camera.height)];
     }
     o << "# Accuracy over generated sequences\n\n"
-      << "Written by `seamtrack sweep` (service/eval/sweep.cpp, the scenes from vision/scene_generator.cpp); "
+      << "Written by `seamtrack sweep` (service/eval/sweep.cpp, the scenes from sim/scene_generator.cpp); "
          "regenerate rather than edit. Reproduce with\n\n"
       << "    " << info.command << "\n\n"
       << "Seed " << opt.seed << ": " << opt.sequences << " sequences of " << opt.frames << " frames (" << frames_total

@@ -18,12 +18,12 @@
 
 #include "bench/hough_baseline.hpp"
 #include "sim/scene_generator.hpp"
-#include "vision/arht.hpp"
-#include "vision/edge_image.hpp"
 #include "vision/groove_detector.hpp"
-#include "vision/map_score.hpp"
-#include "vision/subpixel_fit.hpp"
-#include "vision/tabu_search.hpp"
+#include "vision/internal/arht.hpp"
+#include "vision/internal/edge_image.hpp"
+#include "vision/internal/map_score.hpp"
+#include "vision/internal/subpixel_fit.hpp"
+#include "vision/internal/tabu_search.hpp"
 #include "vision/tracking_engine.hpp"
 
 using namespace seamtrack::vision;

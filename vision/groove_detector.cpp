@@ -7,14 +7,14 @@
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
-#include "vision/arht.hpp"
 #include "vision/confidence_model.hpp"
-#include "vision/edge_image.hpp"
-#include "vision/map_score.hpp"
+#include "vision/internal/arht.hpp"
+#include "vision/internal/edge_image.hpp"
+#include "vision/internal/map_score.hpp"
+#include "vision/internal/subpixel_fit.hpp"
+#include "vision/internal/tabu_search.hpp"
 #include "vision/plate_quantities.hpp"
 #include "vision/random.hpp"
-#include "vision/subpixel_fit.hpp"
-#include "vision/tabu_search.hpp"
 
 namespace seamtrack::vision {
 

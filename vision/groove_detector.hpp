@@ -11,10 +11,11 @@
 #include <opencv2/core/mat.hpp>
 
 #include "vision/camera_geometry.hpp"
-#include "vision/edge_image.hpp"
 #include "vision/measurement.hpp"
 
 namespace seamtrack::vision {
+
+class EdgeImage;  // vision/internal/edge_image.hpp (the tracker reads the 1/2-level edges)
 
 struct DetectorConfig {
     CameraGeometry camera;

@@ -14,8 +14,8 @@
 #include <opencv2/core/mat.hpp>
 
 #include "vision/groove_detector.hpp"
+#include "vision/internal/particle_tracker.hpp"  // internal: TrackingConfig carries its options, the engine owns one
 #include "vision/measurement.hpp"
-#include "vision/particle_tracker.hpp"
 #include "vision/random.hpp"
 
 namespace seamtrack::vision {

@@ -5,12 +5,12 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "vision/arht.hpp"
-#include "vision/edge_image.hpp"
-#include "vision/map_score.hpp"
+#include "vision/internal/arht.hpp"
+#include "vision/internal/edge_image.hpp"
+#include "vision/internal/map_score.hpp"
+#include "vision/internal/subpixel_fit.hpp"
+#include "vision/internal/tabu_search.hpp"
 #include "vision/random.hpp"
-#include "vision/subpixel_fit.hpp"
-#include "vision/tabu_search.hpp"
 
 using namespace seamtrack::vision;
 

@@ -1,4 +1,4 @@
-#include "vision/arht.hpp"
+#include "vision/internal/arht.hpp"
 
 #include <algorithm>
 #include <cmath>

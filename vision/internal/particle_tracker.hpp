@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "vision/camera_geometry.hpp"
-#include "vision/edge_image.hpp"
+#include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
 #include "vision/random.hpp"
 

@@ -8,7 +8,7 @@
 
 #include <vector>
 
-#include "vision/edge_image.hpp"
+#include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
 
 namespace seamtrack::vision {

@@ -1,4 +1,4 @@
-#include "vision/map_score.hpp"
+#include "vision/internal/map_score.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -10,7 +10,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "vision/edge_image.hpp"
+#include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
 #include "vision/random.hpp"
 

@@ -1,4 +1,4 @@
-#include "vision/edge_image.hpp"
+#include "vision/internal/edge_image.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "vision/subpixel_fit.hpp"
+#include "vision/internal/subpixel_fit.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,11 +1,11 @@
-#include "vision/particle_tracker.hpp"
+#include "vision/internal/particle_tracker.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include <Eigen/Dense>
 
-#include "vision/map_score.hpp"
+#include "vision/internal/map_score.hpp"
 
 namespace seamtrack::vision {
 

@@ -107,6 +107,16 @@ struct GrooveDetector::Impl {
     // hold: assess the given model as it is (no search, no refit).
     Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
                        const std::optional<SearchPrior>& prior, Measurement out, bool hold = false);
+    // The stages of finish(), in its order.
+    void half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior);
+    void recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+                        const SubpixelOptions& so, int row_base);
+    bool refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+                     SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev);
+    void assess_lines(const cv::Mat& gray, const LinePairModel& m, const std::array<LineEvidence, 2>& ev,
+                      const std::array<double, 2>& ambiguity, const std::optional<SearchPrior>& prior, int half_window,
+                      int row_base, Measurement& out);
+    void set_plate_quantities(const LinePairModel& m, Measurement& out) const;
 
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
     static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
@@ -267,37 +277,7 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
 Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
                                          const std::optional<SearchPrior>& prior, Measurement out, bool hold) {
     const CameraGeometry& cam = cfg.camera;
-    // ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
-    if (!hold) {
-        const float cap = 4.0f * e2.threshold();
-        const double R2 = 3.0;
-        const double mu = spacing_for(m);
-        const double range = prior ? prior->offset_range_px : 8.0;
-        // Eq 11 for each line as a function of its offset, precomputed once over the search
-        // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
-        prof2[0].build(e2, m, m.a[0] - range - 8, m.a[0] + range + 8, R2, cap);
-        prof2[1].build(e2, m, m.a[1] - range - 8, m.a[1] + range + 8, R2, cap);
-        auto E = [&](const std::array<double, 2>& o) {
-            return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
-                   spacing_log_prior(o[0], o[1], mu, sigma_px);
-        };
-        TabuOptions to;
-        to.step0 = 0.5 * range;
-        to.min_step = 0.5;
-        to.max_iterations = 30;
-        to.neighbours = 8;
-        to.tabu_radius = 0.5;
-        const TabuResult r = tabu_maximize(E, m.a, {m.a[0] - range, m.a[1] - range},
-                                           {m.a[0] + range, m.a[1] + range}, to, rng, tabu_scratch);
-        m.a = r.best;
-        // Windows wide enough for both edges of a thin line (a window that clips one edge
-        // would pull the fit onto the other). A tracked prior is already within a pixel or
-        // two: there the refit would only let a strong neighbour (a parallel scratch) pull.
-        if (!prior) {
-            refit_from_edges(e2, m, 6.0, cap);
-            refit_from_edges(e2, m, 5.0, cap);
-        }
-    }
+    if (!hold) half_level_search(m, prior);
 
     // ---- Full resolution: sub-pixel placement where each line really is. ----
     SubpixelOptions so;
@@ -310,7 +290,54 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         so.row_step = row_base;
         so.fit = false;
         if (!fitter.refine(gray, m, so, ev)) return out;
-    } else if (!prior) {
+    } else {
+        recentre_lines(gray, m, prior, so, row_base);
+        if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
+    }
+
+    assess_lines(gray, m, ev, ambiguity, prior, so.half_window, row_base, out);
+    set_plate_quantities(m, out);
+    return out;
+}
+
+// ---- Level 1/2: Tabu around the coarse offsets with the per-pixel likelihood (eq 11). ----
+void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior) {
+    const float cap = 4.0f * e2.threshold();
+    const double R2 = 3.0;
+    const double mu = spacing_for(m);
+    const double range = prior ? prior->offset_range_px : 8.0;
+    // Eq 11 for each line as a function of its offset, precomputed once over the search
+    // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
+    prof2[0].build(e2, m, m.a[0] - range - 8, m.a[0] + range + 8, R2, cap);
+    prof2[1].build(e2, m, m.a[1] - range - 8, m.a[1] + range + 8, R2, cap);
+    auto E = [&](const std::array<double, 2>& o) {
+        return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
+               spacing_log_prior(o[0], o[1], mu, sigma_px);
+    };
+    TabuOptions to;
+    to.step0 = 0.5 * range;
+    to.min_step = 0.5;
+    to.max_iterations = 30;
+    to.neighbours = 8;
+    to.tabu_radius = 0.5;
+    const TabuResult r = tabu_maximize(E, m.a, {m.a[0] - range, m.a[1] - range},
+                                       {m.a[0] + range, m.a[1] + range}, to, rng, tabu_scratch);
+    m.a = r.best;
+    // Windows wide enough for both edges of a thin line (a window that clips one edge
+    // would pull the fit onto the other). A tracked prior is already within a pixel or
+    // two: there the refit would only let a strong neighbour (a parallel scratch) pull.
+    if (!prior) {
+        refit_from_edges(e2, m, 6.0, cap);
+        refit_from_edges(e2, m, 5.0, cap);
+    }
+}
+
+// Full resolution, before the fit: move each line onto its truth where the coarse levels
+// see only edges (the bevel's facing edge, a wide line's centre).
+void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+                                          const SubpixelOptions& so, int row_base) {
+    const CameraGeometry& cam = cfg.camera;
+    if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
         // prior already sits on that edge.)
@@ -323,23 +350,26 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
     }
-    if (!hold) {
-        // A line wider than the template (an engraved groove, a wide scribed line): the
-        // coarse levels, which see edges, may sit on one of its edges; its centre is the
-        // truth. (Detecting, the groove was placed by its facing edge above.)
-        for (int line = prior ? 1 : 0; line >= 0; --line) {
-            const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, 2 * row_base);
-            const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
-            if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
-        }
+    // A line wider than the template (an engraved groove, a wide scribed line): the
+    // coarse levels, which see edges, may sit on one of its edges; its centre is the
+    // truth. (Detecting, the groove was placed by its facing edge above.)
+    for (int line = prior ? 1 : 0; line >= 0; --line) {
+        const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, 2 * row_base);
+        const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
+        if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
     }
-    if (hold) {
-    } else if (prior && prior->single_pass) {
+}
+
+// Full resolution: the sub-pixel fit passes (one while tracking, two when detecting).
+bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+                                       SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev) {
+    const CameraGeometry& cam = cfg.camera;
+    if (prior && prior->single_pass) {
         // Tracking: the prediction is close; one pass on every other row (still hundreds of
         // rows), with a smaller per-row search.
         so.row_step = 2 * row_base;
         so.max_shift = 2;
-        if (!fitter.refine(gray, m, so, ev)) return out;
+        if (!fitter.refine(gray, m, so, ev)) return false;
     } else {
         // The first pass may correct a shape the coarse levels got wrong by several pixels
         // at the image ends (a bend pulled by flame or glare): a wider per-row search and a
@@ -347,22 +377,29 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         so.row_step = 2 * row_base;
         so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
         so.tukey0 = so.max_shift + 2.0;
-        if (!fitter.refine(gray, m, so, ev)) return out;
+        if (!fitter.refine(gray, m, so, ev)) return false;
         so.row_step = row_base;
         so.max_shift = SubpixelOptions{}.max_shift;
         so.tukey0 = SubpixelOptions{}.tukey0;
-        if (!fitter.refine(gray, m, so, ev)) return out;
+        if (!fitter.refine(gray, m, so, ev)) return false;
     }
+    return true;
+}
 
+// ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
+void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel& m,
+                                        const std::array<LineEvidence, 2>& ev, const std::array<double, 2>& ambiguity,
+                                        const std::optional<SearchPrior>& prior, int half_window, int row_base,
+                                        Measurement& out) {
+    const CameraGeometry& cam = cfg.camera;
     // A long parallel structure close to a line (within ~3 mm) is a rival the coarse
     // profile cannot separate from the line itself.
     // Even a weaker one: which of two coherent parallel lines is the scribed one cannot be
     // told from one frame, so any rival well above the texture lowers the confidence.
     std::array<double, 2> close{0, 0};
-    const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), so.half_window + 4, 48);
+    const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), half_window + 4, 48);
     for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base);
 
-    // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
     out.found = true;
     out.model = m;
     const double mu = spacing_for(m);
@@ -387,14 +424,16 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         // The documented meaning, from one fitted model in every mode (docs/accuracy.md).
         out.confidence[line] = calibrated_confidence(out.features[line]);
     }
+}
 
-    // ---- Plate quantities at the torch row (vision/plate_quantities.hpp). ----
+// ---- Plate quantities at the torch row (vision/plate_quantities.hpp). ----
+void GrooveDetector::Impl::set_plate_quantities(const LinePairModel& m, Measurement& out) const {
+    const CameraGeometry& cam = cfg.camera;
     const PlateQuantities q = plate_quantities(cam, m, torch_row);
     out.offset_mm = q.offset_mm;
     out.spacing_mm = q.spacing_mm;
     out.heading_deg = q.heading_deg;
     out.curvature_per_m = q.curvature_per_m;
-    return out;
 }
 
 

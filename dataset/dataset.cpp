@@ -227,6 +227,14 @@ std::string read_text_file(const fs::path& path) {
     return ss.str();
 }
 
+void write_text_file(const fs::path& path, std::string_view text) {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
+    out.write(text.data(), static_cast<std::streamsize>(text.size()));
+    out.close();
+    if (!out) throw std::runtime_error(path.string() + ": write failed");
+}
+
 DatasetMeta parse_meta(const std::string& text, const std::string& file) {
     json root;
     try {
@@ -426,12 +434,7 @@ std::string format_table(const SeamTable& table, int decimals) {
 }
 
 void write_table(const fs::path& path, const SeamTable& table, int decimals) {
-    const std::string text = format_table(table, decimals);
-    std::ofstream out(path, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.close();
-    if (!out) throw std::runtime_error(path.string() + ": write failed");
+    write_text_file(path, format_table(table, decimals));
 }
 
 SeamTable load_truth(const fs::path& dir, const DatasetMeta& meta) {
@@ -529,12 +532,7 @@ std::string format_plate_truth(const PlateTruthTable& table) {
 }
 
 void write_plate_truth(const fs::path& path, const PlateTruthTable& table) {
-    const std::string text = format_plate_truth(table);
-    std::ofstream out(path, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.close();
-    if (!out) throw std::runtime_error(path.string() + ": write failed");
+    write_text_file(path, format_plate_truth(table));
 }
 
 fs::path frame_path(const fs::path& dir, std::uint64_t n) {

@@ -136,6 +136,9 @@ cv::Mat load_frame(const std::filesystem::path& dir, const DatasetMeta& meta, st
 
 // Whole file as a string; DatasetError naming the file when unreadable.
 std::string read_text_file(const std::filesystem::path& path);
+// `text` as the whole file (truncated first); std::runtime_error "<path>: cannot open for
+// writing" or "<path>: write failed".
+void write_text_file(const std::filesystem::path& path, std::string_view text);
 
 // Number formatting shared with the writers: shortest round-trip (decimals < 0) or fixed.
 std::string format_number(double v, int decimals = -1);

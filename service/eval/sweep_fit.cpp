@@ -11,6 +11,7 @@
 
 #include <Eigen/Dense>
 
+#include "dataset/dataset.hpp"
 #include "service/eval/sweep.hpp"
 
 namespace seamtrack::eval {
@@ -244,11 +245,7 @@ void write_coefficients(const std::string& path, const FitResult& r, const FitOp
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent, ec);
-    std::ofstream out(path, std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot open for writing");
-    out << o.str();
-    out.close();
-    if (!out) throw std::runtime_error(path + ": write failed");
+    write_text_file(path, o.str());
 }
 
 nlohmann::json fit_summary_json(const FitResult& r, const std::string& path) {

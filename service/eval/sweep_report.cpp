@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "dataset/dataset.hpp"
 #include "service/eval/sweep.hpp"
 
 namespace seamtrack::eval {
@@ -253,11 +254,7 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent, ec);
-    std::ofstream out(path, std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot open for writing");
-    out << o.str();
-    out.close();
-    if (!out) throw std::runtime_error(path + ": write failed");
+    write_text_file(path, o.str());
 }
 
 }  // namespace seamtrack::eval

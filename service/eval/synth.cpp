@@ -129,12 +129,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
         {"lateral_osc_period_frames", spec.lateral_osc_period_frames},
         {"lateral_osc_phase_deg", spec.lateral_osc_phase_deg},
     };
-    const fs::path mp = outdir / "meta.json";
-    std::ofstream out(mp, std::ios::trunc);
-    if (!out) throw std::runtime_error(mp.string() + ": cannot open for writing");
-    out << meta.dump(1) << "\n";
-    out.close();
-    if (!out) throw std::runtime_error(mp.string() + ": write failed");
+    write_text_file(outdir / "meta.json", meta.dump(1) + "\n");
 }
 
 }  // namespace seamtrack::eval

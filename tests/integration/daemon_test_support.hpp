@@ -29,6 +29,7 @@
 #include "protocol/register_map.hpp"
 #include "../sanitizer_build.hpp"
 #include "../unit/http_test_client.hpp"
+#include "tests/support/loopback.hpp"
 #include "tests/support/modbus_client.hpp"
 #include "tests/support/wait_until.hpp"
 
@@ -43,10 +44,7 @@ inline std::string source_dir() { return SEAMTRACK_SOURCE_DIR; }
 // A port nobody listens on right now (bound once to port 0, then released).
 inline std::uint16_t free_port() {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    a.sin_port = 0;
+    sockaddr_in a = loopback_address(0);
     socklen_t len = sizeof a;
     ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
     ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);

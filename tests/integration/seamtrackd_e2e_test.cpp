@@ -146,9 +146,7 @@ TEST(SeamtrackdEndToEnd, RefusesABadConfigNamingTheKey) {
 TEST(SeamtrackdEndToEnd, RefusesAPortInUse) {
     // Something already listens on the Modbus port: start fails at once, exit 2, naming the address.
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    sockaddr_in a = loopback_address(0);
     socklen_t len = sizeof a;
     ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
     ASSERT_EQ(::listen(fd, 1), 0);

@@ -23,13 +23,9 @@ struct Socket {
     int fd = -1;
     explicit Socket(std::uint16_t port) {
         fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-        sockaddr_in a{};
-        a.sin_family = AF_INET;
-        a.sin_port = htons(port);
-        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
         timeval tv{0, 200000};
         ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
-        if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+        if (!connect_loopback(fd, port)) {
             ::close(fd);
             fd = -1;
         }

@@ -22,6 +22,7 @@
 
 #include "protocol/measurement.hpp"
 #include "protocol/register_map.hpp"
+#include "tests/support/loopback.hpp"
 #include "tests/support/modbus_client.hpp"
 #include "tests/support/wait_until.hpp"
 
@@ -96,11 +97,7 @@ struct RawSocket {
     int fd = -1;
     explicit RawSocket(std::uint16_t port) {
         fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-        sockaddr_in sa{};
-        sa.sin_family = AF_INET;
-        sa.sin_port = htons(port);
-        sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        if (::connect(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa) != 0) {
+        if (!seamtrack::test::connect_loopback(fd, port)) {
             ::close(fd);
             fd = -1;
         } else {

@@ -12,6 +12,8 @@
 #include <chrono>
 #include <thread>
 
+#include "tests/support/loopback.hpp"
+
 namespace seamtrack::test {
 
 // Exclusive use of the GVCP port across test processes (waits at most 2 minutes).
@@ -40,10 +42,7 @@ private:
 inline bool gvcp_port_free() {
     const int s = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
     if (s < 0) return false;
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(3956);
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    sockaddr_in a = loopback_address(3956);
     const bool ok = ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
     ::close(s);
     return ok;

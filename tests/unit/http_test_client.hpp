@@ -19,6 +19,8 @@
 #include <string>
 #include <string_view>
 
+#include "tests/support/loopback.hpp"
+
 namespace seamtrack::test::http {
 
 using Clock = std::chrono::steady_clock;
@@ -71,11 +73,7 @@ public:
         ::setsockopt(fd_, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
         int one = 1;
         ::setsockopt(fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-        sockaddr_in a{};
-        a.sin_family = AF_INET;
-        a.sin_port = htons(port);
-        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        if (::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+        if (!seamtrack::test::connect_loopback(fd_, port)) {
             close();
             return false;
         }

@@ -34,6 +34,7 @@
 #include "service/sources/aravis_runtime.hpp"
 #include "service/sources/gige_camera_source.hpp"
 #include "service/sources/simulated_camera.hpp"
+#include "gige_test_support.hpp"
 #include "tests/support/gvcp_port.hpp"
 #include "tests/support/vision_scenes.hpp"
 #include "tests/support/wait_until.hpp"
@@ -43,19 +44,11 @@ extern char** environ;
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
-using seamtrack::test::gvcp_port_free;
-using seamtrack::test::GvcpPortLock;
-using seamtrack::test::wait_gvcp_port_free;
-using seamtrack::test::centred_scene;
-using seamtrack::test::wait_until;
+using namespace seamtrack::test;  // tests/support, gige_test_support.hpp
 
 namespace {
 
 // arv_shutdown() once, after every test of the binary.
-class AravisEnv : public ::testing::Environment {
-public:
-    void TearDown() override { aravis_shutdown_at_exit(); }
-};
 [[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
 
 std::optional<std::string> find_on_path(const std::string& name) {
@@ -131,16 +124,13 @@ public:
     InProcessFakeCamera(const InProcessFakeCamera&) = delete;
     InProcessFakeCamera& operator=(const InProcessFakeCamera&) = delete;
     ArvGvFakeCamera* get() const { return gv_; }
+    bool running() const { return gv_ != nullptr && arv_gv_fake_camera_is_running(gv_); }
 
 private:
     ArvGvFakeCamera* gv_ = nullptr;
 };
 
 bool cam_running_hint(const FakeCameraProcess&) { return !gvcp_port_free(); }
-
-// SEAMTRACK_SOURCES_UDP=1 runs every camera test with the plain UDP socket
-// receive path (the raw packet socket path is very slow under TSan).
-bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
 
 struct Record {
     std::uint64_t sequence, id, missing;
@@ -295,9 +285,7 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn()) << "cannot start the fake camera (port busy?)";
 
-    GigECameraConfig cfg;
-    cfg.address = "127.0.0.1";
-    cfg.packet_socket = use_packet_socket();
+    GigECameraConfig cfg = loopback_camera_config();
     cfg.roi_width = 512;  // the fake's default 512x512 (0 would mean its full 2048x2048 sensor)
     cfg.roi_height = 512;
     cfg.frame_timeout = 500ms;
@@ -402,9 +390,7 @@ TEST(SourcesGigE, MissingCameraKeepsConnecting) {
     // Like the other camera tests: a port still taken after the lock and 20 s is a stray
     // camera process (not one of ours, they take the lock), which fails, not skips.
     ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1: a camera is serving there, cannot test a missing one";
-    GigECameraConfig cfg;
-    cfg.address = "127.0.0.1";
-    cfg.packet_socket = use_packet_socket();
+    GigECameraConfig cfg = loopback_camera_config();
     cfg.reconnect_initial = 50ms;
     cfg.reconnect_max = 200ms;
     GigECameraSource src(cfg);
@@ -431,9 +417,7 @@ TEST(SourcesGigE, StopIsQuickWhileTheCameraIsGone) {
     GvcpPortLock lock;
     FakeCameraProcess cam(*exe);
     ASSERT_TRUE(cam.spawn());
-    GigECameraConfig cfg;
-    cfg.address = "127.0.0.1";
-    cfg.packet_socket = use_packet_socket();
+    GigECameraConfig cfg = loopback_camera_config();
     cfg.roi_width = 256;
     cfg.roi_height = 256;
     for (const auto pause : {0ms, 450ms, 700ms, 1500ms}) {  // streaming-but-dead, detecting, tearing down, reconnecting
@@ -467,12 +451,9 @@ TEST(SourcesGigE, ControlLostIsNoticedAndRecovered) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
     const InProcessFakeCamera fake("CTRL-LOST");
+    ASSERT_TRUE(fake.running());
     ArvGvFakeCamera* gv = fake.get();
-    ASSERT_NE(gv, nullptr);
-    ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
-    GigECameraConfig cfg;
-    cfg.address = "127.0.0.1";
-    cfg.packet_socket = use_packet_socket();
+    GigECameraConfig cfg = loopback_camera_config();
     cfg.roi_width = 128;
     cfg.roi_height = 128;
     cfg.frame_timeout = 20000ms;
@@ -498,12 +479,8 @@ TEST(SourcesGigE, Mono16IsShiftedTo8Bit) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
     const InProcessFakeCamera fake("MONO16");
-    ArvGvFakeCamera* gv = fake.get();
-    ASSERT_NE(gv, nullptr);
-    ASSERT_TRUE(arv_gv_fake_camera_is_running(gv));
-    GigECameraConfig cfg;
-    cfg.address = "127.0.0.1";
-    cfg.packet_socket = use_packet_socket();
+    ASSERT_TRUE(fake.running());
+    GigECameraConfig cfg = loopback_camera_config();
     cfg.pixel_format = "Mono16";
     cfg.roi_width = 200;
     cfg.roi_height = 100;

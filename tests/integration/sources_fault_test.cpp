@@ -38,6 +38,7 @@
 #include "service/sources/simulated_camera.hpp"
 #include "vision/tracking_engine.hpp"
 #include "../sanitizer_build.hpp"
+#include "gige_test_support.hpp"
 #include "tests/support/gvcp_port.hpp"
 #include "tests/support/vision_scenes.hpp"
 #include "tests/support/wait_until.hpp"
@@ -45,23 +46,13 @@
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
-using seamtrack::test::gvcp_port_free;
-using seamtrack::test::GvcpPortLock;
-using seamtrack::test::wait_gvcp_port_free;
-using seamtrack::test::centred_scene;
-using seamtrack::test::wait_until;
+using namespace seamtrack::test;  // tests/support, gige_test_support.hpp
 
 using seamtrack::test::kTimingMeaningful;  // tests/sanitizer_build.hpp
 
 namespace {
 
-class AravisEnv : public ::testing::Environment {
-public:
-    void TearDown() override { aravis_shutdown_at_exit(); }
-};
 [[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
-
-bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
 
 struct Delivered {
     Clock::time_point at;
@@ -152,6 +143,43 @@ void print_stats(const char* what, const SourceStats& st, const FaultStats& fs, 
                 static_cast<unsigned long long>(st.reconnects), recovery_ms, st.last_error.c_str());
 }
 
+struct FaultOutcome {
+    SourceStats st;
+    FaultStats fs;
+    std::vector<Delivered> frames;
+};
+
+// Serves `cfg` on the GVCP port (taken for the run) and streams it through its 2 fault
+// windows until 10 frames came after the last one (within `resume_limit`); then stops
+// and prints what was counted as `what`.
+void run_through_windows(SimulatedCameraConfig cfg, std::chrono::milliseconds resume_limit, const char* what,
+                         FaultOutcome& out) {
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    FaultRun run(std::move(cfg));
+    run.start();
+    ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
+    ASSERT_TRUE(run.wait_windows_ended(2, 20s));
+    ASSERT_TRUE(wait_until([&] { return run.delivered_after(run.last_window_end) >= 10; }, resume_limit))
+        << "no frames after the fault windows: " << run.src.stats().last_error;
+    out.st = run.src.stats();
+    out.fs = run.src.fault_stats();
+    out.frames = run.snapshot();
+    run.src.stop();
+    print_stats(what, out.st, out.fs, out.frames.size(), run.first_after_ms(run.last_window_end));
+}
+
+// The camera kept answering and sending: no timeout, no reconnect.
+// Frame ids never seen at all: a few on a machine that keeps up; under a sanitizer the
+// slowed receiver really loses frames (TSan: 10), a speed matter, not a counting one.
+void expect_streaming_kept_up(const SourceStats& st) {
+    EXPECT_EQ(st.timeouts, 0u);
+    EXPECT_EQ(st.reconnects, 0u);
+    if (kTimingMeaningful) {
+        EXPECT_LE(st.missing_frames, 3u);
+    }
+}
+
 }  // namespace
 
 TEST(SourcesFault, ParsesFaultKindsAndRefusesBadSchedules) {
@@ -195,19 +223,10 @@ TEST(SourcesFault, ParsesFaultKindsAndRefusesBadSchedules) {
 }
 
 TEST(SourcesFault, WrongSizeFramesAreRejectedCountedNeverDeliveredAndStreamingResumes) {
-    GvcpPortLock lock;
-    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
-    FaultRun run(fault_config({CameraFault::kWrongSize}, 2));
-    run.start();
-    ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
-    ASSERT_TRUE(run.wait_windows_ended(2, 20s));
-    ASSERT_TRUE(wait_until([&] { return run.delivered_after(run.last_window_end) >= 10; }, 5s))
-        << "no frames after the fault windows: " << run.src.stats().last_error;
-    const SourceStats st = run.src.stats();
-    const FaultStats fs = run.src.fault_stats();
-    const auto frames = run.snapshot();
-    run.src.stop();
-    print_stats("wrong-size 160x120 (2 x 1 s, 50 fps)", st, fs, frames.size(), run.first_after_ms(run.last_window_end));
+    FaultOutcome o;
+    ASSERT_NO_FATAL_FAILURE(
+        run_through_windows(fault_config({CameraFault::kWrongSize}, 2), 5s, "wrong-size 160x120 (2 x 1 s, 50 fps)", o));
+    const auto& [st, fs, frames] = o;
 
     for (const Delivered& d : frames) {
         ASSERT_EQ(d.w, 320) << "frame " << d.id << " of the wrong size was delivered";
@@ -218,32 +237,15 @@ TEST(SourcesFault, WrongSizeFramesAreRejectedCountedNeverDeliveredAndStreamingRe
     EXPECT_GE(st.rejected_frames, 60u);
     EXPECT_LE(st.rejected_frames, fs.faulted_frames);
     EXPECT_NE(st.last_error.find("160x120"), std::string::npos) << st.last_error;
-    // The camera kept answering and sending: no timeout, no reconnect.
-    EXPECT_EQ(st.timeouts, 0u);
-    EXPECT_EQ(st.reconnects, 0u);
     // Refused frames are counted as refused, not once more as lost frames.
-    // Frame ids never seen at all: a few on a machine that keeps up; under a sanitizer the
-    // slowed receiver really loses frames (TSan: 10), a speed matter, not a counting one.
-    if (kTimingMeaningful) {
-        EXPECT_LE(st.missing_frames, 3u);
-    }
+    expect_streaming_kept_up(st);
 }
 
 TEST(SourcesFault, WrongFormatFramesAreRejectedCountedNeverDeliveredAndStreamingResumes) {
-    GvcpPortLock lock;
-    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
-    FaultRun run(fault_config({CameraFault::kWrongFormat}, 2));
-    run.start();
-    ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
-    ASSERT_TRUE(run.wait_windows_ended(2, 20s));
-    ASSERT_TRUE(wait_until([&] { return run.delivered_after(run.last_window_end) >= 10; }, 5s))
-        << "no frames after the fault windows: " << run.src.stats().last_error;
-    const SourceStats st = run.src.stats();
-    const FaultStats fs = run.src.fault_stats();
-    const auto frames = run.snapshot();
-    run.src.stop();
-    print_stats("wrong-format BayerRG8 (2 x 1 s, 50 fps)", st, fs, frames.size(),
-                run.first_after_ms(run.last_window_end));
+    FaultOutcome o;
+    ASSERT_NO_FATAL_FAILURE(run_through_windows(fault_config({CameraFault::kWrongFormat}, 2), 5s,
+                                                "wrong-format BayerRG8 (2 x 1 s, 50 fps)", o));
+    const auto& [st, fs, frames] = o;
 
     // The pixels of a BayerRG8 frame are the scene itself: only the format tells them apart.
     std::size_t delivered_in_window = 0;
@@ -257,34 +259,18 @@ TEST(SourcesFault, WrongFormatFramesAreRejectedCountedNeverDeliveredAndStreaming
     // A frame emitted while the window opened (fault flag set, register not yet written) may pass: at most one per window.
     EXPECT_LE(delivered_in_window, 2u) << "BayerRG8 frames were delivered as Mono8";
     EXPECT_NE(st.last_error.find("format"), std::string::npos) << st.last_error;
-    EXPECT_EQ(st.timeouts, 0u);
-    EXPECT_EQ(st.reconnects, 0u);
-    // Frame ids never seen at all: a few on a machine that keeps up; under a sanitizer the
-    // slowed receiver really loses frames (TSan: 10), a speed matter, not a counting one.
-    if (kTimingMeaningful) {
-        EXPECT_LE(st.missing_frames, 3u);
-    }
+    expect_streaming_kept_up(st);
 }
 
 TEST(SourcesFault, IncompleteBuffersAreCountedNeverDeliveredAndStreamingResumes) {
-    GvcpPortLock lock;
-    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
     SimulatedCameraConfig cfg = fault_config({CameraFault::kIncomplete}, 2);
     cfg.faults.loss_ratio = 0.2;  // 320x240 at packet 8192: 12 packets a frame, ~7 % arrive complete
-    FaultRun run(cfg);
-    run.start();
-    ASSERT_TRUE(wait_until([&] { return run.count() > 10; }, 15s)) << run.src.stats().last_error;
-    ASSERT_TRUE(run.wait_windows_ended(2, 20s));
     // Mostly failed buffers for a second can exceed the frame timeout: the
     // source may reconnect (back-off 250 ms) before frames flow again.
-    ASSERT_TRUE(wait_until([&] { return run.delivered_after(run.last_window_end) >= 10; }, 8s))
-        << "no frames after the fault windows: " << run.src.stats().last_error;
-    const SourceStats st = run.src.stats();
-    const FaultStats fs = run.src.fault_stats();
-    const auto frames = run.snapshot();
-    run.src.stop();
-    print_stats("incomplete, 20 % of packets not sent (2 x 1 s, 50 fps)", st, fs, frames.size(),
-                run.first_after_ms(run.last_window_end));
+    FaultOutcome o;
+    ASSERT_NO_FATAL_FAILURE(
+        run_through_windows(cfg, 8s, "incomplete, 20 % of packets not sent (2 x 1 s, 50 fps)", o));
+    const auto& [st, fs, frames] = o;
 
     std::size_t complete_in_window = 0;
     for (const Delivered& d : frames) {

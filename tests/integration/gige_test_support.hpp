@@ -1,0 +1,33 @@
+// What the GigE source tests (sources_camera_test, sources_fault_test) share: the
+// receive path they use and the Aravis shutdown after the binary's last test.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+
+#include "service/sources/aravis_runtime.hpp"
+#include "service/sources/gige_camera_source.hpp"
+
+namespace seamtrack::test {
+
+// arv_shutdown() once, after every test of the binary (each file registers one:
+// AddGlobalTestEnvironment(new AravisEnv)).
+class AravisEnv : public ::testing::Environment {
+public:
+    void TearDown() override { service::aravis_shutdown_at_exit(); }
+};
+
+// SEAMTRACK_SOURCES_UDP=1 runs every camera test with the plain UDP socket
+// receive path (the raw packet socket path is very slow under TSan).
+inline bool use_packet_socket() { return std::getenv("SEAMTRACK_SOURCES_UDP") == nullptr; }
+
+// A client of the camera on 127.0.0.1 (the tests' fake or simulated one), on that path.
+inline service::GigECameraConfig loopback_camera_config() {
+    service::GigECameraConfig cfg;
+    cfg.address = "127.0.0.1";
+    cfg.packet_socket = use_packet_socket();
+    return cfg;
+}
+
+}  // namespace seamtrack::test

@@ -339,6 +339,30 @@ std::vector<std::string> row_columns(const std::vector<int>& rows) {
     return out;
 }
 
+// A data record's prefix for its errors ("line N: "); it must have one field per header column.
+std::string checked_record(const CsvRecord& rec, std::size_t columns, const std::string& file) {
+    const std::string where = "line " + std::to_string(rec.line) + ": ";
+    if (rec.fields.size() != columns)
+        fail(file, where + "expected " + std::to_string(columns) + " fields, got " + std::to_string(rec.fields.size()) +
+                       " (truncated or malformed row)");
+    return where;
+}
+
+std::int64_t frame_cell(const std::string& cell, const std::string& where, const std::string& file) {
+    std::int64_t frame = 0;
+    if (!parse_int64(cell, frame)) fail(file, where + "frame '" + cell + "' is not an integer");
+    return frame;
+}
+
+// A position or plate-truth cell: empty = NaN (not measured / not in view).
+double number_cell(const std::string& cell, std::string_view column, const std::string& where,
+                   const std::string& file) {
+    double v = std::numeric_limits<double>::quiet_NaN();
+    if (!trim(cell).empty() && !parse_double(cell, v))
+        fail(file, where + "column " + std::string(column) + ": '" + cell + "' is not a number");
+    return v;
+}
+
 SeamTable parse_table(const std::string& text, const std::string& file) {
     const auto recs = split_csv(text, file);
     if (recs.empty()) fail(file, "empty file (no header)");
@@ -363,13 +387,8 @@ SeamTable parse_table(const std::string& text, const std::string& file) {
 
     for (std::size_t ri = 1; ri < recs.size(); ++ri) {
         const auto& rec = recs[ri];
-        const std::string where = "line " + std::to_string(rec.line) + ": ";
-        if (rec.fields.size() != header.size())
-            fail(file, where + "expected " + std::to_string(header.size()) + " fields, got " +
-                           std::to_string(rec.fields.size()) + " (truncated or malformed row)");
-        std::int64_t frame = 0;
-        if (!parse_int64(rec.fields[col_frame], frame))
-            fail(file, where + "frame '" + rec.fields[col_frame] + "' is not an integer");
+        const std::string where = checked_record(rec, header.size(), file);
+        const std::int64_t frame = frame_cell(rec.fields[col_frame], where, file);
         const int line = line_index(rec.fields[col_line]);
         if (line < 0) fail(file, where + "unknown line '" + rec.fields[col_line] + "'");
         SeamEntry e;
@@ -383,13 +402,8 @@ SeamTable parse_table(const std::string& text, const std::string& file) {
             e.confidence = 0.0;  // score.py: row.get("confidence") or 0
         }
         e.x.reserve(ycols.size());
-        for (std::size_t k = 0; k < ycols.size(); ++k) {
-            const std::string& cell = rec.fields[ycols[k]];
-            double v = std::numeric_limits<double>::quiet_NaN();
-            if (!trim(cell).empty() && !parse_double(cell, v))
-                fail(file, where + "column " + t.columns[k] + ": '" + cell + "' is not a number");
-            e.x.push_back(v);
-        }
+        for (std::size_t k = 0; k < ycols.size(); ++k)
+            e.x.push_back(number_cell(rec.fields[ycols[k]], t.columns[k], where, file));
         t.entries[{frame, line}] = std::move(e);
     }
     return t;
@@ -474,22 +488,13 @@ PlateTruthTable parse_plate_truth(const std::string& text, const std::string& fi
     PlateTruthTable t;
     for (std::size_t ri = 1; ri < recs.size(); ++ri) {
         const auto& rec = recs[ri];
-        const std::string where = "line " + std::to_string(rec.line) + ": ";
-        if (rec.fields.size() != header.size())
-            fail(file, where + "expected " + std::to_string(header.size()) + " fields, got " +
-                           std::to_string(rec.fields.size()) + " (truncated or malformed row)");
-        std::int64_t frame = 0;
-        if (!parse_int64(rec.fields[col[0]], frame))
-            fail(file, where + "frame '" + rec.fields[col[0]] + "' is not an integer");
+        const std::string where = checked_record(rec, header.size(), file);
+        const std::int64_t frame = frame_cell(rec.fields[col[0]], where, file);
         if (frame < 0 || frame >= frames)
             fail(file, where + "frame " + std::to_string(frame) + " outside 0.." + std::to_string(frames - 1));
         std::array<double, 5> v{};
-        for (std::size_t k = 1; k < kPlateTruthColumns.size(); ++k) {
-            const std::string& cell = rec.fields[col[k]];
-            v[k - 1] = std::numeric_limits<double>::quiet_NaN();
-            if (!trim(cell).empty() && !parse_double(cell, v[k - 1]))
-                fail(file, where + "column " + std::string(kPlateTruthColumns[k]) + ": '" + cell + "' is not a number");
-        }
+        for (std::size_t k = 1; k < kPlateTruthColumns.size(); ++k)
+            v[k - 1] = number_cell(rec.fields[col[k]], kPlateTruthColumns[k], where, file);
         PlateTruthRow row;
         row.offset_mm = {v[0], v[1]};
         row.spacing_mm = v[2];

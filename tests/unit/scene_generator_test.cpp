@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -23,6 +24,18 @@ SceneSpec clean_spec(int w, int h, double pitch_deg = 0.0) {
     s.texture = 0;
     s.plate_level = 120;
     return s;
+}
+
+// Both lines' truth rows against model m (within 1e-6 px); `checked` counts the rows in view.
+void expect_truth_on_model(const SceneFrame& f, const LinePairModel& m, int height, const std::string& what,
+                           int& checked) {
+    checked = 0;
+    for (int i = 0; i < 2; ++i)
+        for (int y = 0; y < height; ++y) {
+            if (std::isnan(f.truth_x[i][y])) continue;
+            ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << what << "line " << i << " row " << y;
+            ++checked;
+        }
 }
 
 bool identical(const cv::Mat& a, const cv::Mat& b) {
@@ -99,12 +112,8 @@ TEST(SceneGenerator, PitchedStraightTruthMatchesEq1) {
         const LinePairModel m = LinePairModel::from_eq1(q, g.height / 2.0, g.cx);
         const SceneFrame f = SceneGenerator(s, 4).render(0);
         int checked = 0;
-        for (int i = 0; i < 2; ++i)
-            for (int y = 0; y < g.height; ++y) {
-                if (std::isnan(f.truth_x[i][y])) continue;
-                ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << "pitch " << pitch << " line " << i << " row " << y;
-                ++checked;
-            }
+        ASSERT_NO_FATAL_FAILURE(
+            expect_truth_on_model(f, m, g.height, "pitch " + std::to_string(pitch) + " ", checked));
         EXPECT_GT(checked, g.height);  // both lines mostly in view
         // Exactly linear: second differences vanish.
         int linear = 0;
@@ -139,12 +148,7 @@ TEST(SceneGenerator, PitchedCurvedTruthMatchesEq1) {
     const LinePairModel m = LinePairModel::from_eq1(q, g.height / 2.0, g.cx);
     const SceneFrame f = SceneGenerator(s, 4).render(0);
     int checked = 0;
-    for (int i = 0; i < 2; ++i)
-        for (int y = 0; y < g.height; ++y) {
-            if (std::isnan(f.truth_x[i][y])) continue;
-            ASSERT_NEAR(f.truth_x[i][y], m.x(i, y), 1e-6) << "line " << i << " row " << y;
-            ++checked;
-        }
+    ASSERT_NO_FATAL_FAILURE(expect_truth_on_model(f, m, g.height, "", checked));
     EXPECT_GT(checked, g.height);  // both lines mostly in view
 }
 
@@ -160,12 +164,9 @@ TEST(SceneGenerator, TruthModelMatchesTruthRows) {
             const SceneFrame f = SceneGenerator(s, 5).render(n);
             EXPECT_DOUBLE_EQ(f.truth_model.y0, 300.0);
             int checked = 0;
-            for (int i = 0; i < 2; ++i)
-                for (int y = 0; y < s.camera.height; ++y) {
-                    if (std::isnan(f.truth_x[i][y])) continue;
-                    ASSERT_NEAR(f.truth_x[i][y], f.truth_model.x(i, y), 1e-6) << "pitch " << pitch << " n " << n;
-                    ++checked;
-                }
+            ASSERT_NO_FATAL_FAILURE(expect_truth_on_model(
+                f, f.truth_model, s.camera.height,
+                "pitch " + std::to_string(pitch) + " n " + std::to_string(n) + " ", checked));
             EXPECT_GT(checked, s.camera.height) << "pitch " << pitch << " n " << n;  // both lines mostly in view
         }
     }

@@ -231,4 +231,13 @@ struct Daemon {
     }
 };
 
+// The daemon serving HTTP (20 s), `plc` connected to its Modbus port (5 s) and reading a
+// valid result (20 s); fatal failure otherwise.
+inline void wait_valid_result(Daemon& d, MockPlc& plc) {
+    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
+    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));
+    ASSERT_TRUE(wait_for([&] { auto r = plc.read_all(); return r && bit(*r, protocol::status_bit::valid); }, 20s, 50ms))
+        << d.proc.log();
+}
+
 }  // namespace seamtrack::test

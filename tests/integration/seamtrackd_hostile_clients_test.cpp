@@ -49,10 +49,8 @@ std::vector<std::uint8_t> read_request(std::uint16_t t) {
 
 TEST(SeamtrackdHostileClients, SilentSlowAndFloodingPeersDoNotDisturbThePlc) {
     Daemon d("hostile", kStillSceneYaml);
-    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
-    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));
-    ASSERT_TRUE(wait_for([&] { auto r = plc.read_all(); return r && bit(*r, sb::valid); }, 20s, 50ms)) << d.proc.log();
+    ASSERT_NO_FATAL_FAILURE(wait_valid_result(d, plc));
 
     std::atomic<bool> stop{false};
     std::atomic<long> attack_frames{0};

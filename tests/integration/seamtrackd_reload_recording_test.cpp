@@ -53,10 +53,8 @@ std::string shell_quote(const std::string& s) {
 
 TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {
     Daemon d("reload", kStillSceneYaml);
-    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
     MockPlc plc(d.modbus_port);
-    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s));
-    ASSERT_TRUE(wait_for([&] { auto r = plc.read_all(); return r && bit(*r, sb::valid); }, 20s, 50ms)) << d.proc.log();
+    ASSERT_NO_FATAL_FAILURE(wait_valid_result(d, plc));
     const std::string file = d.dir + "/seamtrack.yaml";
     const pid_t pid = d.proc.pid();
 

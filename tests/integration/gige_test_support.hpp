@@ -8,6 +8,8 @@
 
 #include "service/sources/aravis_runtime.hpp"
 #include "service/sources/gige_camera_source.hpp"
+#include "service/sources/simulated_camera.hpp"
+#include "tests/support/vision_scenes.hpp"
 
 namespace seamtrack::test {
 
@@ -27,6 +29,17 @@ inline service::GigECameraConfig loopback_camera_config() {
     service::GigECameraConfig cfg;
     cfg.address = "127.0.0.1";
     cfg.packet_socket = use_packet_socket();
+    return cfg;
+}
+
+// The simulated camera serving a centred w x h scene, `ring_frames` of them at `fps`,
+// received on that path.
+inline service::SimulatedCameraConfig sim_camera_config(int w, int h, double fps, int ring_frames) {
+    service::SimulatedCameraConfig cfg;
+    cfg.camera.packet_socket = use_packet_socket();
+    cfg.scene = centred_scene(w, h);
+    cfg.frame_rate_hz = fps;
+    cfg.ring_frames = ring_frames;
     return cfg;
 }
 

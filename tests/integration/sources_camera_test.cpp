@@ -147,11 +147,7 @@ struct Record {
 TEST(SourcesSimCamera, ServesTheRingThroughAravis) {
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
-    SimulatedCameraConfig cfg;
-    cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = centred_scene(640, 480);
-    cfg.frame_rate_hz = 30;
-    cfg.ring_frames = 8;
+    SimulatedCameraConfig cfg = sim_camera_config(640, 480, 30, 8);
     cfg.wobble_mm = 1.5;
     for (int run = 0; run < 2; ++run) {  // restart in the same process works
         SCOPED_TRACE("run " + std::to_string(run));
@@ -240,11 +236,7 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
         GTEST_SKIP() << "opt-in manual measurement (about 12 s): set SEAMTRACK_SOURCES_PERF=1 to run it";
     GvcpPortLock lock;
     ASSERT_TRUE(wait_gvcp_port_free());
-    SimulatedCameraConfig cfg;
-    cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = centred_scene(768, 576);
-    cfg.frame_rate_hz = 100;
-    cfg.ring_frames = 48;
+    const SimulatedCameraConfig cfg = sim_camera_config(768, 576, 100, 48);
     SimulatedCameraSource src(cfg);
     std::atomic<std::uint64_t> n{0}, missing{0}, bad{0};
     std::atomic<std::uint64_t> first_id{0}, last_id{0};

@@ -115,11 +115,7 @@ struct FaultRun {
 };
 
 SimulatedCameraConfig fault_config(std::vector<CameraFault> kinds, int windows) {
-    SimulatedCameraConfig cfg;
-    cfg.camera.packet_socket = use_packet_socket();
-    cfg.scene = centred_scene(320, 240);
-    cfg.frame_rate_hz = 50;
-    cfg.ring_frames = 8;
+    SimulatedCameraConfig cfg = sim_camera_config(320, 240, 50, 8);
     cfg.wobble_mm = 1.0;
     cfg.faults.kinds = std::move(kinds);
     cfg.faults.start = 1500ms;  // the client streams well before

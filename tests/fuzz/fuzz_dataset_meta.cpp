@@ -23,9 +23,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     try {
         m = parse_meta(text, "meta.json");
     } catch (const DatasetError& e) {
-        const std::string msg = e.what();
-        FUZZ_CHECK(fuzz_starts_with(msg, "meta.json: "), "DatasetError must name the file", msg);
-        FUZZ_CHECK(msg.find_first_of("\r\n") == std::string::npos, "DatasetError must be one line", msg);
+        fuzz_check_file_error(e.what(), "meta.json");
         return 0;
     }
     FUZZ_CHECK(m.width >= 16 && m.width <= 8192 && m.height >= 16 && m.height <= 8192, "frame size", text);

@@ -58,3 +58,13 @@ namespace {
     do {                                                           \
         if (!(cond)) fuzz_finding("(" #cond ") " __VA_ARGS__);     \
     } while (0)
+
+namespace {
+
+// A refused file's error (dataset/ DatasetError): "<file>: ...", on one line.
+[[maybe_unused]] void fuzz_check_file_error(const std::string& msg, const std::string& file) {
+    FUZZ_CHECK(fuzz_starts_with(msg, file + ": "), "DatasetError must name the file", msg);
+    FUZZ_CHECK(msg.find_first_of("\r\n") == std::string::npos, "DatasetError must be one line", msg);
+}
+
+}  // namespace

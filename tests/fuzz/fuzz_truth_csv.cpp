@@ -76,9 +76,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     try {
         t = parse_table(text, "truth.csv");
     } catch (const DatasetError& e) {
-        const std::string msg = e.what();
-        FUZZ_CHECK(fuzz_starts_with(msg, "truth.csv: "), "DatasetError must name the file", msg);
-        FUZZ_CHECK(msg.find_first_of("\r\n") == std::string::npos, "DatasetError must be one line", msg);
+        fuzz_check_file_error(e.what(), "truth.csv");
         return 0;
     }
     bool plain = true;

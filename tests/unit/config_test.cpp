@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,19 @@ std::string error_of(const std::string& yaml) {
         return e.what();
     }
     return "";
+}
+
+// A YAML text and a piece of the error it must give.
+struct ErrorCase {
+    const char* yaml;
+    const char* expected;
+};
+
+void expect_errors(std::initializer_list<ErrorCase> cases) {
+    for (const auto& c : cases) {
+        const std::string err = error_of(c.yaml);
+        EXPECT_NE(err.find(c.expected), std::string::npos) << "yaml: " << c.yaml << "\nerror: " << err;
+    }
 }
 
 svc::CommandLine run_cli(std::vector<std::string> args) {
@@ -134,11 +148,7 @@ log_level: debug
 }
 
 TEST(ConfigValidate, RangeErrorsNameFileKeyAndValue) {
-    struct Case {
-        const char* yaml;
-        const char* expected;
-    };
-    const Case cases[] = {
+    expect_errors({
         {"geometry: {focal_px: -3}", "seamtrack.yaml: geometry.focal_px: must be > 0 (got -3)"},
         {"geometry: {width: 8}", "geometry.width: must be 16..8192 (got 8)"},
         {"geometry: {focal_px: 100, pitch_deg: 50}", "seamtrack.yaml: geometry: horizon inside the image"},
@@ -173,11 +183,7 @@ TEST(ConfigValidate, RangeErrorsNameFileKeyAndValue) {
         {"simulation: {rust: 1.5}", "simulation.rust: must be in [0, 1] (got 1.5)"},
         {"simulation: {flame: -0.1}", "simulation.flame: must be in [0, 1] (got -0.1)"},
         {"simulation: {interface_address: localhost}", "simulation.interface_address: must be an IPv4 address"},
-    };
-    for (const auto& c : cases) {
-        const std::string err = error_of(c.yaml);
-        EXPECT_NE(err.find(c.expected), std::string::npos) << "yaml: " << c.yaml << "\nerror: " << err;
-    }
+    });
 }
 
 TEST(ConfigYaml, UnquotedListenAndNoOrigin) {
@@ -216,11 +222,7 @@ TEST(ConfigYaml, DuplicateKeysAreRefused) {
 }
 
 TEST(ConfigYaml, WrongTypesNameTheKey) {
-    struct Case {
-        const char* yaml;
-        const char* expected;
-    };
-    const Case cases[] = {
+    expect_errors({
         {"geometry:\n  focal_px: abc\n", "seamtrack.yaml:2: geometry.focal_px: expected a number (got \"abc\")"},
         {"geometry: {focal_px: \"1700\"}", "geometry.focal_px: expected a number (got \"1700\")"},
         {"geometry: {width: 768.5}", "geometry.width: expected an integer (got \"768.5\")"},
@@ -235,11 +237,7 @@ TEST(ConfigYaml, WrongTypesNameTheKey) {
         {"engine: {stall_limit_ms: 1.5}", "engine.stall_limit_ms: expected an integer (got \"1.5\")"},
         {"geometry: {focal_px: .inf}", "geometry.focal_px: expected a number (got \".inf\")"},
         {"- a\n- b\n", "the top level: expected a map of keys (got a list)"},
-    };
-    for (const auto& c : cases) {
-        const std::string err = error_of(c.yaml);
-        EXPECT_NE(err.find(c.expected), std::string::npos) << "yaml: " << c.yaml << "\nerror: " << err;
-    }
+    });
 }
 
 TEST(ConfigYaml, SyntaxErrorGivesTheLine) {

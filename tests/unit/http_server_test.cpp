@@ -58,6 +58,13 @@ struct Started {
     sh::HttpServer server;
 };
 
+// The server still answers a plain request (after what a test did to it).
+void expect_still_serving(const Started& s) {
+    auto ok = th::fetch(s.port(), "/hello");
+    ASSERT_TRUE(ok);
+    EXPECT_EQ(ok->status, 200);
+}
+
 // Polls a condition for at most `limit` (bounded in count and time).
 template <class F>
 bool eventually(F&& f, std::chrono::milliseconds limit = 2000ms) {
@@ -296,9 +303,7 @@ TEST(HttpServer, HandlerExceptionIs500WithoutDetails) {
     EXPECT_EQ(r->status, 500);
     EXPECT_EQ(r->body.find("secret"), std::string::npos);
     // Still serving.
-    auto ok = th::fetch(s.port(), "/hello");
-    ASSERT_TRUE(ok);
-    EXPECT_EQ(ok->status, 200);
+    expect_still_serving(s);
 }
 
 TEST(HttpServer, SlowlorisIsDroppedAtRequestTimeout) {
@@ -328,9 +333,7 @@ TEST(HttpServer, SlowlorisIsDroppedAtRequestTimeout) {
     EXPECT_LT(elapsed, 3s);   // dropped near 300 ms, not after the whole trickle
     EXPECT_GE(elapsed, 250ms);
     EXPECT_TRUE(eventually([&] { return s.server.stats().timeouts >= 1; }));
-    auto ok = th::fetch(s.port(), "/hello");
-    ASSERT_TRUE(ok);
-    EXPECT_EQ(ok->status, 200);
+    expect_still_serving(s);
 }
 
 TEST(HttpServer, SilentConnectionTimesOut) {
@@ -384,9 +387,7 @@ TEST(HttpServer, ClientThatDoesNotReadIsDroppedAtWriteTimeout) {
     ASSERT_TRUE(c.send(th::get_request("/big")));  // ... and never read
     EXPECT_TRUE(eventually([&] { return s.server.stats().timeouts >= 1; }, 5000ms));
     EXPECT_TRUE(eventually([&] { return s.server.stats().connections_open == 0; }));
-    auto ok = th::fetch(s.port(), "/hello");
-    ASSERT_TRUE(ok);
-    EXPECT_EQ(ok->status, 200);
+    expect_still_serving(s);
 }
 
 TEST(HttpServer, ConnectionCapRefusesWith503AndRecovers) {
@@ -417,9 +418,7 @@ TEST(HttpServer, ConnectionCapRefusesWith503AndRecovers) {
 
     held.clear();
     ASSERT_TRUE(eventually([&] { return s.server.stats().connections_open == 0; }));
-    auto ok = th::fetch(s.port(), "/hello");
-    ASSERT_TRUE(ok);
-    EXPECT_EQ(ok->status, 200);
+    expect_still_serving(s);
 }
 
 // Slowloris holding every slot: a newcomer takes the place of the connection

@@ -56,8 +56,17 @@ struct FaultScenario {
 
 // Runs the camera process with `sc`, the daemon against it, polls until the
 // faults are over and valid is back (or a bound passes), checks the invariants.
-void run_scenario(const std::string& name, const FaultScenario& sc, std::map<std::string, Seen>& seen,
-                  std::string& metrics_after, nlohmann::json& status_after, double& recovery_ms) {
+// What a scenario saw: per fault kind ("" = none), the metrics and /status after the
+// last window, and how long after it a valid result came (-1: none).
+struct ScenarioResult {
+    std::map<std::string, Seen> seen;
+    std::string metrics;
+    nlohmann::json status;
+    double recovery_ms = -1;
+};
+
+void run_scenario(const std::string& name, const FaultScenario& sc, ScenarioResult& out) {
+    auto& [seen, metrics_after, status_after, recovery_ms] = out;
     const std::string dir = temp_dir(name);
     write_file(dir + "/camera.yaml", kConfig);
     std::string kinds;
@@ -181,12 +190,10 @@ void print_seen(const char* what, const std::map<std::string, Seen>& seen) {
 
 TEST(SeamtrackdCameraFault, WrongSizeWrongFormatAndIncompleteFramesNeverGiveAStaleOrWrongValidResult) {
     const FaultScenario sc{{"wrong-size", "wrong-format", "incomplete"}, 6000, 3000, 1500, {"--fault-loss-ratio", "0.05"}};
-    std::map<std::string, Seen> seen;
-    std::string metrics;
-    nlohmann::json status;
-    double recovery_ms = -1;
-    run_scenario("camfault-wire", sc, seen, metrics, status, recovery_ms);
+    ScenarioResult result;
+    run_scenario("camfault-wire", sc, result);
     if (HasFatalFailure()) return;
+    auto& [seen, metrics, status, recovery_ms] = result;
     print_seen("wire faults", seen);
     const double rejected = metric(metrics, "seamtrack_camera_errors_total{kind=\"rejected\"}");
     const double stream = metric(metrics, "seamtrack_camera_errors_total{kind=\"stream\"}");
@@ -216,12 +223,10 @@ TEST(SeamtrackdCameraFault, WrongSizeWrongFormatAndIncompleteFramesNeverGiveASta
 
 TEST(SeamtrackdCameraFault, CorruptPixelsNeverGiveAConfidentWrongOffset) {
     const FaultScenario sc{{"noise", "black", "saturated", "truncated"}, 6000, 2000, 1000, {}};
-    std::map<std::string, Seen> seen;
-    std::string metrics;
-    nlohmann::json status;
-    double recovery_ms = -1;
-    run_scenario("camfault-pixels", sc, seen, metrics, status, recovery_ms);
+    ScenarioResult result;
+    run_scenario("camfault-pixels", sc, result);
     if (HasFatalFailure()) return;
+    auto& [seen, metrics, status, recovery_ms] = result;
     print_seen("corrupt pixels", seen);
     std::printf("[ measured ] corrupt pixels: valid again %.0f ms after the last window; rejected %.0f\n", recovery_ms,
                 metric(metrics, "seamtrack_camera_errors_total{kind=\"rejected\"}"));

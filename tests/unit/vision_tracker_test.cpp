@@ -253,6 +253,15 @@ int expect_tracking_never_worse(const SceneSpec& s, const std::function<SceneFra
     }
     return detection_right;
 }
+
+// A moving pair followed: detection alone right on at least `min_right` frames (the
+// precondition), the track never lost, and re-detected on at most `max_rescues` frames
+// (followed by the motion model, not re-detected on every frame).
+void expect_followed(const TrackingEngine& eng, int right, int min_right, std::uint64_t max_rescues) {
+    EXPECT_GE(right, min_right) << "precondition: detection alone is right on most frames";
+    EXPECT_EQ(eng.stats().frames_lost, 0u);
+    EXPECT_LE(eng.stats().rescues, max_rescues);
+}
 }  // namespace
 
 // The lines move ~10 px a frame sideways (the robot correcting fast): the motion model must
@@ -266,10 +275,7 @@ TEST(TrackingEngine, FollowsFastLateralMotionAtLeastAsWellAsDetection) {
     TrackingEngine eng(detector_config_for(s), TrackingConfig{});
     SceneGenerator gen(s, 41);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 36, eng);
-    EXPECT_GE(right, 30) << "precondition: detection alone is right on most frames";
-    EXPECT_EQ(eng.stats().frames_lost, 0u);
-    // Followed by the motion model, not re-detected on every frame.
-    EXPECT_LE(eng.stats().rescues, 4u);
+    expect_followed(eng, right, 30, 4);
 }
 
 // Quick lateral corrections: the lines sweep ~10 px a frame to the right for 10 frames, then
@@ -287,9 +293,7 @@ TEST(TrackingEngine, FollowsQuickLateralCorrectionsBackAndForth) {
     SceneGenerator gen(s, 42);
     const auto triangle = [](int n) { return static_cast<std::uint64_t>(n % 20 < 10 ? n % 20 : 20 - n % 20); };
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(triangle(n)); }, 40, eng);
-    EXPECT_GE(right, 34) << "precondition: detection alone is right on most frames";
-    EXPECT_EQ(eng.stats().frames_lost, 0u);
-    EXPECT_LE(eng.stats().rescues, 5u);  // the first tracked frame (no velocity yet) and the reversals
+    expect_followed(eng, right, 34, 5);  // rescues: the first tracked frame (no velocity yet) and the reversals
 }
 
 // 5 mm of travel a frame on a curving path: heading -20 degrees, 4 /m, so the lateral motion
@@ -306,9 +310,7 @@ TEST(TrackingEngine, FollowsMotionThatReversesAtFiveMillimetresAFrame) {
     TrackingEngine eng(detector_config_for(s), tc);
     SceneGenerator gen(s, 43);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 28, eng);
-    EXPECT_GE(right, 24) << "precondition: detection alone is right on most frames";
-    EXPECT_EQ(eng.stats().frames_lost, 0u);
-    EXPECT_LE(eng.stats().rescues, 4u);
+    expect_followed(eng, right, 24, 4);
 }
 
 // The pair jumps 40 px sideways between two frames (far outside any search range): the track's

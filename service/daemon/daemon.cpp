@@ -169,29 +169,30 @@ http::ServerConfig make_http_server_config(const ServiceConfig& cfg) {
 
 void Daemon::start() {
     if (running_) return;
-    started_ = std::chrono::steady_clock::now();
+    started_ = clock_->now();
     adopt_dataset_geometry(cfg_);
     {
         std::lock_guard lk(reload_mutex_);
         applied_cfg_ = cfg_;
     }
     source_ = make_frame_source(cfg_);
-    recorder_ = std::make_unique<SnapshotRecorder>(cfg_.recording, cfg_.http.snapshot_quality);
+    recorder_ = std::make_unique<SnapshotRecorder>(cfg_.recording, cfg_.http.snapshot_quality, clock_);
     if (!cfg_.recording.dir.empty()) spdlog::info("recording snapshots to {}", cfg_.recording.dir);
 
     modbus_ = std::make_unique<protocol::Server>(make_modbus_server_config(cfg_));
     metrics_ = std::make_unique<Metrics>(version_);
-    pipeline_ = std::make_unique<Pipeline>(make_pipeline_config(cfg_), *source_, *modbus_, *metrics_);
+    pipeline_ = std::make_unique<Pipeline>(make_pipeline_config(cfg_), *source_, *modbus_, *metrics_, clock_);
     Pipeline* pipeline = pipeline_.get();
     modbus_->set_command_callback([pipeline](const protocol::Command& c) { pipeline->on_command(c); });
     SnapshotRecorder* recorder = recorder_.get();
-    pipeline_->set_result_observer([recorder](const std::shared_ptr<const SnapshotData>& snap, bool valid) {
-        recorder->observe(snap, valid, std::chrono::steady_clock::now());
+    const Clock* clock = clock_.get();
+    pipeline_->set_result_observer([recorder, clock](const std::shared_ptr<const SnapshotData>& snap, bool valid) {
+        recorder->observe(snap, valid, clock->now());
     });
 
     routes_ = std::make_unique<HttpRoutes>(RouteSources{version_, started_, kind_name(cfg_.camera.kind), *metrics_,
                                                         *recorder_, *pipeline_, *modbus_,
-                                                        [this] { return reload_state(); }});
+                                                        [this] { return reload_state(); }, clock_});
     HttpRoutes* routes = routes_.get();
     http_ = std::make_unique<http::HttpServer>(make_http_server_config(cfg_),
                                                [routes](const http::Request& r) { return routes->handle(r); });

@@ -73,7 +73,8 @@ private:
 
     ServiceConfig cfg_;
     std::string version_;
-    std::chrono::steady_clock::time_point started_;
+    std::shared_ptr<const Clock> clock_ = steady_clock();  // every part of the daemon reads this one
+    SteadyTime started_;
     std::unique_ptr<FrameSource> source_;
     std::unique_ptr<protocol::Server> modbus_;
     std::unique_ptr<Metrics> metrics_;

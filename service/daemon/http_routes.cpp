@@ -17,7 +17,7 @@ namespace seamtrack::service {
 HttpRoutes::HttpRoutes(RouteSources sources) : src_(std::move(sources)) {}
 
 double HttpRoutes::uptime_s() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - src_.started).count();
+    return std::chrono::duration<double>(src_.clock->now() - src_.started).count();
 }
 
 http::Response HttpRoutes::handle(const http::Request& r) {
@@ -38,7 +38,8 @@ http::Response HttpRoutes::metrics() {
 }
 
 http::Response HttpRoutes::status() {
-    StatusContext ctx{src_.version, uptime_s(), src_.camera_kind, src_.modbus.counters(), src_.modbus.command_state()};
+    StatusContext ctx{src_.version,          uptime_s(), src_.camera_kind, src_.modbus.counters(),
+                      src_.modbus.command_state(), src_.clock->now()};
     nlohmann::json j = status_json(src_.pipeline.status(), ctx);
     const RecorderStats rs = src_.recorder.stats();
     j["recording"] = {{"enabled", rs.enabled},       {"dir", rs.dir},
@@ -60,9 +61,7 @@ http::Response HttpRoutes::snapshot() {
     const PipelineStatus s = src_.pipeline.status();
     SnapshotContext ctx;
     ctx.valid = s.valid;
-    ctx.age_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - snap->published.capture_time)
-            .count();
+    ctx.age_ms = std::chrono::duration<double, std::milli>(src_.clock->now() - snap->published.capture_time).count();
     ctx.camera_state = to_string(s.camera.state);
     ctx.stalled = s.stalled;
     ctx.fault = s.fault;

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "clock/steady_clock.hpp"
 #include "service/http/http_server.hpp"
 
 namespace protocol {
@@ -35,13 +36,14 @@ struct ReloadState {
 // What the endpoints read; every reference outlives the HttpRoutes.
 struct RouteSources {
     std::string version;
-    std::chrono::steady_clock::time_point started;
+    SteadyTime started;
     std::string camera_kind;  // "sim", "gige", "file"
     Metrics& metrics;
     SnapshotRecorder& recorder;
     Pipeline& pipeline;
     protocol::Server& modbus;
     std::function<ReloadState()> reload_state;  // thread-safe
+    std::shared_ptr<const Clock> clock = steady_clock();  // uptime, ages
 };
 
 class HttpRoutes {

@@ -62,8 +62,8 @@ std::string write_file(const std::string& path, const std::vector<unsigned char>
 
 }  // namespace
 
-SnapshotRecorder::SnapshotRecorder(RecordingConfig cfg, int jpeg_quality)
-    : cfg_(std::move(cfg)), quality_(jpeg_quality) {
+SnapshotRecorder::SnapshotRecorder(RecordingConfig cfg, int jpeg_quality, std::shared_ptr<const Clock> clock)
+    : cfg_(std::move(cfg)), quality_(jpeg_quality), clock_(std::move(clock)) {
     stats_.enabled = !cfg_.dir.empty();
     stats_.dir = cfg_.dir;
 }
@@ -100,7 +100,7 @@ void SnapshotRecorder::reconfigure(RecordingConfig cfg, int jpeg_quality) {
 }
 
 void SnapshotRecorder::observe(const std::shared_ptr<const SnapshotData>& snap, bool valid,
-                               std::chrono::steady_clock::time_point now) {
+                               SteadyTime now) {
     std::unique_lock lk(mu_);
     const bool was_valid = prev_valid_;
     prev_valid_ = valid;
@@ -177,7 +177,7 @@ void SnapshotRecorder::write(const Job& job, const RecordingConfig& cfg, int qua
         error = std::string("snapshot not written: ") + e.what();
     }
 
-    const auto now = std::chrono::steady_clock::now();
+    const auto now = clock_->now();
     std::lock_guard lk(mu_);
     if (error.empty()) {
         ++stats_.written;

@@ -15,6 +15,7 @@
 #include <string>
 #include <thread>
 
+#include "clock/steady_clock.hpp"
 #include "service/config/service_config.hpp"
 #include "service/daemon/pipeline.hpp"
 
@@ -33,7 +34,8 @@ struct RecorderStats {
 
 class SnapshotRecorder {
 public:
-    SnapshotRecorder(RecordingConfig cfg, int jpeg_quality);
+    // clock: when a write finished (its error log is rate-limited by it).
+    SnapshotRecorder(RecordingConfig cfg, int jpeg_quality, std::shared_ptr<const Clock> clock = steady_clock());
     ~SnapshotRecorder();
     SnapshotRecorder(const SnapshotRecorder&) = delete;
     SnapshotRecorder& operator=(const SnapshotRecorder&) = delete;
@@ -44,7 +46,7 @@ public:
     // Engine thread, once per result (snap null: a refused frame, not valid).
     // Never blocks on the writer or the disk.
     void observe(const std::shared_ptr<const SnapshotData>& snap, bool valid,
-                 std::chrono::steady_clock::time_point now);
+                 SteadyTime now);
     // Configuration reload: takes effect from the next trigger.
     void reconfigure(RecordingConfig cfg, int jpeg_quality);
     RecorderStats stats() const;
@@ -63,13 +65,14 @@ private:
     std::condition_variable cv_;
     RecordingConfig cfg_;
     int quality_;
+    std::shared_ptr<const Clock> clock_;
     bool stop_ = false;
     std::unique_ptr<Job> pending_;   // at most one waiting
     // Engine thread state (under mu_ as well: observe() is short).
     bool prev_valid_ = false;
-    std::chrono::steady_clock::time_point last_invalid_{}, last_periodic_{};
+    SteadyTime last_invalid_{}, last_periodic_{};
     RecorderStats stats_;
-    std::chrono::steady_clock::time_point last_error_log_{};
+    SteadyTime last_error_log_{};
     std::thread thread_;
 };
 

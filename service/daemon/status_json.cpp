@@ -83,7 +83,7 @@ nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx) {
                    {"plc_redetects", s.plc_redetects},
                    {"expected_spacing_mm", s.expected_spacing_mm}};
     json h = json::array();
-    const auto now = std::chrono::steady_clock::now();
+    const SteadyTime now = ctx.now;
     for (const HistorySample& x : s.history) {
         h.push_back({{"t", round_to(std::chrono::duration<double>(x.t - now).count(), 0.01)},
                      {"groove_mm", number_or_null(round_to(x.groove_mm, 1e-4))},

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "clock/clock.hpp"
 #include "protocol/counters.hpp"
 #include "protocol/commands.hpp"
 #include "service/daemon/pipeline.hpp"
@@ -18,6 +19,7 @@ struct StatusContext {
     std::string camera_kind;  // "sim", "gige", "file"
     protocol::CountersSnapshot modbus;
     protocol::CommandState commands;
+    SteadyTime now{};  // the history's t is relative to this
 };
 
 nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx);

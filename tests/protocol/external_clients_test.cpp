@@ -4,6 +4,8 @@
 
 #include <cstdio>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "protocol/server.hpp"
 #include "test_support.hpp"
@@ -25,6 +27,14 @@ std::string run_command(const std::string& cmd, int* status) {
     while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
     *status = ::pclose(p);
     return out;
+}
+
+// A command's output, line by line.
+std::vector<std::string> lines_of(const std::string& out) {
+    std::vector<std::string> lines;
+    std::istringstream is(out);
+    for (std::string line; std::getline(is, line);) lines.push_back(line);
+    return lines;
 }
 
 bool have(const char* path) { return ::access(path, X_OK) == 0; }
@@ -66,10 +76,8 @@ TEST_F(ProtocolExternalClients, MbpollReadsHoldingAndInputRegisters) {
         const std::string out = run_command(cmd, &status);
         ASSERT_EQ(status, 0) << out;
         // Lines look like "[12]: \t0x2F1C"
-        std::istringstream is(out);
-        std::string line;
         int seen = 0;
-        while (std::getline(is, line)) {
+        for (const std::string& line : lines_of(out)) {
             unsigned ref = 0, value = 0;
             if (std::sscanf(line.c_str(), "[%u]: %x", &ref, &value) != 2) continue;
             ASSERT_GE(ref, 1u);
@@ -100,10 +108,8 @@ TEST_F(ProtocolExternalClients, PymodbusReadsAndWrites) {
                             std::to_string(server->port()) + " 2>&1";
     const std::string out = run_command(cmd, &status);
     ASSERT_EQ(status, 0) << out;
-    std::istringstream is(out);
-    std::string line;
     int blocks = 0;
-    while (std::getline(is, line)) {
+    for (const std::string& line : lines_of(out)) {
         std::istringstream ls(line);
         std::string key;
         ls >> key;

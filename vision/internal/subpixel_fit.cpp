@@ -287,6 +287,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
                             std::array<LineEvidence, 2>& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     obs_.clear();
+    if (W < 1 || W > 16 || opt.max_shift < 1 || opt.max_shift > 16) return false;  // the stack buffers below
     for (int line = 0; line < 2; ++line) {
         if (!build_template(gray, m, line, opt, ev[line])) continue;
         const auto& T = tmpl_line_[line];
@@ -296,29 +297,40 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         for (float v : T) tn += (v - tm) * (v - tm);
         if (tn <= 1e-6) continue;
         // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
+        // The window's mean and spread come from running sums of the row, and the
+        // correlation uses the zero-mean template, so each shift costs one dot product:
+        // sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
         const int rows = static_cast<int>(prof_.size() / n);
+        const int N = 2 * W + 1;
+        double tc[2 * 16 + 1], tc_sum = 0;
+        for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;
         int r = 0;
         auto& noise = noise_;
         noise.clear();
         float ncc[2 * 16 + 1];
+        double c1[2 * (16 + 16) + 2], c2[2 * (16 + 16) + 2];
         for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
             const double xl = m.x(line, y);
             if (xl - S < 0 || xl + S > gray.cols - 1) continue;
             const float* P = &prof_[static_cast<size_t>(r) * n];
             ++r;
+            c1[0] = c2[0] = 0;
+            for (int j = 0; j < n; ++j) {
+                c1[j + 1] = c1[j] + P[j];
+                c2[j + 1] = c2[j] + static_cast<double>(P[j]) * P[j];
+            }
             int best = -1;
             for (int s = -opt.max_shift; s <= opt.max_shift; ++s) {
-                double pm = 0;
-                for (int d = -W; d <= W; ++d) pm += P[S + d + s];
-                pm /= (2 * W + 1);
-                double num = 0, pn = 0;
-                for (int d = -W; d <= W; ++d) {
-                    const double pv = P[S + d + s] - pm;
-                    num += pv * (T[d + W] - tm);
-                    pn += pv * pv;
-                }
+                const int b = S - W + s;
+                const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
+                const double pm = sum1 / N;
+                const double pn = sum2 - sum1 * pm;
+                double dot = 0;
+                for (int j = 0; j < N; ++j) dot += P[b + j] * tc[j];
+                const double num = dot - pm * tc_sum;
                 const int i = s + opt.max_shift;
-                ncc[i] = pn > 1e-9 ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
+                // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
+                ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
                 if (best < 0 || ncc[i] > ncc[best]) best = i;
             }
             const int ns = 2 * opt.max_shift + 1;

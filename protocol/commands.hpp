@@ -9,12 +9,12 @@
 namespace protocol {
 
 enum class CommandKind : std::uint8_t {
-    enable,            // value 0/1
-    force_redetect,    // pulse (value 1)
-    reset_counters,    // pulse (value 1)
-    travel_speed,      // mm/s
-    expected_spacing,  // mm x100, 0 = auto
-    plc_heartbeat,     // any value
+    kEnable,           // value 0/1
+    kForceRedetect,    // pulse (value 1)
+    kResetCounters,    // pulse (value 1)
+    kTravelSpeed,      // mm/s
+    kExpectedSpacing,  // mm x100, 0 = auto
+    kPlcHeartbeat,     // any value
 };
 
 struct Command {

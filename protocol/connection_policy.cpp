@@ -4,11 +4,11 @@ namespace protocol {
 
 TimeoutVerdict check_timeouts(const ConnectionTiming& t, SteadyTime now, const TimeoutLimits& limits) {
     if (t.partial) {
-        if (now - t.last_byte > limits.byte_timeout) return TimeoutVerdict::byte_timeout;
-        if (now - t.frame_started > limits.frame_timeout) return TimeoutVerdict::frame_timeout;
+        if (now - t.last_byte > limits.byte_timeout) return TimeoutVerdict::kByteTimeout;
+        if (now - t.frame_started > limits.frame_timeout) return TimeoutVerdict::kFrameTimeout;
     }
-    if (now - t.last_request > limits.idle_timeout) return TimeoutVerdict::idle;
-    return TimeoutVerdict::keep;
+    if (now - t.last_request > limits.idle_timeout) return TimeoutVerdict::kIdle;
+    return TimeoutVerdict::kKeep;
 }
 
 std::optional<std::size_t> choose_eviction(std::span<const ConnectionTiming> connections, SteadyTime now,

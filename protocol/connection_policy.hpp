@@ -24,7 +24,7 @@ struct TimeoutLimits {
     std::chrono::milliseconds idle_timeout{60000}; // max time without a complete request
 };
 
-enum class TimeoutVerdict { keep, byte_timeout, frame_timeout, idle };
+enum class TimeoutVerdict { kKeep, kByteTimeout, kFrameTimeout, kIdle };
 
 [[nodiscard]] TimeoutVerdict check_timeouts(const ConnectionTiming& t, SteadyTime now, const TimeoutLimits& limits);
 

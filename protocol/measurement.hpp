@@ -8,14 +8,14 @@
 
 namespace protocol {
 
-enum class Mode : std::uint16_t { detecting = 0, tracking = 1, lost = 2 };
+enum class Mode : std::uint16_t { kDetecting = 0, kTracking = 1, kLost = 2 };
 
 struct Measurement {
     std::uint64_t sequence = 0;      // engine sequence; must change with every new measurement
     std::uint32_t frame_id = 0;      // camera frame id
     SteadyTime capture_time{};       // steady-clock time the frame was captured (drives the age)
     bool found = false;              // lines found in this frame
-    Mode mode = Mode::detecting;
+    Mode mode = Mode::kDetecting;
     double groove_offset_mm = 0.0;       // at the torch row
     double calibration_offset_mm = 0.0;  // at the torch row
     double spacing_mm = 0.0;

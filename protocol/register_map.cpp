@@ -17,7 +17,7 @@ void put_f32(std::uint16_t* regs, float v, WordOrder order) {
     const auto bits = std::bit_cast<std::uint32_t>(v);
     const auto hi = static_cast<std::uint16_t>(bits >> 16);
     const auto lo = static_cast<std::uint16_t>(bits & 0xFFFFu);
-    if (order == WordOrder::abcd) {
+    if (order == WordOrder::kAbcd) {
         regs[0] = hi;
         regs[1] = lo;
     } else {
@@ -33,7 +33,7 @@ std::uint32_t get_u32(const std::uint16_t* regs) {
 std::int32_t get_i32(const std::uint16_t* regs) { return static_cast<std::int32_t>(get_u32(regs)); }
 
 float get_f32(const std::uint16_t* regs, WordOrder order) {
-    const std::uint32_t bits = order == WordOrder::abcd
+    const std::uint32_t bits = order == WordOrder::kAbcd
                                    ? (static_cast<std::uint32_t>(regs[0]) << 16) | regs[1]
                                    : (static_cast<std::uint32_t>(regs[1]) << 16) | regs[0];
     return std::bit_cast<float>(bits);
@@ -105,9 +105,9 @@ void encode_image(RegisterImage& image, const std::optional<Measurement>& latest
     if (latest) {
         const Measurement& m = *latest;
         switch (m.mode) {
-            case Mode::tracking: status |= status_bit::tracking; break;
-            case Mode::detecting: status |= status_bit::detecting; break;
-            case Mode::lost: status |= status_bit::lost; break;
+            case Mode::kTracking: status |= status_bit::tracking; break;
+            case Mode::kDetecting: status |= status_bit::detecting; break;
+            case Mode::kLost: status |= status_bit::lost; break;
         }
         if (m.camera_connected) status |= status_bit::camera_connected;
         if (m.fault) status |= status_bit::fault;

@@ -87,15 +87,15 @@ inline constexpr std::int32_t kInvalidI32 = std::numeric_limits<std::int32_t>::m
 inline constexpr std::uint32_t kInvalidFloatBits = 0x7FC00000u;  // quiet NaN
 
 enum class WordOrder : std::uint16_t {
-    abcd = 0,  // high word first (big-endian float)
-    cdab = 1,  // low word first (word-swapped)
+    kAbcd = 0,  // high word first (big-endian float)
+    kCdab = 1,  // low word first (word-swapped)
 };
 
 using RegisterImage = std::array<std::uint16_t, reg::count>;
 
 struct EncodeOptions {
     std::chrono::milliseconds stale_limit{200};
-    WordOrder float_order = WordOrder::abcd;
+    WordOrder float_order = WordOrder::kAbcd;
     SteadyTime heartbeat_epoch{};  // heartbeat counts 10 ms ticks since this time
 };
 

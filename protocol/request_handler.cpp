@@ -31,16 +31,16 @@ bool in_command_block(unsigned address, unsigned quantity) {
 FrameStatus check_frame(std::span<const std::uint8_t> buffer, std::size_t* adu_length) {
     if (buffer.size() < 6) {
         // Reject a bad protocol id as soon as it is visible.
-        if (buffer.size() >= 4 && be16(buffer.data() + 2) != 0) return FrameStatus::invalid;
-        return FrameStatus::incomplete;
+        if (buffer.size() >= 4 && be16(buffer.data() + 2) != 0) return FrameStatus::kInvalid;
+        return FrameStatus::kIncomplete;
     }
     const std::uint16_t protocol_id = be16(buffer.data() + 2);
     const std::uint16_t length = be16(buffer.data() + 4);  // unit id + PDU
-    if (protocol_id != 0 || length < 2 || length > 1 + MODBUS_MAX_PDU_LENGTH) return FrameStatus::invalid;
+    if (protocol_id != 0 || length < 2 || length > 1 + MODBUS_MAX_PDU_LENGTH) return FrameStatus::kInvalid;
     const std::size_t total = 6u + length;
-    if (buffer.size() < total) return FrameStatus::incomplete;
+    if (buffer.size() < total) return FrameStatus::kIncomplete;
     if (adu_length) *adu_length = total;
-    return FrameStatus::complete;
+    return FrameStatus::kComplete;
 }
 
 RequestHandler::RequestHandler(const HandlerConfig& config, Counters& counters)
@@ -121,32 +121,32 @@ void RequestHandler::apply_write(std::uint16_t address, std::uint16_t value, Ste
     switch (address) {
         case reg::cmd_enable:
             commands_.enable = value != 0;
-            emitted.push_back({CommandKind::enable, value});
+            emitted.push_back({CommandKind::kEnable, value});
             break;
         case reg::cmd_force_redetect:
             if (value == 1) {
                 ++commands_.redetect_requests;
-                emitted.push_back({CommandKind::force_redetect, value});
+                emitted.push_back({CommandKind::kForceRedetect, value});
             }
             break;
         case reg::cmd_reset_counters:
             if (value == 1) {
                 ++commands_.reset_requests;
-                emitted.push_back({CommandKind::reset_counters, value});
+                emitted.push_back({CommandKind::kResetCounters, value});
             }
             break;
         case reg::cmd_travel_speed:
             commands_.travel_speed_mm_s = value;
-            emitted.push_back({CommandKind::travel_speed, value});
+            emitted.push_back({CommandKind::kTravelSpeed, value});
             break;
         case reg::cmd_expected_spacing:
             commands_.expected_spacing_x100 = value;
-            emitted.push_back({CommandKind::expected_spacing, value});
+            emitted.push_back({CommandKind::kExpectedSpacing, value});
             break;
         case reg::cmd_plc_heartbeat:
             if (value != commands_.plc_heartbeat) commands_.plc_heartbeat_changed = now;
             commands_.plc_heartbeat = value;
-            emitted.push_back({CommandKind::plc_heartbeat, value});
+            emitted.push_back({CommandKind::kPlcHeartbeat, value});
             break;
         default: break;
     }
@@ -155,7 +155,7 @@ void RequestHandler::apply_write(std::uint16_t address, std::uint16_t value, Ste
 bool RequestHandler::handle(std::span<const std::uint8_t> adu, const std::optional<Measurement>& latest,
                             SteadyTime now, std::vector<std::uint8_t>& out) {
     std::size_t len = 0;
-    if (check_frame(adu, &len) != FrameStatus::complete || len != adu.size()) {
+    if (check_frame(adu, &len) != FrameStatus::kComplete || len != adu.size()) {
         Counters::inc(counters_.frames_malformed);
         return false;
     }

@@ -25,10 +25,10 @@ namespace protocol {
 inline constexpr std::size_t kMbapHeaderLength = 7;
 inline constexpr std::size_t kMaxAduLength = 260;
 
-enum class FrameStatus { incomplete, complete, invalid };
+enum class FrameStatus { kIncomplete, kComplete, kInvalid };
 
-// Inspects the start of a receive buffer. complete -> *adu_length is the
-// length of the first ADU. invalid -> the MBAP header is bad (protocol id != 0
+// Inspects the start of a receive buffer. kComplete -> *adu_length is the
+// length of the first ADU. kInvalid -> the MBAP header is bad (protocol id != 0
 // or length field outside 2..254): the connection must be dropped.
 [[nodiscard]] FrameStatus check_frame(std::span<const std::uint8_t> buffer, std::size_t* adu_length);
 
@@ -50,8 +50,8 @@ FrameSplit split_frames(std::span<const std::uint8_t> buffer, OnFrame&& on_frame
     for (;;) {
         std::size_t len = 0;
         const FrameStatus st = check_frame(buffer.subspan(r.consumed), &len);
-        if (st == FrameStatus::incomplete) return r;
-        if (st == FrameStatus::invalid) {
+        if (st == FrameStatus::kIncomplete) return r;
+        if (st == FrameStatus::kInvalid) {
             r.invalid = true;
             return r;
         }

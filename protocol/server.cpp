@@ -180,13 +180,13 @@ void Server::run() {
         for (auto& cp : connections_) {
             if (cp->dead) continue;
             switch (check_timeouts(cp->timing, now, config_.timeouts)) {
-                case TimeoutVerdict::keep: break;
-                case TimeoutVerdict::idle:
+                case TimeoutVerdict::kKeep: break;
+                case TimeoutVerdict::kIdle:
                     Counters::inc(counters_.connections_closed_idle);
                     cp->dead = true;
                     break;
-                case TimeoutVerdict::byte_timeout:
-                case TimeoutVerdict::frame_timeout:
+                case TimeoutVerdict::kByteTimeout:
+                case TimeoutVerdict::kFrameTimeout:
                     Counters::inc(counters_.connections_closed_timeout);
                     cp->dead = true;
                     break;

@@ -39,7 +39,7 @@ struct ServerConfig {
     std::string bind_address = "127.0.0.1";  // IPv4 literal; loopback unless configured
     std::uint16_t port = 1502;             // 0 = ephemeral (see Server::port())
     std::chrono::milliseconds stale_limit{200};
-    WordOrder float_word_order = WordOrder::abcd;
+    WordOrder float_word_order = WordOrder::kAbcd;
     std::size_t max_connections = 16;
     std::chrono::milliseconds evict_min_idle{1000};  // at the cap, drop the oldest connection idle >= this
     TimeoutLimits timeouts{};                        // byte 50 ms, frame 500 ms, idle 60 s

@@ -34,7 +34,7 @@ protocol::Measurement sample(std::uint64_t seq) {
     m.frame_id = static_cast<std::uint32_t>(seq);
     m.capture_time = Clock::now();
     m.found = true;
-    m.mode = protocol::Mode::tracking;
+    m.mode = protocol::Mode::kTracking;
     m.groove_offset_mm = 1.0 + static_cast<double>(seq % 100) * 0.01;
     m.calibration_offset_mm = 20.0;
     m.spacing_mm = 19.0;

@@ -93,12 +93,12 @@ void Pipeline::stop() {
 
 void Pipeline::on_command(const protocol::Command& c) {
     switch (c.kind) {
-        case protocol::CommandKind::enable: enabled_ = c.value != 0; break;
-        case protocol::CommandKind::force_redetect: ++redetect_requests_; break;
-        case protocol::CommandKind::reset_counters: ++reset_requests_; break;
-        case protocol::CommandKind::travel_speed: travel_speed_mm_s_ = c.value; break;
-        case protocol::CommandKind::expected_spacing: expected_spacing_x100_ = c.value; break;
-        case protocol::CommandKind::plc_heartbeat: break;  // echoed by the server itself
+        case protocol::CommandKind::kEnable: enabled_ = c.value != 0; break;
+        case protocol::CommandKind::kForceRedetect: ++redetect_requests_; break;
+        case protocol::CommandKind::kResetCounters: ++reset_requests_; break;
+        case protocol::CommandKind::kTravelSpeed: travel_speed_mm_s_ = c.value; break;
+        case protocol::CommandKind::kExpectedSpacing: expected_spacing_x100_ = c.value; break;
+        case protocol::CommandKind::kPlcHeartbeat: break;  // echoed by the server itself
     }
 }
 

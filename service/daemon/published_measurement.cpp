@@ -7,18 +7,18 @@ namespace seamtrack::service {
 
 protocol::Mode to_protocol(vision::EngineMode m) {
     switch (m) {
-        case vision::EngineMode::kTracking: return protocol::Mode::tracking;
-        case vision::EngineMode::kLost: return protocol::Mode::lost;
+        case vision::EngineMode::kTracking: return protocol::Mode::kTracking;
+        case vision::EngineMode::kLost: return protocol::Mode::kLost;
         case vision::EngineMode::kDetecting: break;
     }
-    return protocol::Mode::detecting;
+    return protocol::Mode::kDetecting;
 }
 
 vision::EngineMode to_engine_mode(protocol::Mode m) {
     switch (m) {
-        case protocol::Mode::tracking: return vision::EngineMode::kTracking;
-        case protocol::Mode::lost: return vision::EngineMode::kLost;
-        case protocol::Mode::detecting: break;
+        case protocol::Mode::kTracking: return vision::EngineMode::kTracking;
+        case protocol::Mode::kLost: return vision::EngineMode::kLost;
+        case protocol::Mode::kDetecting: break;
     }
     return vision::EngineMode::kDetecting;
 }

@@ -12,8 +12,8 @@ double round_to(double v, double step) { return std::isfinite(v) ? std::round(v 
 
 const char* mode_name(protocol::Mode m) {
     switch (m) {
-        case protocol::Mode::tracking: return "tracking";
-        case protocol::Mode::lost: return "lost";
+        case protocol::Mode::kTracking: return "tracking";
+        case protocol::Mode::kLost: return "lost";
         default: return "detecting";
     }
 }

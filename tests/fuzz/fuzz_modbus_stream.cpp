@@ -128,7 +128,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::span<const std::uint8_t> stream(data + pos, size - pos);
 
     HandlerConfig config;
-    config.encode.float_order = (flags & 2) ? WordOrder::cdab : WordOrder::abcd;
+    config.encode.float_order = (flags & 2) ? WordOrder::kCdab : WordOrder::kAbcd;
     config.encode.heartbeat_epoch = kNow - std::chrono::milliseconds(flags * 977);
     Counters counters_whole, counters_pieces;
     RequestHandler whole_handler(config, counters_whole);

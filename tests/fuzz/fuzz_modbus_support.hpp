@@ -25,7 +25,7 @@ void check_modbus_reply(std::span<const std::uint8_t> req, std::span<const std::
     const auto r = fuzz_bytes(req);
     FUZZ_CHECK(reply.size() >= 9 && reply.size() <= protocol::kMaxAduLength, "reply size", r);
     std::size_t len = 0;
-    FUZZ_CHECK(protocol::check_frame(reply, &len) == protocol::FrameStatus::complete && len == reply.size(),
+    FUZZ_CHECK(protocol::check_frame(reply, &len) == protocol::FrameStatus::kComplete && len == reply.size(),
                "the reply is not one well-framed ADU", r, fuzz_bytes(reply));
     FUZZ_CHECK(reply[0] == req[0] && reply[1] == req[1], "transaction id not echoed", r, fuzz_bytes(reply));
     FUZZ_CHECK(reply[6] == req[6], "unit id not echoed", r, fuzz_bytes(reply));

@@ -49,7 +49,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     while (!in.empty()) {
         std::size_t len = 0;
         const auto st = check_frame(in, &len);
-        if (st != FrameStatus::complete) break;
+        if (st != FrameStatus::kComplete) break;
         out.clear();
         FUZZ_CHECK(handler().handle(in.first(len), latest, now, out), "a well-framed request dropped the connection",
                    fuzz_bytes(in.first(len)));

@@ -71,9 +71,9 @@ std::string fake_jpeg() {
 
 struct FakeDaemon {
     // status_dies: /status answers twice after each load of the page, then 503.
-    enum class Mode { good, invalid, status_down, stale_measurement, status_dies };
+    enum class Mode { kGood, kInvalid, kStatusDown, kStaleMeasurement, kStatusDies };
     explicit FakeDaemon(Mode m)
-        : mode(m), status(fake_status_json(m != Mode::invalid, m == Mode::stale_measurement ? 5000.0 : 12.0)),
+        : mode(m), status(fake_status_json(m != Mode::kInvalid, m == Mode::kStaleMeasurement ? 5000.0 : 12.0)),
           jpeg(fake_jpeg()),
           server(config(), [this](const sh::Request& r) { return handle(r); }) {
         server.start();
@@ -93,7 +93,7 @@ struct FakeDaemon {
         } else if (r.path == "/status") {
             ++status_hits;
             const int n = ++status_since_page;
-            if (mode == Mode::status_down || (mode == Mode::status_dies && n > 2)) {
+            if (mode == Mode::kStatusDown || (mode == Mode::kStatusDies && n > 2)) {
                 res.status = 503;
                 res.body = "down\n";
             } else {
@@ -150,7 +150,7 @@ protected:
 };
 
 TEST_F(HttpLivePageBrowser, ShowsNumbersAndSnapshot) {
-    FakeDaemon d(FakeDaemon::Mode::good);
+    FakeDaemon d(FakeDaemon::Mode::kGood);
     const fs::path png = artifacts_dir() / "live_page_fake.png";
     EXPECT_EQ(run_check(d.url(), png), 0) << "see " << png;
     EXPECT_EQ(d.page_hits.load(), 2);  // two Chromium runs: screenshot, DOM
@@ -174,7 +174,7 @@ TEST_F(HttpLivePageBrowser, ShowsNumbersAndSnapshot) {
 }
 
 TEST_F(HttpLivePageBrowser, InvalidMeasurementShowsDashes) {
-    FakeDaemon d(FakeDaemon::Mode::invalid);
+    FakeDaemon d(FakeDaemon::Mode::kInvalid);
     const fs::path png = artifacts_dir() / "live_page_fake_invalid.png";
     EXPECT_EQ(run_check(d.url(), png, "LIVE_PAGE_ALLOW_INVALID=1"), 0) << "see " << png;
     const std::string dom = slurp(artifacts_dir() / "live_page_fake_invalid.dom.html");
@@ -186,7 +186,7 @@ TEST_F(HttpLivePageBrowser, InvalidMeasurementShowsDashes) {
 }
 
 TEST_F(HttpLivePageBrowser, StatusDownShowsNoData) {
-    FakeDaemon d(FakeDaemon::Mode::status_down);
+    FakeDaemon d(FakeDaemon::Mode::kStatusDown);
     const fs::path png = artifacts_dir() / "live_page_fake_nodata.png";
     EXPECT_EQ(run_check(d.url(), png, "", true), 1) << "the check must fail without /status";
     EXPECT_GE(d.status_hits.load(), 1);
@@ -197,7 +197,7 @@ TEST_F(HttpLivePageBrowser, StatusDownShowsNoData) {
 }
 
 TEST_F(HttpLivePageBrowser, OldMeasurementIsNotShownAsCurrent) {
-    FakeDaemon d(FakeDaemon::Mode::stale_measurement);  // /status answers, age_ms = 5000
+    FakeDaemon d(FakeDaemon::Mode::kStaleMeasurement);  // /status answers, age_ms = 5000
     const fs::path png = artifacts_dir() / "live_page_fake_stale.png";
     EXPECT_EQ(run_check(d.url(), png, "", true), 1);
     const std::string dom = slurp(artifacts_dir() / "live_page_fake_stale.dom.html");
@@ -207,7 +207,7 @@ TEST_F(HttpLivePageBrowser, OldMeasurementIsNotShownAsCurrent) {
 }
 
 TEST_F(HttpLivePageBrowser, StatusThatStopsAnsweringIsFlagged) {
-    FakeDaemon d(FakeDaemon::Mode::status_dies);  // two good answers per page load, then 503
+    FakeDaemon d(FakeDaemon::Mode::kStatusDies);  // two good answers per page load, then 503
     const fs::path png = artifacts_dir() / "live_page_fake_dies.png";
     EXPECT_EQ(run_check(d.url(), png, "", true), 1);
     const std::string dom = slurp(artifacts_dir() / "live_page_fake_dies.dom.html");

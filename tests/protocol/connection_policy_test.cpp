@@ -15,8 +15,8 @@ TEST(ProtocolConnectionPolicy, IdleTimeout) {
     TimeoutLimits l;
     l.idle_timeout = 5s;
     ConnectionTiming t{kT0, kT0, kT0, false};
-    EXPECT_EQ(check_timeouts(t, kT0 + 5s, l), TimeoutVerdict::keep);
-    EXPECT_EQ(check_timeouts(t, kT0 + 5s + 1ms, l), TimeoutVerdict::idle);
+    EXPECT_EQ(check_timeouts(t, kT0 + 5s, l), TimeoutVerdict::kKeep);
+    EXPECT_EQ(check_timeouts(t, kT0 + 5s + 1ms, l), TimeoutVerdict::kIdle);
 }
 
 TEST(ProtocolConnectionPolicy, ByteAndFrameTimeoutOnlyWithPartialFrame) {
@@ -24,14 +24,14 @@ TEST(ProtocolConnectionPolicy, ByteAndFrameTimeoutOnlyWithPartialFrame) {
     l.byte_timeout = 50ms;
     l.frame_timeout = 500ms;
     ConnectionTiming t{kT0, kT0, kT0, true};
-    EXPECT_EQ(check_timeouts(t, kT0 + 50ms, l), TimeoutVerdict::keep);
-    EXPECT_EQ(check_timeouts(t, kT0 + 51ms, l), TimeoutVerdict::byte_timeout);
+    EXPECT_EQ(check_timeouts(t, kT0 + 50ms, l), TimeoutVerdict::kKeep);
+    EXPECT_EQ(check_timeouts(t, kT0 + 51ms, l), TimeoutVerdict::kByteTimeout);
     // A byte every 40 ms keeps the byte timer happy but not the frame timer.
     t.last_byte = kT0 + 480ms;
-    EXPECT_EQ(check_timeouts(t, kT0 + 500ms, l), TimeoutVerdict::keep);
-    EXPECT_EQ(check_timeouts(t, kT0 + 501ms, l), TimeoutVerdict::frame_timeout);
+    EXPECT_EQ(check_timeouts(t, kT0 + 500ms, l), TimeoutVerdict::kKeep);
+    EXPECT_EQ(check_timeouts(t, kT0 + 501ms, l), TimeoutVerdict::kFrameTimeout);
     t.partial = false;
-    EXPECT_EQ(check_timeouts(t, kT0 + 10s, l), TimeoutVerdict::keep);
+    EXPECT_EQ(check_timeouts(t, kT0 + 10s, l), TimeoutVerdict::kKeep);
 }
 
 TEST(ProtocolConnectionPolicy, EvictsOldestIdleOnly) {

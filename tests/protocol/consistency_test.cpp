@@ -40,7 +40,7 @@ TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
     cfg.bind_address = "127.0.0.1";
     cfg.port = 0;
     cfg.stale_limit = 60s;  // staleness is tested elsewhere; keep validity a function of the sequence
-    cfg.float_word_order = WordOrder::cdab;
+    cfg.float_word_order = WordOrder::kCdab;
     Server server(cfg);
     server.publish(ptest::make_measurement(1, std::chrono::steady_clock::now()));
     server.start();
@@ -88,7 +88,7 @@ TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
                         ++res.errors;
                         continue;
                     }
-                    problem = check_float_block(r, WordOrder::cdab);
+                    problem = check_float_block(r, WordOrder::kCdab);
                     seq = get_u32(r);
                 } else {
                     const int rc = kind == 1 ? c.read_input(0, reg::count, r) : c.read(0, reg::count, r);
@@ -96,8 +96,8 @@ TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
                         ++res.errors;
                         continue;
                     }
-                    problem = ptest::check_consistent(r, reg::count, WordOrder::cdab);
-                    if (problem.empty() && !check_float_block(r + reg::float_block, WordOrder::cdab).empty())
+                    problem = ptest::check_consistent(r, reg::count, WordOrder::kCdab);
+                    if (problem.empty() && !check_float_block(r + reg::float_block, WordOrder::kCdab).empty())
                         problem = "float block of full read";
                     if (problem.empty() && get_u32(r + reg::f_sequence) != get_u32(r + reg::sequence))
                         problem = "two sequences";

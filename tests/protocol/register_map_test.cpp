@@ -18,7 +18,7 @@ Measurement good(SteadyTime capture) {
     m.frame_id = 0xDEADBEEF;
     m.capture_time = capture;
     m.found = true;
-    m.mode = Mode::tracking;
+    m.mode = Mode::kTracking;
     m.groove_offset_mm = -12.345;
     m.calibration_offset_mm = 7.5;
     m.spacing_mm = 19.845;
@@ -32,7 +32,7 @@ Measurement good(SteadyTime capture) {
     return m;
 }
 
-RegisterImage encode(const std::optional<Measurement>& m, SteadyTime now, WordOrder wo = WordOrder::abcd,
+RegisterImage encode(const std::optional<Measurement>& m, SteadyTime now, WordOrder wo = WordOrder::kAbcd,
                      CommandState cs = {}) {
     RegisterImage img{};
     EncodeOptions o;
@@ -56,22 +56,22 @@ TEST(ProtocolRegisterMap, GoldenWordsInt32AndFloat) {
     put_u32(r, 0x12345678u);
     EXPECT_EQ(r[0], 0x1234);
     EXPECT_EQ(r[1], 0x5678);
-    put_f32(r, 10.0f, WordOrder::abcd);  // 0x41200000
+    put_f32(r, 10.0f, WordOrder::kAbcd);  // 0x41200000
     EXPECT_EQ(r[0], 0x4120);
     EXPECT_EQ(r[1], 0x0000);
-    put_f32(r, 10.0f, WordOrder::cdab);
+    put_f32(r, 10.0f, WordOrder::kCdab);
     EXPECT_EQ(r[0], 0x0000);
     EXPECT_EQ(r[1], 0x4120);
-    put_f32(r, -1.5f, WordOrder::abcd);  // 0xBFC00000
+    put_f32(r, -1.5f, WordOrder::kAbcd);  // 0xBFC00000
     EXPECT_EQ(r[0], 0xBFC0);
     EXPECT_EQ(r[1], 0x0000);
-    put_f32(r, 3.14159274f, WordOrder::abcd);  // 0x40490FDB
+    put_f32(r, 3.14159274f, WordOrder::kAbcd);  // 0x40490FDB
     EXPECT_EQ(r[0], 0x4049);
     EXPECT_EQ(r[1], 0x0FDB);
-    put_f32(r, 3.14159274f, WordOrder::cdab);
+    put_f32(r, 3.14159274f, WordOrder::kCdab);
     EXPECT_EQ(r[0], 0x0FDB);
     EXPECT_EQ(r[1], 0x4049);
-    EXPECT_EQ(get_f32(r, WordOrder::cdab), 3.14159274f);
+    EXPECT_EQ(get_f32(r, WordOrder::kCdab), 3.14159274f);
 }
 
 TEST(ProtocolRegisterMap, ScalingRoundsAndGuards) {
@@ -115,26 +115,26 @@ TEST(ProtocolRegisterMap, EncodesEveryRegisterOfAValidMeasurement) {
     EXPECT_EQ(img[reg::map_version], kRegisterMapVersion);
     for (int a = 27; a < 32; ++a) EXPECT_EQ(img[a], 0) << a;
     EXPECT_EQ(get_u32(&img[reg::f_sequence]), 0x00030004u);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_groove_offset_mm], WordOrder::abcd), -12.345f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_calibration_offset_mm], WordOrder::abcd), 7.5f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_groove_offset_mm], WordOrder::kAbcd), -12.345f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_calibration_offset_mm], WordOrder::kAbcd), 7.5f);
     EXPECT_EQ(img[reg::f_calibration_offset_mm], 0x40F0);  // 7.5f = 0x40F00000
     EXPECT_EQ(img[reg::f_calibration_offset_mm + 1], 0x0000);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_spacing_mm], WordOrder::abcd), 19.845f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_heading_deg], WordOrder::abcd), -1.23f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_curvature_per_m], WordOrder::abcd), 0.004567f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_confidence_groove], WordOrder::abcd), 0.9876f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_confidence_calibration], WordOrder::abcd), 1.0f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_fps], WordOrder::abcd), 123.456f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_latency_ms], WordOrder::abcd), 4.26f);
-    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_age_ms], WordOrder::abcd), 37.5f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_spacing_mm], WordOrder::kAbcd), 19.845f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_heading_deg], WordOrder::kAbcd), -1.23f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_curvature_per_m], WordOrder::kAbcd), 0.004567f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_confidence_groove], WordOrder::kAbcd), 0.9876f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_confidence_calibration], WordOrder::kAbcd), 1.0f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_fps], WordOrder::kAbcd), 123.456f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_latency_ms], WordOrder::kAbcd), 4.26f);
+    EXPECT_FLOAT_EQ(get_f32(&img[reg::f_age_ms], WordOrder::kAbcd), 37.5f);
     EXPECT_EQ(img[reg::f_word_order], 0);
     for (int a = 55; a < 64; ++a) EXPECT_EQ(img[a], 0) << a;
     EXPECT_EQ(img[reg::cmd_enable], 1);
 }
 
 TEST(ProtocolRegisterMap, CdabWordOrderSwapsOnlyFloatWords) {
-    const auto a = encode(good(kT0), kT0 + 1ms, WordOrder::abcd);
-    const auto c = encode(good(kT0), kT0 + 1ms, WordOrder::cdab);
+    const auto a = encode(good(kT0), kT0 + 1ms, WordOrder::kAbcd);
+    const auto c = encode(good(kT0), kT0 + 1ms, WordOrder::kCdab);
     EXPECT_EQ(c[reg::f_word_order], 1);
     EXPECT_EQ(c[reg::f_calibration_offset_mm], 0x0000);
     EXPECT_EQ(c[reg::f_calibration_offset_mm + 1], 0x40F0);
@@ -159,7 +159,7 @@ TEST(ProtocolRegisterMap, StalenessDropsValidAndSetsSentinels) {
         EXPECT_EQ(get_i32(&img[a]), kInvalidI32) << a;
     EXPECT_EQ(img[reg::f_groove_offset_mm], 0x7FC0);
     EXPECT_EQ(img[reg::f_groove_offset_mm + 1], 0x0000);
-    EXPECT_TRUE(std::isnan(get_f32(&img[reg::f_calibration_offset_mm], WordOrder::abcd)));
+    EXPECT_TRUE(std::isnan(get_f32(&img[reg::f_calibration_offset_mm], WordOrder::kAbcd)));
     // sequence/frame id still tell which measurement is meant
     EXPECT_EQ(get_u32(&img[reg::sequence]), 0x00030004u);
 
@@ -184,7 +184,7 @@ TEST(ProtocolRegisterMap, CameraDisconnectedFaultNotFoundAreInvalid) {
 
     m = good(kT0);
     m.found = false;
-    m.mode = Mode::lost;
+    m.mode = Mode::kLost;
     img = encode(m, kT0);
     EXPECT_EQ(img[reg::status] & (status_bit::valid | status_bit::lost | status_bit::found), status_bit::lost);
     EXPECT_EQ(get_i32(&img[reg::calibration_offset_um]), kInvalidI32);
@@ -200,7 +200,7 @@ TEST(ProtocolRegisterMap, NoMeasurementYet) {
     cs.enable = false;
     cs.plc_heartbeat = 77;
     cs.travel_speed_mm_s = 120;
-    const auto img = encode(std::nullopt, kT0 + 1s, WordOrder::abcd, cs);
+    const auto img = encode(std::nullopt, kT0 + 1s, WordOrder::kAbcd, cs);
     EXPECT_EQ(img[reg::status], status_bit::stale);
     EXPECT_EQ(img[reg::age_ms], 65535);
     EXPECT_EQ(img[reg::heartbeat], 100);
@@ -241,14 +241,14 @@ TEST(ProtocolRegisterMap, TestMeasurementsAreSelfConsistent) {
         EncodeOptions o;
         o.stale_limit = 10s;
         encode_image(img, ptest::make_measurement(s, kT0), kT0, o, {});
-        EXPECT_EQ(ptest::check_consistent(img.data(), reg::count, WordOrder::abcd), "") << s;
+        EXPECT_EQ(ptest::check_consistent(img.data(), reg::count, WordOrder::kAbcd), "") << s;
         // And it detects a mix of two measurements.
         RegisterImage other{};
         encode_image(other, ptest::make_measurement(s + 1, kT0), kT0, o, {});
         std::copy(other.begin() + reg::groove_offset_um, other.begin() + reg::groove_offset_um + 2,
                   img.begin() + reg::groove_offset_um);
         if ((s % 7) != 0 && (s % 11) != 0 && ((s + 1) % 7) != 0 && ((s + 1) % 11) != 0) {
-            EXPECT_NE(ptest::check_consistent(img.data(), reg::count, WordOrder::abcd), "") << s;
+            EXPECT_NE(ptest::check_consistent(img.data(), reg::count, WordOrder::kAbcd), "") << s;
         }
     }
 }

@@ -31,7 +31,7 @@ struct Fixture : ::testing::Test {
         m.frame_id = 7;
         m.capture_time = kT0;
         m.found = true;
-        m.mode = Mode::tracking;
+        m.mode = Mode::kTracking;
         m.groove_offset_mm = 1.5;
         m.calibration_offset_mm = -2.25;
         m.camera_connected = true;
@@ -63,23 +63,23 @@ using ProtocolRequestHandler = Fixture;
 TEST(ProtocolFraming, CheckFrame) {
     std::size_t len = 0;
     Bytes ok = ptest::adu(1, 1, ptest::read_pdu(3, 0, 1));
-    EXPECT_EQ(check_frame(ok, &len), FrameStatus::complete);
+    EXPECT_EQ(check_frame(ok, &len), FrameStatus::kComplete);
     EXPECT_EQ(len, 12u);
     for (std::size_t n = 0; n < ok.size(); ++n)
-        EXPECT_EQ(check_frame(std::span(ok).first(n), &len), FrameStatus::incomplete) << n;
+        EXPECT_EQ(check_frame(std::span(ok).first(n), &len), FrameStatus::kIncomplete) << n;
     Bytes bad_pid = ok;
     bad_pid[3] = 1;
-    EXPECT_EQ(check_frame(bad_pid, &len), FrameStatus::invalid);
-    EXPECT_EQ(check_frame(std::span(bad_pid).first(4), &len), FrameStatus::invalid);
+    EXPECT_EQ(check_frame(bad_pid, &len), FrameStatus::kInvalid);
+    EXPECT_EQ(check_frame(std::span(bad_pid).first(4), &len), FrameStatus::kInvalid);
     Bytes bad_len = ok;
     bad_len[5] = 1;  // only the unit id, no function code
-    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::invalid);
+    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::kInvalid);
     bad_len[4] = 0x01;
     bad_len[5] = 0x00;  // 256 > 254
-    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::invalid);
+    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::kInvalid);
     bad_len[4] = 0;
     bad_len[5] = 254;  // legal maximum, incomplete
-    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::incomplete);
+    EXPECT_EQ(check_frame(bad_len, &len), FrameStatus::kIncomplete);
 }
 
 TEST_F(ProtocolRequestHandler, ReadHoldingGoldenBytes) {
@@ -155,13 +155,13 @@ TEST_F(ProtocolRequestHandler, WriteSingleCommands) {
     EXPECT_EQ(reg_value(reg::plc_heartbeat_echo), 0xABCD);
     EXPECT_EQ(reg_value(reg::command_counter), 6);
     ASSERT_EQ(commands.size(), 6u);
-    EXPECT_EQ(commands[0].kind, CommandKind::enable);
-    EXPECT_EQ(commands[1].kind, CommandKind::force_redetect);
-    EXPECT_EQ(commands[2].kind, CommandKind::reset_counters);
-    EXPECT_EQ(commands[3].kind, CommandKind::travel_speed);
+    EXPECT_EQ(commands[0].kind, CommandKind::kEnable);
+    EXPECT_EQ(commands[1].kind, CommandKind::kForceRedetect);
+    EXPECT_EQ(commands[2].kind, CommandKind::kResetCounters);
+    EXPECT_EQ(commands[3].kind, CommandKind::kTravelSpeed);
     EXPECT_EQ(commands[3].value, 300);
-    EXPECT_EQ(commands[4].kind, CommandKind::expected_spacing);
-    EXPECT_EQ(commands[5].kind, CommandKind::plc_heartbeat);
+    EXPECT_EQ(commands[4].kind, CommandKind::kExpectedSpacing);
+    EXPECT_EQ(commands[5].kind, CommandKind::kPlcHeartbeat);
     EXPECT_EQ(commands[5].value, 0xABCD);
 }
 
@@ -241,7 +241,7 @@ TEST_F(ProtocolRequestHandler, RandomRequestsAlwaysGetWellFormedReplies) {
         ASSERT_GE(out.size(), 9u);
         ASSERT_LE(out.size(), kMaxAduLength);
         std::size_t len = 0;
-        ASSERT_EQ(check_frame(out, &len), FrameStatus::complete);
+        ASSERT_EQ(check_frame(out, &len), FrameStatus::kComplete);
         ASSERT_EQ(len, out.size());
         ASSERT_EQ(out[0], req[0]);
         ASSERT_EQ(out[1], req[1]);

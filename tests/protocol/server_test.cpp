@@ -44,7 +44,7 @@ struct ServerFixture : ::testing::Test {
         m.frame_id = 555;
         m.capture_time = clock->now();
         m.found = true;
-        m.mode = Mode::tracking;
+        m.mode = Mode::kTracking;
         m.groove_offset_mm = -3.217;
         m.calibration_offset_mm = 12.5;
         m.spacing_mm = 15.717;
@@ -94,15 +94,15 @@ TEST_F(ProtocolServer, ReadsEveryBlockWithFunction03And04) {
     EXPECT_EQ(h[reg::map_version], kRegisterMapVersion);
     EXPECT_EQ(h[reg::stale_limit_ms], 200);
     EXPECT_EQ(get_u32(h + reg::f_sequence), 1001u);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_groove_offset_mm, WordOrder::abcd), -3.217f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_calibration_offset_mm, WordOrder::abcd), 12.5f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_spacing_mm, WordOrder::abcd), 15.717f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_heading_deg, WordOrder::abcd), 0.42f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_curvature_per_m, WordOrder::abcd), -0.0021f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_confidence_groove, WordOrder::abcd), 0.93f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_fps, WordOrder::abcd), 59.94f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_latency_ms, WordOrder::abcd), 3.3f);
-    EXPECT_FLOAT_EQ(get_f32(h + reg::f_age_ms, WordOrder::abcd), 12.0f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_groove_offset_mm, WordOrder::kAbcd), -3.217f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_calibration_offset_mm, WordOrder::kAbcd), 12.5f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_spacing_mm, WordOrder::kAbcd), 15.717f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_heading_deg, WordOrder::kAbcd), 0.42f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_curvature_per_m, WordOrder::kAbcd), -0.0021f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_confidence_groove, WordOrder::kAbcd), 0.93f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_fps, WordOrder::kAbcd), 59.94f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_latency_ms, WordOrder::kAbcd), 3.3f);
+    EXPECT_FLOAT_EQ(get_f32(h + reg::f_age_ms, WordOrder::kAbcd), 12.0f);
     EXPECT_EQ(h[reg::cmd_enable], 1);
 
     // Each block on its own, with both functions, equals the whole-map read.
@@ -117,7 +117,7 @@ TEST_F(ProtocolServer, ReadsEveryBlockWithFunction03And04) {
 }
 
 TEST_F(ProtocolServer, FloatMirrorWordOrderCdab) {
-    config.float_word_order = WordOrder::cdab;
+    config.float_word_order = WordOrder::kCdab;
     start();
     server->publish(sample());
     ptest::Client c(server->port());
@@ -125,7 +125,7 @@ TEST_F(ProtocolServer, FloatMirrorWordOrderCdab) {
     std::uint16_t f[32]{};
     ASSERT_EQ(c.read(32, 32, f), 32);
     EXPECT_EQ(f[reg::f_word_order - 32], 1);
-    EXPECT_FLOAT_EQ(get_f32(f + 4, WordOrder::cdab), 12.5f);  // 0x41480000 -> words 0x0000, 0x4148
+    EXPECT_FLOAT_EQ(get_f32(f + 4, WordOrder::kCdab), 12.5f);  // 0x41480000 -> words 0x0000, 0x4148
     EXPECT_EQ(f[4], 0x0000);
     EXPECT_EQ(f[5], 0x4148);
     EXPECT_EQ(get_u32(f), 1001u);  // the sequence copy stays high word first
@@ -172,11 +172,11 @@ TEST_F(ProtocolServer, WritesEachCommand) {
 
     const auto cmds = received();
     ASSERT_EQ(cmds.size(), 11u);
-    const CommandKind expect[] = {CommandKind::enable, CommandKind::force_redetect, CommandKind::reset_counters,
-                                  CommandKind::travel_speed, CommandKind::expected_spacing,
-                                  CommandKind::plc_heartbeat, CommandKind::enable, CommandKind::force_redetect,
-                                  CommandKind::travel_speed, CommandKind::expected_spacing,
-                                  CommandKind::plc_heartbeat};
+    const CommandKind expect[] = {CommandKind::kEnable, CommandKind::kForceRedetect, CommandKind::kResetCounters,
+                                  CommandKind::kTravelSpeed, CommandKind::kExpectedSpacing,
+                                  CommandKind::kPlcHeartbeat, CommandKind::kEnable, CommandKind::kForceRedetect,
+                                  CommandKind::kTravelSpeed, CommandKind::kExpectedSpacing,
+                                  CommandKind::kPlcHeartbeat};
     for (std::size_t i = 0; i < cmds.size(); ++i) EXPECT_EQ(cmds[i].kind, expect[i]) << i;
     EXPECT_EQ(cmds[3].value, 250);
     EXPECT_EQ(cmds[8].value, 800);
@@ -258,7 +258,7 @@ TEST_F(ProtocolServer, StalenessWithFakeClock) {
     EXPECT_EQ(r[reg::heartbeat], 20);
     EXPECT_EQ(get_i32(r + reg::groove_offset_um), kInvalidI32);
     EXPECT_EQ(get_i32(r + reg::calibration_offset_um), kInvalidI32);
-    EXPECT_TRUE(std::isnan(get_f32(r + reg::f_groove_offset_mm, WordOrder::abcd)));
+    EXPECT_TRUE(std::isnan(get_f32(r + reg::f_groove_offset_mm, WordOrder::kAbcd)));
     EXPECT_EQ(get_u32(r + reg::sequence), 1001u);
 
     clock->advance(100s);

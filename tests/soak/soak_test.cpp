@@ -89,7 +89,7 @@ log_level: info
 }
 
 float f32(const std::vector<std::uint16_t>& r, int addr) {
-    return protocol::get_f32(r.data() + addr, protocol::WordOrder::abcd);
+    return protocol::get_f32(r.data() + addr, protocol::WordOrder::kAbcd);
 }
 
 // ------------------------------------------------------------------ /proc
@@ -575,8 +575,8 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
         guard.threads.emplace_back(client_loop, i, std::ref(*plcs[i]), std::ref(sh), std::ref(stats[i]), hard_deadline);
 
     // --- the camera schedule, the scrapes and the samples (this thread).
-    enum class Cam { alive, dead, back };  // back: restarted, waiting for a valid result
-    Cam cam = Cam::alive;
+    enum class Cam { kAlive, kDead, kBack };  // kBack: restarted, waiting for a valid result
+    Cam cam = Cam::kAlive;
     std::mt19937 rng(20240607);
     auto uniform_ms = [&](int lo, int hi) { return std::chrono::milliseconds(std::uniform_int_distribution<int>(lo, hi)(rng)); };
     Clock::time_point next_kill = t_start + uniform_ms(20000, 30000), restart_at{}, restarted_at{}, killed_at{};
@@ -597,11 +597,11 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
 
     while (Clock::now() < hard_deadline) {
         const auto now = Clock::now();
-        if (cam == Cam::alive && now >= soak_end && now - steady_since >= kFinalSteady) break;
+        if (cam == Cam::kAlive && now >= soak_end && now - steady_since >= kFinalSteady) break;
         if (!d.proc.running()) break;
 
         // Camera drops.
-        if (cam == Cam::alive && now >= next_kill &&
+        if (cam == Cam::kAlive && now >= next_kill &&
             now + 3s + 10s + kFinalSteady <= soak_end) {  // dead + typical reconnect + final window must fit
             sh.first_disconnected_ns = 0;
             sh.first_invalid_ns = 0;
@@ -612,8 +612,8 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
             sh.last_kill_ns = ns(killed_at);
             restart_at = killed_at + uniform_ms(1500, 3000);
             next_kill = killed_at + uniform_ms(20000, 30000);
-            cam = Cam::dead;
-        } else if (cam == Cam::dead && now >= restart_at) {
+            cam = Cam::kDead;
+        } else if (cam == Cam::kDead && now >= restart_at) {
             const std::int64_t disc = sh.first_disconnected_ns, inval = sh.first_invalid_ns,
                                last_valid = sh.last_valid_after_kill_ns;
             const std::int64_t k = ns(killed_at);
@@ -637,12 +637,12 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
                 break;
             }
             restarted_at = Clock::now();
-            cam = Cam::back;
-        } else if (cam == Cam::back) {
+            cam = Cam::kBack;
+        } else if (cam == Cam::kBack) {
             if (const std::int64_t v = sh.valid_again_ns; v != 0) {
                 max_reconnect_s = std::max(max_reconnect_s, ms(v - ns(restarted_at)) / 1000);
                 ++cycles;
-                cam = Cam::alive;
+                cam = Cam::kAlive;
                 steady_since = Clock::now();
             } else if (now - restarted_at > kReconnectBound) {
                 cycle_problems.note("not valid again within " + std::to_string(kReconnectBound.count()) +
@@ -656,7 +656,7 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
         // Scrapes and samples, once a second.
         if (now >= next_scrape) {
             next_scrape += 1s;
-            if (foreign_gvcp_sockets(cam == Cam::dead ? 0 : camera->pid()) > 0) {
+            if (foreign_gvcp_sockets(cam == Cam::kDead ? 0 : camera->pid()) > 0) {
                 port_clash = "another process opened GVCP port 3956 " +
                              std::to_string(std::chrono::duration<double>(now - t_start).count()) +
                              " s into the soak (a concurrent integration test?): the service may have talked to "
@@ -683,7 +683,7 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
             }
             // After the fetches: no connection of ours is open to the HTTP server now.
             std::this_thread::sleep_for(20ms);
-            const bool connected_steady = cam == Cam::alive && Clock::now() - steady_since >= kSteadyAfterReconnect;
+            const bool connected_steady = cam == Cam::kAlive && Clock::now() - steady_since >= kSteadyAfterReconnect;
             res.sample(anon_rss_kb(pid), fd_count(pid), warm && connected_steady);
             // How long the service's most-waiting thread stood in a run queue during the last second:
             // tells a loaded machine (the service not given a CPU) from a service that blocks itself.

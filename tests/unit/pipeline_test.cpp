@@ -172,7 +172,7 @@ TEST(Pipeline, PublishesTrackedResultsAgainstTheTruth) {
     ASSERT_TRUE(s.last);
     EXPECT_TRUE(s.valid);
     EXPECT_TRUE(s.last->found);
-    EXPECT_EQ(s.last->mode, protocol::Mode::tracking);
+    EXPECT_EQ(s.last->mode, protocol::Mode::kTracking);
     const vision::SceneFrame truth = rig.gen.render(static_cast<std::uint64_t>(rig.n - 1));
     EXPECT_NEAR(s.last->groove_offset_mm, truth.lateral_mm[vision::kGroove], 0.1);
     EXPECT_NEAR(s.last->calibration_offset_mm, truth.lateral_mm[vision::kCalibration], 0.1);
@@ -257,22 +257,22 @@ TEST(Pipeline, PlcDisableAndSpacingCommandsReachTheEngine) {
     Rig rig;
     for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
     ASSERT_TRUE(rig.pipeline->status().valid);
-    rig.pipeline->on_command({protocol::CommandKind::enable, 0});
+    rig.pipeline->on_command({protocol::CommandKind::kEnable, 0});
     ASSERT_TRUE(rig.step());
     EXPECT_FALSE(rig.pipeline->status().last->found) << "disabled: nothing to steer by";
     EXPECT_FALSE(rig.pipeline->status().valid);
-    rig.pipeline->on_command({protocol::CommandKind::enable, 1});
+    rig.pipeline->on_command({protocol::CommandKind::kEnable, 1});
     // A new expected spacing restarts the engine with that prior: it detects again.
-    rig.pipeline->on_command({protocol::CommandKind::expected_spacing, 3480});
+    rig.pipeline->on_command({protocol::CommandKind::kExpectedSpacing, 3480});
     ASSERT_TRUE(rig.step());
     EXPECT_DOUBLE_EQ(rig.pipeline->status().expected_spacing_mm, 34.8);
     EXPECT_EQ(rig.pipeline->status().engine.frames, 1u) << "a new engine with the new prior";
     for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
     EXPECT_TRUE(rig.pipeline->status().valid);
-    rig.pipeline->on_command({protocol::CommandKind::expected_spacing, 0});  // 0 = back to the configured one
+    rig.pipeline->on_command({protocol::CommandKind::kExpectedSpacing, 0});  // 0 = back to the configured one
     ASSERT_TRUE(rig.step());
     EXPECT_DOUBLE_EQ(rig.pipeline->status().expected_spacing_mm, rig.spec.line_spacing_mm);
-    rig.pipeline->on_command({protocol::CommandKind::force_redetect, 1});
+    rig.pipeline->on_command({protocol::CommandKind::kForceRedetect, 1});
     ASSERT_TRUE(rig.step());
     EXPECT_EQ(rig.pipeline->status().plc_redetects, 1u);
     EXPECT_TRUE(rig.pipeline->status().valid) << "re-detected at once on a clean frame";

@@ -94,8 +94,8 @@ TEST(SupervisorPolicy, AStallSetsTheFaultBitAndIsNotReportedAsBadFrames) {
 TEST(PublishedMeasurement, ModesMapBothWays) {
     for (const auto m : {vision::EngineMode::kDetecting, vision::EngineMode::kTracking, vision::EngineMode::kLost})
         EXPECT_EQ(to_engine_mode(to_protocol(m)), m);
-    EXPECT_EQ(to_protocol(vision::EngineMode::kTracking), protocol::Mode::tracking);
-    EXPECT_EQ(to_protocol(vision::EngineMode::kLost), protocol::Mode::lost);
+    EXPECT_EQ(to_protocol(vision::EngineMode::kTracking), protocol::Mode::kTracking);
+    EXPECT_EQ(to_protocol(vision::EngineMode::kLost), protocol::Mode::kLost);
 }
 
 TEST(PublishedMeasurement, FoundOnlyWhenEnabledAndBothLinesConfident) {
@@ -110,7 +110,7 @@ TEST(PublishedMeasurement, FoundOnlyWhenEnabledAndBothLinesConfident) {
     EXPECT_EQ(p.sequence, 7u);
     EXPECT_EQ(p.frame_id, 42u);
     EXPECT_EQ(p.capture_time, kT0);
-    EXPECT_EQ(p.mode, protocol::Mode::tracking);
+    EXPECT_EQ(p.mode, protocol::Mode::kTracking);
     EXPECT_EQ(p.calibration_offset_mm, 1.5);
     EXPECT_EQ(p.groove_offset_mm, -2.5);
     EXPECT_EQ(p.confidence_calibration, 0.9);

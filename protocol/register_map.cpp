@@ -33,9 +33,8 @@ std::uint32_t get_u32(const std::uint16_t* regs) {
 std::int32_t get_i32(const std::uint16_t* regs) { return static_cast<std::int32_t>(get_u32(regs)); }
 
 float get_f32(const std::uint16_t* regs, WordOrder order) {
-    const std::uint32_t bits = order == WordOrder::kAbcd
-                                   ? (static_cast<std::uint32_t>(regs[0]) << 16) | regs[1]
-                                   : (static_cast<std::uint32_t>(regs[1]) << 16) | regs[0];
+    const std::uint32_t bits = order == WordOrder::kAbcd ? (static_cast<std::uint32_t>(regs[0]) << 16) | regs[1]
+                                                         : (static_cast<std::uint32_t>(regs[1]) << 16) | regs[0];
     return std::bit_cast<float>(bits);
 }
 

@@ -152,7 +152,8 @@ protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg) {
     mc.port = cfg.modbus.listen.port;
     mc.stale_limit = cfg.modbus.stale_limit;
     mc.max_connections = cfg.modbus.max_connections;
-    mc.float_word_order = cfg.modbus.float_word_order == "cdab" ? protocol::WordOrder::kCdab : protocol::WordOrder::kAbcd;
+    mc.float_word_order =
+        cfg.modbus.float_word_order == "cdab" ? protocol::WordOrder::kCdab : protocol::WordOrder::kAbcd;
     mc.allowed_clients = cfg.modbus.allowed_clients;
     return mc;
 }

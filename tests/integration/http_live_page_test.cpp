@@ -73,7 +73,8 @@ struct FakeDaemon {
     // status_dies: /status answers twice after each load of the page, then 503.
     enum class Mode { kGood, kInvalid, kStatusDown, kStaleMeasurement, kStatusDies };
     explicit FakeDaemon(Mode m)
-        : mode(m), status(fake_status_json(m != Mode::kInvalid, m == Mode::kStaleMeasurement ? 5000.0 : 12.0)),
+        : mode(m),
+          status(fake_status_json(m != Mode::kInvalid, m == Mode::kStaleMeasurement ? 5000.0 : 12.0)),
           jpeg(fake_jpeg()),
           server(config(), [this](const sh::Request& r) { return handle(r); }) {
         server.start();

@@ -172,11 +172,11 @@ TEST_F(ProtocolServer, WritesEachCommand) {
 
     const auto cmds = received();
     ASSERT_EQ(cmds.size(), 11u);
-    const CommandKind expect[] = {CommandKind::kEnable, CommandKind::kForceRedetect, CommandKind::kResetCounters,
-                                  CommandKind::kTravelSpeed, CommandKind::kExpectedSpacing,
-                                  CommandKind::kPlcHeartbeat, CommandKind::kEnable, CommandKind::kForceRedetect,
-                                  CommandKind::kTravelSpeed, CommandKind::kExpectedSpacing,
-                                  CommandKind::kPlcHeartbeat};
+    const CommandKind expect[] = {
+        CommandKind::kEnable,          CommandKind::kForceRedetect,   CommandKind::kResetCounters,
+        CommandKind::kTravelSpeed,     CommandKind::kExpectedSpacing, CommandKind::kPlcHeartbeat,
+        CommandKind::kEnable,          CommandKind::kForceRedetect,   CommandKind::kTravelSpeed,
+        CommandKind::kExpectedSpacing, CommandKind::kPlcHeartbeat};
     for (std::size_t i = 0; i < cmds.size(); ++i) EXPECT_EQ(cmds[i].kind, expect[i]) << i;
     EXPECT_EQ(cmds[3].value, 250);
     EXPECT_EQ(cmds[8].value, 800);

@@ -57,7 +57,7 @@ bool fit(const std::vector<Point>& pts, LinePairModel& m, bool with_k) {
 
 HoughBaseline::HoughBaseline(const DetectorConfig& cfg, const HoughOptions& opt) : cfg_(cfg), opt_(opt) {}
 
-Measurement HoughBaseline::detect(const cv::Mat& gray, std::uint64_t frame_id) {
+Measurement HoughBaseline::detect(const cv::Mat& gray, std::uint64_t frame_id) const {
     Measurement out;
     out.frame_id = frame_id;
     out.mode = EngineMode::kDetecting;
@@ -129,6 +129,7 @@ Measurement HoughBaseline::detect(const cv::Mat& gray, std::uint64_t frame_id) {
     if (!fit(pts, m, with_k)) return out;
     // One round of outlier rejection (stray segments merged into a cluster).
     std::vector<double> res;
+    res.reserve(pts.size());
     for (const auto& p : pts) res.push_back(std::abs(m.x(p.line, p.t + y0) - p.x));
     std::vector<double> sorted = res;
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());

@@ -24,7 +24,7 @@ public:
     explicit HoughBaseline(const DetectorConfig& cfg, const HoughOptions& opt = {});
 
     // gray: CV_8UC1. found = false when no line pair with a plausible spacing is seen.
-    Measurement detect(const cv::Mat& gray, std::uint64_t frame_id);
+    Measurement detect(const cv::Mat& gray, std::uint64_t frame_id) const;
 
     const DetectorConfig& config() const { return cfg_; }
 

@@ -221,7 +221,7 @@ bool RequestHandler::handle(std::span<const std::uint8_t> adu, const std::option
                 else if (!in_command_block(address, quantity))
                     code = MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
                 else
-                    for (unsigned i = 0; i < quantity && code == 0; ++i)
+                    for (std::size_t i = 0; i < quantity && code == 0; ++i)
                         if (!command_value_valid(static_cast<std::uint16_t>(address + i), be16(pdu + 6 + 2 * i),
                                                  config_.limits))
                             code = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
@@ -232,7 +232,7 @@ bool RequestHandler::handle(std::span<const std::uint8_t> adu, const std::option
                 return reply_exception(adu, code, out);
             }
             std::vector<Command> emitted;
-            for (unsigned i = 0; i < quantity; ++i)
+            for (std::size_t i = 0; i < quantity; ++i)
                 apply_write(static_cast<std::uint16_t>(address + i), be16(pdu + 6 + 2 * i), now, emitted);
             ++command_counter_;
             Counters::inc(counters_.commands_accepted);

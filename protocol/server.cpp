@@ -283,7 +283,7 @@ bool Server::flush_output(Connection& c) {
     if (c.pending() == 0) {
         c.out.clear();
         c.out_offset = 0;
-    } else if (c.out_offset > 16 * 1024) {
+    } else if (c.out_offset > std::size_t{16} * 1024) {
         c.out.erase(c.out.begin(), c.out.begin() + static_cast<std::ptrdiff_t>(c.out_offset));
         c.out_offset = 0;
     }

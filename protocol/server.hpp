@@ -47,7 +47,7 @@ struct ServerConfig {
     CommandLimits command_limits{};
     bool initial_enable = true;
     std::chrono::milliseconds housekeeping_interval{10};  // timeout checks (poll timeout)
-    std::size_t max_pending_output = 64 * 1024;           // client not reading its replies -> dropped
+    std::size_t max_pending_output = std::size_t{64} * 1024;  // client not reading its replies -> dropped
 };
 
 class Server {

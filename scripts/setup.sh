@@ -14,7 +14,7 @@ pkgs=(cmake ninja-build g++ pkg-config
   python3 mbpoll python3-pymodbus python3-serial-asyncio prometheus
   python3-opencv python3-numpy
   chromium
-  clang libclang-rt-14-dev util-linux)
+  clang libclang-rt-14-dev clang-tidy clang-format util-linux)
 
 missing=()
 for p in "${pkgs[@]}"; do

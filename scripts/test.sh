@@ -4,7 +4,8 @@
 #   1. release build: unit, integration and accuracy tests, then the 3-minute
 #      soak alone (ctest);
 #   2. the fuzz targets (clang + libFuzzer, FUZZ_RUNS inputs each);
-#   3. unit + integration under ASan+UBSan, then under TSan; any report fails.
+#   3. clang-tidy over the project's own sources (scripts/tidy.sh; a finding fails);
+#   4. unit + integration under ASan+UBSan, then under TSan; any report fails.
 # Every stage runs even when an earlier one failed (one run shows everything);
 # the exit code is non-zero when any failed. `scripts/test.sh --quick` runs
 # stage 1 only.
@@ -34,6 +35,7 @@ stage "release tests (unit, integration, accuracy)" ctest --preset release -j"$(
 stage "soak" ctest --preset release --timeout 600 -L soak -V
 if [ "$quick" = 0 ]; then
   stage "fuzzing" scripts/fuzz.sh
+  stage "clang-tidy" scripts/tidy.sh
   stage "ASan+UBSan" scripts/sanitize.sh asan
   stage "TSan" scripts/sanitize.sh tsan
 fi

@@ -895,7 +895,8 @@ cv::Mat read_out(const FrameContext& c, const cv::Mat& img) {
                 v += (sum - 131070.0f) * kNorm;
             }
             v = v > 0.0f ? std::min(v, 255.0f) : 0.0f;  // also maps NaN to 0
-            dst[x] = static_cast<std::uint8_t>(v + 0.5f);
+            // v is in [0, 255] here, so +0.5 and truncation round to nearest (lround would cost, not help).
+            dst[x] = static_cast<std::uint8_t>(v + 0.5f);  // NOLINT(bugprone-incorrect-roundings)
         }
     }
     return out;

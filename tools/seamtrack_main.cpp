@@ -44,7 +44,7 @@ int run_reporting_errors(const Command& c) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     // Our errors name the file; OpenCV's own decoder warnings would add stray stderr lines.
     cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
 
@@ -63,4 +63,7 @@ int main(int argc, char** argv) {
     for (const Command& c : commands)
         if (c.app->parsed()) return run_reporting_errors(c);
     return kExitBadInput;
+} catch (const std::exception& e) {  // registering the subcommands (CLI11): a bug, reported like any failure
+    std::cerr << "seamtrack: failure: " << e.what() << "\n";
+    return kExitFailure;
 }

@@ -103,7 +103,7 @@ struct GrooveDetector::Impl {
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
-    void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl);
+    void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const;
     // hold: assess the given model as it is (no search, no refit).
     Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
                        const std::optional<SearchPrior>& prior, Measurement out, bool hold = false);
@@ -224,7 +224,7 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
 }
 
 // After the 1/4-level search: refit, groove-complex check and ambiguity for one hypothesis.
-void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) {
+void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const {
     const CameraGeometry& cam = cfg.camera;
     const double R4 = kR4;
     const double mu = spacing_for(m);
@@ -460,7 +460,7 @@ bool GrooveDetector::Impl::prepare(const cv::Mat& gray, std::uint64_t frame_id, 
             }
             const int x0 = static_cast<int>(std::floor((lo - margin_px + 0.5) * 0.5 - 0.5));
             const int x1 = static_cast<int>(std::ceil((hi + margin_px + 0.5) * 0.5 - 0.5)) + 1;
-            bands.push_back({std::clamp(x0, 0, half.cols), std::clamp(x1, 0, half.cols)});
+            bands.emplace_back(std::clamp(x0, 0, half.cols), std::clamp(x1, 0, half.cols));
         }
         std::sort(bands.begin(), bands.end());
         if (bands.size() == 2 && bands[1].first <= bands[0].second) {

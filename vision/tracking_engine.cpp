@@ -208,7 +208,8 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
                 source = Source::kDetected;
             } else {
                 out = from_track(gray, frame_id, times, &d, source);
-                if (source == Source::kDetected) {
+                // One branch per reason to forget the disagreement, each with its own comment.
+                if (source == Source::kDetected) {  // NOLINT(bugprone-branch-clone)
                     disagree_ = 0;  // the track failed its checks: the detection is this frame's answer
                 } else if (!seen(d)) {
                     disagree_ = 0;

@@ -60,6 +60,7 @@ const ConfigKey& help_key(const KeyFlag& f) { return *f.keys.front(); }
 
 void add_flags(CLI::App& app, std::deque<KeyFlag>& flags) {
     std::vector<KeyFlag*> order;
+    order.reserve(flags.size());
     for (KeyFlag& f : flags) order.push_back(&f);
     std::stable_sort(order.begin(), order.end(), [](const KeyFlag* a, const KeyFlag* b) {
         return help_key(*a).flag_position < help_key(*b).flag_position;

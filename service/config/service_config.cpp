@@ -99,7 +99,6 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 
 }  // namespace config_detail
 
-using config_detail::format_number;
 using config_detail::quoted;
 
 namespace {
@@ -156,7 +155,7 @@ public:
 
     // The node for `key` (marked as known), or an undefined/null node when absent.
     YAML::Node get(const char* key) {
-        known_.push_back(key);
+        known_.emplace_back(key);
         if (!node_.IsDefined() || node_.IsNull()) return YAML::Node();
         for (const auto& entry : node_) {
             if (entry.first.Scalar() == key) return entry.second;
@@ -185,7 +184,7 @@ public:
         target = v;
     }
 
-    long long read_integer(const YAML::Node& n, const char* key, long long lo, long long hi, const char* range) {
+    long long read_integer(const YAML::Node& n, const char* key, long long lo, long long hi, const char* range) const {
         if (!n.IsScalar() || is_quoted(n)) fail(n, key_path(key), "expected an integer (got " + given(n) + ")");
         std::string_view text = n.Scalar();
         if (!text.empty() && text.front() == '+') text.remove_prefix(1);

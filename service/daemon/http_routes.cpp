@@ -87,7 +87,7 @@ http::Response HttpRoutes::snapshot() {
                            {"X-Seamtrack-Valid", s.valid ? "1" : "0"}}};
 }
 
-http::Response HttpRoutes::healthz() {
+http::Response HttpRoutes::healthz() const {
     const PipelineStatus s = src_.pipeline.status();
     const bool ok = src_.pipeline.healthy();
     std::string body = ok ? "ok" : "engine stalled";

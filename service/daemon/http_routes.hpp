@@ -56,7 +56,7 @@ public:
     http::Response metrics();
     http::Response status();
     http::Response snapshot();
-    http::Response healthz();
+    http::Response healthz() const;
     static http::Response live_page();
     static http::Response not_found();
 

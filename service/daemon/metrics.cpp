@@ -160,12 +160,12 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
 
 Metrics::~Metrics() = default;
 
-void Metrics::frame_processed(const vision::StageTimes& stage_ms, double engine_ms, double latency_s) {
+void Metrics::frame_processed(const vision::StageTimes& stage_ms, double engine_ms, double capture_to_registers_s) {
     impl_->frames->Increment();
     impl_->stage_total->Observe(engine_ms / 1000.0);
     for (std::size_t s = 0; s < vision::kStageCount; ++s)
         if (stage_ms[s] > 0) impl_->stage[s]->Observe(stage_ms[s] / 1000.0);
-    impl_->latency->Observe(latency_s);
+    impl_->latency->Observe(capture_to_registers_s);
 }
 
 void Metrics::set_result(bool valid, vision::EngineMode mode, const std::array<double, 2>& confidence,

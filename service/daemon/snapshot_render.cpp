@@ -19,7 +19,7 @@ const char* mode_name(vision::EngineMode m) {
     }
 }
 
-void label(cv::Mat& img, const std::string& text, cv::Point org, double scale, cv::Scalar colour) {
+void label(cv::Mat& img, const std::string& text, cv::Point org, double scale, const cv::Scalar& colour) {
     int base = 0;
     const int thick = std::max(1, static_cast<int>(std::lround(scale * 1.6)));
     const cv::Size sz = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, thick, &base);

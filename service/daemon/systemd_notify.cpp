@@ -49,7 +49,7 @@ SystemdNotifier::SystemdNotifier() {
     if (const char* sock = env("NOTIFY_SOCKET")) open_socket(sock);
 }
 
-SystemdNotifier::SystemdNotifier(std::string notify_socket, std::chrono::microseconds watchdog_timeout)
+SystemdNotifier::SystemdNotifier(const std::string& notify_socket, std::chrono::microseconds watchdog_timeout)
     : watchdog_(watchdog_timeout.count() > 0 ? watchdog_timeout : std::chrono::microseconds(0)) {
     if (!notify_socket.empty()) open_socket(notify_socket);
 }

@@ -18,7 +18,7 @@ public:
     // left as it is: children started later would inherit it).
     SystemdNotifier();
     // Explicit socket ("" = disabled) and watchdog timeout (0 = none), for tests.
-    SystemdNotifier(std::string notify_socket, std::chrono::microseconds watchdog_timeout);
+    SystemdNotifier(const std::string& notify_socket, std::chrono::microseconds watchdog_timeout);
     ~SystemdNotifier();
     SystemdNotifier(const SystemdNotifier&) = delete;
     SystemdNotifier& operator=(const SystemdNotifier&) = delete;

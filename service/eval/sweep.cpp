@@ -537,6 +537,7 @@ std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int fram
         worker();
     } else {
         std::vector<std::thread> pool;
+        pool.reserve(static_cast<std::size_t>(n_jobs));
         for (int j = 0; j < n_jobs; ++j) pool.emplace_back(worker);
         for (auto& t : pool) t.join();
     }

@@ -47,7 +47,7 @@ using tcp = asio::ip::tcp;
 namespace {
 
 constexpr std::chrono::milliseconds kLingerTimeout{300};  // discard peer data after our close
-constexpr std::size_t kLingerMaxBytes = 64 * 1024;
+constexpr std::size_t kLingerMaxBytes = std::size_t{64} * 1024;
 constexpr std::chrono::milliseconds kRefuseTimeout{200};  // 503 to a connection over the cap
 constexpr std::chrono::milliseconds kAcceptRetry{50};     // after EMFILE and the like
 constexpr std::chrono::milliseconds kStopGrace{1000};     // stop(): then force ioc.stop()
@@ -464,7 +464,8 @@ struct HttpServer::Impl : Core {
 HttpServer::HttpServer(ServerConfig cfg, Handler handler, std::shared_ptr<const Clock> clock)
     : impl_(std::make_unique<Impl>(std::move(cfg), std::move(handler), std::move(clock))) {}
 
-HttpServer::~HttpServer() { stop(); }
+// stop() throws only when called from the handler (I/O thread), a bug: terminating is right.
+HttpServer::~HttpServer() { stop(); }  // NOLINT(bugprone-exception-escape)
 
 void HttpServer::start() {
     std::lock_guard lock(impl_->lifecycle_mu);

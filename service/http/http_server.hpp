@@ -62,7 +62,7 @@ public:
     // `clock` measures how long a connection has waited for its request (eviction
     // at the cap); the read and write deadlines are Asio timers in real time.
     HttpServer(ServerConfig cfg, Handler handler, std::shared_ptr<const Clock> clock = steady_clock());
-    ~HttpServer();  // stops
+    ~HttpServer();  // stops  NOLINT(bugprone-exception-escape): see the definition
     HttpServer(const HttpServer&) = delete;
     HttpServer& operator=(const HttpServer&) = delete;
 

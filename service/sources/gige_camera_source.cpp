@@ -323,7 +323,7 @@ bool GigECameraSource::connect(Session& s, std::string& err) {
     return true;
 }
 
-bool GigECameraSource::set_format_and_region(Session& s, std::string& err) {
+bool GigECameraSource::set_format_and_region(Session& s, std::string& err) const {
     GError* e = nullptr;
     const std::string& addr = cfg_.address;
     // A previous controller (our own lost session, or a crashed client) may
@@ -410,7 +410,7 @@ guint GigECameraSource::negotiate_packet_size(Session& s) {
 
 // What the camera will send: size, pixel layout, and the buffer size that holds it.
 bool GigECameraSource::read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size,
-                                        std::string& err) {
+                                        std::string& err) const {
     GError* e = nullptr;
     const std::string& addr = cfg_.address;
     gint x = 0, y = 0;
@@ -449,7 +449,7 @@ bool GigECameraSource::read_back_format(Session& s, std::string& format_name, st
 }
 
 // The stream, its socket buffer, and cfg_.buffers buffers of `buffer_size`.
-bool GigECameraSource::create_stream(Session& s, std::size_t buffer_size, std::string& err) {
+bool GigECameraSource::create_stream(Session& s, std::size_t buffer_size, std::string& err) const {
     GError* e = nullptr;
     if (s.gv && !cfg_.packet_socket) arv_camera_gv_set_stream_options(s.camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
     s.stream = arv_camera_create_stream(s.camera, nullptr, nullptr, &e);

@@ -117,11 +117,11 @@ private:
     // The steps of open_session(): false with `err` set when the attempt failed.
     bool open_session(Session& s, std::string& err);
     bool connect(Session& s, std::string& err);
-    bool set_format_and_region(Session& s, std::string& err);
+    bool set_format_and_region(Session& s, std::string& err) const;
     void apply_optional_settings(Session& s);
     unsigned negotiate_packet_size(Session& s);
-    bool read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size, std::string& err);
-    bool create_stream(Session& s, std::size_t buffer_size, std::string& err);
+    bool read_back_format(Session& s, std::string& format_name, std::size_t& buffer_size, std::string& err) const;
+    bool create_stream(Session& s, std::size_t buffer_size, std::string& err) const;
     bool start_acquisition(Session& s, std::string& err);
     std::string describe(const Session& s, const std::string& format_name, unsigned packet) const;
     void close_session(Session& s);

@@ -51,7 +51,7 @@ std::optional<std::vector<CameraFault>> parse_camera_faults(std::string_view tex
     std::size_t pos = 0;
     while (pos <= text.size()) {
         const std::size_t comma = text.find(',', pos);
-        const std::string_view item = text.substr(pos, comma == std::string_view::npos ? text.npos : comma - pos);
+        const std::string_view item = text.substr(pos, comma == std::string_view::npos ? comma : comma - pos);
         if (item == "corrupt") {
             out.insert(out.end(), {F::kNoise, F::kBlack, F::kSaturated, F::kTruncated});
         } else if (item == "mixed") {

@@ -136,7 +136,8 @@ ArhtResult Arht::run(const std::vector<EdgePixel>& edges, const LinePairModel& b
     if (best_count < 6) return res;
 
     // Mean shift inside the circle from the block centre.
-    double cu = (best_cu - ncell / 2 + 1) * cell, cvv = (best_cv - ncell / 2 + 1) * cell;
+    const int centre = ncell / 2;  // the cell of (u, v) = (0, 0)
+    double cu = (best_cu - centre + 1) * cell, cvv = (best_cv - centre + 1) * cell;
     int inside = 0;
     for (int it = 0; it < 4; ++it) {
         double su = 0, sv = 0;

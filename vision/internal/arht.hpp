@@ -38,8 +38,8 @@ struct ArhtResult {
     int pairs_sampled = 0;
 };
 
-// (b, k) from one pair of edge pixels under `base` (its y0, xc, eps are used). Returns false when degenerate.
-bool arht_pair_solution(const LinePairModel& base, double x1, double y1, double s1, double x2, double y2, double s2,
+// (b, k) from one pair of edge pixels under `m` (its y0, xc, eps are used). Returns false when degenerate.
+bool arht_pair_solution(const LinePairModel& m, double x1, double y1, double s1, double x2, double y2, double s2,
                         double& b, double& k);
 
 class Arht {

@@ -14,6 +14,11 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(SEAMTRACK_SANITIZE "address,undefined | thread | empty" "")
 add_compile_options(-Wall -Wextra -Wpedantic)
+# The release preset (CI's build) turns this on: the project's code builds warning-free.
+option(SEAMTRACK_WERROR "compiler warnings are errors" OFF)
+if(SEAMTRACK_WERROR)
+  add_compile_options(-Werror)
+endif()
 if(SEAMTRACK_SANITIZE)
   add_compile_options(-fsanitize=${SEAMTRACK_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${SEAMTRACK_SANITIZE})

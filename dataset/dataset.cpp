@@ -341,7 +341,7 @@ std::vector<std::string> row_columns(const std::vector<int>& rows) {
 
 // A data record's prefix for its errors ("line N: "); it must have one field per header column.
 std::string checked_record(const CsvRecord& rec, std::size_t columns, const std::string& file) {
-    const std::string where = "line " + std::to_string(rec.line) + ": ";
+    std::string where = "line " + std::to_string(rec.line) + ": ";
     if (rec.fields.size() != columns)
         fail(file, where + "expected " + std::to_string(columns) + " fields, got " + std::to_string(rec.fields.size()) +
                        " (truncated or malformed row)");

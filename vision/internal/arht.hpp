@@ -50,6 +50,16 @@ public:
 
 private:
     struct Vote { float u, v; };  // (b * h/2, k * (h/2)^2): px at the image edge
+
+    // Fills cdf_ (cumulative gradient amplitude, for weighted sampling) and the row index.
+    void index_edges(const std::vector<EdgePixel>& edges);
+    // p's partner: a pixel of a random row at least min_dy away, near where p's tangent
+    // (slope s1) crosses that row, with the gradient direction closest to p's; or nullptr.
+    const EdgePixel* find_partner(const std::vector<EdgePixel>& edges, const EdgePixel& p, double s1, double min_dy,
+                                  double pix, Rng& rng, const ArhtOptions& opt) const;
+    // Mean shift of (cu, cv) over the votes within `cell` of it; returns the votes inside.
+    int mean_shift(double cell, double& cu, double& cv) const;
+
     std::vector<double> cdf_;
     std::vector<float> row_y_;
     std::vector<std::uint32_t> row_start_;

@@ -25,13 +25,144 @@ inline double parabolic(const float* v, int i) {
     return i + std::clamp(0.5 * (l - r) / den, -0.5, 0.5);
 }
 
+// g = central difference of T (0 at the two ends); returns max |g|.
+float central_difference(const std::vector<float>& T, std::vector<float>& g) {
+    const int nt = static_cast<int>(T.size());
+    g.assign(nt, 0.0f);
+    float gmax = 0;
+    for (int i = 1; i + 1 < nt; ++i) {
+        g[i] = 0.5f * (T[i + 1] - T[i - 1]);
+        gmax = std::max(gmax, std::abs(g[i]));
+    }
+    return gmax;
+}
+
+// A significant extremum of the template's derivative g: a local maximum of |g| of at least 0.4 gmax.
+inline bool is_significant_edge(const std::vector<float>& g, float gmax, int i) {
+    const float a = std::abs(g[i]);
+    return a >= 0.4f * gmax && a >= std::abs(g[i - 1]) && a >= std::abs(g[i + 1]);
+}
+
+// The calibration line's feature in its template (derivative g, centre at index W).
+bool calibration_feature(const std::vector<float>& g, float gmax, int W, int thin_max, LineEvidence& ev) {
+    const int nt = static_cast<int>(g.size());
+    // A thin scribed line: two significant edges of opposite sign, close together. Of
+    // all such pairs, the one centred nearest the model line (a bright parallel scratch
+    // a few pixels away must not be paired with the line's own edge).
+    int bi = -1, bj = -1;
+    double best = 1e9;
+    for (int i = 2; i + 2 < nt; ++i) {
+        if (!is_significant_edge(g, gmax, i)) continue;
+        for (int j = i + 1; j + 2 < nt && j - i <= thin_max; ++j) {
+            if (!is_significant_edge(g, gmax, j) || (g[j] > 0) == (g[i] > 0)) continue;
+            const double dist = std::abs(0.5 * (i + j) - W);
+            if (dist < best) { best = dist; bi = i; bj = j; }
+            break;  // the nearest opposite edge to the right pairs with i
+        }
+    }
+    if (bi >= 0) {
+        ev.shape = LineShape::kRidge;
+        const double p1 = parabolic(g.data(), bi), p2 = parabolic(g.data(), bj);
+        ev.feature_d = 0.5 * (p1 + p2) - W;
+        ev.half_width = 0.5 * (p2 - p1);
+        ev.contrast = std::min(std::abs(g[bi]), std::abs(g[bj])) * 2.0;
+        return true;
+    }
+    // No such pair: the strongest edge of either sign, a step.
+    int ipos = -1, ineg = -1;
+    for (int i = 2; i + 2 < nt; ++i) {
+        if (g[i] > 0 && (ipos < 0 || g[i] > g[ipos])) ipos = i;
+        if (g[i] < 0 && (ineg < 0 || g[i] < g[ineg])) ineg = i;
+    }
+    const int i = std::abs(g[std::max(ipos, 0)]) >= std::abs(g[std::max(ineg, 0)]) ? ipos : ineg;
+    if (i < 0) return false;
+    ev.shape = LineShape::kStep;
+    ev.feature_d = parabolic(g.data(), i) - W;
+    ev.contrast = std::abs(g[i]) * 2.0;
+    return true;
+}
+
+// The groove's feature in its template (derivative g, centre at index W).
+bool groove_feature(const std::vector<float>& g, float gmax, int W, int thin_max, LineEvidence& ev) {
+    const int nt = static_cast<int>(g.size());
+    // Groove: the structure facing the calibration line (left) decides. The
+    // leftmost significant edge; if an opposite edge follows within a thin
+    // line's width it is an engraved groove (centre), else the bevel edge.
+    int e1 = -1;
+    for (int i = 2; i + 2 < nt; ++i) {
+        if (is_significant_edge(g, gmax, i)) { e1 = i; break; }
+    }
+    if (e1 < 0) return false;
+    int e2 = -1;
+    for (int i = e1 + 1; i + 2 < nt && i - e1 <= thin_max; ++i) {
+        if ((g[i] > 0) != (g[e1] > 0) && is_significant_edge(g, gmax, i)) { e2 = i; break; }
+    }
+    if (e2 >= 0) {
+        ev.shape = LineShape::kRidge;
+        ev.feature_d = 0.5 * (parabolic(g.data(), e1) + parabolic(g.data(), e2)) - W;
+        ev.half_width = 0.5 * (parabolic(g.data(), e2) - parabolic(g.data(), e1));
+        ev.contrast = std::min(std::abs(g[e1]), std::abs(g[e2])) * 2.0;
+    } else {
+        ev.shape = LineShape::kStep;
+        ev.feature_d = parabolic(g.data(), e1) - W;
+        ev.contrast = std::abs(g[e1]) * 2.0;
+    }
+    return true;
+}
+
+constexpr int kMaxHalf = 16;  // most half_window and max_shift the per-row match's stack buffers hold
+
+// NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
+// template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
+// max_shift] into ncc (index shift + max_shift); returns the index of the best.
+// The window's mean and spread come from running sums of the row, and the
+// correlation uses the zero-mean template, so each shift costs one dot product:
+// sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
+inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const double* tc, double tc_sum, double tn,
+                           float* ncc) {
+    const int n = 2 * S + 1, N = 2 * W + 1;
+    double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
+    c1[0] = c2[0] = 0;
+    for (int j = 0; j < n; ++j) {
+        c1[j + 1] = c1[j] + P[j];
+        c2[j + 1] = c2[j] + static_cast<double>(P[j]) * P[j];
+    }
+    int best = -1;
+    for (int s = -max_shift; s <= max_shift; ++s) {
+        const int b = S - W + s;
+        const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
+        const double pm = sum1 / N;
+        const double pn = sum2 - sum1 * pm;
+        double dot = 0;
+        for (int j = 0; j < N; ++j) dot += P[b + j] * tc[j];
+        const double num = dot - pm * tc_sum;
+        const int i = s + max_shift;
+        // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
+        ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
+        if (best < 0 || ncc[i] > ncc[best]) best = i;
+    }
+    return best;
+}
+
+// Noise: rms of the row profile P against the template T (mean tm) at the matched shift s.
+inline double match_noise(const float* P, const std::vector<float>& T, double tm, int S, int W, int s) {
+    double pm = 0;
+    for (int d = -W; d <= W; ++d) pm += P[S + d + s];
+    pm /= (2 * W + 1);
+    double e2 = 0;
+    for (int d = -W; d <= W; ++d) {
+        const double e = (P[S + d + s] - pm) - (T[d + W] - tm);
+        e2 += e * e;
+    }
+    return std::sqrt(e2 / (2 * W + 1));
+}
+
 }  // namespace
 
-bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m, int line,
-                                    const SubpixelOptions& opt, LineEvidence& ev) {
+int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& m, int line,
+                                      const SubpixelOptions& opt, LineEvidence& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const int cols = gray.cols;
-    ev = LineEvidence{};
     prof_.clear();
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
@@ -50,93 +181,35 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
         for (int j = 0; j < n; ++j) prof_[base + j] -= static_cast<float>(mean);
         ++rows;
     }
+    return rows;
+}
+
+void SubpixelFitter::column_medians(int rows, int n, int first, int count, float* out) {
+    col_.resize(rows);
+    for (int j = 0; j < count; ++j) {
+        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (first + j)];
+        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
+        out[j] = col_[rows / 2];
+    }
+}
+
+bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m, int line,
+                                    const SubpixelOptions& opt, LineEvidence& ev) {
+    const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
+    ev = LineEvidence{};
+    const int rows = template_profiles(gray, m, line, opt, ev);
     auto& T = tmpl_line_[line];
     T.assign(2 * W + 1, 0.0f);
     if (rows < 8) return false;
     // Median across rows per column: robust to flame, sparks, wear and scratches.
-    col_.resize(rows);
-    for (int d = -W; d <= W; ++d) {
-        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (d + S)];
-        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
-        T[d + W] = col_[rows / 2];
-    }
+    column_medians(rows, n, S - W, 2 * W + 1, T.data());
     // Derivative of the template and its significant extrema.
-    const int nt = 2 * W + 1;
-    tmpl_.assign(nt, 0.0f);
-    float gmax = 0;
-    for (int i = 1; i + 1 < nt; ++i) {
-        tmpl_[i] = 0.5f * (T[i + 1] - T[i - 1]);
-        gmax = std::max(gmax, std::abs(tmpl_[i]));
-    }
+    const float gmax = central_difference(T, tmpl_);
     if (gmax <= 0) return false;
-    int ipos = -1, ineg = -1;
-    for (int i = 2; i + 2 < nt; ++i) {
-        if (tmpl_[i] > 0 && (ipos < 0 || tmpl_[i] > tmpl_[ipos])) ipos = i;
-        if (tmpl_[i] < 0 && (ineg < 0 || tmpl_[i] < tmpl_[ineg])) ineg = i;
-    }
     // A scribed or engraved line is narrower than this (edge to edge).
     const int thin_max = std::max(3, opt.max_line_px > 0 ? opt.max_line_px : W);
-
-    if (line == kCalibration) {
-        // A thin scribed line: two significant edges of opposite sign, close together. Of
-        // all such pairs, the one centred nearest the model line (a bright parallel scratch
-        // a few pixels away must not be paired with the line's own edge).
-        auto is_extremum = [&](int i) {
-            const float a = std::abs(tmpl_[i]);
-            return a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) && a >= std::abs(tmpl_[i + 1]);
-        };
-        int bi = -1, bj = -1;
-        double best = 1e9;
-        for (int i = 2; i + 2 < nt; ++i) {
-            if (!is_extremum(i)) continue;
-            for (int j = i + 1; j + 2 < nt && j - i <= thin_max; ++j) {
-                if (!is_extremum(j) || (tmpl_[j] > 0) == (tmpl_[i] > 0)) continue;
-                const double dist = std::abs(0.5 * (i + j) - W);
-                if (dist < best) { best = dist; bi = i; bj = j; }
-                break;  // the nearest opposite edge to the right pairs with i
-            }
-        }
-        if (bi >= 0) {
-            ev.shape = LineShape::kRidge;
-            const double p1 = parabolic(tmpl_.data(), bi), p2 = parabolic(tmpl_.data(), bj);
-            ev.feature_d = 0.5 * (p1 + p2) - W;
-            ev.half_width = 0.5 * (p2 - p1);
-            ev.contrast = std::min(std::abs(tmpl_[bi]), std::abs(tmpl_[bj])) * 2.0;
-        } else {
-            const int i = std::abs(tmpl_[std::max(ipos, 0)]) >= std::abs(tmpl_[std::max(ineg, 0)]) ? ipos : ineg;
-            if (i < 0) return false;
-            ev.shape = LineShape::kStep;
-            ev.feature_d = parabolic(tmpl_.data(), i) - W;
-            ev.contrast = std::abs(tmpl_[i]) * 2.0;
-        }
-    } else {
-        // Groove: the structure facing the calibration line (left) decides. The
-        // leftmost significant edge; if an opposite edge follows within a thin
-        // line's width it is an engraved groove (centre), else the bevel edge.
-        int e1 = -1;
-        for (int i = 2; i + 2 < nt; ++i) {
-            const float a = std::abs(tmpl_[i]);
-            if (a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) && a >= std::abs(tmpl_[i + 1])) { e1 = i; break; }
-        }
-        if (e1 < 0) return false;
-        int e2 = -1;
-        for (int i = e1 + 1; i + 2 < nt && i - e1 <= thin_max; ++i) {
-            const float a = std::abs(tmpl_[i]);
-            if ((tmpl_[i] > 0) != (tmpl_[e1] > 0) && a >= 0.4f * gmax && a >= std::abs(tmpl_[i - 1]) &&
-                a >= std::abs(tmpl_[i + 1])) { e2 = i; break; }
-        }
-        if (e2 >= 0) {
-            ev.shape = LineShape::kRidge;
-            ev.feature_d = 0.5 * (parabolic(tmpl_.data(), e1) + parabolic(tmpl_.data(), e2)) - W;
-            ev.half_width = 0.5 * (parabolic(tmpl_.data(), e2) - parabolic(tmpl_.data(), e1));
-            ev.contrast = std::min(std::abs(tmpl_[e1]), std::abs(tmpl_[e2])) * 2.0;
-        } else {
-            ev.shape = LineShape::kStep;
-            ev.feature_d = parabolic(tmpl_.data(), e1) - W;
-            ev.contrast = std::abs(tmpl_[e1]) * 2.0;
-        }
-    }
-    return true;
+    return line == kCalibration ? calibration_feature(tmpl_, gmax, W, thin_max, ev)
+                                : groove_feature(tmpl_, gmax, W, thin_max, ev);
 }
 
 int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,
@@ -165,12 +238,7 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
     }
     out.assign(n, 0.0f);
     if (rows < 8) return rows;
-    col_.resize(rows);
-    for (int j = 0; j < n; ++j) {
-        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + j];
-        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
-        out[j] = col_[rows / 2];
-    }
+    column_medians(rows, n, 0, n, out.data());
     return rows;
 }
 
@@ -283,86 +351,47 @@ double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, 
     return own > 0 ? static_cast<double>(rival) / own : 1.0;
 }
 
-bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt,
-                            std::array<LineEvidence, 2>& ev) {
+void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                                LineEvidence& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
-    obs_.clear();
-    if (W < 1 || W > 16 || opt.max_shift < 1 || opt.max_shift > 16) return false;  // the stack buffers below
-    for (int line = 0; line < 2; ++line) {
-        if (!build_template(gray, m, line, opt, ev[line])) continue;
-        const auto& T = tmpl_line_[line];
-        double tm = 0, tn = 0;
-        for (float v : T) tm += v;
-        tm /= T.size();
-        for (float v : T) tn += (v - tm) * (v - tm);
-        if (tn <= 1e-6) continue;
-        // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
-        // The window's mean and spread come from running sums of the row, and the
-        // correlation uses the zero-mean template, so each shift costs one dot product:
-        // sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
-        const int rows = static_cast<int>(prof_.size() / n);
-        const int N = 2 * W + 1;
-        double tc[2 * 16 + 1], tc_sum = 0;
-        for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;
-        int r = 0;
-        auto& noise = noise_;
-        noise.clear();
-        float ncc[2 * 16 + 1];
-        double c1[2 * (16 + 16) + 2], c2[2 * (16 + 16) + 2];
-        for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
-            const double xl = m.x(line, y);
-            if (xl - S < 0 || xl + S > gray.cols - 1) continue;
-            const float* P = &prof_[static_cast<size_t>(r) * n];
-            ++r;
-            c1[0] = c2[0] = 0;
-            for (int j = 0; j < n; ++j) {
-                c1[j + 1] = c1[j] + P[j];
-                c2[j + 1] = c2[j] + static_cast<double>(P[j]) * P[j];
-            }
-            int best = -1;
-            for (int s = -opt.max_shift; s <= opt.max_shift; ++s) {
-                const int b = S - W + s;
-                const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
-                const double pm = sum1 / N;
-                const double pn = sum2 - sum1 * pm;
-                double dot = 0;
-                for (int j = 0; j < N; ++j) dot += P[b + j] * tc[j];
-                const double num = dot - pm * tc_sum;
-                const int i = s + opt.max_shift;
-                // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
-                ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
-                if (best < 0 || ncc[i] > ncc[best]) best = i;
-            }
-            const int ns = 2 * opt.max_shift + 1;
-            if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
-            const double shift = parabolic(ncc, best) - opt.max_shift;
-            // Noise: rms of the row against the template at the matched shift.
-            {
-                const int s = best - opt.max_shift;
-                double pm = 0;
-                for (int d = -W; d <= W; ++d) pm += P[S + d + s];
-                pm /= (2 * W + 1);
-                double e2 = 0;
-                for (int d = -W; d <= W; ++d) {
-                    const double e = (P[S + d + s] - pm) - (T[d + W] - tm);
-                    e2 += e * e;
-                }
-                noise.push_back(std::sqrt(e2 / (2 * W + 1)));
-            }
-            ++ev[line].rows_matched;
-            obs_.push_back({y - m.y0, xl + shift + ev[line].feature_d, static_cast<double>(ncc[best]), line});
-        }
-        if (!noise.empty()) {
-            std::nth_element(noise.begin(), noise.begin() + noise.size() / 2, noise.end());
-            ev[line].noise = std::max(0.5, noise[noise.size() / 2]);
-        }
+    const auto& T = tmpl_line_[line];
+    double tm = 0, tn = 0;
+    for (float v : T) tm += v;
+    tm /= T.size();
+    for (float v : T) tn += (v - tm) * (v - tm);
+    if (tn <= 1e-6) return;
+    // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
+    const int rows = static_cast<int>(prof_.size() / n);
+    const int N = 2 * W + 1;
+    double tc[2 * kMaxHalf + 1], tc_sum = 0;
+    for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;
+    int r = 0;
+    auto& noise = noise_;
+    noise.clear();
+    float ncc[2 * kMaxHalf + 1];
+    for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
+        const double xl = m.x(line, y);
+        if (xl - S < 0 || xl + S > gray.cols - 1) continue;
+        const float* P = &prof_[static_cast<size_t>(r) * n];
+        ++r;
+        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc);
+        const int ns = 2 * opt.max_shift + 1;
+        if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
+        const double shift = parabolic(ncc, best) - opt.max_shift;
+        noise.push_back(match_noise(P, T, tm, S, W, best - opt.max_shift));
+        ++ev.rows_matched;
+        obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
     }
-    if (obs_.size() < 10) return false;
+    if (!noise.empty()) {
+        std::nth_element(noise.begin(), noise.begin() + noise.size() / 2, noise.end());
+        ev.noise = std::max(0.5, noise[noise.size() / 2]);
+    }
+}
 
+bool SubpixelFitter::fit_jointly(double h2, LinePairModel& m, const SubpixelOptions& opt) {
     // Robust joint fit: x = a_i (1 + eps t) + beta t + k t^2/(1 + eps t), beta = b - eps xc.
     // Linear in (a0, a1, beta, kk) with kk = k * h2^2 for conditioning. Weak priors keep a
     // line without evidence where the coarser levels put it.
-    const double h2 = 0.5 * gray.rows;
     Eigen::Vector4d p(m.a[0], m.a[1], m.b - m.eps * m.xc, m.k * h2 * h2);
     res_.resize(obs_.size());
     double wsum = 0;
@@ -396,14 +425,31 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
         m.b = p(2) + m.eps * m.xc;
         m.k = p(3) / (h2 * h2);
     }
+    return true;
+}
+
+void SubpixelFitter::fit_residuals(const LinePairModel& m, double inlier_px, std::array<LineEvidence, 2>& ev) const {
     // Inliers and residuals against the final fit.
     std::array<double, 2> ss{0, 0};
     for (const Obs& o : obs_) {
         const double r = o.x - m.x(o.line, o.t + m.y0);
-        if (std::abs(r) <= opt.inlier_px) { ++ev[o.line].rows_inlier; ss[o.line] += r * r; }
+        if (std::abs(r) <= inlier_px) { ++ev[o.line].rows_inlier; ss[o.line] += r * r; }
     }
     for (int l = 0; l < 2; ++l)
         ev[l].residual_rms = ev[l].rows_inlier ? std::sqrt(ss[l] / ev[l].rows_inlier) : 99.0;
+}
+
+bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const SubpixelOptions& opt,
+                            std::array<LineEvidence, 2>& ev) {
+    const int W = opt.half_window;
+    obs_.clear();
+    // The stack buffers of match_rows().
+    if (W < 1 || W > kMaxHalf || opt.max_shift < 1 || opt.max_shift > kMaxHalf) return false;
+    for (int line = 0; line < 2; ++line)
+        if (build_template(gray, m, line, opt, ev[line])) match_rows(gray, m, line, opt, ev[line]);
+    if (obs_.size() < 10) return false;
+    if (!fit_jointly(0.5 * gray.rows, m, opt)) return false;
+    fit_residuals(m, opt.inlier_px, ev);
     return true;
 }
 

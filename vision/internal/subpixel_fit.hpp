@@ -72,8 +72,25 @@ private:
     // Line-aligned median profile over d in [d_lo, d_hi]; returns the number of rows used.
     int median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi, int row_step,
                        std::vector<float>& out);
+    // Median of columns [first, first + count) of prof_ (rows x n samples) into out.
+    void column_medians(int rows, int n, int first, int count, float* out);
+    // prof_ = the rows' profiles across the line (the template's window plus the shifts,
+    // less each window's mean); counts ev.rows_in_view. Returns the number of rows.
+    int template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                          LineEvidence& ev);
+    // The line's template (tmpl_line_[line], the median of its profiles) and what it says
+    // the line is (ev.shape, feature_d, half_width, contrast). False: no usable template.
     bool build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
                         LineEvidence& ev);
+    // Each profile row matched to the line's template: obs_ (a sub-pixel position per
+    // well-matched row), ev.rows_matched and ev.noise.
+    void match_rows(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                    LineEvidence& ev);
+    // Robust joint fit of the line-pair model to obs_ (h2: half the image height); moves `m`
+    // when opt.fit. False when the fit diverges.
+    bool fit_jointly(double h2, LinePairModel& m, const SubpixelOptions& opt);
+    // ev's rows_inlier and residual_rms of obs_ against `m`.
+    void fit_residuals(const LinePairModel& m, double inlier_px, std::array<LineEvidence, 2>& ev) const;
     // grad_ = derivative of wide_ smoothed over 2 px each side (0 at the two ends); returns max |grad_|.
     float smoothed_gradient();
     std::vector<float> prof_;      // rows x width samples

@@ -1,6 +1,7 @@
 #include "vision/tracking_engine.hpp"
 
 #include "vision/confidence_model.hpp"
+#include "vision/internal/particle_tracker.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -28,16 +29,21 @@ bool more_likely(const Measurement& a, const Measurement& b, double margin) {
 }  // namespace
 
 TrackingEngine::TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk)
-    : det_cfg_(det), cfg_(trk), detector_(det), tracker_(trk.particles), rng_(det.seed, 0x7472616b) {
+    : det_cfg_(det), cfg_(trk), detector_(det),
+      tracker_(std::make_unique<ParticleTracker>(trk.particles)),
+      map_(std::make_unique<LikelihoodMap>()),
+      rng_(det.seed, 0x7472616b) {
     const double y0 = 0.5 * (det.camera.height - 1);
     mu_px_ = det.line_spacing_mm / det.camera.mm_per_px(y0);
     sigma_px_ = std::max(3.0, det.spacing_sigma_rel * mu_px_);
     px_scale_ = std::max(1.0, det.camera.width / 768.0);
 }
 
+TrackingEngine::~TrackingEngine() = default;
+
 void TrackingEngine::reset() {
     mode_ = EngineMode::kDetecting;
-    tracker_ = ParticleTracker(cfg_.particles);
+    *tracker_ = ParticleTracker(cfg_.particles);
     poor_ = since_redetect_ = disagree_ = 0;
     lik_ref_valid_ = false;
 }
@@ -54,7 +60,7 @@ bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, doub
 }
 
 void TrackingEngine::start_track(const LinePairModel& m, double surprise_px) {
-    tracker_.init(m, det_cfg_.camera.height, rng_, surprise_px);
+    tracker_->init(m, det_cfg_.camera.height, rng_, surprise_px);
     lik_ref_valid_ = false;
 }
 
@@ -69,16 +75,16 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     // Fig. 3 after the prediction: weigh on this frame's edges, estimate, resample; then the
     // narrowed search. Edges only near the prediction: the search range, the refit windows
     // and the likelihood kernel all stay within the margin.
-    const LinePairModel predicted = tracker_.prediction();
+    const LinePairModel predicted = tracker_->prediction();
     source = Source::kMeasured;
     // Search range: the cloud's spread, widened by how wrong the motion model was lately. This
     // frame's evidence can only narrow the cloud, so the predicted cloud bounds it.
     const double lo = cfg_.min_search_px * px_scale_, hi = cfg_.max_search_px * px_scale_;
-    const double surprise = std::max(0.0, tracker_.surprise_px() - cfg_.surprise_floor_px * px_scale_);
+    const double surprise = std::max(0.0, tracker_->surprise_px() - cfg_.surprise_floor_px * px_scale_);
     const auto range_for = [&](double spread) {
         return std::clamp(std::max(lo, 3.0 * spread) + cfg_.search_surprise_gain * surprise, lo, hi);
     };
-    const double max_range = range_for(tracker_.predicted_spread_px());
+    const double max_range = range_for(tracker_->predicted_spread_px());
     bool usable;
     {
         StageSpan span(clock_, times, Stage::kEdges);
@@ -92,8 +98,8 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     {
         StageSpan span(clock_, times, Stage::kFilter);
         const EdgeImage& e2 = detector_.half_edges();
-        map_.build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
-        est = tracker_.update(map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
+        map_->build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
+        est = tracker_->update(*map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
     }
     SearchPrior prior;
     prior.model = est.model;
@@ -189,10 +195,10 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
         rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
         {
             StageSpan span(clock_, times, Stage::kFilter);
-            tracker_.predict(det_cfg_.camera, travel_mm, rng_);
+            tracker_->predict(det_cfg_.camera, travel_mm, rng_);
         }
         diag_ = TrackDiagnostics{};
-        diag_.prediction = tracker_.prediction();
+        diag_.prediction = tracker_->prediction();
         Source source = Source::kMeasured;
         bool relocked = false;
         if (++since_redetect_ >= cfg_.redetect_every) {
@@ -242,20 +248,20 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
             else if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
                 start_track(out.model, std::min(off, cfg_.max_search_px * px_scale_));
             else
-                tracker_.observe(out.model);
+                tracker_->observe(out.model);
         } else if (source == Source::kHeld) {
             ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
             poor_ = 0;
-            tracker_.coast(predicted);
+            tracker_->coast(predicted);
         } else if (++poor_ >= cfg_.lost_after) {
             mode_ = EngineMode::kLost;
             poor_ = 0;
         } else if (out.found) {
             // Partly seen (e.g. the groove under the flame): follow what was measured, without
             // teaching the velocity from it.
-            tracker_.coast(out.model);
+            tracker_->coast(out.model);
         } else {
-            tracker_.coast(predicted);
+            tracker_->coast(predicted);
         }
     } else {
         {

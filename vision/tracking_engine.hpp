@@ -10,15 +10,21 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 
 #include <opencv2/core/mat.hpp>
 
 #include "vision/groove_detector.hpp"
-#include "vision/internal/particle_tracker.hpp"  // internal: TrackingConfig carries its options, the engine owns one
 #include "vision/measurement.hpp"
+#include "vision/particle_options.hpp"
 #include "vision/random.hpp"
 
 namespace seamtrack::vision {
+
+// vision/internal/particle_tracker.hpp: the filter the engine owns.
+class ParticleTracker;
+class LikelihoodMap;
+struct TrackEstimate;
 
 // Pixel quantities are for a 768 px wide image and scale with the width above that
 // (as the scoring tolerance does).
@@ -64,6 +70,9 @@ struct TrackDiagnostics {
 class TrackingEngine {
 public:
     TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk);
+    ~TrackingEngine();
+    TrackingEngine(const TrackingEngine&) = delete;
+    TrackingEngine& operator=(const TrackingEngine&) = delete;
 
     // travel_mm: plate travel since the previous frame (<0: the configured default).
     // clock: optional, only to fill Measurement::stage_ms.
@@ -91,8 +100,8 @@ private:
     DetectorConfig det_cfg_;
     TrackingConfig cfg_;
     GrooveDetector detector_;
-    ParticleTracker tracker_;
-    LikelihoodMap map_;
+    std::unique_ptr<ParticleTracker> tracker_;
+    std::unique_ptr<LikelihoodMap> map_;
     Rng rng_;
     EngineMode mode_ = EngineMode::kDetecting;
     EngineStats stats_;

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "sim/scene_generator.hpp"
+#include "vision/internal/particle_tracker.hpp"
 #include "vision/tracking_engine.hpp"
 #include "tests/support/vision_scenes.hpp"
 

@@ -21,24 +21,10 @@
 #include "vision/camera_geometry.hpp"
 #include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
+#include "vision/particle_options.hpp"
 #include "vision/random.hpp"
 
 namespace seamtrack::vision {
-
-struct ParticleOptions {
-    int particles = 96;
-    // Initial spread around a detection and per-frame diffusion (1 sigma) of a steady track.
-    double init_u_px = 1.5, init_w_px = 1.0, init_b = 0.004, init_bend_px = 1.0;
-    double diff_u_px = 0.8, diff_w_px = 0.3, diff_b = 0.002, diff_bend_px = 0.4;
-    double temperature = 1.0;     // weights = exp(score / T)
-    double resample_ess = 0.5;    // resample when ESS < this share of N (systematic)
-    // Constant-velocity motion: velocity += velocity_gain * (measured - predicted).
-    double velocity_gain = 0.7;
-    double velocity_decay = 0.7;  // per frame without a measurement
-    // Extra diffusion per px of recent prediction error (smoothed |innovation|, per parameter).
-    double diffusion_gain = 0.6;
-    double surprise_smoothing = 0.5;  // EMA weight of this frame's |innovation|
-};
 
 struct TrackEstimate {
     LinePairModel model;

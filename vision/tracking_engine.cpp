@@ -70,6 +70,50 @@ Measurement TrackingEngine::full_detection(const cv::Mat& gray, std::uint64_t fr
     return detector_.detect(gray, frame_id);
 }
 
+bool TrackingEngine::filter_on_frame(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& predicted,
+                                     double margin_px, StageTimes& times, TrackEstimate& est) {
+    bool usable;
+    {
+        StageSpan span(clock_, times, Stage::kEdges);
+        usable = detector_.prepare(gray, frame_id, predicted, margin_px);
+    }
+    if (!usable) return false;  // not a frame of this camera: nothing to measure or detect
+    StageSpan span(clock_, times, Stage::kFilter);
+    const EdgeImage& e2 = detector_.half_edges();
+    map_->build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
+    est = tracker_->update(*map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
+    return true;
+}
+
+bool TrackingEngine::check_track(const Measurement& m, const TrackEstimate& est, const LinePairModel& predicted,
+                                 double range_px) {
+    diag_.log_lik = est.best_log_lik;
+    diag_.log_lik_ref = lik_ref_valid_ ? lik_ref_ : est.best_log_lik;
+    // The evidence under the cloud fell well below its recent level: the lines left it.
+    diag_.likelihood_drop = lik_ref_valid_ && est.best_log_lik < lik_ref_ - cfg_.likelihood_drop;
+    // The search stopped at (or the fit moved beyond) the edge of its range: the lines may be
+    // further away than the range let it look.
+    diag_.at_edge = false;
+    bool jumped = false;
+    if (!m.found) return jumped;
+    const double H = det_cfg_.camera.height;
+    for (int line = 0; line < 2; ++line) {
+        // (Measured against the cloud's estimate, or against the motion model's prediction:
+        // the cloud weighs edges, and on a wide engraved groove it may sit on one of its two
+        // edges while the measurement is its centre, where the prediction put it.)
+        const double da = std::min(std::abs(m.model.a[line] - est.model.a[line]),
+                                   std::abs(m.model.a[line] - predicted.a[line]));
+        diag_.at_edge = diag_.at_edge || da >= cfg_.edge_share * range_px;
+        double jump = 0;
+        for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
+            jump = std::max(jump, std::abs(m.model.x(line, y) - est.model.x(line, y)));
+        // A line that moved further than the motion model allows while its own evidence is
+        // poor is not followed (it slid onto something else).
+        jumped = jumped || (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px * px_scale_);
+    }
+    return jumped;
+}
+
 Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
                                        const Measurement* detection, Source& source) {
     // Fig. 3 after the prediction: weigh on this frame's edges, estimate, resample; then the
@@ -85,21 +129,10 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
         return std::clamp(std::max(lo, 3.0 * spread) + cfg_.search_surprise_gain * surprise, lo, hi);
     };
     const double max_range = range_for(tracker_->predicted_spread_px());
-    bool usable;
-    {
-        StageSpan span(clock_, times, Stage::kEdges);
-        usable = detector_.prepare(gray, frame_id, predicted, max_range + 24.0);
-    }
-    if (!usable) {  // not a frame of this camera: nothing to measure or detect
+    TrackEstimate est;
+    if (!filter_on_frame(gray, frame_id, predicted, max_range + 24.0, times, est)) {
         source = Source::kPredicted;
         return Measurement{};
-    }
-    TrackEstimate est;
-    {
-        StageSpan span(clock_, times, Stage::kFilter);
-        const EdgeImage& e2 = detector_.half_edges();
-        map_->build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
-        est = tracker_->update(*map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
     }
     SearchPrior prior;
     prior.model = est.model;
@@ -113,37 +146,18 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     diag_.tracked = m;
     // ---- Did the track lose the lines on this frame? Cheap checks first. ----
     diag_.search_range_px = prior.offset_range_px;
-    diag_.log_lik = est.best_log_lik;
-    diag_.log_lik_ref = lik_ref_valid_ ? lik_ref_ : est.best_log_lik;
-    // The evidence under the cloud fell well below its recent level: the lines left it.
-    diag_.likelihood_drop = lik_ref_valid_ && est.best_log_lik < lik_ref_ - cfg_.likelihood_drop;
-    // The search stopped at (or the fit moved beyond) the edge of its range: the lines may be
-    // further away than the range let it look.
-    diag_.at_edge = false;
-    bool jumped = false;
-    if (m.found) {
-        const double H = det_cfg_.camera.height;
-        for (int line = 0; line < 2; ++line) {
-            // (Measured against the cloud's estimate, or against the motion model's prediction:
-            // the cloud weighs edges, and on a wide engraved groove it may sit on one of its two
-            // edges while the measurement is its centre, where the prediction put it.)
-            const double da = std::min(std::abs(m.model.a[line] - est.model.a[line]),
-                                       std::abs(m.model.a[line] - predicted.a[line]));
-            diag_.at_edge = diag_.at_edge || da >= cfg_.edge_share * prior.offset_range_px;
-            double jump = 0;
-            for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
-                jump = std::max(jump, std::abs(m.model.x(line, y) - est.model.x(line, y)));
-            // A line that moved further than the motion model allows while its own evidence is
-            // poor is not followed (it slid onto something else).
-            jumped = jumped || (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px * px_scale_);
-        }
-    }
+    const bool jumped = check_track(m, est, predicted, prior.offset_range_px);
     if (seen(m) && !diag_.likelihood_drop && !diag_.at_edge) {
         lik_ref_ = lik_ref_valid_ ? 0.7 * lik_ref_ + 0.3 * est.best_log_lik : est.best_log_lik;
         lik_ref_valid_ = true;
         return m;
     }
+    return rescue(gray, frame_id, times, detection, m, predicted, jumped, source);
+}
 
+Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
+                                   const Measurement* detection, const Measurement& m,
+                                   const LinePairModel& predicted, bool jumped, Source& source) {
     // ---- Lost (or in doubt): re-detect on this same frame. ----
     Measurement d;
     if (detection) {
@@ -158,7 +172,11 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
         return d;
     }
     if (seen(m)) return m;  // in doubt, but detection has nothing better
+    return most_likely(gray, frame_id, predicted, m, d, jumped, source);
+}
 
+Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& predicted,
+                                        const Measurement& m, const Measurement& d, bool jumped, Source& source) {
     // Neither is sure: report whichever is most likely right, by the detector's confidences
     // (one model for all three, so they compare): the motion model's prediction, assessed on
     // this frame; this frame's measurement, unless a poorly seen line slid away from the
@@ -184,97 +202,115 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     return out;
 }
 
+Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
+                                                 Source& source, bool& relocked) {
+    // Periodic full re-detection. One that agrees with the prediction is the
+    // measurement; otherwise the track measures this frame too, and a confident
+    // detection that disagrees with it must do so 3 times in a row before it replaces a
+    // healthy track; over a poor track it wins at once.
+    const Measurement d = full_detection(gray, frame_id, times);
+    if (seen(d) && agrees(d.model, diag_.prediction, cfg_.agree_px)) {
+        disagree_ = 0;
+        source = Source::kDetected;
+        return d;
+    }
+    Measurement out = from_track(gray, frame_id, times, &d, source);
+    // One branch per reason to forget the disagreement, each with its own comment.
+    if (source == Source::kDetected) {  // NOLINT(bugprone-branch-clone)
+        disagree_ = 0;  // the track failed its checks: the detection is this frame's answer
+    } else if (!seen(d)) {
+        disagree_ = 0;
+    } else if (agrees(d.model, out.model, cfg_.agree_px)) {
+        disagree_ = 0;
+        out = d;
+        source = Source::kDetected;
+    } else if (poor_ > 0 || ++disagree_ >= cfg_.disagree_to_switch) {
+        out = d;
+        source = Source::kDetected;
+        relocked = true;
+        ++stats_.relocks;
+        disagree_ = 0;
+    }
+    return out;
+}
+
+void TrackingEngine::update_track(const Measurement& out, Source source, bool relocked) {
+    const LinePairModel& predicted = diag_.prediction;
+    if (seen(out)) {
+        poor_ = 0;
+        // A detection far from the prediction is a new track (the lines were lost, or a
+        // relock), which searches wide on its first frames; one within twice the search
+        // bound is the same lines moving faster than predicted (a reversal of a quick
+        // correction is twice its speed off): the velocity learns from it.
+        const double off = max_offset_diff(out.model, predicted);
+        if (relocked)
+            start_track(out.model);
+        else if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
+            start_track(out.model, std::min(off, cfg_.max_search_px * px_scale_));
+        else
+            tracker_->observe(out.model);
+    } else if (source == Source::kHeld) {
+        ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
+        poor_ = 0;
+        tracker_->coast(predicted);
+    } else if (++poor_ >= cfg_.lost_after) {
+        mode_ = EngineMode::kLost;
+        poor_ = 0;
+    } else if (out.found) {
+        // Partly seen (e.g. the groove under the flame): follow what was measured, without
+        // teaching the velocity from it.
+        tracker_->coast(out.model);
+    } else {
+        tracker_->coast(predicted);
+    }
+}
+
+Measurement TrackingEngine::track_frame(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
+                                        StageTimes& times) {
+    rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
+    {
+        StageSpan span(clock_, times, Stage::kFilter);
+        tracker_->predict(det_cfg_.camera, travel_mm, rng_);
+    }
+    diag_ = TrackDiagnostics{};
+    diag_.prediction = tracker_->prediction();
+    Source source = Source::kMeasured;
+    bool relocked = false;
+    Measurement out;
+    if (++since_redetect_ >= cfg_.redetect_every) {
+        since_redetect_ = 0;
+        out = periodic_redetection(gray, frame_id, times, source, relocked);
+    } else {
+        out = from_track(gray, frame_id, times, nullptr, source);
+        if (diag_.rescued) ++stats_.rescued;
+    }
+    update_track(out, source, relocked);
+    return out;
+}
+
+Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times) {
+    Measurement out;
+    {
+        StageSpan span(clock_, times, Stage::kDetect);
+        if (mode_ == EngineMode::kLost) ++stats_.redetections;
+        out = detector_.detect(gray, frame_id);
+    }
+    if (seen(out)) {
+        start_track(out.model);
+        mode_ = EngineMode::kTracking;
+        poor_ = since_redetect_ = disagree_ = 0;
+    }
+    return out;
+}
+
 Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm,
                                     const StageClock* clock) {
     clock_ = clock;
     StageTimes times{};
     if (travel_mm < 0) travel_mm = cfg_.travel_mm_per_frame;
     ++stats_.frames;
-    Measurement out;
-    if (mode_ == EngineMode::kTracking) {
-        rng_.reseed(det_cfg_.seed ^ 0x9e3779b97f4a7c15ull, frame_id);
-        {
-            StageSpan span(clock_, times, Stage::kFilter);
-            tracker_->predict(det_cfg_.camera, travel_mm, rng_);
-        }
-        diag_ = TrackDiagnostics{};
-        diag_.prediction = tracker_->prediction();
-        Source source = Source::kMeasured;
-        bool relocked = false;
-        if (++since_redetect_ >= cfg_.redetect_every) {
-            // Periodic full re-detection. One that agrees with the prediction is the
-            // measurement; otherwise the track measures this frame too, and a confident
-            // detection that disagrees with it must do so 3 times in a row before it replaces a
-            // healthy track; over a poor track it wins at once.
-            since_redetect_ = 0;
-            const Measurement d = full_detection(gray, frame_id, times);
-            if (seen(d) && agrees(d.model, diag_.prediction, cfg_.agree_px)) {
-                disagree_ = 0;
-                out = d;
-                source = Source::kDetected;
-            } else {
-                out = from_track(gray, frame_id, times, &d, source);
-                // One branch per reason to forget the disagreement, each with its own comment.
-                if (source == Source::kDetected) {  // NOLINT(bugprone-branch-clone)
-                    disagree_ = 0;  // the track failed its checks: the detection is this frame's answer
-                } else if (!seen(d)) {
-                    disagree_ = 0;
-                } else if (agrees(d.model, out.model, cfg_.agree_px)) {
-                    disagree_ = 0;
-                    out = d;
-                    source = Source::kDetected;
-                } else if (poor_ > 0 || ++disagree_ >= cfg_.disagree_to_switch) {
-                    out = d;
-                    source = Source::kDetected;
-                    relocked = true;
-                    ++stats_.relocks;
-                    disagree_ = 0;
-                }
-            }
-        } else {
-            out = from_track(gray, frame_id, times, nullptr, source);
-            if (diag_.rescued) ++stats_.rescued;
-        }
-        const LinePairModel& predicted = diag_.prediction;
-        if (seen(out)) {
-            poor_ = 0;
-            // A detection far from the prediction is a new track (the lines were lost, or a
-            // relock), which searches wide on its first frames; one within twice the search
-            // bound is the same lines moving faster than predicted (a reversal of a quick
-            // correction is twice its speed off): the velocity learns from it.
-            const double off = max_offset_diff(out.model, predicted);
-            if (relocked)
-                start_track(out.model);
-            else if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
-                start_track(out.model, std::min(off, cfg_.max_search_px * px_scale_));
-            else
-                tracker_->observe(out.model);
-        } else if (source == Source::kHeld) {
-            ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
-            poor_ = 0;
-            tracker_->coast(predicted);
-        } else if (++poor_ >= cfg_.lost_after) {
-            mode_ = EngineMode::kLost;
-            poor_ = 0;
-        } else if (out.found) {
-            // Partly seen (e.g. the groove under the flame): follow what was measured, without
-            // teaching the velocity from it.
-            tracker_->coast(out.model);
-        } else {
-            tracker_->coast(predicted);
-        }
-    } else {
-        {
-            StageSpan span(clock_, times, Stage::kDetect);
-            if (mode_ == EngineMode::kLost) ++stats_.redetections;
-            out = detector_.detect(gray, frame_id);
-        }
-        if (seen(out)) {
-            start_track(out.model);
-            mode_ = EngineMode::kTracking;
-            poor_ = since_redetect_ = disagree_ = 0;
-        }
-    }
+    Measurement out = mode_ == EngineMode::kTracking ? track_frame(gray, frame_id, travel_mm, times)
+                                                     : acquire(gray, frame_id, times);
     out.mode = mode_;
     out.stage_ms = times;
     clock_ = nullptr;

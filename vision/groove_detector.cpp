@@ -102,6 +102,18 @@ struct GrooveDetector::Impl {
     }
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
+    // The stages of detect() without a prior, in its order. The shared terms (b, k) of `m`
+    // from the ARHT on the 1/4-level edges; false when there is no coherent line evidence.
+    bool vote_shared_terms(LinePairModel& m);
+    // peaks: the strongest peaks of the offset profile above `fl`; false when there are none.
+    bool find_profile_peaks(double fl);
+    // hypotheses: MAP Tabu searches over the two offsets from the peaks (mu: prior spacing).
+    void search_offsets(double mu, double fl);
+    // hypotheses: only the distinct local optima, best first, at most kMaxHypotheses.
+    void keep_distinct_hypotheses();
+    // The best-supported of the hypotheses verified at full resolution; `out` when none is found.
+    Measurement verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap, double fl,
+                                  const Measurement& out);
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
     void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const;
     // hold: assess the given model as it is (no search, no refit).
@@ -141,26 +153,33 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
 
     const double W = cam.width;
     // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
-    cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    EdgeOptions eo4;
-    eo4.ksize = 5;
-    e4.compute(quarter, 0.25, eo4);
-    const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
-    if (!ar.ok) return out;  // no coherent line evidence at all
-    m.b = ar.b;
-    m.k = ar.k;
+    if (!vote_shared_terms(m)) return out;  // no coherent line evidence at all
     const float cap = 1.5f * e4.threshold();
     // The offset profile from the 1/2-level edges: a thin scribed line is sub-pixel at 1/4,
     // where its two edges blur into texture; at 1/2 it still stands out (same cost: one
     // pass over the edge list).
     profile.build(e2, m, -0.25 * W, 1.25 * W, kR4, 1.5f * e2.threshold());
     const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
-    const double mu = spacing_for(m);
-    auto E = [&](const std::array<double, 2>& o) {
-        if (o[1] - o[0] < 0.4 * mu) return -1e9;
-        return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
-               spacing_log_prior(o[0], o[1], mu, sigma_px);
-    };
+    if (!find_profile_peaks(fl)) return out;
+    search_offsets(spacing_for(m), fl);
+    keep_distinct_hypotheses();
+    return verify_hypotheses(gray, m, cap, fl, out);
+}
+
+bool GrooveDetector::Impl::vote_shared_terms(LinePairModel& m) {
+    const CameraGeometry& cam = cfg.camera;
+    cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    EdgeOptions eo4;
+    eo4.ksize = 5;
+    e4.compute(quarter, 0.25, eo4);
+    const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
+    if (!ar.ok) return false;
+    m.b = ar.b;
+    m.k = ar.k;
+    return true;
+}
+
+bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     // Starting points: the strongest profile peaks as either line.
     const auto& v = profile.values();
     peaks.clear();
@@ -168,7 +187,16 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
     std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
     if (peaks.size() > 6) peaks.resize(6);
-    if (peaks.empty()) return out;
+    return !peaks.empty();
+}
+
+void GrooveDetector::Impl::search_offsets(double mu, double fl) {
+    const double W = cfg.camera.width;
+    auto E = [&](const std::array<double, 2>& o) {
+        if (o[1] - o[0] < 0.4 * mu) return -1e9;
+        return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
+               spacing_log_prior(o[0], o[1], mu, sigma_px);
+    };
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
     to.min_step = 0.5 * profile.bin_width();
@@ -192,9 +220,10 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
             const double b = profile.a_min() + peaks[j] * profile.bin_width();
             if (b - a > 0.4 * mu && std::abs(b - a - mu) <= 3.0 * sigma_px) search_from({a, b});
         }
-    // Distinct local optima, best first. The MAP winner is verified at full resolution; when
-    // its evidence is poor (a bright scratch or rust edge can outscore a worn line at 1/4),
-    // the runners-up are verified too and the best-supported pair is kept.
+}
+
+void GrooveDetector::Impl::keep_distinct_hypotheses() {
+    // Distinct local optima, best first.
     std::sort(hypotheses.begin(), hypotheses.end(),
               [](const TabuResult& a, const TabuResult& b) { return a.best_value > b.best_value; });
     const double sep = 3.0 * profile.bin_width();
@@ -207,7 +236,13 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         if (!dup) hypotheses[kept++] = hypotheses[i];
     }
     hypotheses.resize(std::min<size_t>(kept, kMaxHypotheses));
+}
 
+Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap,
+                                                    double fl, const Measurement& out) {
+    // The MAP winner is verified at full resolution; when its evidence is poor (a bright
+    // scratch or rust edge can outscore a worn line at 1/4), the runners-up are verified
+    // too and the best-supported pair is kept.
     Measurement best;
     double best_score = -1;
     for (const TabuResult& h : hypotheses) {

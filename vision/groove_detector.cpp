@@ -238,8 +238,8 @@ void GrooveDetector::Impl::keep_distinct_hypotheses() {
     hypotheses.resize(std::min<size_t>(kept, kMaxHypotheses));
 }
 
-Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap,
-                                                    double fl, const Measurement& out) {
+Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap, double fl,
+                                                    const Measurement& out) {
     // The MAP winner is verified at full resolution; when its evidence is poor (a bright
     // scratch or rust edge can outscore a worn line at 1/4), the runners-up are verified
     // too and the best-supported pair is kept.

@@ -29,7 +29,9 @@ bool more_likely(const Measurement& a, const Measurement& b, double margin) {
 }  // namespace
 
 TrackingEngine::TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk)
-    : det_cfg_(det), cfg_(trk), detector_(det),
+    : det_cfg_(det),
+      cfg_(trk),
+      detector_(det),
       tracker_(std::make_unique<ParticleTracker>(trk.particles)),
       map_(std::make_unique<LikelihoodMap>()),
       rng_(det.seed, 0x7472616b) {
@@ -156,8 +158,8 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
 }
 
 Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
-                                   const Measurement* detection, const Measurement& m,
-                                   const LinePairModel& predicted, bool jumped, Source& source) {
+                                   const Measurement* detection, const Measurement& m, const LinePairModel& predicted,
+                                   bool jumped, Source& source) {
     // ---- Lost (or in doubt): re-detect on this same frame. ----
     Measurement d;
     if (detection) {
@@ -309,8 +311,8 @@ Measurement TrackingEngine::process(const cv::Mat& gray, std::uint64_t frame_id,
     StageTimes times{};
     if (travel_mm < 0) travel_mm = cfg_.travel_mm_per_frame;
     ++stats_.frames;
-    Measurement out = mode_ == EngineMode::kTracking ? track_frame(gray, frame_id, travel_mm, times)
-                                                     : acquire(gray, frame_id, times);
+    Measurement out =
+        mode_ == EngineMode::kTracking ? track_frame(gray, frame_id, travel_mm, times) : acquire(gray, frame_id, times);
     out.mode = mode_;
     out.stage_ms = times;
     clock_ = nullptr;

@@ -93,12 +93,11 @@ private:
                            const Measurement* detection, Source& source);
     // The particle filter on this frame's edges near `predicted` (within `margin_px`) into
     // `est`; false when the frame is not usable.
-    bool filter_on_frame(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& predicted,
-                         double margin_px, StageTimes& times, TrackEstimate& est);
+    bool filter_on_frame(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& predicted, double margin_px,
+                         StageTimes& times, TrackEstimate& est);
     // The checks of the narrowed search's result `m` (diag_'s likelihood_drop and at_edge);
     // returns whether a poorly seen line jumped away from the cloud's estimate.
-    bool check_track(const Measurement& m, const TrackEstimate& est, const LinePairModel& predicted,
-                     double range_px);
+    bool check_track(const Measurement& m, const TrackEstimate& est, const LinePairModel& predicted, double range_px);
     // A tracked frame that failed its checks: the same frame's detection (`detection`, or
     // a new one) if it is sure, else the most likely of it, `m` and the prediction.
     Measurement rescue(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times, const Measurement* detection,
@@ -110,8 +109,8 @@ private:
     // One frame in each mode: tracking (predict, measure, update the track) ...
     Measurement track_frame(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm, StageTimes& times);
     // ... the periodic full re-detection while tracking, against the track's own measurement ...
-    Measurement periodic_redetection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
-                                     Source& source, bool& relocked);
+    Measurement periodic_redetection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times, Source& source,
+                                     bool& relocked);
     // ... what the tracked frame's report teaches the track (or that it is lost) ...
     void update_track(const Measurement& out, Source source, bool relocked);
     // ... and detecting or lost: a full detection, which starts a track when it is sure.

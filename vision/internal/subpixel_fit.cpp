@@ -159,8 +159,8 @@ inline double match_noise(const float* P, const std::vector<float>& T, double tm
 
 }  // namespace
 
-int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& m, int line,
-                                      const SubpixelOptions& opt, LineEvidence& ev) {
+int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                                      LineEvidence& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const int cols = gray.cols;
     prof_.clear();

@@ -77,9 +77,13 @@ double thinnest_line_mm(const vision::SceneSpec& s) {
 
 constexpr std::uint64_t kScenarioKey = 0x5EE9A11CE5D3A7B1ull;
 
+// One sequence's random stream, and the bucket it is forced into.
 struct Draw {
     vision::Rng r;
-    Draw(std::uint64_t seed, int index) : r(seed ^ kScenarioKey, static_cast<std::uint64_t>(index) + 1) {}
+    int forced;
+    Draw(std::uint64_t seed, int index, int forced_bucket)
+        : r(seed ^ kScenarioKey, static_cast<std::uint64_t>(index) + 1), forced(forced_bucket) {}
+    bool is(Bucket b) const { return forced == b; }
     double uni(double a, double b) { return r.uniform(a, b); }
     double loguni(double a, double b) { return std::exp(r.uniform(std::log(a), std::log(b))); }
     bool chance(double p) { return r.uniform() < p; }
@@ -179,30 +183,29 @@ std::vector<int> sweep_buckets_of(const SweepScenario& sc, const SweepMeasured& 
     return b;
 }
 
-SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double large_share) {
-    Draw d(seed, index);
-    SweepScenario sc;
-    sc.index = index;
-    sc.forced = 1 + index % (kBucketCount - 1);
-    auto is = [&](Bucket b) { return sc.forced == b; };
-    vision::SceneSpec& s = sc.spec;
-    sc.scene_seed = d.r.next();
+namespace {
 
-    // Camera: frame size, field of view (focal and height vary the mm per px), pitch.
-    const bool large = is(kLarge) || d.chance(large_share);
+// The draw of one sequence, in the order below (each piece draws from the
+// stream in turn, so reordering them changes every later knob). d.is(b): the
+// sequence is forced into bucket b.
+
+// Frame size, field of view (focal and height vary the mm per px), pitch.
+void draw_camera(Draw& d, double large_share, vision::CameraGeometry& cam) {
+    const bool large = d.is(kLarge) || d.chance(large_share);
     const bool bigger = d.chance(0.5);
     const int W = large ? (bigger ? 1280 : 1024) : (bigger ? 768 : 640);
     const int H = large ? (bigger ? 1024 : 768) : (bigger ? 576 : 480);
-    auto& cam = s.camera;
     cam.width = W, cam.height = H;
     cam.cx = (W - 1) / 2.0, cam.cy = (H - 1) / 2.0;
     cam.focal_px = 1700.0 * W / 640.0 * d.uni(0.85, 1.15);
     cam.height_mm = 260.0 * d.uni(0.9, 1.1);
-    cam.pitch_deg = is(kPitch) ? d.uni(kPitchDeg, 20) : d.chance(0.3) ? 0.0 : d.uni(0, 20);
+    cam.pitch_deg = d.is(kPitch) ? d.uni(kPitchDeg, 20) : d.chance(0.3) ? 0.0 : d.uni(0, 20);
+}
 
-    // Lines: style, widths, contrasts.
-    s.groove = is(kWideBevel) || d.chance(0.5) ? vision::GrooveStyle::kBevel : vision::GrooveStyle::kEngraved;
-    s.bevel_width_mm = is(kWideBevel) || d.chance(0.3) ? d.uni(kWideBevelMm, 12) : d.uni(2, kWideBevelMm);
+// Lines: style, widths, contrasts.
+void draw_lines(Draw& d, vision::SceneSpec& s) {
+    s.groove = d.is(kWideBevel) || d.chance(0.5) ? vision::GrooveStyle::kBevel : vision::GrooveStyle::kEngraved;
+    s.bevel_width_mm = d.is(kWideBevel) || d.chance(0.3) ? d.uni(kWideBevelMm, 12) : d.uni(2, kWideBevelMm);
     s.gap_width_mm = d.uni(0.5, 5);
     s.bevel_contrast = d.uni(25, 55);
     s.bevel_sign = d.chance(0.5) ? 1 : -1;
@@ -211,28 +214,34 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
     s.groove_width_mm = d.chance(0.3) ? d.uni(0.2, 0.35) : d.loguni(0.3, 1.5);
     s.calibration_contrast = d.uni(20, 60);
     s.groove_contrast = d.uni(40, 90);
+}
 
-    // Exposure: a target mean grey, reached by the gain from the plate level
-    // (the vignetting's mean fall-off compensated).
+// Exposure: a target mean grey, reached by the gain from the plate level
+// (the vignetting's mean fall-off compensated); the sensor noise.
+void draw_exposure(Draw& d, vision::SceneSpec& s) {
     s.plate_level = d.uni(80, 160);
-    s.vignetting = is(kVignetting) ? d.uni(kVignettingLevel, 1) : d.chance(0.3) ? d.uni(0.1, 1) : 0.0;
+    s.vignetting = d.is(kVignetting) ? d.uni(kVignettingLevel, 1) : d.chance(0.3) ? d.uni(0.1, 1) : 0.0;
     const double u_exp = d.uni(0, 1);
-    const double target = is(kLowLight)      ? d.uni(30, 55)
-                          : is(kOverExposed) ? d.uni(180, 210)
-                          : u_exp < 0.15     ? d.uni(30, 60)
-                          : u_exp < 0.27     ? d.uni(170, 210)
-                                             : d.uni(60, 165);
+    const double target = d.is(kLowLight)      ? d.uni(30, 55)
+                          : d.is(kOverExposed) ? d.uni(180, 210)
+                          : u_exp < 0.15       ? d.uni(30, 60)
+                          : u_exp < 0.27       ? d.uni(170, 210)
+                                               : d.uni(60, 165);
     s.exposure_gain = std::clamp(target / (s.plate_level * (1 - 0.7 * s.vignetting / 3)), 0.3, 1.8);
-    s.noise_sigma = is(kHighNoise) || d.chance(0.2) ? d.uni(kHighNoiseSigma, 8) : d.uni(2, kHighNoiseSigma);
+    s.noise_sigma = d.is(kHighNoise) || d.chance(0.2) ? d.uni(kHighNoiseSigma, 8) : d.uni(2, kHighNoiseSigma);
+}
 
-    // Thin or faint on purpose, else every line at least 3x the noise after the gain
-    // (the darkest sample dataset's "lines a few grey levels above the noise").
+// Thin or faint on purpose, else every line at least 3x the noise after the gain
+// (the darkest sample dataset's "lines a few grey levels above the noise").
+// Over-exposure clips highlights, not the line itself: a bright calibration
+// line (or bevel) must fit under 250 at the plate's mean, else it is drawn dark.
+void draw_line_visibility(Draw& d, vision::SceneSpec& s) {
     const double g = s.exposure_gain;
     auto at_least = [&](double& c, double ratio) { c = std::max(c, ratio * s.noise_sigma / g); };
     at_least(s.calibration_contrast, 3);
     at_least(s.groove_contrast, 3);
     at_least(s.bevel_contrast, 3);
-    if (is(kThinFaint)) {
+    if (d.is(kThinFaint)) {
         const double pick = d.uni(0, 3);
         if (pick < 1) {
             s.calibration_width_mm = d.uni(0.2, kThinMm);
@@ -243,8 +252,6 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
             s.calibration_contrast = d.uni(3, kFaintRatio) * s.noise_sigma / g;
         }
     }
-    // Over-exposure clips highlights, not the line itself: a bright calibration
-    // line (or bevel) must fit under 250 at the plate's mean, else it is drawn dark.
     const double headroom = 250 / g - s.plate_level;
     if (s.calibration_bright && s.calibration_contrast > headroom) {
         if (headroom >= 3 * s.noise_sigma / g)
@@ -253,20 +260,28 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
             s.calibration_bright = false;
     }
     if (s.bevel_sign > 0 && s.bevel_contrast > headroom) s.bevel_sign = -1;
+}
 
-    // Blur and motion.
+// Blur and motion: travel, heading and curvature over a sequence of `frames`.
+void draw_motion(Draw& d, int frames, vision::SceneSpec& s) {
     s.blur_px = d.uni(0.4, 1.1);
-    s.motion_blur_px = is(kMotionBlur) || d.chance(0.25) ? d.uni(kBlurPx, 6) : d.chance(0.5) ? d.uni(0.5, kBlurPx) : 0.0;
-    s.travel_mm_per_frame = is(kFastTravel) || d.chance(0.25) ? d.uni(kFastTravelMm, 5) : d.uni(0.5, kFastTravelMm);
-    const double heading = is(kHeading) ? d.sign() * d.uni(kHeadingDeg, 12) : d.chance(0.4) ? d.sign() * d.uni(1, 12) : 0.0;
-    s.curvature_per_m = is(kCurved) ? d.sign() * d.uni(kCurvedPerM, 5) : d.chance(0.35) ? d.sign() * d.uni(0.3, 5) : 0.0;
+    s.motion_blur_px = d.is(kMotionBlur) || d.chance(0.25) ? d.uni(kBlurPx, 6)
+                       : d.chance(0.5)                     ? d.uni(0.5, kBlurPx)
+                                                           : 0.0;
+    s.travel_mm_per_frame = d.is(kFastTravel) || d.chance(0.25) ? d.uni(kFastTravelMm, 5) : d.uni(0.5, kFastTravelMm);
+    const double heading = d.is(kHeading)  ? d.sign() * d.uni(kHeadingDeg, 12)
+                           : d.chance(0.4) ? d.sign() * d.uni(1, 12)
+                                           : 0.0;
+    s.curvature_per_m = d.is(kCurved)    ? d.sign() * d.uni(kCurvedPerM, 5)
+                        : d.chance(0.35) ? d.sign() * d.uni(0.3, 5)
+                                         : 0.0;
     // The heading turns by curvature x travel over the sequence: keep that within
     // +-12 degrees about the drawn heading (slower travel, or less curvature when
     // fast travel is the point).
     const double span = std::max(1, frames - 1);
     const double kmm = std::abs(s.curvature_per_m) / 1000.0;
     if (kmm * s.travel_mm_per_frame * span > 0.42) {
-        if (is(kFastTravel))
+        if (d.is(kFastTravel))
             s.curvature_per_m *= 0.42 / (kmm * s.travel_mm_per_frame * span);
         else
             s.travel_mm_per_frame = 0.42 / (kmm * span);
@@ -278,30 +293,38 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
     const double tan_h0 = std::tan(heading * kDeg) - 0.5 * k * T_total;
     s.heading_deg = std::atan(tan_h0) / kDeg;
     s.drift_mm_per_frame = -s.travel_mm_per_frame * (tan_h0 + 0.5 * k * T_total) + d.uni(-0.05, 0.05);
+}
 
-    // Spacing: the prior is the nominal, the plate's may be off by up to 15%.
+// Spacing: the prior is the nominal, the plate's may be off by up to 15%.
+void draw_spacing(Draw& d, SweepScenario& sc) {
     sc.prior_spacing_mm = d.uni(25, 42);
-    const double off = is(kSpacingOff) || d.chance(0.2) ? d.sign() * d.uni(kSpacingOffRel + 0.005, 0.15) : d.uni(-0.05, 0.05);
-    s.line_spacing_mm = sc.prior_spacing_mm * (1 + off);
+    const double off =
+        d.is(kSpacingOff) || d.chance(0.2) ? d.sign() * d.uni(kSpacingOffRel + 0.005, 0.15) : d.uni(-0.05, 0.05);
+    sc.spec.line_spacing_mm = sc.prior_spacing_mm * (1 + off);
+}
 
-    // Quick lateral corrections; forced ones reach 12 px per frame at the torch row.
-    const double mmpx = cam.mm_per_px(H - 1);
-    if (is(kFastLateral) || d.chance(0.25)) {
+// Quick lateral corrections, forced ones reaching 12 px per frame at the torch
+// row; then where the pair starts.
+void draw_lateral(Draw& d, vision::SceneSpec& s) {
+    const auto& cam = s.camera;
+    const double mmpx = cam.mm_per_px(cam.height - 1);
+    if (d.is(kFastLateral) || d.chance(0.25)) {
         s.lateral_osc_period_frames = d.uni(8, 24);
         s.lateral_osc_mm = d.uni(1, 7);
         const double need = 12 * mmpx * s.lateral_osc_period_frames / (2 * kPi);
-        if (is(kFastLateral) && s.lateral_osc_mm < need) {
+        if (d.is(kFastLateral) && s.lateral_osc_mm < need) {
             s.lateral_osc_mm = std::min(need, 7.0);
             s.lateral_osc_period_frames = std::max(6.0, 2 * kPi * s.lateral_osc_mm / (12 * mmpx));
         }
         s.lateral_osc_phase_deg = d.uni(0, 360);
     }
     s.calibration_x_mm = -0.5 * s.line_spacing_mm + d.uni(-6, 6);
+}
 
-    // Distractors.
-    s.flame = is(kFlame) || d.chance(0.2) ? d.uni(kFlameLevel, 1) : 0.0;
-    s.glare = is(kGlare) ? d.uni(kGlareLevel, 1) : d.uni(0, 1);
-    if (is(kLowLight)) {
+void draw_distractors(Draw& d, vision::SceneSpec& s) {
+    s.flame = d.is(kFlame) || d.chance(0.2) ? d.uni(kFlameLevel, 1) : 0.0;
+    s.glare = d.is(kGlare) ? d.uni(kGlareLevel, 1) : d.uni(0, 1);
+    if (d.is(kLowLight)) {
         // Glare and flame would lift the mean grey out of the bucket.
         s.glare *= 0.3;
         s.flame = 0;
@@ -310,17 +333,19 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
     s.nicks = d.uni(0, 0.6);
     s.texture = d.uni(0.5, 1);
     s.calibration_wear = d.uni(0, 0.5);
-    if (is(kScratchesParallel)) {
+    if (d.is(kScratchesParallel)) {
         s.scratches = d.uni(0.6, 1);
         s.scratches_parallel = d.uni(0.6, 0.9);
     } else {
         s.scratches = d.uni(0, 1);
         s.scratches_parallel = d.chance(0.3) ? d.uni(0.5, 0.9) : 0.35;
     }
-    s.grinding = is(kGrinding) ? d.uni(kGrindingLevel, 1) : d.chance(0.25) ? d.uni(0.2, 1) : 0.0;
+    s.grinding = d.is(kGrinding) ? d.uni(kGrindingLevel, 1) : d.chance(0.25) ? d.uni(0.2, 1) : 0.0;
+}
 
-    // Keep the pair in view over the whole sequence: pull it towards the centre,
-    // then shrink the sideways motion.
+// Keep the pair in view over the whole sequence: pull it towards the centre,
+// then shrink the sideways motion.
+void keep_pair_in_view(vision::SceneSpec& s, int frames) {
     for (int attempt = 0; attempt < 16 && !pair_stays_in_view(s, frames); ++attempt) {
         const double centre = -0.5 * s.line_spacing_mm;
         s.calibration_x_mm = centre + 0.6 * (s.calibration_x_mm - centre);
@@ -330,6 +355,26 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
         }
         if (attempt >= 6) s.heading_deg *= 0.85;
     }
+}
+
+}  // namespace
+
+SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double large_share) {
+    SweepScenario sc;
+    sc.index = index;
+    sc.forced = 1 + index % (kBucketCount - 1);
+    Draw d(seed, index, sc.forced);
+    sc.scene_seed = d.r.next();
+    vision::SceneSpec& s = sc.spec;
+    draw_camera(d, large_share, s.camera);
+    draw_lines(d, s);
+    draw_exposure(d, s);
+    draw_line_visibility(d, s);
+    draw_motion(d, frames, s);
+    draw_spacing(d, sc);
+    draw_lateral(d, s);
+    draw_distractors(d, s);
+    keep_pair_in_view(s, frames);
     return sc;
 }
 

@@ -380,14 +380,117 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
 
 // ---- One sequence ----------------------------------------------------------
 
+namespace {
+
+// The scorer's tables of one sequence: the truth and each mode's predictions, at `rows`.
+struct SequenceTables {
+    std::vector<int> rows;
+    SeamTable truth;
+    std::array<SeamTable, kSweepModes> pred;
+
+    SequenceTables(int height, int row_step) {
+        for (int y = 0; y < height; y += row_step) rows.push_back(y);
+        truth.columns = row_columns(rows);
+        for (auto& p : pred) p.columns = truth.columns, p.has_confidence = true;
+    }
+
+    void add_truth(const vision::SceneFrame& f, int n) {
+        for (int line = 0; line < 2; ++line) {
+            SeamEntry e;
+            for (int y : rows) {
+                const double v = f.truth_x[static_cast<std::size_t>(line)][static_cast<std::size_t>(y)];
+                e.x.push_back(std::isfinite(v) ? v : kNaN);
+            }
+            truth.entries[{n, line}] = std::move(e);
+        }
+    }
+
+    // Fills the frame's confidences and writes its prediction rows, as eval does.
+    void add_prediction(int mode, int n, const vision::Measurement& m, SweepFrame& fr) {
+        for (int line = 0; line < 2; ++line) {
+            const double c = m.confidence[static_cast<std::size_t>(line)];
+            // As eval writes it: NaN would count as asserted in score.py.
+            fr.conf[static_cast<std::size_t>(line)] = m.found && std::isfinite(c) ? std::clamp(c, 0.0, 1.0) : 0.0;
+            SeamEntry e;
+            e.confidence = fr.conf[static_cast<std::size_t>(line)];
+            for (int y : rows) {
+                const double x = m.found ? m.model.x(line, y) : kNaN;
+                e.x.push_back(std::isfinite(x) ? x : kNaN);
+            }
+            pred[static_cast<std::size_t>(mode)].entries[{n, line}] = std::move(e);
+        }
+    }
+};
+
+// What the buckets measure on the rendered frames, accumulated frame by frame.
+struct FrameMeasures {
+    double pixels;  // per frame
+    double grey = 0, sat = 0, prev_x = kNaN;
+
+    void add(const vision::SceneFrame& f, const vision::PlateTruth& pt, double torch, SweepMeasured& m) {
+        grey += cv::mean(f.image)[0];
+        sat += static_cast<double>(cv::countNonZero(f.image == 255)) / pixels;
+        const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
+        if (std::isfinite(gx) && std::isfinite(prev_x))
+            m.peak_motion_px = std::max(m.peak_motion_px, std::abs(gx - prev_x));
+        prev_x = gx;
+        if (std::isfinite(pt.heading_deg))
+            m.max_abs_heading_deg = std::max(m.max_abs_heading_deg, std::abs(pt.heading_deg));
+    }
+    void finish(int frames, SweepMeasured& m) const {
+        m.mean_grey = grey / std::max(1, frames);
+        m.saturated_share = sat / std::max(1, frames);
+    }
+};
+
+// Both engines on frame n; an exception is counted, its first message kept, and
+// the frame taken as not found.
+std::array<vision::Measurement, kSweepModes> run_engines(vision::GrooveDetector& detector,
+                                                         vision::TrackingEngine& tracker, const cv::Mat& image, int n,
+                                                         SweepSequence& out) {
+    const auto id = static_cast<std::uint64_t>(n);
+    const double travel = out.scenario.spec.travel_mm_per_frame;
+    std::array<vision::Measurement, kSweepModes> ms{};
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        try {
+            ms[static_cast<std::size_t>(mode)] =
+                mode == 0 ? detector.detect(image, id) : tracker.process(image, id, travel);
+        } catch (const std::exception& e) {
+            ms[static_cast<std::size_t>(mode)] = vision::Measurement{};  // not found
+            if (out.engine_errors[0] + out.engine_errors[1] == 0)
+                out.first_error = "sequence " + std::to_string(out.scenario.index) + " frame " + std::to_string(n) +
+                                  " " + kSweepModeNames[static_cast<std::size_t>(mode)] + ": " + e.what();
+            ++out.engine_errors[static_cast<std::size_t>(mode)];
+        }
+    }
+    return ms;
+}
+
+// The groove (mm), heading and curvature errors at the torch row against the plate truth; inf when not found.
+void torch_row_errors(const vision::Measurement& m, const vision::SceneFrame& f, const vision::PlateTruth& pt,
+                      double torch, double mmpx_torch, SweepFrame& fr) {
+    if (m.found) {
+        fr.groove_torch_mm =
+            std::abs(m.model.x(vision::kGroove, torch) - f.truth_model.x(vision::kGroove, torch)) * mmpx_torch;
+        fr.heading_err_deg = std::abs(m.heading_deg - pt.heading_deg);
+        fr.curvature_err_per_m = std::abs(m.curvature_per_m - pt.curvature_per_m);
+        if (!std::isfinite(fr.groove_torch_mm)) fr.groove_torch_mm = kInf;
+        if (!std::isfinite(fr.heading_err_deg)) fr.heading_err_deg = kInf;
+        if (!std::isfinite(fr.curvature_err_per_m)) fr.curvature_err_per_m = kInf;
+    } else {
+        fr.groove_torch_mm = fr.heading_err_deg = fr.curvature_err_per_m = kInf;
+    }
+}
+
+}  // namespace
+
 SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step) {
     const auto t0 = std::chrono::steady_clock::now();
     SweepSequence out;
     out.scenario = sc;
     const vision::SceneSpec& s = sc.spec;
     const auto& cam = s.camera;
-    const int W = cam.width, H = cam.height;
-    const double torch = H - 1;
+    const double torch = cam.height - 1;
     const double mmpx_torch = cam.mm_per_px(torch);
 
     vision::DetectorConfig dc;
@@ -400,84 +503,28 @@ SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step) {
     vision::TrackingEngine tracker(dc, tc);
     const vision::SceneGenerator gen(s, sc.scene_seed);
 
-    std::vector<int> rows;
-    for (int y = 0; y < H; y += row_step) rows.push_back(y);
-    SeamTable truth;
-    truth.columns = row_columns(rows);
-    std::array<SeamTable, kSweepModes> pred;
-    for (auto& p : pred) p.columns = truth.columns, p.has_confidence = true;
+    SequenceTables tables(cam.height, row_step);
     for (auto& v : out.frames) v.resize(static_cast<std::size_t>(frames));
-
-    double grey = 0, sat = 0, prev_x = kNaN;
+    FrameMeasures measures{static_cast<double>(cam.width) * cam.height};
     for (int n = 0; n < frames; ++n) {
         const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
-        grey += cv::mean(f.image)[0];
-        sat += static_cast<double>(cv::countNonZero(f.image == 255)) / (static_cast<double>(W) * H);
-        const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
-        if (std::isfinite(gx) && std::isfinite(prev_x))
-            out.measured.peak_motion_px = std::max(out.measured.peak_motion_px, std::abs(gx - prev_x));
-        prev_x = gx;
         const vision::PlateTruth pt = vision::plate_truth_at_row(s, f, torch);
-        if (std::isfinite(pt.heading_deg))
-            out.measured.max_abs_heading_deg = std::max(out.measured.max_abs_heading_deg, std::abs(pt.heading_deg));
-
-        for (int line = 0; line < 2; ++line) {
-            SeamEntry e;
-            for (int y : rows) {
-                const double v = f.truth_x[static_cast<std::size_t>(line)][static_cast<std::size_t>(y)];
-                e.x.push_back(std::isfinite(v) ? v : kNaN);
-            }
-            truth.entries[{n, line}] = std::move(e);
-        }
-
-        const auto id = static_cast<std::uint64_t>(n);
-        std::array<vision::Measurement, kSweepModes> ms{};
-        for (int mode = 0; mode < kSweepModes; ++mode) {
-            try {
-                ms[static_cast<std::size_t>(mode)] =
-                    mode == 0 ? detector.detect(f.image, id) : tracker.process(f.image, id, s.travel_mm_per_frame);
-            } catch (const std::exception& e) {
-                ms[static_cast<std::size_t>(mode)] = vision::Measurement{};  // not found
-                if (out.engine_errors[0] + out.engine_errors[1] == 0)
-                    out.first_error = "sequence " + std::to_string(sc.index) + " frame " + std::to_string(n) + " " +
-                                      kSweepModeNames[static_cast<std::size_t>(mode)] + ": " + e.what();
-                ++out.engine_errors[static_cast<std::size_t>(mode)];
-            }
-        }
+        measures.add(f, pt, torch, out.measured);
+        tables.add_truth(f, n);
+        const auto ms = run_engines(detector, tracker, f.image, n, out);
         for (int mode = 0; mode < kSweepModes; ++mode) {
             const vision::Measurement& m = ms[static_cast<std::size_t>(mode)];
             SweepFrame& fr = out.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)];
             fr.found = m.found;
             fr.features = m.features;
-            for (int line = 0; line < 2; ++line) {
-                const double c = m.confidence[static_cast<std::size_t>(line)];
-                // As eval writes it: NaN would count as asserted in score.py.
-                fr.conf[static_cast<std::size_t>(line)] = m.found && std::isfinite(c) ? std::clamp(c, 0.0, 1.0) : 0.0;
-                SeamEntry e;
-                e.confidence = fr.conf[static_cast<std::size_t>(line)];
-                for (int y : rows) {
-                    const double x = m.found ? m.model.x(line, y) : kNaN;
-                    e.x.push_back(std::isfinite(x) ? x : kNaN);
-                }
-                pred[static_cast<std::size_t>(mode)].entries[{n, line}] = std::move(e);
-            }
-            if (m.found) {
-                fr.groove_torch_mm = std::abs(m.model.x(vision::kGroove, torch) - f.truth_model.x(vision::kGroove, torch)) * mmpx_torch;
-                fr.heading_err_deg = std::abs(m.heading_deg - pt.heading_deg);
-                fr.curvature_err_per_m = std::abs(m.curvature_per_m - pt.curvature_per_m);
-                if (!std::isfinite(fr.groove_torch_mm)) fr.groove_torch_mm = kInf;
-                if (!std::isfinite(fr.heading_err_deg)) fr.heading_err_deg = kInf;
-                if (!std::isfinite(fr.curvature_err_per_m)) fr.curvature_err_per_m = kInf;
-            } else {
-                fr.groove_torch_mm = fr.heading_err_deg = fr.curvature_err_per_m = kInf;
-            }
+            tables.add_prediction(mode, n, m, fr);
+            torch_row_errors(m, f, pt, torch, mmpx_torch, fr);
         }
     }
-    out.measured.mean_grey = grey / std::max(1, frames);
-    out.measured.saturated_share = sat / std::max(1, frames);
+    measures.finish(frames, out.measured);
 
     for (int mode = 0; mode < kSweepModes; ++mode) {
-        const Score sc_mode = score(truth, pred[static_cast<std::size_t>(mode)], W, mmpx_torch);
+        const Score sc_mode = score(tables.truth, tables.pred[static_cast<std::size_t>(mode)], cam.width, mmpx_torch);
         out.tol_px = sc_mode.tol_px;
         for (int n = 0; n < frames; ++n)
             out.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)].err =

@@ -29,73 +29,75 @@ std::string share(double v) { return fmt(v > 0.999 || v < 0.001 ? "%.4f" : "%.3f
 
 const cv::Scalar kModeColour[kSweepModes] = {cv::Scalar(200, 110, 20), cv::Scalar(20, 120, 230)};  // BGR: blue, orange
 
-}  // namespace
+// The plot square: x in [L, L+S], y in [T, T+S]; confidence maps to x, share correct to y.
+struct PlotSquare {
+    static constexpr int L = 100, T = 80, S = 580;
+    static int px(double c) { return static_cast<int>(std::lround(L + c * S)); }
+    static int py(double a) { return static_cast<int>(std::lround(T + (1 - a) * S)); }
+};
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
-void write_reliability_png(const std::string& path, const SweepResult& r) {
-    const int Wc = 1000, Hc = 760;
-    cv::Mat img(Hc, Wc, CV_8UC3, cv::Scalar(255, 255, 255));
-    const int L = 100, T = 80, S = 580;  // plot square: x in [L, L+S], y in [T, T+S]
-    auto px = [&](double c) { return static_cast<int>(std::lround(L + c * S)); };
-    auto py = [&](double a) { return static_cast<int>(std::lround(T + (1 - a) * S)); };
-    const int font = cv::FONT_HERSHEY_SIMPLEX;
-
-    // Grid, axes, ticks.
+// Grid, axes, ticks, the diagonal and the axis labels.
+void draw_frame(cv::Mat& img) {
+    using P = PlotSquare;
+    const int L = P::L, T = P::T, S = P::S;
     for (int i = 0; i <= 10; ++i) {
         const double v = i / 10.0;
-        cv::line(img, {px(v), T}, {px(v), T + S}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
-        cv::line(img, {L, py(v)}, {L + S, py(v)}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+        cv::line(img, {P::px(v), T}, {P::px(v), T + S}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+        cv::line(img, {L, P::py(v)}, {L + S, P::py(v)}, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
         char b[8];
         std::snprintf(b, sizeof b, "%.1f", v);
-        cv::putText(img, b, {px(v) - 14, T + S + 24}, font, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
-        cv::putText(img, b, {L - 42, py(v) + 5}, font, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+        cv::putText(img, b, {P::px(v) - 14, T + S + 24}, kFont, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+        cv::putText(img, b, {L - 42, P::py(v) + 5}, kFont, 0.5, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
     }
     cv::rectangle(img, {L, T}, {L + S, T + S}, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
     // The diagonal (perfect calibration), dashed.
     for (int k = 0; k < 40; k += 2)
-        cv::line(img, {px(k / 40.0), py(k / 40.0)}, {px((k + 1) / 40.0), py((k + 1) / 40.0)}, cv::Scalar(120, 120, 120), 1,
-                 cv::LINE_AA);
+        cv::line(img, {P::px(k / 40.0), P::py(k / 40.0)}, {P::px((k + 1) / 40.0), P::py((k + 1) / 40.0)},
+                 cv::Scalar(120, 120, 120), 1, cv::LINE_AA);
 
     // Labels.
-    cv::putText(img, "Confidence reliability: share of lines within tolerance per confidence bin", {L - 60, 36}, font,
+    cv::putText(img, "Confidence reliability: share of lines within tolerance per confidence bin", {L - 60, 36}, kFont,
                 0.62, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-    cv::putText(img, "confidence (mean in bin)", {L + S / 2 - 110, T + S + 56}, font, 0.6, cv::Scalar(0, 0, 0), 1,
+    cv::putText(img, "confidence (mean in bin)", {L + S / 2 - 110, T + S + 56}, kFont, 0.6, cv::Scalar(0, 0, 0), 1,
                 cv::LINE_AA);
-    {
-        cv::Mat label(30, 220, CV_8UC3, cv::Scalar(255, 255, 255));
-        cv::putText(label, "share correct", {20, 22}, font, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-        cv::Mat rot;
-        cv::rotate(label, rot, cv::ROTATE_90_COUNTERCLOCKWISE);
-        rot.copyTo(img(cv::Rect(12, T + S / 2 - 110, rot.cols, rot.rows)));
-    }
+    cv::Mat label(30, 220, CV_8UC3, cv::Scalar(255, 255, 255));
+    cv::putText(label, "share correct", {20, 22}, kFont, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::Mat rot;
+    cv::rotate(label, rot, cv::ROTATE_90_COUNTERCLOCKWISE);
+    rot.copyTo(img(cv::Rect(12, T + S / 2 - 110, rot.cols, rot.rows)));
+}
 
-    int max_count = 1;
-    for (const auto& rel : r.rel)
-        for (const auto& b : rel.bins) max_count = std::max(max_count, b.count);
-    auto radius = [&](int count) { return 3 + static_cast<int>(std::lround(15 * std::sqrt(static_cast<double>(count) / max_count))); };
-
-    // Pooled: a black polyline through the bins; per mode: discs sized by count.
+// Pooled: a black polyline through the bins; per mode: discs sized by count.
+void draw_bins(cv::Mat& img, const SweepResult& r, int max_count) {
+    using P = PlotSquare;
+    auto radius = [&](int count) {
+        return 3 + static_cast<int>(std::lround(15 * std::sqrt(static_cast<double>(count) / max_count)));
+    };
     std::vector<cv::Point> poly;
     for (const auto& b : r.rel_pooled.bins)
-        if (b.count > 0) poly.emplace_back(px(b.mean_conf), py(b.share_correct));
+        if (b.count > 0) poly.emplace_back(P::px(b.mean_conf), P::py(b.share_correct));
     if (poly.size() >= 2) cv::polylines(img, poly, false, cv::Scalar(0, 0, 0), 2, cv::LINE_AA);
     for (const auto& p : poly) cv::circle(img, p, 3, cv::Scalar(0, 0, 0), cv::FILLED, cv::LINE_AA);
     for (int mode = 0; mode < kSweepModes; ++mode)
         for (const auto& b : r.rel[static_cast<std::size_t>(mode)].bins) {
             if (b.count == 0) continue;
-            const cv::Point c(px(b.mean_conf), py(b.share_correct));
+            const cv::Point c(P::px(b.mean_conf), P::py(b.share_correct));
             cv::circle(img, c, radius(b.count), kModeColour[mode], 2, cv::LINE_AA);
         }
+}
 
-    // Legend.
-    const int lx = L + S + 30;
-    int ly = T + 20;
+// Right of the plot: one entry per mode, the pooled curve and the diagonal, then notes.
+void draw_legend(cv::Mat& img, const SweepResult& r, int max_count) {
+    const int lx = PlotSquare::L + PlotSquare::S + 30;
+    int ly = PlotSquare::T + 20;
     auto legend = [&](const cv::Scalar& col, bool disc, const std::string& a, const std::string& b) {
         if (disc)
             cv::circle(img, {lx + 10, ly - 5}, 8, col, 2, cv::LINE_AA);
         else
             cv::line(img, {lx, ly - 5}, {lx + 20, ly - 5}, col, 2, cv::LINE_AA);
-        cv::putText(img, a, {lx + 30, ly}, font, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-        cv::putText(img, b, {lx + 30, ly + 22}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+        cv::putText(img, a, {lx + 30, ly}, kFont, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+        cv::putText(img, b, {lx + 30, ly + 22}, kFont, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
         ly += 60;
     };
     for (int mode = 0; mode < kSweepModes; ++mode) {
@@ -106,23 +108,38 @@ void write_reliability_png(const std::string& path, const SweepResult& r) {
     legend(cv::Scalar(0, 0, 0), false, "both pooled", "ECE " + fmt("%.4f", r.rel_pooled.ece));
     legend(cv::Scalar(120, 120, 120), false, "perfect calibration", "(the diagonal)");
     ly += 10;
-    cv::putText(img, "disc area ~ samples in bin", {lx, ly}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
-    cv::putText(img, "(largest: " + std::to_string(max_count) + ")", {lx, ly + 20}, font, 0.45, cv::Scalar(80, 80, 80), 1,
+    cv::putText(img, "disc area ~ samples in bin", {lx, ly}, kFont, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+    cv::putText(img, "(largest: " + std::to_string(max_count) + ")", {lx, ly + 20}, kFont, 0.45, cv::Scalar(80, 80, 80),
+                1, cv::LINE_AA);
+    cv::putText(img, "one sample = one line in one frame;", {lx, ly + 50}, kFont, 0.45, cv::Scalar(80, 80, 80), 1,
                 cv::LINE_AA);
-    cv::putText(img, "one sample = one line in one frame;", {lx, ly + 50}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
-    cv::putText(img, "not found = confidence 0", {lx, ly + 70}, font, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+    cv::putText(img, "not found = confidence 0", {lx, ly + 70}, kFont, 0.45, cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+}
 
+void create_parent_directories(const std::string& path) {
     std::error_code ec;
     const auto parent = std::filesystem::path(path).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+}
+
+}  // namespace
+
+void write_reliability_png(const std::string& path, const SweepResult& r) {
+    cv::Mat img(760, 1000, CV_8UC3, cv::Scalar(255, 255, 255));
+    draw_frame(img);
+    int max_count = 1;
+    for (const auto& rel : r.rel)
+        for (const auto& b : rel.bins) max_count = std::max(max_count, b.count);
+    draw_bins(img, r, max_count);
+    draw_legend(img, r, max_count);
+    create_parent_directories(path);
     if (!cv::imwrite(path, img)) throw std::runtime_error(path + ": cannot write");
 }
 
-void write_sweep_report(const std::string& path, const SweepResult& r, const SweepOptions& opt,
-                        const SweepReportInfo& info) {
-    std::ostringstream o;
-    const auto& names = sweep_bucket_names();
-    const auto& defs = sweep_bucket_definitions();
+namespace {
+
+// Title, how to reproduce, what was run; the engine's exceptions if any.
+void report_run(std::ostringstream& o, const SweepResult& r, const SweepOptions& opt, const SweepReportInfo& info) {
     int frames_total = 0;
     std::map<std::string, int> sizes;
     for (const auto& q : r.sequences) {
@@ -144,7 +161,10 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
         o << "**The engine threw an exception on " << r.engine_errors[0] << " frames in detection and "
           << r.engine_errors[1] << " in tracking** (scored as not found); the first: `" << r.first_error
           << "`. `--per-sequence FILE` gives the `seamtrack synth` command that writes that sequence.\n\n";
+}
 
+// The knobs and their ranges (draw_scenario).
+void report_draw(std::ostringstream& o, const SweepOptions& opt) {
     o << "## What is drawn\n\n"
          "Each sequence draws every knob of the scene generator across its range (uniform unless stated); "
          "sequence *i* is also forced into condition bucket *i* mod 18, so that every bucket is populated. "
@@ -172,7 +192,12 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
          "| spacing | prior 25..42 mm; the plate's off by 8..15% (20%) or within 5% |\n"
          "| distractors | flame 0 or 0.3..1 (20%), glare 0..1, rust 0..1, nicks 0..0.6, texture 0.5..1, wear "
          "0..0.5, scratches 0..1 (near-parallel share 0.35 or 0.5..0.9), grinding streaks 0 or 0.2..1 (25%) |\n\n";
+}
 
+// One row per bucket and mode, then the bucket definitions.
+void report_buckets(std::ostringstream& o, const SweepResult& r) {
+    const auto& names = sweep_bucket_names();
+    const auto& defs = sweep_bucket_definitions();
     o << "## Results per condition\n\n"
          "Per frame, scored like `score.py` (mean absolute x error per line over the rows, every 4th, where the "
          "truth is in the image; >= 80% of them estimated; tol = 2 px x max(1, width/768)). acc_both: both lines "
@@ -191,7 +216,10 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
         }
     o << "\nBuckets (a sequence may be in several):\n\n";
     for (std::size_t b = 0; b < names.size(); ++b) o << "- **" << names[b] << "**: " << defs[b] << "\n";
+}
 
+// ECE per mode, the figure, and the bins per mode.
+void report_reliability(std::ostringstream& o, const SweepResult& r, const SweepReportInfo& info) {
     o << "\n## Confidence reliability\n\n"
          "One sample per line and frame: its confidence (0 when no pair was placed) and whether that line is "
          "within the tolerance. Expected calibration error (ECE, bins weighted by their counts): detection alone **"
@@ -211,7 +239,10 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
         }
         o << " |\n";
     }
+}
 
+// How to read the tables, the CI subset and the confidence fit: fixed text.
+void report_notes(std::ostringstream& o) {
     o << "\n## How to read\n\n"
          "Each bucket gathers the sequences that have one hard condition (they usually have others too: every "
          "knob is drawn in every sequence), so a bucket's row says how the engine fares when that condition is "
@@ -250,10 +281,19 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
          "confident_wrong of the new model on a separate test set (100 x 20) next to the compiled model's. The "
          "tracker's decisions depend on the confidence, so after rebuilding with new coefficients, fit once more "
          "and rerun this sweep for the real figures.\n";
+}
 
-    std::error_code ec;
-    const auto parent = std::filesystem::path(path).parent_path();
-    if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+}  // namespace
+
+void write_sweep_report(const std::string& path, const SweepResult& r, const SweepOptions& opt,
+                        const SweepReportInfo& info) {
+    std::ostringstream o;
+    report_run(o, r, opt, info);
+    report_draw(o, opt);
+    report_buckets(o, r);
+    report_reliability(o, r, info);
+    report_notes(o);
+    create_parent_directories(path);
     write_text_file(path, o.str());
 }
 

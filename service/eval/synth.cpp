@@ -16,7 +16,9 @@ namespace seamtrack::eval {
 
 namespace fs = std::filesystem;
 
-void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
+namespace {
+
+void check_options(const SynthOptions& opt) {
     const vision::SceneSpec& spec = opt.spec;
     const auto& cam = spec.camera;
     if (const char* why = cam.invalid_reason(); why && *why)
@@ -26,11 +28,14 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     if (!(opt.fps > 0)) throw std::invalid_argument("--fps must be > 0");
     if (!(spec.line_spacing_mm > 0)) throw std::invalid_argument("--spacing must be > 0");
     if (!(opt.prior_spacing_mm >= 0)) throw std::invalid_argument("--prior-spacing must be > 0");
+}
 
+// Creates outdir/frames (outdir must be empty unless force) without stale frames.
+void prepare_folder(const fs::path& outdir, bool force) {
     std::error_code ec;
     if (fs::exists(outdir, ec)) {
         if (!fs::is_directory(outdir, ec)) throw std::invalid_argument(outdir.string() + ": exists and is not a directory");
-        if (!fs::is_empty(outdir, ec) && !opt.force)
+        if (!fs::is_empty(outdir, ec) && !force)
             throw std::invalid_argument(outdir.string() + ": not empty (use --force to overwrite)");
     }
     const fs::path fdir = outdir / "frames";
@@ -39,16 +44,13 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     // Stale frames from an earlier, longer run would break the frame count check.
     for (fs::directory_iterator it(fdir, ec), end; !ec && it != end; it.increment(ec))
         if (it->path().extension() == ".png") fs::remove(it->path(), ec);
+}
 
-    std::vector<int> rows;
-    for (int y = 0; y < cam.height; y += opt.row_step) rows.push_back(y);
-    const int ref_row = cam.height - 1;
-
-    SeamTable truth;
-    truth.columns = row_columns(rows);
-    // What the engine reports at the torch row (ref_row), from the generator's exact path.
-    PlateTruthTable plate;
-    plate.row = ref_row;
+// Renders and writes each frame, with its truth at `rows` and its plate-frame truth at plate.row.
+void write_frames(const fs::path& outdir, const SynthOptions& opt, const std::vector<int>& rows, SeamTable& truth,
+                  PlateTruthTable& plate) {
+    const vision::SceneSpec& spec = opt.spec;
+    const auto& cam = spec.camera;
     const vision::SceneGenerator gen(spec, opt.seed);
     for (int n = 0; n < opt.frames; ++n) {
         const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
@@ -66,33 +68,15 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
             }
             truth.entries[{n, line}] = std::move(e);
         }
-        const vision::PlateTruth pt = vision::plate_truth_at_row(spec, f, ref_row);
+        const vision::PlateTruth pt = vision::plate_truth_at_row(spec, f, plate.row);
         plate.frames[n] = PlateTruthRow{pt.offset_mm, pt.spacing_mm, pt.heading_deg, pt.curvature_per_m};
     }
-    write_table(outdir / "truth.csv", truth, 3);
-    write_plate_truth(outdir / kPlateTruthFile, plate);
+}
 
-    fs::path norm = outdir.lexically_normal();
-    if (norm.filename().empty()) norm = norm.parent_path();
-    nlohmann::json meta;
-    meta["format"] = "seam-dataset/1";
-    meta["name"] = opt.name.empty() ? norm.filename().string() : opt.name;
-    meta["width"] = cam.width;
-    meta["height"] = cam.height;
-    meta["fps"] = opt.fps;
-    meta["frames"] = opt.frames;
-    meta["rows"] = rows;
-    meta["lines"] = {"calibration", "groove"};
-    meta["camera"] = {{"focal_px", cam.focal_px}, {"cx", cam.cx}, {"cy", cam.cy},
-                      {"height_mm", cam.height_mm}, {"pitch_deg", cam.pitch_deg}};
-    meta["travel_mm_per_frame"] = spec.travel_mm_per_frame;
-    meta["line_spacing_mm"] = opt.prior_spacing_mm > 0 ? opt.prior_spacing_mm : spec.line_spacing_mm;
-    meta["ref_row"] = ref_row;
-    meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
-    meta["plate_truth"] = kPlateTruthFile;  // plate-frame truth at ref_row (dataset.hpp, PlateTruthTable)
-    if (!opt.description.empty()) meta["description"] = opt.description;
-    // Extra keys (ignored by readers) make the sequence reproducible.
-    meta["generator"] = {
+// Extra keys (ignored by readers) that make the sequence reproducible.
+nlohmann::json generator_json(const SynthOptions& opt) {
+    const vision::SceneSpec& spec = opt.spec;
+    return {
         {"seed", opt.seed},
         {"groove", spec.groove == vision::GrooveStyle::kBevel ? "bevel" : "engraved"},
         {"calibration_x_mm", spec.calibration_x_mm},
@@ -129,7 +113,56 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
         {"lateral_osc_period_frames", spec.lateral_osc_period_frames},
         {"lateral_osc_phase_deg", spec.lateral_osc_phase_deg},
     };
-    write_text_file(outdir / "meta.json", meta.dump(1) + "\n");
+}
+
+nlohmann::json meta_json(const fs::path& outdir, const SynthOptions& opt, const std::vector<int>& rows, int ref_row) {
+    const vision::SceneSpec& spec = opt.spec;
+    const auto& cam = spec.camera;
+    fs::path norm = outdir.lexically_normal();
+    if (norm.filename().empty()) norm = norm.parent_path();
+    nlohmann::json meta;
+    meta["format"] = "seam-dataset/1";
+    meta["name"] = opt.name.empty() ? norm.filename().string() : opt.name;
+    meta["width"] = cam.width;
+    meta["height"] = cam.height;
+    meta["fps"] = opt.fps;
+    meta["frames"] = opt.frames;
+    meta["rows"] = rows;
+    meta["lines"] = {"calibration", "groove"};
+    meta["camera"] = {{"focal_px", cam.focal_px},
+                      {"cx", cam.cx},
+                      {"cy", cam.cy},
+                      {"height_mm", cam.height_mm},
+                      {"pitch_deg", cam.pitch_deg}};
+    meta["travel_mm_per_frame"] = spec.travel_mm_per_frame;
+    meta["line_spacing_mm"] = opt.prior_spacing_mm > 0 ? opt.prior_spacing_mm : spec.line_spacing_mm;
+    meta["ref_row"] = ref_row;
+    meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
+    meta["plate_truth"] = kPlateTruthFile;  // plate-frame truth at ref_row (dataset.hpp, PlateTruthTable)
+    if (!opt.description.empty()) meta["description"] = opt.description;
+    meta["generator"] = generator_json(opt);
+    return meta;
+}
+
+}  // namespace
+
+void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
+    check_options(opt);
+    prepare_folder(outdir, opt.force);
+    const auto& cam = opt.spec.camera;
+    std::vector<int> rows;
+    for (int y = 0; y < cam.height; y += opt.row_step) rows.push_back(y);
+    const int ref_row = cam.height - 1;
+
+    SeamTable truth;
+    truth.columns = row_columns(rows);
+    // What the engine reports at the torch row (ref_row), from the generator's exact path.
+    PlateTruthTable plate;
+    plate.row = ref_row;
+    write_frames(outdir, opt, rows, truth, plate);
+    write_table(outdir / "truth.csv", truth, 3);
+    write_plate_truth(outdir / kPlateTruthFile, plate);
+    write_text_file(outdir / "meta.json", meta_json(outdir, opt, rows, ref_row).dump(1) + "\n");
 }
 
 }  // namespace seamtrack::eval

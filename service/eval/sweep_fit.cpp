@@ -39,12 +39,12 @@ bool finite_features(const vision::ConfidenceFeatures& f) {
     return std::all_of(f.begin(), f.end(), [](double v) { return std::isfinite(v); });
 }
 
-}  // namespace
+constexpr int kD = vision::kConfidenceFeatures;
 
-LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y, double ridge) {
-    if (x.size() != y.size()) throw std::invalid_argument("fit_logistic: sizes differ");
-    constexpr int D = vision::kConfidenceFeatures;
-    LogisticFit fit;
+// The samples with finite features (the others counted as skipped), with the
+// counts filled in; throws when there is nothing to fit.
+std::vector<std::size_t> usable_samples(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y,
+                                        LogisticFit& fit) {
     std::vector<std::size_t> use;
     for (std::size_t i = 0; i < x.size(); ++i) {
         if (finite_features(x[i]))
@@ -58,53 +58,77 @@ LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const
     if (fit.positives == 0 || fit.positives == fit.samples)
         throw std::runtime_error("confidence fit: all labels equal (" + std::to_string(fit.positives) + " of " +
                                  std::to_string(fit.samples) + " correct); nothing to fit");
+    return use;
+}
 
-    // Standardise; a constant feature gets no column (weight 0).
-    std::array<double, D> mean{}, sd{};
+// Each feature's mean and standard deviation over the samples; the features
+// that vary get a column (a constant one gets none, so weight 0).
+struct Standardisation {
+    std::array<double, kD> mean{}, sd{};
+    std::vector<int> cols;
+};
+
+Standardisation standardise(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<std::size_t>& use) {
+    const int n = static_cast<int>(use.size());
+    Standardisation st;
+    auto& mean = st.mean;
+    auto& sd = st.sd;
     for (std::size_t i : use)
-        for (int j = 0; j < D; ++j) mean[static_cast<std::size_t>(j)] += x[i][static_cast<std::size_t>(j)];
-    for (auto& m : mean) m /= fit.samples;
+        for (int j = 0; j < kD; ++j) mean[static_cast<std::size_t>(j)] += x[i][static_cast<std::size_t>(j)];
+    for (auto& m : mean) m /= n;
     for (std::size_t i : use)
-        for (int j = 0; j < D; ++j) {
+        for (int j = 0; j < kD; ++j) {
             const double d = x[i][static_cast<std::size_t>(j)] - mean[static_cast<std::size_t>(j)];
             sd[static_cast<std::size_t>(j)] += d * d;
         }
-    std::vector<int> cols;
-    for (int j = 0; j < D; ++j) {
-        sd[static_cast<std::size_t>(j)] = std::sqrt(sd[static_cast<std::size_t>(j)] / fit.samples);
+    for (int j = 0; j < kD; ++j) {
+        sd[static_cast<std::size_t>(j)] = std::sqrt(sd[static_cast<std::size_t>(j)] / n);
         if (sd[static_cast<std::size_t>(j)] > 1e-12 * std::max(1.0, std::abs(mean[static_cast<std::size_t>(j)])))
-            cols.push_back(j);
+            st.cols.push_back(j);
     }
-    const int P = static_cast<int>(cols.size()) + 1;  // column 0: intercept
-    Eigen::MatrixXd Z(fit.samples, P);
-    Eigen::VectorXd t(fit.samples);
-    for (int r = 0; r < fit.samples; ++r) {
+    return st;
+}
+
+// The design matrix: column 0 the intercept, then the standardised columns; and the 0/1 labels.
+void design_matrix(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y,
+                   const std::vector<std::size_t>& use, const Standardisation& st, Eigen::MatrixXd& Z,
+                   Eigen::VectorXd& t) {
+    const int n = static_cast<int>(use.size());
+    const int P = static_cast<int>(st.cols.size()) + 1;
+    Z.resize(n, P);
+    t.resize(n);
+    for (int r = 0; r < n; ++r) {
         const std::size_t i = use[static_cast<std::size_t>(r)];
         Z(r, 0) = 1;
         for (int c = 1; c < P; ++c) {
-            const auto j = static_cast<std::size_t>(cols[static_cast<std::size_t>(c - 1)]);
-            Z(r, c) = (x[i][j] - mean[j]) / sd[j];
+            const auto j = static_cast<std::size_t>(st.cols[static_cast<std::size_t>(c - 1)]);
+            Z(r, c) = (x[i][j] - st.mean[j]) / st.sd[j];
         }
         t(r) = y[i] != 0 ? 1.0 : 0.0;
     }
+}
 
-    // Newton / IRLS: w += (Z' S Z + R)^-1 (Z'(t - p) - R w), R = ridge on the weights, not the intercept.
+// Newton / IRLS from the prior's log-odds: w += (Z' S Z + R)^-1 (Z'(t - p) - R w),
+// R = ridge on the weights, not the intercept. Returns w; `iterations` counts the steps.
+Eigen::VectorXd newton_irls(const Eigen::MatrixXd& Z, const Eigen::VectorXd& t, double ridge, double prior,
+                            int& iterations) {
+    const auto n = static_cast<int>(Z.rows());
+    const auto P = static_cast<int>(Z.cols());
     Eigen::VectorXd w = Eigen::VectorXd::Zero(P);
-    const double prior = static_cast<double>(fit.positives) / fit.samples;
     w(0) = std::log(prior / (1 - prior));
     Eigen::MatrixXd R = Eigen::MatrixXd::Identity(P, P) * ridge;
     R(0, 0) = 0;
     auto objective = [&](const Eigen::VectorXd& v) {
         const Eigen::VectorXd z = Z * v;
         double l = 0;
-        for (int r = 0; r < fit.samples; ++r) l += log1pexp(z(r)) - t(r) * z(r);
+        for (int r = 0; r < n; ++r) l += log1pexp(z(r)) - t(r) * z(r);
         return l + 0.5 * v.dot(R * v);
     };
     double obj = objective(w);
-    for (fit.iterations = 0; fit.iterations < 100; ++fit.iterations) {
+    for (iterations = 0; iterations < 100; ++iterations) {
         const Eigen::VectorXd z = Z * w;
-        Eigen::VectorXd p(fit.samples), s(fit.samples);
-        for (int r = 0; r < fit.samples; ++r) {
+        Eigen::VectorXd p(n), s(n);
+        for (int r = 0; r < n; ++r) {
             p(r) = sigmoid(z(r));
             s(r) = std::max(p(r) * (1 - p(r)), 1e-12);
         }
@@ -125,23 +149,49 @@ LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const
         obj = on;
         if (converged) break;
     }
-    if (!w.allFinite()) throw std::runtime_error("confidence fit: did not converge (non-finite weights)");
+    return w;
+}
 
-    // Back to raw features: z = w0 + sum w_c (x_j - mean_j) / sd_j.
-    fit.model.bias = w(0);
-    fit.model.weight.fill(0);
-    for (int c = 1; c < P; ++c) {
-        const auto j = static_cast<std::size_t>(cols[static_cast<std::size_t>(c - 1)]);
-        fit.model.weight[j] = w(c) / sd[j];
-        fit.model.bias -= w(c) * mean[j] / sd[j];
+// Back to raw features: z = w0 + sum w_c (x_j - mean_j) / sd_j.
+vision::LogisticModel raw_model(const Eigen::VectorXd& w, const Standardisation& st) {
+    vision::LogisticModel model;
+    model.bias = w(0);
+    model.weight.fill(0);
+    for (int c = 1; c < static_cast<int>(w.size()); ++c) {
+        const auto j = static_cast<std::size_t>(st.cols[static_cast<std::size_t>(c - 1)]);
+        model.weight[j] = w(c) / st.sd[j];
+        model.bias -= w(c) * st.mean[j] / st.sd[j];
     }
+    return model;
+}
+
+// Mean log-loss of the raw model on the samples.
+double mean_log_loss(const vision::LogisticModel& model, const std::vector<vision::ConfidenceFeatures>& x,
+                     const std::vector<int>& y, const std::vector<std::size_t>& use) {
     double ll = 0;
     for (std::size_t i : use) {
-        double z = fit.model.bias;
-        for (int j = 0; j < D; ++j) z += fit.model.weight[static_cast<std::size_t>(j)] * x[i][static_cast<std::size_t>(j)];
+        double z = model.bias;
+        for (int j = 0; j < kD; ++j) z += model.weight[static_cast<std::size_t>(j)] * x[i][static_cast<std::size_t>(j)];
         ll += log1pexp(z) - (y[i] != 0 ? z : 0.0);
     }
-    fit.log_loss = ll / fit.samples;
+    return ll / static_cast<int>(use.size());
+}
+
+}  // namespace
+
+LogisticFit fit_logistic(const std::vector<vision::ConfidenceFeatures>& x, const std::vector<int>& y, double ridge) {
+    if (x.size() != y.size()) throw std::invalid_argument("fit_logistic: sizes differ");
+    LogisticFit fit;
+    const std::vector<std::size_t> use = usable_samples(x, y, fit);
+    const Standardisation st = standardise(x, use);
+    Eigen::MatrixXd Z;
+    Eigen::VectorXd t;
+    design_matrix(x, y, use, st, Z, t);
+    const double prior = static_cast<double>(fit.positives) / fit.samples;
+    const Eigen::VectorXd w = newton_irls(Z, t, ridge, prior, fit.iterations);
+    if (!w.allFinite()) throw std::runtime_error("confidence fit: did not converge (non-finite weights)");
+    fit.model = raw_model(w, st);
+    fit.log_loss = mean_log_loss(fit.model, x, y, use);
     return fit;
 }
 

@@ -32,6 +32,62 @@ struct ThreadScope {
 
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
+// The frames run: all, or the first --frames.
+int frames_to_run(const DatasetMeta& meta, const EvalOptions& opt) {
+    int n = meta.frames;
+    if (opt.max_frames) {
+        if (*opt.max_frames < 1) throw std::invalid_argument("--frames must be >= 1");
+        n = std::min(n, *opt.max_frames);
+    }
+    return n;
+}
+
+vision::DetectorConfig detector_config(const DatasetMeta& meta, const EvalOptions& opt) {
+    vision::DetectorConfig cfg;
+    cfg.camera = meta.camera;
+    cfg.line_spacing_mm = meta.line_spacing_mm;
+    cfg.torch_row = meta.ref_row;
+    cfg.seed = opt.seed;
+    return cfg;
+}
+
+// Frame i's prediction rows, as score.py reads them.
+void add_prediction(SeamTable& predictions, int i, const vision::Measurement& m, const std::vector<int>& rows) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (int line = 0; line < 2; ++line) {
+        SeamEntry e;
+        const double c = m.confidence[static_cast<std::size_t>(line)];
+        // A NaN confidence would count as asserted in score.py (min() ignores it): write 0.
+        e.confidence = std::isnan(c) ? 0.0 : std::clamp(c, 0.0, 1.0);
+        e.x.reserve(rows.size());
+        for (int row : rows) {
+            const double x = m.found ? m.model.x(line, row) : nan;
+            e.x.push_back(std::isfinite(x) ? x : nan);
+        }
+        predictions.entries[{static_cast<std::int64_t>(i), line}] = std::move(e);
+    }
+}
+
+// Track mode: the share of frames per engine mode, re-detections and relocks.
+void add_tracking_stats(const vision::TrackingEngine& tracker, EvalResult& r) {
+    const auto& st = tracker.stats();
+    const double nf = std::max<double>(1.0, static_cast<double>(st.frames));
+    r.mode_share = {st.frames_detecting / nf, st.frames_tracking / nf, st.frames_lost / nf};
+    r.redetections = static_cast<int>(st.redetections);
+    r.relocks = static_cast<int>(st.relocks);
+}
+
+// Scores the predictions against the truth of the frames run.
+Score score_frames_run(const SeamTable& truth, const EvalResult& r) {
+    const DatasetMeta& meta = r.meta;
+    if (!r.frames_limited) return score(truth, r.predictions, meta.width, meta.mm_per_px_at_ref);
+    SeamTable part;
+    part.columns = truth.columns;
+    for (const auto& [key, e] : truth.entries)
+        if (key.first < r.frames_evaluated) part.entries.emplace(key, e);
+    return score(part, r.predictions, meta.width, meta.mm_per_px_at_ref);
+}
+
 }  // namespace
 
 EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt) {
@@ -43,25 +99,16 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
     check_frame_files(dataset, r.meta);
     const DatasetMeta& meta = r.meta;
 
-    int n = meta.frames;
-    if (opt.max_frames) {
-        if (*opt.max_frames < 1) throw std::invalid_argument("--frames must be >= 1");
-        n = std::min(n, *opt.max_frames);
-    }
+    const int n = frames_to_run(meta, opt);
     r.frames_evaluated = n;
     r.frames_limited = n < meta.frames;
     r.seed = opt.seed;
-
     r.mode_run = opt.mode;
 
     const ThreadScope threads(opt.threads);
     r.threads = cv::getNumThreads();
 
-    vision::DetectorConfig cfg;
-    cfg.camera = meta.camera;
-    cfg.line_spacing_mm = meta.line_spacing_mm;
-    cfg.torch_row = meta.ref_row;
-    cfg.seed = opt.seed;
+    const vision::DetectorConfig cfg = detector_config(meta, opt);
     vision::GrooveDetector detector(cfg);
     // Track mode: the particle-filter engine, its motion driven by the dataset's travel per frame.
     vision::TrackingConfig tcfg;
@@ -72,7 +119,6 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
     r.predictions.columns = row_columns(meta.rows);
     r.predictions.has_confidence = true;
     r.engine_ms.reserve(static_cast<std::size_t>(n));
-    const double nan = std::numeric_limits<double>::quiet_NaN();
     const int step = std::max(1, n / 200);
 
     // Plate-frame truth (heading, curvature, offsets at ref_row), when the dataset has it.
@@ -92,18 +138,7 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
         const auto t1 = std::chrono::steady_clock::now();
         r.engine_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
 
-        for (int line = 0; line < 2; ++line) {
-            SeamEntry e;
-            const double c = m.confidence[static_cast<std::size_t>(line)];
-            // A NaN confidence would count as asserted in score.py (min() ignores it): write 0.
-            e.confidence = std::isnan(c) ? 0.0 : std::clamp(c, 0.0, 1.0);
-            e.x.reserve(meta.rows.size());
-            for (int row : meta.rows) {
-                const double x = m.found ? m.model.x(line, row) : nan;
-                e.x.push_back(std::isfinite(x) ? x : nan);
-            }
-            r.predictions.entries[{static_cast<std::int64_t>(i), line}] = std::move(e);
-        }
+        add_prediction(r.predictions, i, m, meta.rows);
         // What the PLC would act on: the frames asserted valid (both confidences >= 0.5).
         if (m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5)
             plate_measured[i] = PlateTruthRow{m.offset_mm, m.spacing_mm, m.heading_deg, m.curvature_per_m};
@@ -113,24 +148,9 @@ EvalResult run_eval(const std::filesystem::path& dataset, const EvalOptions& opt
         }
     }
     if (opt.progress) std::fputc('\n', stderr);
-    if (track) {
-        const auto& st = tracker.stats();
-        const double nf = std::max<double>(1.0, static_cast<double>(st.frames));
-        r.mode_share = {st.frames_detecting / nf, st.frames_tracking / nf, st.frames_lost / nf};
-        r.redetections = static_cast<int>(st.redetections);
-        r.relocks = static_cast<int>(st.relocks);
-    }
-
+    if (track) add_tracking_stats(tracker, r);
     if (plate_truth) r.plate = score_plate(*plate_truth, plate_measured);
-    if (r.frames_limited) {
-        SeamTable part;
-        part.columns = truth.columns;
-        for (const auto& [key, e] : truth.entries)
-            if (key.first < n) part.entries.emplace(key, e);
-        r.score = score(part, r.predictions, meta.width, meta.mm_per_px_at_ref);
-    } else {
-        r.score = score(truth, r.predictions, meta.width, meta.mm_per_px_at_ref);
-    }
+    r.score = score_frames_run(truth, r);
     return r;
 }
 

@@ -159,95 +159,92 @@ bool RequestHandler::handle(std::span<const std::uint8_t> adu, const std::option
         Counters::inc(counters_.frames_malformed);
         return false;
     }
-    const std::uint8_t* pdu = adu.data() + kMbapHeaderLength;  // function code + data
-    const std::size_t pdu_len = adu.size() - kMbapHeaderLength;
+    const std::span<const std::uint8_t> pdu = adu.subspan(kMbapHeaderLength);  // function code + data
     const std::uint8_t fc = pdu[0];
     Counters::inc(counters_.requests_total);
     Counters::inc(counters_.requests_by_function[fc]);
 
     switch (fc) {
         case kFcReadHolding:
-        case kFcReadInput: {
-            if (pdu_len != 5) return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
-            const unsigned address = be16(pdu + 1);
-            const unsigned quantity = be16(pdu + 3);
-            if (quantity < 1 || quantity > MODBUS_MAX_READ_REGISTERS)
-                return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
-            if (address + quantity > reg::count)
-                return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS, out);
-            refresh(latest, now);
-            return reply_normal(adu, out);
-        }
-        case kFcWriteSingle: {
-            if (pdu_len != 5) {
-                Counters::inc(counters_.commands_rejected);
-                last_command_error_ = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-                return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
-            }
-            const std::uint16_t address = be16(pdu + 1);
-            const std::uint16_t value = be16(pdu + 3);
-            unsigned code = 0;
-            if (!in_command_block(address, 1)) code = MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
-            else if (!command_value_valid(address, value, config_.limits)) code = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-            if (code != 0) {
-                Counters::inc(counters_.commands_rejected);
-                last_command_error_ = static_cast<std::uint16_t>(code);
-                return reply_exception(adu, code, out);
-            }
-            std::vector<Command> emitted;
-            apply_write(address, value, now, emitted);
-            ++command_counter_;
-            Counters::inc(counters_.commands_accepted);
-            refresh(latest, now);
-            const bool ok = reply_normal(adu, out);
-            refresh(latest, now);  // pulses back to 0, mapping == command state
-            if (callback_)
-                for (const auto& c : emitted) callback_(c);
-            return ok;
-        }
-        case kFcWriteMultiple: {
-            unsigned code = 0;
-            unsigned address = 0;
-            unsigned quantity = 0;
-            if (pdu_len < 6) {
-                code = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-            } else {
-                address = be16(pdu + 1);
-                quantity = be16(pdu + 3);
-                const unsigned byte_count = pdu[5];
-                if (quantity < 1 || quantity > MODBUS_MAX_WRITE_REGISTERS || byte_count != 2 * quantity ||
-                    pdu_len != 6 + byte_count)
-                    code = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-                else if (!in_command_block(address, quantity))
-                    code = MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS;
-                else
-                    for (std::size_t i = 0; i < quantity && code == 0; ++i)
-                        if (!command_value_valid(static_cast<std::uint16_t>(address + i), be16(pdu + 6 + 2 * i),
-                                                 config_.limits))
-                            code = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-            }
-            if (code != 0) {
-                Counters::inc(counters_.commands_rejected);
-                last_command_error_ = static_cast<std::uint16_t>(code);
-                return reply_exception(adu, code, out);
-            }
-            std::vector<Command> emitted;
-            for (std::size_t i = 0; i < quantity; ++i)
-                apply_write(static_cast<std::uint16_t>(address + i), be16(pdu + 6 + 2 * i), now, emitted);
-            ++command_counter_;
-            Counters::inc(counters_.commands_accepted);
-            refresh(latest, now);
-            const bool ok = reply_normal(adu, out);
-            refresh(latest, now);
-            if (callback_)
-                for (const auto& c : emitted) callback_(c);
-            return ok;
-        }
+        case kFcReadInput: return handle_read(adu, pdu, latest, now, out);
+        case kFcWriteSingle: return handle_write_single(adu, pdu, latest, now, out);
+        case kFcWriteMultiple: return handle_write_multiple(adu, pdu, latest, now, out);
         default:
             // Not served: everything else (incl. 0x17, whose libmodbus 3.1.6
             // implementation must never be reached) gets ILLEGAL_FUNCTION.
             return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_FUNCTION, out);
     }
+}
+
+// 03 / 04: both read the same image.
+bool RequestHandler::handle_read(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                                 const std::optional<Measurement>& latest, SteadyTime now,
+                                 std::vector<std::uint8_t>& out) {
+    if (pdu.size() != 5) return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    const unsigned address = be16(pdu.data() + 1);
+    const unsigned quantity = be16(pdu.data() + 3);
+    if (quantity < 1 || quantity > MODBUS_MAX_READ_REGISTERS)
+        return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    if (address + quantity > reg::count) return reply_exception(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS, out);
+    refresh(latest, now);
+    return reply_normal(adu, out);
+}
+
+// 06: one command register.
+bool RequestHandler::handle_write_single(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                                         const std::optional<Measurement>& latest, SteadyTime now,
+                                         std::vector<std::uint8_t>& out) {
+    if (pdu.size() != 5) return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    const std::uint16_t address = be16(pdu.data() + 1);
+    const std::uint16_t value = be16(pdu.data() + 3);
+    if (!in_command_block(address, 1)) return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS, out);
+    if (!command_value_valid(address, value, config_.limits))
+        return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    std::vector<Command> emitted;
+    apply_write(address, value, now, emitted);
+    return accept_commands(adu, emitted, latest, now, out);
+}
+
+// 16: consecutive command registers, all valid or none written.
+bool RequestHandler::handle_write_multiple(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                                           const std::optional<Measurement>& latest, SteadyTime now,
+                                           std::vector<std::uint8_t>& out) {
+    if (pdu.size() < 6) return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    const unsigned address = be16(pdu.data() + 1);
+    const unsigned quantity = be16(pdu.data() + 3);
+    const unsigned byte_count = pdu[5];
+    if (quantity < 1 || quantity > MODBUS_MAX_WRITE_REGISTERS || byte_count != 2 * quantity ||
+        pdu.size() != 6 + byte_count)
+        return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    if (!in_command_block(address, quantity)) return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS, out);
+    for (std::size_t i = 0; i < quantity; ++i)
+        if (!command_value_valid(static_cast<std::uint16_t>(address + i), be16(pdu.data() + 6 + 2 * i), config_.limits))
+            return reject_command(adu, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE, out);
+    std::vector<Command> emitted;
+    for (std::size_t i = 0; i < quantity; ++i)
+        apply_write(static_cast<std::uint16_t>(address + i), be16(pdu.data() + 6 + 2 * i), now, emitted);
+    return accept_commands(adu, emitted, latest, now, out);
+}
+
+// A refused write: counted, its code kept for the last_command_error register, an exception reply.
+bool RequestHandler::reject_command(std::span<const std::uint8_t> adu, unsigned code, std::vector<std::uint8_t>& out) {
+    Counters::inc(counters_.commands_rejected);
+    last_command_error_ = static_cast<std::uint16_t>(code);
+    return reply_exception(adu, code, out);
+}
+
+// An applied write: counted, replied from the new state, then the commands handed on.
+bool RequestHandler::accept_commands(std::span<const std::uint8_t> adu, const std::vector<Command>& emitted,
+                                     const std::optional<Measurement>& latest, SteadyTime now,
+                                     std::vector<std::uint8_t>& out) {
+    ++command_counter_;
+    Counters::inc(counters_.commands_accepted);
+    refresh(latest, now);
+    const bool ok = reply_normal(adu, out);
+    refresh(latest, now);  // pulses back to 0, mapping == command state
+    if (callback_)
+        for (const auto& c : emitted) callback_(c);
+    return ok;
 }
 
 }  // namespace protocol

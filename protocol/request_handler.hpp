@@ -88,6 +88,17 @@ public:
     [[nodiscard]] const CommandState& command_state() const { return commands_; }
 
 private:
+    // One per function code served; pdu = the ADU after the MBAP header.
+    bool handle_read(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                     const std::optional<Measurement>& latest, SteadyTime now, std::vector<std::uint8_t>& out);
+    bool handle_write_single(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                             const std::optional<Measurement>& latest, SteadyTime now, std::vector<std::uint8_t>& out);
+    bool handle_write_multiple(std::span<const std::uint8_t> adu, std::span<const std::uint8_t> pdu,
+                               const std::optional<Measurement>& latest, SteadyTime now,
+                               std::vector<std::uint8_t>& out);
+    bool reject_command(std::span<const std::uint8_t> adu, unsigned code, std::vector<std::uint8_t>& out);
+    bool accept_commands(std::span<const std::uint8_t> adu, const std::vector<Command>& emitted,
+                         const std::optional<Measurement>& latest, SteadyTime now, std::vector<std::uint8_t>& out);
     bool reply_exception(std::span<const std::uint8_t> adu, unsigned code, std::vector<std::uint8_t>& out);
     bool reply_normal(std::span<const std::uint8_t> adu, std::vector<std::uint8_t>& out);
     bool collect_reply(int rc, std::vector<std::uint8_t>& out);

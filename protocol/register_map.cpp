@@ -65,101 +65,133 @@ float to_float(double v) {
 
 const float kNaN = std::bit_cast<float>(kInvalidFloatBits);
 
-}  // namespace
-
-void encode_image(RegisterImage& image, const std::optional<Measurement>& latest, SteadyTime now,
-                  const EncodeOptions& options, const ImageExtras& extras) {
+// Age: the truth, saturating. No measurement at all -> 65535.
+struct Age {
+    double ms = 65535.0;
+    std::uint16_t reg = 65535;
+};
+Age age_of(const std::optional<Measurement>& latest, SteadyTime now) {
     using namespace std::chrono;
-    image.fill(0);
-    std::uint16_t* r = image.data();
-
-    // Age: the truth, saturating. No measurement at all -> 65535.
-    double age_ms = 65535.0;
-    std::uint16_t age_reg = 65535;
+    Age age;
     if (latest) {
-        const auto age = now - latest->capture_time;
-        const double a = age.count() < 0 ? 0.0 : duration<double, std::milli>(age).count();
-        age_ms = std::min(a, 65535.0);
-        age_reg = static_cast<std::uint16_t>(std::min<double>(std::floor(a), 65535.0));
+        const auto d = now - latest->capture_time;
+        const double a = d.count() < 0 ? 0.0 : duration<double, std::milli>(d).count();
+        age.ms = std::min(a, 65535.0);
+        age.reg = static_cast<std::uint16_t>(std::min<double>(std::floor(a), 65535.0));
     }
-    const bool stale = !latest || (now - latest->capture_time) > options.stale_limit;
+    return age;
+}
 
-    std::uint16_t status = 0;
-    if (extras.commands.enable) status |= status_bit::enabled;
-    if (stale) status |= status_bit::stale;
-
+// What does not depend on the measurement: heartbeat, age, the PLC's echo and
+// command counters, the stale limit and the map's version and word order.
+void encode_service(std::uint16_t* r, SteadyTime now, std::uint16_t age_reg, const EncodeOptions& options,
+                    const ImageExtras& extras) {
+    using namespace std::chrono;
     const auto ticks = duration_cast<milliseconds>(now - options.heartbeat_epoch).count() / 10;
     r[reg::heartbeat] = static_cast<std::uint16_t>(static_cast<std::uint64_t>(ticks) & 0xFFFFu);
     r[reg::age_ms] = age_reg;
     r[reg::plc_heartbeat_echo] = extras.commands.plc_heartbeat;
     r[reg::command_counter] = extras.command_counter;
     r[reg::last_command_error] = extras.last_command_error;
-    r[reg::stale_limit_ms] = static_cast<std::uint16_t>(
-        std::clamp<std::int64_t>(options.stale_limit.count(), 0, 65535));
+    r[reg::stale_limit_ms] =
+        static_cast<std::uint16_t>(std::clamp<std::int64_t>(options.stale_limit.count(), 0, 65535));
     r[reg::map_version] = kRegisterMapVersion;
     r[reg::f_word_order] = static_cast<std::uint16_t>(options.float_order);
+}
+
+// The newest measurement's mode, sequence, frame id, confidences, rate and
+// latency, written valid or not; returns its status bits.
+std::uint16_t encode_measurement_state(std::uint16_t* r, const Measurement& m, WordOrder fo) {
+    std::uint16_t status = 0;
+    switch (m.mode) {
+        case Mode::kTracking: status |= status_bit::tracking; break;
+        case Mode::kDetecting: status |= status_bit::detecting; break;
+        case Mode::kLost: status |= status_bit::lost; break;
+    }
+    if (m.camera_connected) status |= status_bit::camera_connected;
+    if (m.fault) status |= status_bit::fault;
+    if (m.found) status |= status_bit::found;
+
+    r[reg::mode] = static_cast<std::uint16_t>(m.mode);
+    put_u32(r + reg::sequence, static_cast<std::uint32_t>(m.sequence));
+    put_u32(r + reg::f_sequence, static_cast<std::uint32_t>(m.sequence));
+    put_u32(r + reg::frame_id, m.frame_id);
+    r[reg::confidence_groove] = scale_u16(std::clamp(m.confidence_groove, 0.0, 1.0), 10000.0);
+    r[reg::confidence_calibration] = scale_u16(std::clamp(m.confidence_calibration, 0.0, 1.0), 10000.0);
+    r[reg::fps_x100] = scale_u16(m.fps, 100.0);
+    r[reg::latency_x10] = scale_u16(m.latency_ms, 10.0);
+    put_f32(r + reg::f_confidence_groove, to_float(std::clamp(m.confidence_groove, 0.0, 1.0)), fo);
+    put_f32(r + reg::f_confidence_calibration, to_float(std::clamp(m.confidence_calibration, 0.0, 1.0)), fo);
+    put_f32(r + reg::f_fps, to_float(m.fps), fo);
+    put_f32(r + reg::f_latency_ms, to_float(m.latency_ms), fo);
+    return status;
+}
+
+// The values to steer by, of a valid measurement.
+void encode_values(std::uint16_t* r, const Measurement& m, WordOrder fo) {
+    put_i32(r + reg::groove_offset_um, scale_i32(m.groove_offset_mm, 1000.0));
+    put_i32(r + reg::calibration_offset_um, scale_i32(m.calibration_offset_mm, 1000.0));
+    put_i32(r + reg::spacing_um, scale_i32(m.spacing_mm, 1000.0));
+    put_i32(r + reg::heading_cdeg, scale_i32(m.heading_deg, 100.0));
+    put_i32(r + reg::curvature_upm, scale_i32(m.curvature_per_m, 1e6));
+    put_f32(r + reg::f_groove_offset_mm, to_float(m.groove_offset_mm), fo);
+    put_f32(r + reg::f_calibration_offset_mm, to_float(m.calibration_offset_mm), fo);
+    put_f32(r + reg::f_spacing_mm, to_float(m.spacing_mm), fo);
+    put_f32(r + reg::f_heading_deg, to_float(m.heading_deg), fo);
+    put_f32(r + reg::f_curvature_per_m, to_float(m.curvature_per_m), fo);
+}
+
+// In their place when there is no valid measurement: the sentinels.
+void encode_sentinels(std::uint16_t* r, WordOrder fo) {
+    for (auto a :
+         {reg::groove_offset_um, reg::calibration_offset_um, reg::spacing_um, reg::heading_cdeg, reg::curvature_upm})
+        put_i32(r + a, kInvalidI32);
+    for (auto a : {reg::f_groove_offset_mm, reg::f_calibration_offset_mm, reg::f_spacing_mm, reg::f_heading_deg,
+                   reg::f_curvature_per_m})
+        put_f32(r + a, kNaN, fo);
+}
+
+// The command block mirrors the current command state; pulses always read 0.
+void encode_command_block(std::uint16_t* r, const CommandState& commands) {
+    r[reg::cmd_enable] = commands.enable ? 1 : 0;
+    r[reg::cmd_force_redetect] = 0;
+    r[reg::cmd_reset_counters] = 0;
+    r[reg::cmd_travel_speed] = commands.travel_speed_mm_s;
+    r[reg::cmd_expected_spacing] = commands.expected_spacing_x100;
+    r[reg::cmd_plc_heartbeat] = commands.plc_heartbeat;
+}
+
+}  // namespace
+
+void encode_image(RegisterImage& image, const std::optional<Measurement>& latest, SteadyTime now,
+                  const EncodeOptions& options, const ImageExtras& extras) {
+    image.fill(0);
+    std::uint16_t* r = image.data();
+    const Age age = age_of(latest, now);
+    const bool stale = !latest || (now - latest->capture_time) > options.stale_limit;
     const WordOrder fo = options.float_order;
+
+    std::uint16_t status = 0;
+    if (extras.commands.enable) status |= status_bit::enabled;
+    if (stale) status |= status_bit::stale;
+    encode_service(r, now, age.reg, options, extras);
 
     bool valid = false;
     if (latest) {
         const Measurement& m = *latest;
-        switch (m.mode) {
-            case Mode::kTracking: status |= status_bit::tracking; break;
-            case Mode::kDetecting: status |= status_bit::detecting; break;
-            case Mode::kLost: status |= status_bit::lost; break;
-        }
-        if (m.camera_connected) status |= status_bit::camera_connected;
-        if (m.fault) status |= status_bit::fault;
-        if (m.found) status |= status_bit::found;
-        valid = m.found && m.camera_connected && !m.fault && !stale &&
-                std::isfinite(m.groove_offset_mm) && std::isfinite(m.calibration_offset_mm);
-
-        r[reg::mode] = static_cast<std::uint16_t>(m.mode);
-        put_u32(r + reg::sequence, static_cast<std::uint32_t>(m.sequence));
-        put_u32(r + reg::f_sequence, static_cast<std::uint32_t>(m.sequence));
-        put_u32(r + reg::frame_id, m.frame_id);
-        r[reg::confidence_groove] = scale_u16(std::clamp(m.confidence_groove, 0.0, 1.0), 10000.0);
-        r[reg::confidence_calibration] =
-            scale_u16(std::clamp(m.confidence_calibration, 0.0, 1.0), 10000.0);
-        r[reg::fps_x100] = scale_u16(m.fps, 100.0);
-        r[reg::latency_x10] = scale_u16(m.latency_ms, 10.0);
-        put_f32(r + reg::f_confidence_groove, to_float(std::clamp(m.confidence_groove, 0.0, 1.0)), fo);
-        put_f32(r + reg::f_confidence_calibration,
-                to_float(std::clamp(m.confidence_calibration, 0.0, 1.0)), fo);
-        put_f32(r + reg::f_fps, to_float(m.fps), fo);
-        put_f32(r + reg::f_latency_ms, to_float(m.latency_ms), fo);
+        status |= encode_measurement_state(r, m, fo);
+        valid = m.found && m.camera_connected && !m.fault && !stale && std::isfinite(m.groove_offset_mm) &&
+                std::isfinite(m.calibration_offset_mm);
     }
     if (valid) {
-        const Measurement& m = *latest;
         status |= status_bit::valid;
-        put_i32(r + reg::groove_offset_um, scale_i32(m.groove_offset_mm, 1000.0));
-        put_i32(r + reg::calibration_offset_um, scale_i32(m.calibration_offset_mm, 1000.0));
-        put_i32(r + reg::spacing_um, scale_i32(m.spacing_mm, 1000.0));
-        put_i32(r + reg::heading_cdeg, scale_i32(m.heading_deg, 100.0));
-        put_i32(r + reg::curvature_upm, scale_i32(m.curvature_per_m, 1e6));
-        put_f32(r + reg::f_groove_offset_mm, to_float(m.groove_offset_mm), fo);
-        put_f32(r + reg::f_calibration_offset_mm, to_float(m.calibration_offset_mm), fo);
-        put_f32(r + reg::f_spacing_mm, to_float(m.spacing_mm), fo);
-        put_f32(r + reg::f_heading_deg, to_float(m.heading_deg), fo);
-        put_f32(r + reg::f_curvature_per_m, to_float(m.curvature_per_m), fo);
+        encode_values(r, *latest, fo);
     } else {
-        for (auto a : {reg::groove_offset_um, reg::calibration_offset_um, reg::spacing_um,
-                       reg::heading_cdeg, reg::curvature_upm})
-            put_i32(r + a, kInvalidI32);
-        for (auto a : {reg::f_groove_offset_mm, reg::f_calibration_offset_mm, reg::f_spacing_mm,
-                       reg::f_heading_deg, reg::f_curvature_per_m})
-            put_f32(r + a, kNaN, fo);
+        encode_sentinels(r, fo);
     }
-    put_f32(r + reg::f_age_ms, static_cast<float>(age_ms), fo);
+    put_f32(r + reg::f_age_ms, static_cast<float>(age.ms), fo);
     r[reg::status] = status;
-
-    // Command block mirrors the current command state; pulses always read 0.
-    r[reg::cmd_enable] = extras.commands.enable ? 1 : 0;
-    r[reg::cmd_force_redetect] = 0;
-    r[reg::cmd_reset_counters] = 0;
-    r[reg::cmd_travel_speed] = extras.commands.travel_speed_mm_s;
-    r[reg::cmd_expected_spacing] = extras.commands.expected_spacing_x100;
-    r[reg::cmd_plc_heartbeat] = extras.commands.plc_heartbeat;
+    encode_command_block(r, extras.commands);
 }
 
 bool command_value_valid(std::uint16_t address, std::uint16_t value, const CommandLimits& limits) {

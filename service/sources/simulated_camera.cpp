@@ -154,6 +154,68 @@ void fill_pattern(ArvBuffer* buffer, void* user_data, guint32 /*exposure_us*/, g
     }
 }
 
+void check_config(const SimulatedCameraConfig& cfg) {
+    const int W = cfg.scene.camera.width, H = cfg.scene.camera.height;
+    if (W <= 0 || H <= 0 || W > 8192 || H > 8192)
+        throw std::runtime_error("simulated camera: bad scene size " + std::to_string(W) + "x" + std::to_string(H));
+    if (const char* why = cfg.scene.camera.invalid_reason(); why != nullptr && *why != '\0')
+        throw std::runtime_error(std::string("simulated camera: bad camera geometry: ") + why);
+    if (!(cfg.frame_rate_hz > 0 && cfg.frame_rate_hz <= 1000))
+        throw std::runtime_error("simulated camera: frame rate must be in (0, 1000]");
+    if (cfg.ring_frames < 1 || cfg.ring_frames > 10000)
+        throw std::runtime_error("simulated camera: ring_frames must be in [1, 10000]");
+    if (const std::string why = cfg.faults.invalid_reason(W, H); !why.empty())
+        throw std::runtime_error("simulated camera: " + why);
+}
+
+// Renders the ring on 2 threads into `ring`; every frame must be W x H mono 8, continuous.
+void render_ring(const SimulatedCameraConfig& cfg, std::vector<vision::SceneFrame>& ring) {
+    ring.assign(static_cast<std::size_t>(cfg.ring_frames), vision::SceneFrame{});
+    {
+        const vision::SceneLoop loop = SimulatedCameraSource::scene_loop(cfg);
+        auto work = [&cfg, &ring, &loop](int first) {
+            for (int i = first; i < cfg.ring_frames; i += 2) ring[static_cast<std::size_t>(i)] = loop.render(i);
+        };
+        std::thread t(work, 1);
+        work(0);
+        t.join();
+    }
+    const int W = cfg.scene.camera.width, H = cfg.scene.camera.height;
+    for (const auto& f : ring)
+        if (f.image.type() != CV_8UC1 || f.image.cols != W || f.image.rows != H || !f.image.isContinuous())
+            throw std::runtime_error("simulated camera: scene generator returned an unexpected image");
+}
+
+// The fake GigE camera on cfg.interface_address, retrying for ~3 s while the
+// GVCP port is busy (another camera); nullptr when it never runs.
+ArvGvFakeCamera* open_fake_camera(const SimulatedCameraConfig& cfg) {
+    ArvGvFakeCamera* gv = nullptr;
+    for (int attempt = 0; attempt < 30; ++attempt) {
+        gv = arv_gv_fake_camera_new(cfg.interface_address.c_str(), cfg.serial.c_str());
+        if (gv != nullptr && arv_gv_fake_camera_is_running(gv)) break;
+        if (gv != nullptr) g_object_unref(gv);
+        gv = nullptr;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));  // GVCP port busy (another camera)
+    }
+    return gv;
+}
+
+// Frame size (the sensor enlarged to it if needed), mono 8 and the frame period.
+void set_frame_registers(ArvFakeCamera* fc, int W, int H, double frame_rate_hz) {
+    const auto uW = static_cast<guint32>(W), uH = static_cast<guint32>(H);
+    if (uW > ARV_FAKE_CAMERA_SENSOR_WIDTH)
+        arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_SENSOR_WIDTH, uW);
+    if (uH > ARV_FAKE_CAMERA_SENSOR_HEIGHT)
+        arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_SENSOR_HEIGHT, uH);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_X_OFFSET, 0);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_Y_OFFSET, 0);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_WIDTH, uW);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT, uH);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_PIXEL_FORMAT, ARV_PIXEL_FORMAT_MONO_8);
+    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
+                                   static_cast<guint32>(std::lround(1e6 / frame_rate_hz)));
+}
+
 }  // namespace
 
 SimulatedCameraSource::SimulatedCameraSource(SimulatedCameraConfig cfg) : cfg_(std::move(cfg)) {}
@@ -245,47 +307,16 @@ void SimulatedCameraSource::fault_loop() {
 
 void SimulatedCameraSource::serve() {
     if (gv_fake_ != nullptr) throw std::runtime_error("simulated camera: already serving");
+    check_config(cfg_);
     const int W = cfg_.scene.camera.width, H = cfg_.scene.camera.height;
-    if (W <= 0 || H <= 0 || W > 8192 || H > 8192)
-        throw std::runtime_error("simulated camera: bad scene size " + std::to_string(W) + "x" + std::to_string(H));
-    if (const char* why = cfg_.scene.camera.invalid_reason(); why != nullptr && *why != '\0')
-        throw std::runtime_error(std::string("simulated camera: bad camera geometry: ") + why);
-    if (!(cfg_.frame_rate_hz > 0 && cfg_.frame_rate_hz <= 1000))
-        throw std::runtime_error("simulated camera: frame rate must be in (0, 1000]");
-    if (cfg_.ring_frames < 1 || cfg_.ring_frames > 10000)
-        throw std::runtime_error("simulated camera: ring_frames must be in [1, 10000]");
-    if (const std::string why = cfg_.faults.invalid_reason(W, H); !why.empty())
-        throw std::runtime_error("simulated camera: " + why);
+    render_ring(cfg_, ring_);
 
-    // 1. Render the ring (2 threads).
-    ring_.assign(static_cast<std::size_t>(cfg_.ring_frames), vision::SceneFrame{});
-    {
-        const vision::SceneLoop loop = scene_loop(cfg_);
-        auto work = [this, &loop](int first) {
-            for (int i = first; i < cfg_.ring_frames; i += 2) ring_[static_cast<std::size_t>(i)] = loop.render(i);
-        };
-        std::thread t(work, 1);
-        work(0);
-        t.join();
-    }
-    for (const auto& f : ring_)
-        if (f.image.type() != CV_8UC1 || f.image.cols != W || f.image.rows != H || !f.image.isContinuous())
-            throw std::runtime_error("simulated camera: scene generator returned an unexpected image");
-
-    // 2. The fake camera.
     aravis_runtime_acquire();
     fake_ = std::make_unique<FakeState>();
     fake_->ring = &ring_;
     fake_->width = W;
     fake_->height = H;
-    ArvGvFakeCamera* gv = nullptr;
-    for (int attempt = 0; attempt < 30; ++attempt) {
-        gv = arv_gv_fake_camera_new(cfg_.interface_address.c_str(), cfg_.serial.c_str());
-        if (gv != nullptr && arv_gv_fake_camera_is_running(gv)) break;
-        if (gv != nullptr) g_object_unref(gv);
-        gv = nullptr;
-        std::this_thread::sleep_for(std::chrono::milliseconds(100));  // GVCP port busy (another camera)
-    }
+    ArvGvFakeCamera* gv = open_fake_camera(cfg_);
     if (gv == nullptr) {
         fake_.reset();
         aravis_runtime_release();
@@ -294,35 +325,33 @@ void SimulatedCameraSource::serve() {
     }
     gv_fake_ = gv;
     ArvFakeCamera* fc = arv_gv_fake_camera_get_fake_camera(gv);
-    const auto uW = static_cast<guint32>(W), uH = static_cast<guint32>(H);
-    if (uW > ARV_FAKE_CAMERA_SENSOR_WIDTH) arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_SENSOR_WIDTH, uW);
-    if (uH > ARV_FAKE_CAMERA_SENSOR_HEIGHT) arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_SENSOR_HEIGHT, uH);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_X_OFFSET, 0);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_Y_OFFSET, 0);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_WIDTH, uW);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_HEIGHT, uH);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_PIXEL_FORMAT, ARV_PIXEL_FORMAT_MONO_8);
-    arv_fake_camera_write_register(fc, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
-                                   static_cast<guint32>(std::lround(1e6 / cfg_.frame_rate_hz)));
+    set_frame_registers(fc, W, H, cfg_.frame_rate_hz);
     arv_fake_camera_set_fill_pattern(fc, fill_pattern, fake_.get());
     spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}", cfg_.serial, cfg_.interface_address, W, H,
                  cfg_.frame_rate_hz, cfg_.ring_frames);
-    if (cfg_.faults.enabled()) {
-        const bool needs_loss = std::find(cfg_.faults.kinds.begin(), cfg_.faults.kinds.end(),
-                                          CameraFault::kIncomplete) != cfg_.faults.kinds.end();
-        if (needs_loss && g_object_class_find_property(G_OBJECT_GET_CLASS(gv), "gvsp-lost-ratio") == nullptr) {
-            stop_camera();
-            throw std::runtime_error(
-                "simulated camera: this Aravis has no ArvGvFakeCamera gvsp-lost-ratio: cannot drop packets");
-        }
-        std::string kinds;
-        for (CameraFault f : cfg_.faults.kinds) kinds += (kinds.empty() ? "" : ",") + std::string(to_string(f));
-        spdlog::info("simulated camera: fault injection {} for {} ms every {} ms from {} ms, {} windows", kinds,
-                     cfg_.faults.duration.count(), cfg_.faults.period.count(), cfg_.faults.start.count(),
-                     cfg_.faults.windows == 0 ? std::string("unlimited") : std::to_string(cfg_.faults.windows));
-        fault_stop_ = false;
-        fault_thread_ = std::thread([this] { fault_loop(); });
+    if (cfg_.faults.enabled()) start_fault_injection();
+}
+
+// The injector thread, after checking that this Aravis can drop packets if a window needs it.
+void SimulatedCameraSource::start_fault_injection() {
+    const bool needs_loss = std::find(cfg_.faults.kinds.begin(), cfg_.faults.kinds.end(), CameraFault::kIncomplete) !=
+                            cfg_.faults.kinds.end();
+    auto* gv = static_cast<ArvGvFakeCamera*>(gv_fake_);
+    if (needs_loss && g_object_class_find_property(G_OBJECT_GET_CLASS(gv), "gvsp-lost-ratio") == nullptr) {
+        stop_camera();
+        throw std::runtime_error(
+            "simulated camera: this Aravis has no ArvGvFakeCamera gvsp-lost-ratio: cannot drop packets");
     }
+    std::string kinds;
+    for (CameraFault f : cfg_.faults.kinds) {
+        if (!kinds.empty()) kinds += ',';
+        kinds += to_string(f);
+    }
+    spdlog::info("simulated camera: fault injection {} for {} ms every {} ms from {} ms, {} windows", kinds,
+                 cfg_.faults.duration.count(), cfg_.faults.period.count(), cfg_.faults.start.count(),
+                 cfg_.faults.windows == 0 ? std::string("unlimited") : std::to_string(cfg_.faults.windows));
+    fault_stop_ = false;
+    fault_thread_ = std::thread([this] { fault_loop(); });
 }
 
 void SimulatedCameraSource::stop_camera() {

@@ -155,6 +155,7 @@ public:
     struct FakeState;  // shared with the fake camera's fill callback
 
 private:
+    void start_fault_injection();
     void stop_camera();
     void fault_loop();
     void apply_fault(CameraFault f, bool on);

@@ -74,83 +74,121 @@ struct Metrics::Impl {
     Mirrored rec_written, rec_failed, rec_skipped;
     prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
     prometheus::Gauge* reload_ok = nullptr;
+
+    // The metrics by concern, registered in this order (the exposition keeps it).
+    void add_engine(prometheus::Registry& r);
+    void add_result(prometheus::Registry& r);
+    void add_camera(prometheus::Registry& r);
+    void add_modbus(prometheus::Registry& r);
+    void add_service(prometheus::Registry& r);
 };
+
+// Frames processed and dropped, rates, stage times and capture-to-registers latency.
+void Metrics::Impl::add_engine(prometheus::Registry& r) {
+    frames = counter(r, "seamtrack_frames_processed_total", "Frames the engine processed");
+    auto& dropped = counter_family(r, "seamtrack_frames_dropped_total",
+                                   "Frames not processed: superseded = a newer frame arrived while the engine was "
+                                   "busy; camera = lost, incomplete or rejected before the engine");
+    dropped_superseded.counter = &dropped.Add({{"reason", "superseded"}});
+    dropped_camera.counter = &dropped.Add({{"reason", "camera"}});
+    auto& rate = gauge_family(r, "seamtrack_frame_rate_hz", "Recent frame rate");
+    rate_camera = &rate.Add({{"stage", "camera"}});
+    rate_engine = &rate.Add({{"stage", "engine"}});
+    auto& stages = BuildHistogram()
+                       .Name("seamtrack_engine_stage_seconds")
+                       .Help("Engine time per frame by stage (total = the whole frame)")
+                       .Register(r);
+    stage_total = &stages.Add({{"stage", "total"}}, time_buckets());
+    for (std::size_t s = 0; s < vision::kStageCount; ++s)
+        stage[s] = &stages.Add({{"stage", vision::kStageNames[s]}}, time_buckets());
+    latency = &BuildHistogram()
+                   .Name("seamtrack_capture_to_registers_seconds")
+                   .Help("From frame capture to the result in the Modbus registers")
+                   .Register(r)
+                   .Add({}, time_buckets());
+}
+
+// The newest result: confidence and offset per line, valid, mode; tracker events; stall.
+void Metrics::Impl::add_result(prometheus::Registry& r) {
+    auto& conf = gauge_family(r, "seamtrack_confidence", "Confidence per line of the newest result (0..1)");
+    auto& off = gauge_family(r, "seamtrack_offset_mm",
+                             "Lateral offset per line at the torch row, mm (NaN when not valid)");
+    confidence[0] = &conf.Add({{"line", "calibration"}});
+    confidence[1] = &conf.Add({{"line", "groove"}});
+    offset[0] = &off.Add({{"line", "calibration"}});
+    offset[1] = &off.Add({{"line", "groove"}});
+    valid =
+        gauge(r, "seamtrack_result_valid", "1 when the newest result is valid to steer by (as the Modbus valid bit)");
+    auto& modes = gauge_family(r, "seamtrack_mode", "Engine mode of the newest result (1 = active)");
+    mode[0] = &modes.Add({{"mode", "detecting"}});
+    mode[1] = &modes.Add({{"mode", "tracking"}});
+    mode[2] = &modes.Add({{"mode", "lost"}});
+    redetections.counter = counter(r, "seamtrack_redetections_total", "Full detections run after the first lock");
+    relocks.counter = counter(r, "seamtrack_relocks_total", "Tracks replaced by a disagreeing re-detection");
+    stalled =
+        gauge(r, "seamtrack_engine_stalled", "1 while the engine is stuck on one frame longer than its stall limit");
+}
+
+void Metrics::Impl::add_camera(prometheus::Registry& r) {
+    camera_connected = gauge(r, "seamtrack_camera_connected", "1 while the camera delivers frames");
+    reconnects.counter = counter(r, "seamtrack_camera_reconnects_total", "Camera re-opened after a loss");
+    auto& err = counter_family(r, "seamtrack_camera_errors_total", "Camera and stream problems by kind");
+    err_timeout.counter = &err.Add({{"kind", "timeout"}});
+    err_stream.counter = &err.Add({{"kind", "stream"}});
+    err_rejected.counter = &err.Add({{"kind", "rejected"}});
+    err_underrun.counter = &err.Add({{"kind", "underrun"}});
+    err_connect.counter = &err.Add({{"kind", "connect"}});
+    err_missing.counter = &err.Add({{"kind", "missing"}});
+}
+
+// The Modbus server's clients, requests and connections, and the PLC's heartbeat.
+void Metrics::Impl::add_modbus(prometheus::Registry& r) {
+    modbus_clients = gauge(r, "seamtrack_modbus_clients", "Open Modbus TCP connections");
+    modbus_requests.counter = counter(r, "seamtrack_modbus_requests_total", "Well-formed Modbus requests");
+    modbus_exceptions.counter = counter(r, "seamtrack_modbus_exceptions_total", "Modbus exception replies");
+    auto& conns = counter_family(r, "seamtrack_modbus_connections_total", "Modbus TCP connections by result");
+    modbus_accepted.counter = &conns.Add({{"result", "accepted"}});
+    modbus_refused.counter = &conns.Add({{"result", "refused"}});
+    plc_heartbeat_age = gauge(r, "seamtrack_plc_heartbeat_age_seconds",
+                              "Seconds since the PLC heartbeat register last changed (+Inf: never)");
+}
+
+// HTTP requests, snapshot recording and configuration reloads.
+void Metrics::Impl::add_service(prometheus::Registry& r) {
+    http_requests = counter(r, "seamtrack_http_requests_total", "HTTP requests served");
+    recording_enabled =
+        gauge(r, "seamtrack_recording_enabled", "1 when snapshots are recorded to disk (recording.dir set)");
+    recording_ok =
+        gauge(r, "seamtrack_recording_ok", "0 when the last snapshot write failed (disk full, folder unwritable)");
+    auto& rec = counter_family(r, "seamtrack_recording_snapshots_total",
+                               "Snapshots to disk by result: written, failed (nothing kept), skipped (writer busy or "
+                               "within min_interval)");
+    rec_written.counter = &rec.Add({{"result", "written"}});
+    rec_failed.counter = &rec.Add({{"result", "failed"}});
+    rec_skipped.counter = &rec.Add({{"result", "skipped"}});
+    auto& reload = counter_family(r, "seamtrack_config_reloads_total",
+                                  "Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
+                                  "running configuration stays)");
+    reload_applied = &reload.Add({{"result", "applied"}});
+    reload_refused = &reload.Add({{"result", "refused"}});
+    reload_ok = gauge(r, "seamtrack_config_last_reload_ok", "0 when the last configuration reload was refused, else 1");
+}
 
 Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
     auto& r = *impl_->registry;
     auto& I = *impl_;
-    BuildGauge().Name("seamtrack_build_info").Help("Build information; always 1").Register(r)
-        .Add({{"version", version}}).Set(1);
+    BuildGauge()
+        .Name("seamtrack_build_info")
+        .Help("Build information; always 1")
+        .Register(r)
+        .Add({{"version", version}})
+        .Set(1);
     I.uptime = gauge(r, "seamtrack_uptime_seconds", "Seconds since the service started");
-    I.frames = counter(r, "seamtrack_frames_processed_total", "Frames the engine processed");
-    auto& dropped = counter_family(r, "seamtrack_frames_dropped_total",
-                                   "Frames not processed: superseded = a newer frame arrived while the engine was "
-                                   "busy; camera = lost, incomplete or rejected before the engine");
-    I.dropped_superseded.counter = &dropped.Add({{"reason", "superseded"}});
-    I.dropped_camera.counter = &dropped.Add({{"reason", "camera"}});
-    auto& rate = gauge_family(r, "seamtrack_frame_rate_hz", "Recent frame rate");
-    I.rate_camera = &rate.Add({{"stage", "camera"}});
-    I.rate_engine = &rate.Add({{"stage", "engine"}});
-    auto& stage = BuildHistogram().Name("seamtrack_engine_stage_seconds")
-                      .Help("Engine time per frame by stage (total = the whole frame)").Register(r);
-    I.stage_total = &stage.Add({{"stage", "total"}}, time_buckets());
-    for (std::size_t s = 0; s < vision::kStageCount; ++s)
-        I.stage[s] = &stage.Add({{"stage", vision::kStageNames[s]}}, time_buckets());
-    I.latency = &BuildHistogram().Name("seamtrack_capture_to_registers_seconds")
-                     .Help("From frame capture to the result in the Modbus registers").Register(r)
-                     .Add({}, time_buckets());
-    auto& conf = gauge_family(r, "seamtrack_confidence", "Confidence per line of the newest result (0..1)");
-    auto& off = gauge_family(r, "seamtrack_offset_mm",
-                             "Lateral offset per line at the torch row, mm (NaN when not valid)");
-    I.confidence[0] = &conf.Add({{"line", "calibration"}});
-    I.confidence[1] = &conf.Add({{"line", "groove"}});
-    I.offset[0] = &off.Add({{"line", "calibration"}});
-    I.offset[1] = &off.Add({{"line", "groove"}});
-    I.valid = gauge(r, "seamtrack_result_valid",
-                    "1 when the newest result is valid to steer by (as the Modbus valid bit)");
-    auto& mode = gauge_family(r, "seamtrack_mode", "Engine mode of the newest result (1 = active)");
-    I.mode[0] = &mode.Add({{"mode", "detecting"}});
-    I.mode[1] = &mode.Add({{"mode", "tracking"}});
-    I.mode[2] = &mode.Add({{"mode", "lost"}});
-    I.redetections.counter = counter(r, "seamtrack_redetections_total", "Full detections run after the first lock");
-    I.relocks.counter = counter(r, "seamtrack_relocks_total", "Tracks replaced by a disagreeing re-detection");
-    I.stalled = gauge(r, "seamtrack_engine_stalled",
-                      "1 while the engine is stuck on one frame longer than its stall limit");
-    I.camera_connected = gauge(r, "seamtrack_camera_connected", "1 while the camera delivers frames");
-    I.reconnects.counter = counter(r, "seamtrack_camera_reconnects_total", "Camera re-opened after a loss");
-    auto& err = counter_family(r, "seamtrack_camera_errors_total", "Camera and stream problems by kind");
-    I.err_timeout.counter = &err.Add({{"kind", "timeout"}});
-    I.err_stream.counter = &err.Add({{"kind", "stream"}});
-    I.err_rejected.counter = &err.Add({{"kind", "rejected"}});
-    I.err_underrun.counter = &err.Add({{"kind", "underrun"}});
-    I.err_connect.counter = &err.Add({{"kind", "connect"}});
-    I.err_missing.counter = &err.Add({{"kind", "missing"}});
-    I.modbus_clients = gauge(r, "seamtrack_modbus_clients", "Open Modbus TCP connections");
-    I.modbus_requests.counter = counter(r, "seamtrack_modbus_requests_total", "Well-formed Modbus requests");
-    I.modbus_exceptions.counter = counter(r, "seamtrack_modbus_exceptions_total", "Modbus exception replies");
-    auto& conns = counter_family(r, "seamtrack_modbus_connections_total", "Modbus TCP connections by result");
-    I.modbus_accepted.counter = &conns.Add({{"result", "accepted"}});
-    I.modbus_refused.counter = &conns.Add({{"result", "refused"}});
-    I.plc_heartbeat_age = gauge(r, "seamtrack_plc_heartbeat_age_seconds",
-                                "Seconds since the PLC heartbeat register last changed (+Inf: never)");
-    I.http_requests = counter(r, "seamtrack_http_requests_total", "HTTP requests served");
-    I.recording_enabled = gauge(r, "seamtrack_recording_enabled",
-                                "1 when snapshots are recorded to disk (recording.dir set)");
-    I.recording_ok = gauge(r, "seamtrack_recording_ok",
-                           "0 when the last snapshot write failed (disk full, folder unwritable)");
-    auto& rec = counter_family(r, "seamtrack_recording_snapshots_total",
-                               "Snapshots to disk by result: written, failed (nothing kept), skipped (writer busy or "
-                               "within min_interval)");
-    I.rec_written.counter = &rec.Add({{"result", "written"}});
-    I.rec_failed.counter = &rec.Add({{"result", "failed"}});
-    I.rec_skipped.counter = &rec.Add({{"result", "skipped"}});
-    auto& reload = counter_family(r, "seamtrack_config_reloads_total",
-                                  "Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
-                                  "running configuration stays)");
-    I.reload_applied = &reload.Add({{"result", "applied"}});
-    I.reload_refused = &reload.Add({{"result", "refused"}});
-    I.reload_ok = gauge(r, "seamtrack_config_last_reload_ok",
-                        "0 when the last configuration reload was refused, else 1");
+    I.add_engine(r);
+    I.add_result(r);
+    I.add_camera(r);
+    I.add_modbus(r);
+    I.add_service(r);
     I.recording_ok->Set(1);
     I.reload_ok->Set(1);
     I.offset[0]->Set(NAN);

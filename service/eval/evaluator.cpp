@@ -30,8 +30,6 @@ struct ThreadScope {
     ThreadScope& operator=(const ThreadScope&) = delete;
 };
 
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
 // The frames run: all, or the first --frames.
 int frames_to_run(const DatasetMeta& meta, const EvalOptions& opt) {
     int n = meta.frames;
@@ -176,11 +174,12 @@ nlohmann::json summary_json(const EvalResult& r) {
     j["frames_limited"] = r.frames_limited;
     const double sum = std::accumulate(r.engine_ms.begin(), r.engine_ms.end(), 0.0);
     const double mean = r.engine_ms.empty() ? 0.0 : sum / static_cast<double>(r.engine_ms.size());
-    j["engine_ms_p50"] = num(percentile(r.engine_ms, 0.5));
-    j["engine_ms_p99"] = num(percentile(r.engine_ms, 0.99));
-    j["engine_ms_mean"] = num(mean);
-    j["engine_ms_max"] = num(r.engine_ms.empty() ? 0.0 : *std::max_element(r.engine_ms.begin(), r.engine_ms.end()));
-    j["engine_fps"] = num(mean > 0 ? 1000.0 / mean : std::numeric_limits<double>::infinity());
+    j["engine_ms_p50"] = finite_or_null(percentile(r.engine_ms, 0.5));
+    j["engine_ms_p99"] = finite_or_null(percentile(r.engine_ms, 0.99));
+    j["engine_ms_mean"] = finite_or_null(mean);
+    j["engine_ms_max"] =
+        finite_or_null(r.engine_ms.empty() ? 0.0 : *std::max_element(r.engine_ms.begin(), r.engine_ms.end()));
+    j["engine_fps"] = finite_or_null(mean > 0 ? 1000.0 / mean : std::numeric_limits<double>::infinity());
     return j;
 }
 

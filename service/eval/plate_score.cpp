@@ -43,18 +43,17 @@ PlateScore score_plate(const PlateTruthTable& truth, const std::map<std::int64_t
 }
 
 nlohmann::json to_json(const PlateScore& s) {
-    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     return {{"frames", s.frames},
-            {"heading_err_deg_p50", num(s.heading_err_deg_p50)},
-            {"heading_err_deg_p95", num(s.heading_err_deg_p95)},
-            {"heading_err_deg_max", num(s.heading_err_deg_max)},
-            {"curvature_err_per_m_p50", num(s.curvature_err_per_m_p50)},
-            {"curvature_err_per_m_p95", num(s.curvature_err_per_m_p95)},
-            {"curvature_err_per_m_max", num(s.curvature_err_per_m_max)},
-            {"groove_err_mm_p50", num(s.groove_err_mm_p50)},
-            {"groove_err_mm_p95", num(s.groove_err_mm_p95)},
-            {"calibration_err_mm_p50", num(s.calibration_err_mm_p50)},
-            {"calibration_err_mm_p95", num(s.calibration_err_mm_p95)}};
+            {"heading_err_deg_p50", finite_or_null(s.heading_err_deg_p50)},
+            {"heading_err_deg_p95", finite_or_null(s.heading_err_deg_p95)},
+            {"heading_err_deg_max", finite_or_null(s.heading_err_deg_max)},
+            {"curvature_err_per_m_p50", finite_or_null(s.curvature_err_per_m_p50)},
+            {"curvature_err_per_m_p95", finite_or_null(s.curvature_err_per_m_p95)},
+            {"curvature_err_per_m_max", finite_or_null(s.curvature_err_per_m_max)},
+            {"groove_err_mm_p50", finite_or_null(s.groove_err_mm_p50)},
+            {"groove_err_mm_p95", finite_or_null(s.groove_err_mm_p95)},
+            {"calibration_err_mm_p50", finite_or_null(s.calibration_err_mm_p50)},
+            {"calibration_err_mm_p95", finite_or_null(s.calibration_err_mm_p95)}};
 }
 
 }  // namespace seamtrack::eval

@@ -11,10 +11,10 @@ namespace seamtrack::eval {
 
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
+}  // namespace
 
 // Non-finite -> null, as JSON has no Infinity.
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-}  // namespace
+nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 double percentile(std::vector<double> v, double q) {
     if (v.empty()) return kInf;
@@ -106,17 +106,17 @@ Score score(const SeamTable& truth, const SeamTable& pred, int width, double mm_
 nlohmann::json to_json(const Score& s) {
     nlohmann::json j;
     j["frames"] = s.frames;
-    j["tol_px"] = num(s.tol_px);
-    j["acc_both"] = num(s.acc_both);
-    j["acc_groove"] = num(s.acc_groove);
-    j["acc_calibration"] = num(s.acc_calibration);
-    j["asserted"] = num(s.asserted);
-    j["confident_wrong"] = num(s.confident_wrong);
-    j["groove_err_px_p50"] = num(s.groove_err_px_p50);
-    j["groove_err_px_p95"] = num(s.groove_err_px_p95);
-    j["cal_err_px_p50"] = num(s.cal_err_px_p50);
-    j["cal_err_px_p95"] = num(s.cal_err_px_p95);
-    j["groove_err_mm_p95"] = num(s.groove_err_mm_p95);
+    j["tol_px"] = finite_or_null(s.tol_px);
+    j["acc_both"] = finite_or_null(s.acc_both);
+    j["acc_groove"] = finite_or_null(s.acc_groove);
+    j["acc_calibration"] = finite_or_null(s.acc_calibration);
+    j["asserted"] = finite_or_null(s.asserted);
+    j["confident_wrong"] = finite_or_null(s.confident_wrong);
+    j["groove_err_px_p50"] = finite_or_null(s.groove_err_px_p50);
+    j["groove_err_px_p95"] = finite_or_null(s.groove_err_px_p95);
+    j["cal_err_px_p50"] = finite_or_null(s.cal_err_px_p50);
+    j["cal_err_px_p95"] = finite_or_null(s.cal_err_px_p95);
+    j["groove_err_mm_p95"] = finite_or_null(s.groove_err_mm_p95);
     return j;
 }
 

@@ -43,4 +43,7 @@ Score score(const SeamTable& truth, const SeamTable& pred, int width, double mm_
 // Infinity/NaN, which is not valid JSON).
 nlohmann::json to_json(const Score& s);
 
+// A number for a JSON summary: null when not finite, as to_json() writes them.
+nlohmann::json finite_or_null(double v);
+
 }  // namespace seamtrack::eval

@@ -592,8 +592,6 @@ SweepStats stats_of(const std::vector<const SweepSequence*>& seqs, int mode) {
     return st;
 }
 
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
 }  // namespace
 
 std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int frames, double large_share, int jobs,
@@ -852,13 +850,13 @@ nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt)
         const SweepStats& s = r.stats[kAll][static_cast<std::size_t>(mode)];
         nlohmann::json m;
         m["frames"] = s.frames;
-        m["acc_both"] = num(s.acc_both);
-        m["asserted"] = num(s.asserted);
-        m["confident_wrong"] = num(s.confident_wrong);
-        m["groove_mm_p95"] = num(s.groove_mm_p95);
-        m["heading_deg_p95"] = num(s.heading_deg_p95);
-        m["curvature_per_m_p95"] = num(s.curvature_per_m_p95);
-        m["ece"] = num(r.rel[static_cast<std::size_t>(mode)].ece);
+        m["acc_both"] = finite_or_null(s.acc_both);
+        m["asserted"] = finite_or_null(s.asserted);
+        m["confident_wrong"] = finite_or_null(s.confident_wrong);
+        m["groove_mm_p95"] = finite_or_null(s.groove_mm_p95);
+        m["heading_deg_p95"] = finite_or_null(s.heading_deg_p95);
+        m["curvature_per_m_p95"] = finite_or_null(s.curvature_per_m_p95);
+        m["ece"] = finite_or_null(r.rel[static_cast<std::size_t>(mode)].ece);
         // Worst bucket (with >= 5 sequences) by acc_both.
         double worst = 2;
         std::string worst_name;
@@ -869,7 +867,7 @@ nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt)
         if (!worst_name.empty()) m["worst_bucket"] = {{"name", worst_name}, {"acc_both", worst}};
         j[kSweepModeNames[static_cast<std::size_t>(mode)]] = m;
     }
-    j["ece_pooled"] = num(r.rel_pooled.ece);
+    j["ece_pooled"] = finite_or_null(r.rel_pooled.ece);
     j["engine_errors"] = {{"detect", r.engine_errors[0]}, {"track", r.engine_errors[1]}};
     if (!r.first_error.empty()) j["first_engine_error"] = r.first_error;
     if (opt.ci) {

@@ -14,6 +14,11 @@ struct ParticleOptions {
     // Constant-velocity motion: velocity += velocity_gain * (measured - predicted).
     double velocity_gain = 0.7;
     double velocity_decay = 0.7;  // per frame without a measurement
+    // The lines are parallel on the plate: their spacing in the image changes only with the
+    // heading and the perspective, by at most this share per frame (the spacing's velocity is
+    // capped there). An innovation of over 3 times that in the spacing is a measurement on
+    // another edge, not motion, and teaches no velocity at all.
+    double max_spacing_rate = 0.01;
     // Extra diffusion per px of recent prediction error (smoothed |innovation|, per parameter).
     double diffusion_gain = 0.6;
     double surprise_smoothing = 0.5;  // EMA weight of this frame's |innovation|

@@ -46,7 +46,7 @@ TrackingEngine::~TrackingEngine() = default;
 void TrackingEngine::reset() {
     mode_ = EngineMode::kDetecting;
     *tracker_ = ParticleTracker(cfg_.particles);
-    poor_ = since_redetect_ = disagree_ = 0;
+    poor_ = since_redetect_ = disagree_ = spacing_disagree_ = 0;
     lik_ref_valid_ = false;
 }
 
@@ -55,6 +55,18 @@ bool TrackingEngine::seen(const Measurement& m) const { return m.found && min_co
 double TrackingEngine::max_offset_diff(const LinePairModel& a, const LinePairModel& b) const {
     const double y = 0.5 * (det_cfg_.camera.height - 1);
     return std::max(std::abs(a.x(0, y) - b.x(0, y)), std::abs(a.x(1, y) - b.x(1, y)));
+}
+
+bool TrackingEngine::spacing_jumps(const LinePairModel& a, const LinePairModel& b) const {
+    // At the top, middle and bottom rows: a line may be outside the image at some of them,
+    // and a model that only the visible rows constrain may differ at the others.
+    const double H = det_cfg_.camera.height;
+    for (double y : {0.0, 0.5 * (H - 1), H - 1.0}) {
+        const double wa = a.x(1, y) - a.x(0, y), wb = b.x(1, y) - b.x(0, y);
+        if (std::abs(wa - wb) > std::max(cfg_.spacing_jump_px * px_scale_, cfg_.spacing_jump_share * std::abs(wb)))
+            return true;
+    }
+    return false;
 }
 
 bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, double px) const {
@@ -148,18 +160,22 @@ Measurement TrackingEngine::from_track(const cv::Mat& gray, std::uint64_t frame_
     diag_.tracked = m;
     // ---- Did the track lose the lines on this frame? Cheap checks first. ----
     diag_.search_range_px = prior.offset_range_px;
-    const bool jumped = check_track(m, est, predicted, prior.offset_range_px);
-    if (seen(m) && !diag_.likelihood_drop && !diag_.at_edge) {
+    // The measurement changed the spacing (the lines are parallel on the plate: it moves
+    // slowly): one line slid onto another edge of its structure (TrackingConfig::spacing_jump_px).
+    const bool slid = m.found && spacing_jumps(m.model, predicted);
+    const bool jumped = check_track(m, est, predicted, prior.offset_range_px) || slid;
+    if (seen(m) && !slid && !diag_.likelihood_drop && !diag_.at_edge) {
         lik_ref_ = lik_ref_valid_ ? 0.7 * lik_ref_ + 0.3 * est.best_log_lik : est.best_log_lik;
         lik_ref_valid_ = true;
+        spacing_disagree_ = 0;
         return m;
     }
-    return rescue(gray, frame_id, times, detection, m, predicted, jumped, source);
+    return rescue(gray, frame_id, times, detection, m, predicted, jumped, slid, source);
 }
 
 Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times,
                                    const Measurement* detection, const Measurement& m, const LinePairModel& predicted,
-                                   bool jumped, Source& source) {
+                                   bool jumped, bool slid, Source& source) {
     // ---- Lost (or in doubt): re-detect on this same frame. ----
     Measurement d;
     if (detection) {
@@ -168,12 +184,21 @@ Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, 
         ++stats_.rescues;
         d = full_detection(gray, frame_id, times);
     }
+    // A spacing change (this frame's measurement slid, or the detection sits at another
+    // spacing while the measurement still finds the pair) must repeat on consecutive frames
+    // before it is believed (TrackingConfig::spacing_jump_px): until then the changed result is
+    // no candidate, so neither its position nor its confidence reaches the output or the track.
+    const bool d_jumps = seen(d) && m.found && spacing_jumps(d.model, predicted);
+    const bool change = (slid && seen(m)) || d_jumps;
+    const bool confirmed = change && ++spacing_disagree_ >= cfg_.disagree_to_switch;
+    if (!change || confirmed) spacing_disagree_ = 0;
+    if (d_jumps && !confirmed) d = Measurement{};
     if (seen(d)) {
         diag_.rescued = true;
         source = Source::kDetected;
         return d;
     }
-    if (seen(m)) return m;  // in doubt, but detection has nothing better
+    if (seen(m) && (!slid || confirmed)) return m;  // in doubt, but detection has nothing better
     return most_likely(gray, frame_id, predicted, m, d, jumped, source);
 }
 
@@ -209,7 +234,7 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
     // Periodic full re-detection. One that agrees with the prediction is the
     // measurement; otherwise the track measures this frame too, and a confident
     // detection that disagrees with it must do so 3 times in a row before it replaces a
-    // healthy track; over a poor track it wins at once.
+    // healthy track; over a poor track it wins at once, unless it changes the spacing.
     const Measurement d = full_detection(gray, frame_id, times);
     if (seen(d) && agrees(d.model, diag_.prediction, cfg_.agree_px)) {
         disagree_ = 0;
@@ -226,7 +251,8 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
         disagree_ = 0;
         out = d;
         source = Source::kDetected;
-    } else if (poor_ > 0 || ++disagree_ >= cfg_.disagree_to_switch) {
+    } else if ((poor_ > 0 && !spacing_jumps(d.model, diag_.prediction)) ||
+               ++disagree_ >= cfg_.disagree_to_switch) {
         out = d;
         source = Source::kDetected;
         relocked = true;

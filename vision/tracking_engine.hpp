@@ -36,6 +36,14 @@ struct TrackingConfig {
     int redetect_every = 30;           // frames between full re-detections while tracking
     int disagree_to_switch = 3;        // consecutive confident disagreeing re-detections to re-lock
     double agree_px = 3.0;             // re-detection agrees when both offsets are within this
+    // The lines are parallel on the plate, so their spacing in the image changes only slowly
+    // (heading, perspective). A measurement or detection whose spacing differs from the
+    // prediction's by more than this (px, or this share of the spacing if larger, at the top,
+    // middle or bottom row) has found another edge of a line's structure (a bevel's far side
+    // beside a faint facing edge) as often as a better one: it must repeat on
+    // disagree_to_switch consecutive frames before it is believed.
+    double spacing_jump_px = 4.0;
+    double spacing_jump_share = 0.03;
     // The narrowed search covers +-(3 spreads of the cloud + search_surprise_gain x the recent
     // prediction error beyond surprise_floor_px), within these bounds.
     double max_search_px = 16.0;
@@ -99,9 +107,10 @@ private:
     // returns whether a poorly seen line jumped away from the cloud's estimate.
     bool check_track(const Measurement& m, const TrackEstimate& est, const LinePairModel& predicted, double range_px);
     // A tracked frame that failed its checks: the same frame's detection (`detection`, or
-    // a new one) if it is sure, else the most likely of it, `m` and the prediction.
+    // a new one) if it is sure, else the most likely of it, `m` and the prediction. `slid`:
+    // `m` changed the spacing (a spacing change must repeat before it is believed).
     Measurement rescue(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times, const Measurement* detection,
-                       const Measurement& m, const LinePairModel& predicted, bool jumped, Source& source);
+                       const Measurement& m, const LinePairModel& predicted, bool jumped, bool slid, Source& source);
     // Neither the measurement `m` nor the detection `d` is sure: whichever of them and the
     // prediction is most likely right.
     Measurement most_likely(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel& predicted,
@@ -119,6 +128,7 @@ private:
     bool seen(const Measurement& m) const;
     bool agrees(const LinePairModel& a, const LinePairModel& b, double px) const;
     double max_offset_diff(const LinePairModel& a, const LinePairModel& b) const;
+    bool spacing_jumps(const LinePairModel& a, const LinePairModel& b) const;
     void start_track(const LinePairModel& m, double surprise_px = 0);
 
     DetectorConfig det_cfg_;
@@ -130,7 +140,7 @@ private:
     EngineMode mode_ = EngineMode::kDetecting;
     EngineStats stats_;
     TrackDiagnostics diag_;
-    int poor_ = 0, since_redetect_ = 0, disagree_ = 0;
+    int poor_ = 0, since_redetect_ = 0, disagree_ = 0, spacing_disagree_ = 0;
     double lik_ref_ = 0;
     bool lik_ref_valid_ = false;
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;

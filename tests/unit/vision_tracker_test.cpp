@@ -432,3 +432,76 @@ TEST(TrackingEngine, StaysOnTheCentreOfAWideEngravedGroove) {
     }
     EXPECT_GE(tracked, 15);
 }
+
+TEST(ParticleTracker, AJumpInTheSpacingTeachesNoSpacingVelocity) {
+    // The lines are parallel on the plate: the spacing in the image moves slowly. A measurement
+    // whose groove jumped onto another edge (a bevel's far side) must not be extrapolated, or the
+    // next prediction lands further out still; a sideways move of both lines is motion.
+    SceneSpec s = spec(0);
+    s.rust = 0; s.scratches = 0; s.glare = 0;
+    SceneGenerator gen(s, 3);
+    const LinePairModel m0 = gen.render(0).truth_model;
+    ParticleTracker pt;
+    Rng rng(1);
+    pt.init(m0, 480, rng);
+    pt.predict(s.camera, 0.0, rng);
+    const double y0 = m0.y0, w0 = m0.x(1, y0) - m0.x(0, y0);
+    LinePairModel jumped = pt.prediction();
+    jumped.a[1] += 24;  // the groove onto an edge 24 px further out
+    pt.observe(jumped);
+    pt.predict(s.camera, 0.0, rng);
+    const LinePairModel p1 = pt.prediction();
+    const double w1 = p1.x(1, y0) - p1.x(0, y0);
+    EXPECT_LE(w1 - (w0 + 24), 0.011 * (w0 + 24)) << "the spacing's jump was extrapolated";
+    EXPECT_LT(std::abs(p1.x(0, y0) - m0.x(0, y0)), 1.0) << "half the groove's jump moved the centre on";
+
+    LinePairModel moved = pt.prediction();
+    moved.a[0] += 10;
+    moved.a[1] += 10;  // both lines 10 px sideways: motion, which the velocity learns
+    pt.observe(moved);
+    pt.predict(s.camera, 0.0, rng);
+    EXPECT_GT(pt.prediction().x(0, y0) - moved.x(0, y0), 5.0);
+}
+
+TEST(TrackingEngine, ASpacingChangeMustRepeatBeforeItIsAsserted) {
+    // The track follows the pair; from frame n0 + 1 the groove is gone and a strong dark line
+    // stands 20 px further out (as a bevel's far side does when its faint facing edge fades).
+    // The lines are parallel on the plate, so a groove that jumps 20 px against the
+    // calibration line is as likely another edge as the groove: not asserted on the first
+    // frames. Repeated on 3 consecutive frames, it is believed.
+    SceneSpec s = spec(0);
+    s.rust = 0; s.scratches = 0; s.glare = 0;
+    SceneGenerator gen(s, 8);
+    TrackingEngine eng(detector_config_for(s), TrackingConfig{});
+    auto moved_groove = [](SceneFrame f) {
+        for (int y = 0; y < f.image.rows; ++y) {
+            const int gx = static_cast<int>(std::lround(f.truth_x[kGroove][static_cast<size_t>(y)]));
+            auto* row = f.image.ptr<std::uint8_t>(y);
+            for (int dx = -6; dx <= 6; ++dx) row[gx + dx] = row[gx + dx - 40];  // plate from beside it
+            f.truth_x[kGroove][static_cast<size_t>(y)] += 20;
+        }
+        const cv::Point p0(static_cast<int>(std::lround(f.truth_x[kGroove][0])), 0);
+        const cv::Point p1(static_cast<int>(std::lround(f.truth_x[kGroove][479])), 479);
+        cv::line(f.image, p0, p1, cv::Scalar(15), 3, cv::LINE_AA);
+        return f;
+    };
+    std::uint64_t n0 = 0;
+    while (n0 < 5 && eng.process(gen.render(n0).image, n0).mode != EngineMode::kTracking) ++n0;
+    ASSERT_LT(n0, 5u) << "no lock";
+    for (std::uint64_t n = n0 + 1; n <= n0 + 2; ++n) eng.process(gen.render(n).image, n);  // a steady track
+    int asserted_new = 0, first_asserted = -1;
+    for (int k = 1; k <= 6; ++k) {
+        const std::uint64_t n = n0 + 2 + static_cast<std::uint64_t>(k);
+        const SceneFrame f = moved_groove(gen.render(n));
+        const Measurement m = eng.process(f.image, n);
+        const bool on_new = mean_error(m.model, f, kGroove) < 2.0;
+        const bool asserted = std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+        if (asserted && first_asserted < 0) first_asserted = k;
+        asserted_new += asserted && on_new;
+        if (k <= 2) {
+            EXPECT_FALSE(asserted && on_new) << "frame " << k << " after the change: asserted at once";
+        }
+    }
+    EXPECT_GE(first_asserted, 3) << "a spacing change asserted before it repeated";
+    EXPECT_GE(asserted_new, 2) << "the repeated change was never believed";
+}

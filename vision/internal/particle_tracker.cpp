@@ -199,8 +199,14 @@ void ParticleTracker::observe(const LinePairModel& m) {
     if (p_.empty()) return;
     const P z = from_model(m), pr = from_model(predicted_);
     const P r{z.k - pr.k, z.w - pr.w, z.u - pr.u, z.b - pr.b};  // innovation
-    const double g = opt_.velocity_gain, s = opt_.surprise_smoothing;
+    const double s = opt_.surprise_smoothing;
+    // The spacing moves by at most max_spacing_rate a frame: a measurement that changed it by
+    // several times that is on another edge of a line's structure, not motion, and teaches no
+    // velocity at all (half its jump would otherwise move the centre on, too).
+    const double w_rate = opt_.max_spacing_rate * std::abs(z.w);
+    const double g = std::abs(r.w) > 3.0 * w_rate ? 0.0 : opt_.velocity_gain;
     vel_ = P{vel_.k + g * r.k, vel_.w + g * r.w, vel_.u + g * r.u, vel_.b + g * r.b};
+    vel_.w = std::clamp(vel_.w, -w_rate, w_rate);
     surprise_ = P{(1 - s) * surprise_.k + s * std::abs(r.k), (1 - s) * surprise_.w + s * std::abs(r.w),
                   (1 - s) * surprise_.u + s * std::abs(r.u), (1 - s) * surprise_.b + s * std::abs(r.b)};
     recentre(m);

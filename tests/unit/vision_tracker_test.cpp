@@ -36,6 +36,22 @@ double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
     return n ? s / n : INFINITY;
 }
 
+// The plate of the parallel-scratch tests: pitch 0 and none of the generator's own
+// scratches, so that the one draw_parallel_scratch() draws is the only one.
+SceneSpec spec_for_a_drawn_scratch() {
+    SceneSpec s = spec(0);
+    s.scratches = 0;
+    return s;
+}
+
+// A scratch much brighter than the scribed line, parallel to it 9 px to its right
+// over rows 40..330 (60% of the height): stronger than the line itself.
+void draw_parallel_scratch(SceneFrame& f) {
+    const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
+    const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+    cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
+}
+
 }  // namespace
 
 TEST(ParticleTracker, FollowsADriftingCurvedLine) {
@@ -109,20 +125,13 @@ TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
 // height, appears at frame 5: the track must stay on the line (held, and unsure while
 // the two cannot be told apart), never claiming the scratch.
 TEST(TrackingEngine, DoesNotLockOntoAParallelScratch) {
-    SceneSpec s = spec(0);
-    s.scratches = 0;
+    const SceneSpec s = spec_for_a_drawn_scratch();
     SceneGenerator gen(s, 8);
     TrackingConfig tc;
     TrackingEngine eng(detector_config_for(s), tc);
     for (int n = 0; n < 30; ++n) {
         SceneFrame f = gen.render(n);
-        // A bright scratch 9 px right of the calibration line, parallel, over 60% of the height,
-        // from frame 5 on: stronger than the scribed line itself.
-        if (n >= 5) {
-            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
-            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
-            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
-        }
+        if (n >= 5) draw_parallel_scratch(f);  // from frame 5 on
         const Measurement m = eng.process(f.image, n);
         const double e = mean_error(m.model, f, kCalibration);
         const bool asserted = std::min(m.confidence[0], m.confidence[1]) >= 0.5;
@@ -340,8 +349,7 @@ TEST(TrackingEngine, ReDetectsOnTheSameFrameWhenTheLinesJump) {
 // reported prediction (the lines vanish) carries the detector's assessment of exactly the
 // reported pair on that frame, not a capped copy of some other measurement's.
 TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
-    SceneSpec s = spec(0);
-    s.scratches = 0;
+    const SceneSpec s = spec_for_a_drawn_scratch();
     SceneGenerator gen(s, 8);
     SceneSpec blank = s;
     blank.lines_visible = false;
@@ -351,11 +359,7 @@ TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
     int compared = 0;
     for (int n = 0; n < 16; ++n) {
         SceneFrame f = n < 12 ? gen.render(n) : gen_blank.render(n);
-        if (n >= 5 && n < 12) {  // the bright parallel scratch of DoesNotLockOntoAParallelScratch
-            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
-            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
-            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
-        }
+        if (n >= 5 && n < 12) draw_parallel_scratch(f);
         const std::uint64_t held = eng.stats().held;
         const Measurement m = eng.process(f.image, n);
         const bool reported_prediction = m.model.a == eng.diagnostics().prediction.a && n >= 5;

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 
 #include "protocol/register_map.hpp"
@@ -43,35 +44,37 @@ RegisterImage encode(const std::optional<Measurement>& m, SteadyTime now, WordOr
     return img;
 }
 
+// The two registers put_i32 / put_u32 / put_f32 write, first register first.
+using Words = std::array<std::uint16_t, 2>;
+Words i32_words(std::int32_t v) {
+    Words r{};
+    put_i32(r.data(), v);
+    return r;
+}
+Words u32_words(std::uint32_t v) {
+    Words r{};
+    put_u32(r.data(), v);
+    return r;
+}
+Words f32_words(float v, WordOrder wo) {
+    Words r{};
+    put_f32(r.data(), v, wo);
+    return r;
+}
+
 }  // namespace
 
 TEST(ProtocolRegisterMap, GoldenWordsInt32AndFloat) {
-    std::uint16_t r[2];
-    put_i32(r, -1234);  // 0xFFFFFB2E
-    EXPECT_EQ(r[0], 0xFFFF);
-    EXPECT_EQ(r[1], 0xFB2E);
-    put_i32(r, kInvalidI32);
-    EXPECT_EQ(r[0], 0x8000);
-    EXPECT_EQ(r[1], 0x0000);
-    put_u32(r, 0x12345678u);
-    EXPECT_EQ(r[0], 0x1234);
-    EXPECT_EQ(r[1], 0x5678);
-    put_f32(r, 10.0f, WordOrder::kAbcd);  // 0x41200000
-    EXPECT_EQ(r[0], 0x4120);
-    EXPECT_EQ(r[1], 0x0000);
-    put_f32(r, 10.0f, WordOrder::kCdab);
-    EXPECT_EQ(r[0], 0x0000);
-    EXPECT_EQ(r[1], 0x4120);
-    put_f32(r, -1.5f, WordOrder::kAbcd);  // 0xBFC00000
-    EXPECT_EQ(r[0], 0xBFC0);
-    EXPECT_EQ(r[1], 0x0000);
-    put_f32(r, 3.14159274f, WordOrder::kAbcd);  // 0x40490FDB
-    EXPECT_EQ(r[0], 0x4049);
-    EXPECT_EQ(r[1], 0x0FDB);
-    put_f32(r, 3.14159274f, WordOrder::kCdab);
-    EXPECT_EQ(r[0], 0x0FDB);
-    EXPECT_EQ(r[1], 0x4049);
-    EXPECT_EQ(get_f32(r, WordOrder::kCdab), 3.14159274f);
+    EXPECT_EQ(i32_words(-1234), (Words{0xFFFF, 0xFB2E}));  // 0xFFFFFB2E
+    EXPECT_EQ(i32_words(kInvalidI32), (Words{0x8000, 0x0000}));
+    EXPECT_EQ(u32_words(0x12345678u), (Words{0x1234, 0x5678}));
+    EXPECT_EQ(f32_words(10.0f, WordOrder::kAbcd), (Words{0x4120, 0x0000}));  // 0x41200000
+    EXPECT_EQ(f32_words(10.0f, WordOrder::kCdab), (Words{0x0000, 0x4120}));
+    EXPECT_EQ(f32_words(-1.5f, WordOrder::kAbcd), (Words{0xBFC0, 0x0000}));        // 0xBFC00000
+    EXPECT_EQ(f32_words(3.14159274f, WordOrder::kAbcd), (Words{0x4049, 0x0FDB}));  // 0x40490FDB
+    const Words r = f32_words(3.14159274f, WordOrder::kCdab);
+    EXPECT_EQ(r, (Words{0x0FDB, 0x4049}));
+    EXPECT_EQ(get_f32(r.data(), WordOrder::kCdab), 3.14159274f);
 }
 
 TEST(ProtocolRegisterMap, ScalingRoundsAndGuards) {

@@ -195,13 +195,9 @@ TEST_F(ProtocolRequestHandler, WriteMultipleWholeCommandBlock) {
                                              0x00, 0xC8, 0x03, 0xE8, 0x12, 0x34});
     const Bytes expect{0x22, 0x22, 0x00, 0x00, 0x00, 0x06, 0x01, 0x10, 0x00, 64, 0x00, 0x06};
     EXPECT_EQ(run(req), expect);
-    const auto cs = handler.command_state();
-    EXPECT_TRUE(cs.enable);
-    EXPECT_EQ(cs.redetect_requests, 1u);
-    EXPECT_EQ(cs.reset_requests, 0u);
-    EXPECT_EQ(cs.travel_speed_mm_s, 200);
-    EXPECT_EQ(cs.expected_spacing_x100, 1000);
-    EXPECT_EQ(cs.plc_heartbeat, 0x1234);
+    EXPECT_TRUE(ptest::same_commands(handler.command_state(),
+                                     {.enable = true, .travel_speed_mm_s = 200, .expected_spacing_x100 = 1000,
+                                      .plc_heartbeat = 0x1234, .redetect_requests = 1, .reset_requests = 0}));
     ASSERT_EQ(commands.size(), 5u);  // reset 0 = no pulse
     EXPECT_EQ(reg_value(reg::cmd_force_redetect), 0);
     EXPECT_EQ(reg_value(reg::plc_heartbeat_echo), 0x1234);

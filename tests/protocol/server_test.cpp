@@ -141,13 +141,9 @@ TEST_F(ProtocolServer, WritesEachCommand) {
     ASSERT_EQ(c.write(reg::cmd_travel_speed, 250), 1);
     ASSERT_EQ(c.write(reg::cmd_expected_spacing, 1500), 1);
     ASSERT_EQ(c.write(reg::cmd_plc_heartbeat, 0x55AA), 1);
-    auto cs = server->command_state();
-    EXPECT_FALSE(cs.enable);
-    EXPECT_EQ(cs.redetect_requests, 1u);
-    EXPECT_EQ(cs.reset_requests, 1u);
-    EXPECT_EQ(cs.travel_speed_mm_s, 250);
-    EXPECT_EQ(cs.expected_spacing_x100, 1500);
-    EXPECT_EQ(cs.plc_heartbeat, 0x55AA);
+    EXPECT_TRUE(ptest::same_commands(server->command_state(),
+                                     {.enable = false, .travel_speed_mm_s = 250, .expected_spacing_x100 = 1500,
+                                      .plc_heartbeat = 0x55AA, .redetect_requests = 1, .reset_requests = 1}));
     std::uint16_t r[reg::count]{};
     ASSERT_EQ(c.read(0, reg::count, r), reg::count);
     EXPECT_EQ(r[reg::plc_heartbeat_echo], 0x55AA);
@@ -162,13 +158,9 @@ TEST_F(ProtocolServer, WritesEachCommand) {
 
     // Function 16 over the whole command block.
     ASSERT_EQ(c.write_many(reg::cmd_enable, {1, 1, 0, 800, 0, 7}), 6);
-    cs = server->command_state();
-    EXPECT_TRUE(cs.enable);
-    EXPECT_EQ(cs.redetect_requests, 2u);
-    EXPECT_EQ(cs.reset_requests, 1u);
-    EXPECT_EQ(cs.travel_speed_mm_s, 800);
-    EXPECT_EQ(cs.expected_spacing_x100, 0);
-    EXPECT_EQ(cs.plc_heartbeat, 7);
+    EXPECT_TRUE(ptest::same_commands(server->command_state(),
+                                     {.enable = true, .travel_speed_mm_s = 800, .expected_spacing_x100 = 0,
+                                      .plc_heartbeat = 7, .redetect_requests = 2, .reset_requests = 1}));
 
     const auto cmds = received();
     ASSERT_EQ(cmds.size(), 11u);

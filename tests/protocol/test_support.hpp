@@ -20,6 +20,9 @@
 #include <thread>
 #include <vector>
 
+#include <gtest/gtest.h>
+
+#include "protocol/commands.hpp"
 #include "protocol/measurement.hpp"
 #include "protocol/register_map.hpp"
 #include "tests/support/loopback.hpp"
@@ -83,6 +86,23 @@ inline std::string check_consistent(const std::uint16_t* r, int n, protocol::Wor
         if (g != kInvalidI32 || c != kInvalidI32) return "sentinel";
     }
     return {};
+}
+
+// Whether the PLC's commands as the handler or server holds them are `want`, field
+// by field (not plc_heartbeat_changed, a time); the failure names every field that differs.
+inline ::testing::AssertionResult same_commands(const protocol::CommandState& got, const protocol::CommandState& want) {
+    std::string diff;
+    const auto field = [&](const char* name, auto g, auto w) {
+        if (g != w) diff += std::string(" ") + name + " " + std::to_string(g) + " (want " + std::to_string(w) + ")";
+    };
+    field("enable", got.enable, want.enable);
+    field("travel_speed_mm_s", got.travel_speed_mm_s, want.travel_speed_mm_s);
+    field("expected_spacing_x100", got.expected_spacing_x100, want.expected_spacing_x100);
+    field("plc_heartbeat", got.plc_heartbeat, want.plc_heartbeat);
+    field("redetect_requests", got.redetect_requests, want.redetect_requests);
+    field("reset_requests", got.reset_requests, want.reset_requests);
+    if (diff.empty()) return ::testing::AssertionSuccess();
+    return ::testing::AssertionFailure() << "command state differs:" << diff;
 }
 
 // The mock PLC (tests/support/modbus_client.hpp): 2 s response timeout.

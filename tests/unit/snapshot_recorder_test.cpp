@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "service/daemon/snapshot_recorder.hpp"
+#include "tests/support/temp_dir.hpp"
 
 using namespace seamtrack::service;
 using namespace std::chrono_literals;
@@ -27,11 +28,16 @@ std::shared_ptr<const SnapshotData> frame(std::uint64_t sequence) {
     return s;
 }
 
-fs::path fresh_dir(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / ("seamtrack-rec-" + name + "-" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    return d;
-}
+// This test's own folder (removed at its end, also when it fails) and a
+// configuration that writes into it.
+struct RecorderFolder {
+    seamtrack::test::TempDir dir{"seamtrack-rec"};
+    RecordingConfig config() const {
+        RecordingConfig c;
+        c.dir = dir.path.string();
+        return c;
+    }
+};
 
 std::vector<std::string> files(const fs::path& d) {
     std::vector<std::string> out;
@@ -68,9 +74,9 @@ TEST(SnapshotRecorder, OffWritesNothing) {
 }
 
 TEST(SnapshotRecorder, TheFrameThatTurnedInvalidIsWrittenOncePerInterval) {
-    const fs::path d = fresh_dir("invalid");
-    RecordingConfig c;
-    c.dir = d.string();
+    const RecorderFolder folder;
+    const fs::path& d = folder.dir.path;
+    RecordingConfig c = folder.config();
     c.min_interval = 1000ms;
     SnapshotRecorder r(c, 80);
     r.start();
@@ -96,13 +102,12 @@ TEST(SnapshotRecorder, TheFrameThatTurnedInvalidIsWrittenOncePerInterval) {
     EXPECT_EQ(s.last_file, names[1]);
     const cv::Mat img = cv::imread((d / names[0]).string());
     EXPECT_FALSE(img.empty()) << "not a decodable JPEG";
-    fs::remove_all(d);
 }
 
 TEST(SnapshotRecorder, PeriodicFilesAreCappedAtKeepNewestFirst) {
-    const fs::path d = fresh_dir("keep");
-    RecordingConfig c;
-    c.dir = d.string();
+    const RecorderFolder folder;
+    const fs::path& d = folder.dir.path;
+    RecordingConfig c = folder.config();
     c.on_invalid = false;
     c.every = 100ms;
     c.keep = 3;
@@ -121,12 +126,11 @@ TEST(SnapshotRecorder, PeriodicFilesAreCappedAtKeepNewestFirst) {
     ASSERT_EQ(names.size(), 3u);
     EXPECT_NE(names[0].find("seq0000000004-periodic"), std::string::npos) << names[0];
     EXPECT_NE(names[2].find("seq0000000006-periodic"), std::string::npos) << names[2];
-    fs::remove_all(d);
 }
 
 TEST(SnapshotRecorder, AnUnwritableFolderIsCountedAndLeavesNothingThenAGoodOneWorks) {
-    const fs::path base = fresh_dir("unwritable");
-    fs::create_directories(base);
+    const seamtrack::test::TempDir folder("seamtrack-rec");
+    const fs::path& base = folder.path;
     std::ofstream(base / "plain-file") << "not a folder";
     RecordingConfig c;
     c.dir = (base / "plain-file" / "snapshots").string();  // ENOTDIR, even for root
@@ -154,13 +158,11 @@ TEST(SnapshotRecorder, AnUnwritableFolderIsCountedAndLeavesNothingThenAGoodOneWo
     EXPECT_TRUE(s.ok);
     EXPECT_EQ(files(base / "good").size(), 1u);
     for (const auto& n : files(base / "good")) EXPECT_EQ(n.find(".tmp"), std::string::npos) << n;
-    fs::remove_all(base);
 }
 
 TEST(SnapshotRecorder, StopWithAPendingWriteIsPromptAndIdempotent) {
-    const fs::path d = fresh_dir("stop");
-    RecordingConfig c;
-    c.dir = d.string();
+    const RecorderFolder folder;
+    RecordingConfig c = folder.config();
     c.every = 100ms;
     SnapshotRecorder r(c, 80);
     r.start();
@@ -170,5 +172,4 @@ TEST(SnapshotRecorder, StopWithAPendingWriteIsPromptAndIdempotent) {
     r.stop();
     EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
     r.observe(frame(2), true, std::chrono::steady_clock::now() + 2h);  // after stop: ignored, no crash
-    fs::remove_all(d);
 }

@@ -12,6 +12,7 @@
 #include "dataset/dataset.hpp"
 #include "tests/support/temp_dir.hpp"
 #include "tests/unit/expect_dataset_error.hpp"
+#include "tests/unit/sample_meta.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack::eval;
@@ -19,19 +20,24 @@ using seamtrack::test::expect_dataset_error;
 
 namespace {
 
-const char* kMeta = R"({
- "format": "seam-dataset/1", "name": "t1", "width": 640, "height": 480, "fps": 25, "frames": 2,
- "rows": [0, 4, 8], "lines": ["calibration", "groove"],
- "camera": {"focal_px": 1700, "cx": 319.5, "cy": 239.5, "height_mm": 260, "pitch_deg": 0, "extra": 1},
- "travel_mm_per_frame": 1.5, "line_spacing_mm": 35, "ref_row": 479, "mm_per_px_at_ref": 0.15,
- "description": "unknown keys are ignored", "future_key": {"a": [1, 2]}
-})";
+using seamtrack::test::kSampleMeta;
 
 std::string replace_once(std::string s, const std::string& from, const std::string& to) {
     const auto p = s.find(from);
     EXPECT_NE(p, std::string::npos) << from;
     if (p != std::string::npos) s.replace(p, from.size(), to);
     return s;
+}
+
+// The sample meta.json with `from` replaced by `to`: refused, naming the file and `needle`.
+struct MetaEdit {
+    const char* from;
+    const char* to;
+    const char* needle;
+};
+void expect_meta_refused(const MetaEdit& e, const std::string& file = "m.json") {
+    SCOPED_TRACE(std::string(e.from) + " -> " + e.to);
+    expect_dataset_error([&] { parse_meta(replace_once(kSampleMeta, e.from, e.to), file); }, {file, e.needle});
 }
 
 // This file's folders: seamtrack_dataset_test_PID_N.
@@ -46,7 +52,7 @@ bool same(double a, double b) { return (std::isnan(a) && std::isnan(b)) || std::
 }  // namespace
 
 TEST(DatasetMeta, ParsesAllKeysAndIgnoresUnknown) {
-    const DatasetMeta m = parse_meta(kMeta, "meta.json");
+    const DatasetMeta m = parse_meta(kSampleMeta, "meta.json");
     EXPECT_EQ(m.name, "t1");
     EXPECT_EQ(m.width, 640);
     EXPECT_EQ(m.height, 480);
@@ -67,44 +73,37 @@ TEST(DatasetMeta, ParsesAllKeysAndIgnoresUnknown) {
 }
 
 TEST(DatasetMeta, MissingRequiredKeyNamesFileAndKey) {
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("focal_px": 1700,)", ""), "d/meta.json"); },
-                 {"d/meta.json", "camera.focal_px"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479,)", ""), "d/meta.json"); },
-                 {"d/meta.json", "ref_row"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8],)", ""), "d/meta.json"); },
-                 {"d/meta.json", "rows"});
+    for (const MetaEdit& e : {MetaEdit{R"("focal_px": 1700,)", "", "camera.focal_px"},
+                              MetaEdit{R"("ref_row": 479,)", "", "ref_row"},
+                              MetaEdit{R"("rows": [0, 4, 8],)", "", "rows"}})
+        expect_meta_refused(e, "d/meta.json");
 }
 
 TEST(DatasetMeta, WrongTypeNamesKey) {
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": "640")"), "m.json"); },
-                 {"m.json", "width"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("frames": 2)", R"("frames": 2.5)"), "m.json"); },
-                 {"m.json", "frames"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("rows": [0, 4, 8])", R"("rows": [0, "4"])"), "m.json"); },
-                 {"m.json", "rows[1]"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("camera": {)", R"("camera": 3, "x": {)"), "m.json"); },
-                 {"m.json", "camera"});
+    for (const MetaEdit& e : {MetaEdit{R"("width": 640)", R"("width": "640")", "width"},
+                              MetaEdit{R"("frames": 2)", R"("frames": 2.5)", "frames"},
+                              MetaEdit{R"("rows": [0, 4, 8])", R"("rows": [0, "4"])", "rows[1]"},
+                              MetaEdit{R"("camera": {)", R"("camera": 3, "x": {)", "camera"}})
+        expect_meta_refused(e);
 }
 
 TEST(DatasetMeta, RejectsValuesThatCannotDescribeTheDataset) {
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 480]"), "m.json"); }, {"m.json", "rows[1]"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, "[0, 4, 8]", "[0, 4, 4]"), "m.json"); }, {"m.json", "repeated"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("ref_row": 479)", R"("ref_row": 480)"), "m.json"); },
-                 {"m.json", "ref_row"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("width": 640)", R"("width": 0)"), "m.json"); },
-                 {"m.json", "width"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, R"("pitch_deg": 0)", R"("pitch_deg": 80)"), "m.json"); },
-                 {"m.json", "camera"});
-    expect_dataset_error([] { parse_meta(replace_once(kMeta, "seam-dataset/1", "other/2"), "m.json"); }, {"m.json", "format"});
+    for (const MetaEdit& e : {MetaEdit{"[0, 4, 8]", "[0, 480]", "rows[1]"},
+                              MetaEdit{"[0, 4, 8]", "[0, 4, 4]", "repeated"},
+                              MetaEdit{R"("ref_row": 479)", R"("ref_row": 480)", "ref_row"},
+                              MetaEdit{R"("width": 640)", R"("width": 0)", "width"},
+                              MetaEdit{R"("pitch_deg": 0)", R"("pitch_deg": 80)", "camera"},
+                              MetaEdit{"seam-dataset/1", "other/2", "format"}})
+        expect_meta_refused(e);
 }
 
 TEST(DatasetMeta, MalformedJsonNeverCrashes) {
     const std::string cases[] = {"", "{", "[1,2]", "null", "{]", "\xff\xfe\x00", "{\"width\": 640,", "123",
-                                 std::string(kMeta).substr(0, 200)};
+                                 kSampleMeta.substr(0, 200)};
     for (const auto& c : cases) expect_dataset_error([&] { parse_meta(c, "x/meta.json"); }, {"x/meta.json"});
     // Random truncations and byte flips of a valid file: parse or DatasetError, nothing else.
     std::mt19937 rng(7);
-    const std::string base = kMeta;
+    const std::string base = kSampleMeta;
     for (int i = 0; i < 2000; ++i) {
         std::string s = base.substr(0, rng() % (base.size() + 1));
         if (!s.empty() && (rng() & 1)) s[rng() % s.size()] = static_cast<char>(rng() & 0xFF);
@@ -120,7 +119,7 @@ TEST(DatasetMeta, LoadMetaMissingDirOrFile) {
     expect_dataset_error([] { load_meta("/nonexistent/seamtrack/dir"); }, {"/nonexistent/seamtrack/dir"});
     TempDir d;
     expect_dataset_error([&] { load_meta(d.path); }, {"meta.json", "missing"});
-    d.write("meta.json", replace_once(kMeta, R"("name": "t1", )", ""));
+    d.write("meta.json", replace_once(kSampleMeta, R"("name": "t1", )", ""));
     EXPECT_EQ(load_meta(d.path).name, d.path.filename().string());  // folder name when no "name"
 }
 
@@ -219,7 +218,7 @@ TEST(DatasetFiles, FramePathIsZeroPadded) {
 
 TEST(DatasetFiles, TruthMustCoverEveryFrameAndMatchRows) {
     TempDir d;
-    d.write("meta.json", kMeta);
+    d.write("meta.json", kSampleMeta);
     const DatasetMeta m = load_meta(d.path);
     d.write("truth.csv", "frame,line,y0,y4,y8\n0,calibration,1,2,3\n0,groove,4,5,6\n1,calibration,1,2,3\n");
     expect_dataset_error([&] { load_truth(d.path, m); }, {"truth.csv", "frame 1"});

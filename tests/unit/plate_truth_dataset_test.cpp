@@ -14,26 +14,15 @@
 #include "sim/plate_truth.hpp"
 #include "tests/support/temp_dir.hpp"
 #include "tests/unit/expect_dataset_error.hpp"
+#include "tests/unit/sample_meta.hpp"
 
 namespace fs = std::filesystem;
 using namespace seamtrack;
 using namespace seamtrack::eval;
 using seamtrack::test::expect_dataset_error;
+using seamtrack::test::sample_meta_with;
 
 namespace {
-
-const char* kMeta = R"({
- "format": "seam-dataset/1", "name": "t1", "width": 640, "height": 480, "fps": 25, "frames": 2,
- "rows": [0, 4, 8], "lines": ["calibration", "groove"],
- "camera": {"focal_px": 1700, "cx": 319.5, "cy": 239.5, "height_mm": 260, "pitch_deg": 0},
- "travel_mm_per_frame": 1.5, "line_spacing_mm": 35, "ref_row": 479, "mm_per_px_at_ref": 0.15%s
-})";
-
-std::string meta_with(const std::string& extra) {
-    std::string s = kMeta;
-    s.replace(s.find("%s"), 2, extra);
-    return s;
-}
 
 // This file's folders: seamtrack_plate_truth_test_PID_N.
 struct TempDir : seamtrack::test::TempDir {
@@ -46,7 +35,7 @@ const char* kHeader = "frame,calibration_mm,groove_mm,spacing_mm,heading_deg,cur
 
 TEST(PlateTruthDataset, AbsentFileMeansNoPlateTruth) {
     TempDir d;
-    d.write("meta.json", meta_with(""));
+    d.write("meta.json", sample_meta_with(""));
     const DatasetMeta m = load_meta(d.path);
     EXPECT_TRUE(m.plate_truth.empty());
     EXPECT_FALSE(load_plate_truth(d.path, m).has_value());
@@ -54,7 +43,7 @@ TEST(PlateTruthDataset, AbsentFileMeansNoPlateTruth) {
 
 TEST(PlateTruthDataset, RoundTripIsExactAndDefaultNameIsFound) {
     TempDir d;
-    d.write("meta.json", meta_with(""));
+    d.write("meta.json", sample_meta_with(""));
     PlateTruthTable t;
     t.frames[0] = PlateTruthRow{{-17.125, 17.875}, 35.0, 4.0000000001, -3.3333333333333335};
     t.frames[1] = PlateTruthRow{{-16.9, std::nan("")}, std::nan(""), -0.1, 0.0};
@@ -73,7 +62,7 @@ TEST(PlateTruthDataset, RoundTripIsExactAndDefaultNameIsFound) {
 
 TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     TempDir d;
-    d.write("meta.json", meta_with(R"(, "plate_truth": "pt.csv")"));
+    d.write("meta.json", sample_meta_with(R"(, "plate_truth": "pt.csv")"));
     const DatasetMeta m = load_meta(d.path);
     EXPECT_EQ(m.plate_truth, "pt.csv");
     // Named but missing: the meta promised it.
@@ -87,14 +76,14 @@ TEST(PlateTruthDataset, MetaKeyNamesTheFile) {
     EXPECT_EQ(r->frames.at(1).offset_mm[0], -16);
     for (const char* bad : {R"(, "plate_truth": 3)", R"(, "plate_truth": "../x.csv")", R"(, "plate_truth": "")",
                             R"(, "plate_truth": "/etc/passwd")"}) {
-        d.write("meta.json", meta_with(bad));
+        d.write("meta.json", sample_meta_with(bad));
         expect_dataset_error([&] { load_meta(d.path); }, {"meta.json", "plate_truth"});
     }
 }
 
 TEST(PlateTruthDataset, MalformedFileNamesFileAndProblem) {
     TempDir d;
-    d.write("meta.json", meta_with(""));
+    d.write("meta.json", sample_meta_with(""));
     const DatasetMeta m = load_meta(d.path);
     const std::string ok0 = "0,-17,18,35,1,2\n", ok1 = "1,-17,18,35,1,2\n";
     const std::pair<std::string, std::string> cases[] = {

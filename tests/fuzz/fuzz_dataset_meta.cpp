@@ -19,13 +19,9 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     using namespace seamtrack::eval;
     const std::string text(reinterpret_cast<const char*>(data), size);
-    DatasetMeta m;
-    try {
-        m = parse_meta(text, "meta.json");
-    } catch (const DatasetError& e) {
-        fuzz_check_file_error(e.what(), "meta.json");
-        return 0;
-    }
+    const auto meta = fuzz_read_dataset<DatasetError>(parse_meta, text, "meta.json");
+    if (!meta) return 0;
+    const DatasetMeta& m = *meta;
     FUZZ_CHECK(m.width >= 16 && m.width <= 8192 && m.height >= 16 && m.height <= 8192, "frame size", text);
     FUZZ_CHECK(m.frames >= 1, "frames", text);
     FUZZ_CHECK(!m.rows.empty(), "rows", text);

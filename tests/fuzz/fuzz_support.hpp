@@ -11,6 +11,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -65,6 +66,19 @@ namespace {
 [[maybe_unused]] void fuzz_check_file_error(const std::string& msg, const std::string& file) {
     FUZZ_CHECK(fuzz_starts_with(msg, file + ": "), "DatasetError must name the file", msg);
     FUZZ_CHECK(msg.find_first_of("\r\n") == std::string::npos, "DatasetError must be one line", msg);
+}
+
+// What a dataset reader, read(text, file), made of the input; nullopt when it refused
+// it with an Error (DatasetError) whose message passes fuzz_check_file_error().
+template <class Error, class Read>
+auto fuzz_read_dataset(Read read, const std::string& text, const std::string& file)
+    -> std::optional<decltype(read(text, file))> {
+    try {
+        return read(text, file);
+    } catch (const Error& e) {
+        fuzz_check_file_error(e.what(), file);
+        return std::nullopt;
+    }
 }
 
 }  // namespace

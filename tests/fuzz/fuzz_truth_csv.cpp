@@ -72,13 +72,9 @@ void compare(const SeamTable& a, const SeamTable& b, const std::string& input, S
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     using namespace seamtrack::eval;
     const std::string text(reinterpret_cast<const char*>(data), size);
-    SeamTable t;
-    try {
-        t = parse_table(text, "truth.csv");
-    } catch (const DatasetError& e) {
-        fuzz_check_file_error(e.what(), "truth.csv");
-        return 0;
-    }
+    const auto table = fuzz_read_dataset<DatasetError>(parse_table, text, "truth.csv");
+    if (!table) return 0;
+    const SeamTable& t = *table;
     bool plain = true;
     for (const auto& c : t.columns) {
         FUZZ_CHECK(!c.empty() && c[0] == 'y', "a position column not starting with 'y'", c);

@@ -31,19 +31,15 @@ TEST(HttpLivePage, HasTheIdsTheBrowserTestReads) {
 
 TEST(HttpLivePage, IsSelfContained) {
     const std::string& p = live_page_html();
-    EXPECT_EQ(p.find("http://"), std::string::npos);
-    EXPECT_EQ(p.find("https://"), std::string::npos);
-    EXPECT_EQ(p.find("<link"), std::string::npos);
-    EXPECT_EQ(p.find("<script src"), std::string::npos);
-    EXPECT_EQ(p.find("@import"), std::string::npos);
+    for (const char* outside : {"http://", "https://", "<link", "<script src", "@import"})
+        EXPECT_EQ(p.find(outside), std::string::npos) << outside;
 }
 
 TEST(HttpLivePage, UsesTheServedEndpoints) {
     const std::string& p = live_page_html();
-    EXPECT_NE(p.find("\"/status?t=\""), std::string::npos);
-    EXPECT_NE(p.find("\"/snapshot.jpg?t=\""), std::string::npos);
-    EXPECT_NE(p.find("AbortController"), std::string::npos);
-    EXPECT_NE(p.find("NO DATA \\u2014 service not answering"), std::string::npos);
+    for (const char* used :
+         {"\"/status?t=\"", "\"/snapshot.jpg?t=\"", "AbortController", "NO DATA \\u2014 service not answering"})
+        EXPECT_NE(p.find(used), std::string::npos) << used;
 }
 
 }  // namespace

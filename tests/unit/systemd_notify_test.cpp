@@ -106,8 +106,11 @@ TEST(SystemdNotify, DisabledWithoutNotifySocket) {
     EXPECT_EQ(n.watchdog_interval(), microseconds(0));
 }
 
-TEST(SystemdNotify, SendsDatagramsToAPathSocket) {
-    FakeSystemd systemd(false);
+// Every message, to a path socket and to an abstract one (NOTIFY_SOCKET "@...").
+class SystemdNotifySocket : public ::testing::TestWithParam<bool> {};  // parameter: abstract
+
+TEST_P(SystemdNotifySocket, ReceivesEveryDatagram) {
+    FakeSystemd systemd(GetParam());
     ASSERT_TRUE(systemd.bound());
     const ScopedEnv sock("NOTIFY_SOCKET", systemd.name().c_str());
     SystemdNotifier n;
@@ -124,18 +127,13 @@ TEST(SystemdNotify, SendsDatagramsToAPathSocket) {
     EXPECT_EQ(systemd.receive(), "EXTEND_TIMEOUT_USEC=3000000");
     EXPECT_TRUE(n.stopping());
     EXPECT_EQ(systemd.receive(), "STOPPING=1");
+    EXPECT_TRUE(n.stopping("bye"));
+    EXPECT_EQ(systemd.receive(), "STOPPING=1\nSTATUS=bye");
     EXPECT_FALSE(systemd.receive(50).has_value());
 }
 
-TEST(SystemdNotify, SendsDatagramsToAnAbstractSocket) {
-    FakeSystemd systemd(true);
-    ASSERT_TRUE(systemd.bound());
-    const ScopedEnv sock("NOTIFY_SOCKET", systemd.name().c_str());
-    SystemdNotifier n;
-    ASSERT_TRUE(n.enabled());
-    EXPECT_TRUE(n.stopping("bye"));
-    EXPECT_EQ(systemd.receive(), "STOPPING=1\nSTATUS=bye");
-}
+INSTANTIATE_TEST_SUITE_P(SystemdNotify, SystemdNotifySocket, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& p) { return p.param ? "Abstract" : "Path"; });
 
 TEST(SystemdNotify, SendFailsQuietlyWhenNobodyListens) {
     SystemdNotifier n("/nonexistent-dir/notify", microseconds(0));

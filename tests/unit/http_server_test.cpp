@@ -65,6 +65,16 @@ void expect_still_serving(const Started& s) {
     EXPECT_EQ(ok->status, 200);
 }
 
+// The next answer on `c` has `status`, says "Connection: close" and the server then
+// closes the connection (`what`: which request, for the failure message).
+void expect_final_answer(th::Conn& c, int status, const std::string& what = {}) {
+    auto r = c.read_response();
+    ASSERT_TRUE(r) << what;
+    EXPECT_EQ(r->status, status) << what;
+    EXPECT_EQ(r->header("connection"), "close") << what;
+    EXPECT_TRUE(c.closed_by_peer()) << what;
+}
+
 // Polls a condition for at most `limit` (bounded in count and time).
 template <class F>
 bool eventually(F&& f, std::chrono::milliseconds limit = 2000ms) {
@@ -211,11 +221,7 @@ TEST(HttpServer, Http10WithoutKeepAliveIsClosed) {
     Started s;
     th::Conn c(s.port());
     ASSERT_TRUE(c.send("GET /hello HTTP/1.0\r\n\r\n"));
-    auto r = c.read_response();
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 200);
-    EXPECT_EQ(r->header("connection"), "close");
-    EXPECT_TRUE(c.closed_by_peer());
+    expect_final_answer(c, 200);
 }
 
 TEST(HttpServer, OversizeHeaderIs431AndClosed) {
@@ -223,11 +229,7 @@ TEST(HttpServer, OversizeHeaderIs431AndClosed) {
     th::Conn c(s.port());
     std::string req = "GET /hello HTTP/1.1\r\nHost: x\r\nX-Big: " + std::string(20000, 'a') + "\r\n\r\n";
     c.send(req);  // the server may stop reading midway: ignore a short send
-    auto r = c.read_response();
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 431);
-    EXPECT_EQ(r->header("connection"), "close");
-    EXPECT_TRUE(c.closed_by_peer());
+    expect_final_answer(c, 431);
     EXPECT_GE(s.server.stats().bad_requests, 1u);
 }
 
@@ -236,11 +238,7 @@ TEST(HttpServer, OversizeBodyIs413AndClosed) {
     th::Conn c(s.port());
     const std::string body(20000, 'b');
     c.send("GET /hello HTTP/1.1\r\nHost: x\r\nContent-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body);
-    auto r = c.read_response();
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 413);
-    EXPECT_EQ(r->header("connection"), "close");
-    EXPECT_TRUE(c.closed_by_peer());
+    expect_final_answer(c, 413);
 }
 
 TEST(HttpServer, HeaderPlusBodyShareTheLimit) {
@@ -265,10 +263,7 @@ TEST(HttpServer, HeaderPlusBodyShareTheLimit) {
         th::Conn c(s.port());
         c.send("GET /hello HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n3e8\r\n" +
                std::string(1000, 'z') + "\r\n0\r\n\r\n");
-        auto r = c.read_response();
-        ASSERT_TRUE(r);
-        EXPECT_EQ(r->status, 413);
-        EXPECT_TRUE(c.closed_by_peer());
+        expect_final_answer(c, 413);
     }
 }
 
@@ -278,11 +273,7 @@ TEST(HttpServer, MalformedRequestIs400AndClosed) {
                                   std::string("GET /x HTTP/1.1\r\nBad Header\r\n\r\n")}) {
         th::Conn c(s.port());
         ASSERT_TRUE(c.send(bad));
-        auto r = c.read_response();
-        ASSERT_TRUE(r) << bad;
-        EXPECT_EQ(r->status, 400) << bad;
-        EXPECT_EQ(r->header("connection"), "close");
-        EXPECT_TRUE(c.closed_by_peer()) << bad;
+        expect_final_answer(c, 400, bad);
     }
 }
 
@@ -290,10 +281,7 @@ TEST(HttpServer, TargetMustStartWithSlash) {
     Started s;
     th::Conn c(s.port());
     ASSERT_TRUE(c.send("GET http://example.com/hello HTTP/1.1\r\nHost: x\r\n\r\n"));
-    auto r = c.read_response();
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 400);
-    EXPECT_TRUE(c.closed_by_peer());
+    expect_final_answer(c, 400);
 }
 
 TEST(HttpServer, HandlerExceptionIs500WithoutDetails) {

@@ -32,6 +32,17 @@ protocol::Measurement good_result() {
     return m;
 }
 
+// A good last result flagged after verdict `v`: the result as re-published, and what flagging did.
+struct Flagged {
+    protocol::Measurement result;
+    ResultFlagging flagging;
+};
+Flagged flag_a_good_result(const SupervisorVerdict& v) {
+    Flagged f{good_result(), {}};
+    f.flagging = flag_last_result(f.result, v);
+    return f;
+}
+
 }  // namespace
 
 TEST(SupervisorPolicy, OneFrameLongerThanTheStallLimitIsAStall) {
@@ -48,8 +59,7 @@ TEST(SupervisorPolicy, ALostCameraClearsTheConnectedBitOnce) {
     const SupervisorVerdict v = evaluate(lost, std::nullopt, kT0, DeliveryWatch{5, 0, kT0}, kLimits);
     EXPECT_FALSE(v.camera_connected);
     EXPECT_FALSE(v.bad_frames_only);
-    protocol::Measurement m = good_result();
-    const ResultFlagging r = flag_last_result(m, v);
+    auto [m, r] = flag_a_good_result(v);
     EXPECT_TRUE(r.changed);
     EXPECT_FALSE(m.camera_connected);
     EXPECT_FALSE(m.fault);
@@ -67,8 +77,7 @@ TEST(SupervisorPolicy, OnlyUnusableFramesForLongerThanTheLimitIsAFault) {
     v = evaluate(streaming(3, 5), std::nullopt, kT0 + 101ms, w, kLimits);
     EXPECT_TRUE(v.bad_frames_only);
     EXPECT_EQ(v.since_delivery, 101ms);
-    protocol::Measurement m = good_result();
-    const ResultFlagging r = flag_last_result(m, v);
+    const auto [m, r] = flag_a_good_result(v);
     EXPECT_TRUE(r.changed);
     EXPECT_TRUE(r.flagged_bad_frames);
     EXPECT_TRUE(m.fault);
@@ -84,8 +93,7 @@ TEST(SupervisorPolicy, AStallSetsTheFaultBitAndIsNotReportedAsBadFrames) {
     SupervisorVerdict v = evaluate(streaming(3, 5), kT0, kT0 + 1s, DeliveryWatch{3, 0, kT0}, kLimits);
     ASSERT_TRUE(v.stalled);
     ASSERT_TRUE(v.bad_frames_only);
-    protocol::Measurement m = good_result();
-    const ResultFlagging r = flag_last_result(m, v);
+    const auto [m, r] = flag_a_good_result(v);
     EXPECT_TRUE(m.fault);
     EXPECT_TRUE(r.changed);
     EXPECT_FALSE(r.flagged_bad_frames);

@@ -35,6 +35,11 @@ struct Storm {
         if (failures++ == 0) first_failure = what;
     }
     std::uint8_t byte() { return static_cast<std::uint8_t>(rng()); }
+    // Whether `s` connected; if not, a failure of `what` ("... connect").
+    bool connected(const ptest::RawSocket& s, const std::string& what) {
+        if (!s.ok()) fail(what + " connect");
+        return s.ok();
+    }
 
     // A well-framed request (valid MBAP) with a crafted or random PDU.
     Bytes crafted_pdu() {
@@ -123,7 +128,7 @@ struct Storm {
     // points; every request must get exactly one reply, in order.
     void pipelined(int batches, int per_batch) {
         ptest::RawSocket s(port);
-        if (!s.ok()) return fail("pipelined connect");
+        if (!connected(s, "pipelined")) return;
         std::uint16_t tid = 0;
         for (int b = 0; b < batches; ++b) {
             Bytes stream;
@@ -156,10 +161,7 @@ struct Storm {
     void bad_headers(int n) {
         for (int i = 0; i < n; ++i) {
             ptest::RawSocket s(port);
-            if (!s.ok()) {
-                fail("bad header connect");
-                continue;
-            }
+            if (!connected(s, "bad header")) continue;
             Bytes req = ptest::adu(static_cast<std::uint16_t>(i), 1, ptest::read_pdu(3, 0, 10));
             switch (i % 5) {
                 case 0: req[2] = static_cast<std::uint8_t>(1 + rng() % 255); break;  // protocol id != 0
@@ -185,10 +187,7 @@ struct Storm {
     void truncated(int n) {
         for (int i = 0; i < n; ++i) {
             ptest::RawSocket s(port);
-            if (!s.ok()) {
-                fail("truncated connect");
-                continue;
-            }
+            if (!connected(s, "truncated")) continue;
             const Bytes req = ptest::adu(1, 1, ptest::read_pdu(3, 0, 10));
             const std::size_t cut = 1 + rng() % (req.size() - 1);
             s.send_all(req.data(), cut);
@@ -257,9 +256,57 @@ void slow_senders(std::uint16_t port, int requests, std::atomic<long>& frames, s
     }
 }
 
-}  // namespace
+// Registers that change with time or with what the storm writes: not compared
+// before and after.
+bool time_dependent(int a) {
+    return a == reg::heartbeat || a == reg::age_ms || a == reg::f_age_ms || a == reg::f_age_ms + 1 ||
+           a == reg::plc_heartbeat_echo || a == reg::cmd_plc_heartbeat || a == reg::command_counter ||
+           a == reg::last_command_error || a == reg::cmd_enable || a == reg::status || a == reg::cmd_travel_speed ||
+           a == reg::cmd_expected_spacing;
+}
 
-TEST(ProtocolMalformedInput, HostileClientsNeverStallOrGrowTheServer) {
+// A normal PLC polling every 2 ms on a thread of its own until stop() (or the
+// destructor): a read counts as ok when it shows measurement 778 with `expected`'s offset.
+class PollingPlc {
+public:
+    PollingPlc(std::uint16_t port, const RegisterImage& expected)
+        : thread_([this, port, groove = get_i32(expected.data() + reg::groove_offset_um)] { poll(port, groove); }) {}
+    ~PollingPlc() { stop(); }
+    PollingPlc(const PollingPlc&) = delete;
+    PollingPlc& operator=(const PollingPlc&) = delete;
+    void stop() {
+        stop_.store(true);
+        if (thread_.joinable()) thread_.join();
+    }
+    long ok() const { return ok_.load(); }
+    long bad() const { return bad_.load(); }
+
+private:
+    void poll(std::uint16_t port, std::int32_t groove_um) {
+        ptest::Client c(port);
+        if (!c.connect()) {
+            ++bad_;
+            return;
+        }
+        std::uint16_t r[reg::count];
+        for (long i = 0; i < 1'000'000 && !stop_.load(); ++i) {
+            if (c.read(0, reg::count, r) != reg::count)
+                ++bad_;
+            else if (get_u32(r + reg::sequence) != 778 || get_i32(r + reg::groove_offset_um) != groove_um)
+                ++bad_;
+            else
+                ++ok_;
+            std::this_thread::sleep_for(2ms);
+        }
+    }
+
+    std::atomic<bool> stop_{false};
+    std::atomic<long> ok_{0}, bad_{0};
+    std::thread thread_;  // last: starts once the counters exist
+};
+
+// The server's configuration for the storm: staleness off, byte and frame timeouts widened.
+ServerConfig hostile_input_config() {
     ServerConfig cfg;
     cfg.bind_address = "127.0.0.1";
     cfg.port = 0;
@@ -268,80 +315,71 @@ TEST(ProtocolMalformedInput, HostileClientsNeverStallOrGrowTheServer) {
     // loaded CI machine is not mistaken for a stalled one.
     cfg.timeouts.byte_timeout = 150ms;
     cfg.timeouts.frame_timeout = 2s;
-    Server server(cfg);
-    server.start();
-    server.publish(ptest::make_measurement(778, std::chrono::steady_clock::now()));
+    return cfg;
+}
 
-    RegisterImage expected{};
-    {
-        ptest::Client c(server.port());
-        ASSERT_TRUE(c.connect());
-        ASSERT_EQ(c.read(0, reg::count, expected.data()), reg::count);
-    }
-    auto time_dependent = [](int a) {
-        return a == reg::heartbeat || a == reg::age_ms || a == reg::f_age_ms || a == reg::f_age_ms + 1 ||
-               a == reg::plc_heartbeat_echo || a == reg::cmd_plc_heartbeat || a == reg::command_counter ||
-               a == reg::last_command_error || a == reg::cmd_enable || a == reg::status ||
-               a == reg::cmd_travel_speed || a == reg::cmd_expected_spacing;
-    };
+// The whole map in one read by a fresh client.
+void read_image(std::uint16_t port, RegisterImage& image) {
+    ptest::Client c(port);
+    ASSERT_TRUE(c.connect());
+    ASSERT_EQ(c.read(0, reg::count, image.data()), reg::count);
+}
 
-    // A normal PLC polls the whole time.
-    std::atomic<bool> stop_poll{false};
-    std::atomic<long> poll_ok{0}, poll_bad{0};
-    std::thread poller([&] {
-        ptest::Client c(server.port());
-        if (!c.connect()) {
-            ++poll_bad;
-            return;
-        }
-        std::uint16_t r[reg::count];
-        for (long i = 0; i < 1'000'000 && !stop_poll.load(); ++i) {
-            if (c.read(0, reg::count, r) != reg::count) ++poll_bad;
-            else if (get_u32(r + reg::sequence) != 778 || get_i32(r + reg::groove_offset_um) !=
-                                                              get_i32(expected.data() + reg::groove_offset_um))
-                ++poll_bad;
-            else
-                ++poll_ok;
-            std::this_thread::sleep_for(2ms);
-        }
-    });
-
-    Storm storm;
-    storm.port = server.port();
-    std::atomic<long> slow_frames{0}, slow_ok{0}, slow_dropped{0};
-
-    // Warm-up: every kind of abuse once, so allocator pools and thread stacks exist.
+// Every kind of abuse once, so allocator pools and thread stacks exist.
+void warm_up(Storm& storm) {
     storm.pipelined(20, 50);
     storm.bad_headers(100);
     storm.truncated(50);
     storm.connect_storm(100, 40);
-    ASSERT_TRUE(ptest::wait_until([&] { return server.counters().connections_open <= 2; }, 5000ms));
-    const long rss_before = ptest::rss_kb();
-    const long frames_warmup = storm.frames;
+}
 
-    // The real run.
-    std::thread slow([&] { slow_senders(server.port(), 20, slow_frames, slow_ok, slow_dropped); });
+// The real run (>= 10,000 frames); the slow senders on a thread of their own.
+void storm_the_server(Storm& storm, std::atomic<long>& slow_frames, std::atomic<long>& slow_ok,
+                      std::atomic<long>& slow_dropped) {
+    std::thread slow([&, port = storm.port] { slow_senders(port, 20, slow_frames, slow_ok, slow_dropped); });
     storm.pipelined(200, 50);
     storm.bad_headers(1500);
     storm.truncated(500);
     storm.connect_storm(600, 40);
     storm.pipelined(20, 50);
     slow.join();
+}
+
+}  // namespace
+
+TEST(ProtocolMalformedInput, HostileClientsNeverStallOrGrowTheServer) {
+    Server server(hostile_input_config());
+    server.start();
+    server.publish(ptest::make_measurement(778, std::chrono::steady_clock::now()));
+
+    RegisterImage expected{};
+    ASSERT_NO_FATAL_FAILURE(read_image(server.port(), expected));
+    PollingPlc poller(server.port(), expected);  // the whole time
+
+    Storm storm;
+    storm.port = server.port();
+    std::atomic<long> slow_frames{0}, slow_ok{0}, slow_dropped{0};
+    warm_up(storm);
+    ASSERT_TRUE(ptest::wait_until([&] { return server.counters().connections_open <= 2; }, 5000ms));
+    const long rss_before = ptest::rss_kb();
+    const long frames_warmup = storm.frames;
+
+    storm_the_server(storm, slow_frames, slow_ok, slow_dropped);
     ASSERT_TRUE(ptest::wait_until([&] { return server.counters().connections_open <= 1; }, 5000ms));
     const long rss_after = ptest::rss_kb();
-    stop_poll.store(true);
-    poller.join();
+    poller.stop();
 
     const long frames = storm.frames - frames_warmup + slow_frames.load();
     const auto s = server.counters();
-    std::printf("[ malformed ] frames=%ld (warm-up %ld) replies=%ld closes=%ld slow_ok=%ld slow_dropped=%ld "
-                "poll_ok=%ld poll_bad=%ld rss_before=%ldkB rss_after=%ldkB growth=%ldkB malformed_closed=%llu "
-                "refused=%llu timeouts=%llu\n",
-                frames, frames_warmup, storm.replies, storm.closes, slow_ok.load(), slow_dropped.load(),
-                poll_ok.load(), poll_bad.load(), rss_before, rss_after, rss_after - rss_before,
-                static_cast<unsigned long long>(s.connections_closed_malformed),
-                static_cast<unsigned long long>(s.connections_refused),
-                static_cast<unsigned long long>(s.connections_closed_timeout));
+    std::printf(
+        "[ malformed ] frames=%ld (warm-up %ld) replies=%ld closes=%ld slow_ok=%ld slow_dropped=%ld "
+        "poll_ok=%ld poll_bad=%ld rss_before=%ldkB rss_after=%ldkB growth=%ldkB malformed_closed=%llu "
+        "refused=%llu timeouts=%llu\n",
+        frames, frames_warmup, storm.replies, storm.closes, slow_ok.load(), slow_dropped.load(), poller.ok(),
+        poller.bad(), rss_before, rss_after, rss_after - rss_before,
+        static_cast<unsigned long long>(s.connections_closed_malformed),
+        static_cast<unsigned long long>(s.connections_refused),
+        static_cast<unsigned long long>(s.connections_closed_timeout));
     RecordProperty("frames", std::to_string(frames));
     RecordProperty("rss_growth_kb", std::to_string(rss_after - rss_before));
 
@@ -349,8 +387,8 @@ TEST(ProtocolMalformedInput, HostileClientsNeverStallOrGrowTheServer) {
     EXPECT_GE(frames, 10000);
     EXPECT_EQ(slow_ok.load(), 20);
     EXPECT_EQ(slow_dropped.load(), 3);
-    EXPECT_EQ(poll_bad.load(), 0);
-    EXPECT_GT(poll_ok.load(), 0);
+    EXPECT_EQ(poller.bad(), 0);
+    EXPECT_GT(poller.ok(), 0);
     if (kRssMeaningful) {
         EXPECT_LT(rss_after - rss_before, 2048);
     }

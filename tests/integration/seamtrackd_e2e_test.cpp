@@ -22,16 +22,8 @@ constexpr double kToleranceUm = 100;  // 0.1 mm, about 0.65 px at this scale
 
 bool promtool_available() { return std::system("promtool --version > /dev/null 2>&1") == 0; }
 
-}  // namespace
-
-TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
-    Daemon d("e2e", kStillSceneYaml);
-    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
-
-    MockPlc plc(d.modbus_port);
-    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s)) << d.proc.log();
-
-    // Wait for a valid result, then check a run of consecutive reads against the truth.
+// A valid result, then a run of 20 consecutive reads (every 50 ms) against the truth.
+void expect_registers_show_the_truth(Daemon& d, MockPlc& plc) {
     std::optional<std::vector<std::uint16_t>> r;
     ASSERT_TRUE(wait_for([&] { r = plc.read_all(); return r && bit(*r, sb::valid); }, 20s, 50ms))
         << "no valid result; status " << (r ? (*r)[0] : -1) << "\n" << d.proc.log();
@@ -70,13 +62,22 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
     std::printf("[ measured ] %d valid reads of 20; worst error vs truth: groove %.0f um, calibration %.0f um\n",
                 valid_reads, worst_groove_um, worst_cal_um);
     EXPECT_GT(last_seq, first_seq) << "the sequence must advance with every new frame";
+}
 
-    // PLC commands reach the service: heartbeat echoed, a re-detect request honoured.
+// PLC commands reach the service: heartbeat echoed, a re-detect request honoured.
+void expect_commands_reach_the_service(MockPlc& plc) {
     ASSERT_EQ(plc.write(reg::cmd_plc_heartbeat, 4242), 1);
     ASSERT_EQ(plc.write(reg::cmd_force_redetect, 1), 1);
-    EXPECT_TRUE(wait_for([&] { r = plc.read_all(); return r && (*r)[reg::plc_heartbeat_echo] == 4242; }, 2s));
+    EXPECT_TRUE(wait_for(
+        [&] {
+            const auto r = plc.read_all();
+            return r && (*r)[reg::plc_heartbeat_echo] == 4242;
+        },
+        2s));
+}
 
-    // /metrics passes promtool and carries the service's families.
+// /metrics passes promtool and carries the service's families.
+void expect_metrics_pass_promtool(Daemon& d) {
     auto metrics = d.get("/metrics");
     ASSERT_TRUE(metrics);
     EXPECT_EQ(metrics->status, 200);
@@ -91,8 +92,10 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
         EXPECT_EQ(std::system(("promtool check metrics < " + metrics_file).c_str()), 0) << metrics->body;
     else
         ADD_FAILURE() << "promtool (Debian package prometheus) is not installed";
+}
 
-    // /snapshot.jpg decodes to a full frame.
+// /snapshot.jpg decodes to a full frame.
+void expect_snapshot_decodes(Daemon& d) {
     auto snap = d.get("/snapshot.jpg");
     ASSERT_TRUE(snap);
     EXPECT_EQ(snap->status, 200);
@@ -102,8 +105,10 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
     ASSERT_FALSE(img.empty());
     EXPECT_EQ(img.cols, 768);
     EXPECT_EQ(img.rows, 576);
+}
 
-    // /status tells the same story.
+// /status tells the same story; /healthz, an unknown path and the live page answer.
+void expect_status_and_pages(Daemon& d) {
     auto status = d.get("/status");
     ASSERT_TRUE(status);
     EXPECT_EQ(status->status, 200);
@@ -124,6 +129,24 @@ TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
     const auto page = d.get("/");
     ASSERT_TRUE(page);
     EXPECT_NE(page->body.find("snapshot"), std::string::npos);
+}
+
+}  // namespace
+
+// One daemon through its channels in turn; a phase that cannot go on (a fatal
+// failure inside it) ends the test there, as one long body would.
+TEST(SeamtrackdEndToEnd, SimulatedCameraToPlcMetricsSnapshotAndStatus) {
+    Daemon d("e2e", kStillSceneYaml);
+    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
+
+    MockPlc plc(d.modbus_port);
+    ASSERT_TRUE(wait_for([&] { return plc.connect(); }, 5s)) << d.proc.log();
+
+    ASSERT_NO_FATAL_FAILURE(expect_registers_show_the_truth(d, plc));
+    ASSERT_NO_FATAL_FAILURE(expect_commands_reach_the_service(plc));
+    ASSERT_NO_FATAL_FAILURE(expect_metrics_pass_promtool(d));
+    ASSERT_NO_FATAL_FAILURE(expect_snapshot_decodes(d));
+    ASSERT_NO_FATAL_FAILURE(expect_status_and_pages(d));
 
     // SIGTERM: clean exit 0, quickly.
     const auto st = d.proc.stop(SIGTERM, 10s);

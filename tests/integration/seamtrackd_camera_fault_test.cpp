@@ -54,8 +54,6 @@ struct FaultScenario {
     std::vector<std::string> extra;  // more simcam flags
 };
 
-// Runs the camera process with `sc`, the daemon against it, polls until the
-// faults are over and valid is back (or a bound passes), checks the invariants.
 // What a scenario saw: per fault kind ("" = none), the metrics and /status after the
 // last window, and how long after it a valid result came (-1: none).
 struct ScenarioResult {
@@ -65,28 +63,120 @@ struct ScenarioResult {
     double recovery_ms = -1;
 };
 
-void run_scenario(const std::string& name, const FaultScenario& sc, ScenarioResult& out) {
-    auto& [seen, metrics_after, status_after, recovery_ms] = out;
-    const std::string dir = temp_dir(name);
-    write_file(dir + "/camera.yaml", kConfig);
+// `seamtrack simcam` on `config`, running the fault schedule of `sc`.
+std::vector<std::string> simcam_argv(const std::string& config, const FaultScenario& sc) {
     std::string kinds;
     for (const auto& k : sc.kinds) kinds += (kinds.empty() ? "" : ",") + k;
-    std::vector<std::string> cam_argv{bin_dir() + "/seamtrack", "simcam", "--config", dir + "/camera.yaml",
-                                      "--fault", kinds,
-                                      "--fault-start-ms", std::to_string(sc.start_ms),
-                                      "--fault-period-ms", std::to_string(sc.period_ms),
-                                      "--fault-duration-ms", std::to_string(sc.duration_ms),
-                                      "--fault-windows", std::to_string(sc.kinds.size())};
-    cam_argv.insert(cam_argv.end(), sc.extra.begin(), sc.extra.end());
-    ChildProcess camera(cam_argv, dir + "/camera.log");
-    ASSERT_TRUE(wait_for([&] { return camera.log().find("serving") != std::string::npos; }, 15s, 10ms))
-        << camera.log();
-    const auto served = Clock::now();  // the fault schedule counts from here (within ~10 ms)
+    std::vector<std::string> argv{bin_dir() + "/seamtrack",
+                                  "simcam",
+                                  "--config",
+                                  config,
+                                  "--fault",
+                                  kinds,
+                                  "--fault-start-ms",
+                                  std::to_string(sc.start_ms),
+                                  "--fault-period-ms",
+                                  std::to_string(sc.period_ms),
+                                  "--fault-duration-ms",
+                                  std::to_string(sc.duration_ms),
+                                  "--fault-windows",
+                                  std::to_string(sc.kinds.size())};
+    argv.insert(argv.end(), sc.extra.begin(), sc.extra.end());
+    return argv;
+}
+
+// The fault windows on our clock, the camera having started serving at `served`.
+std::vector<Window> fault_windows(Clock::time_point served, const FaultScenario& sc) {
     std::vector<Window> windows;
     for (std::size_t i = 0; i < sc.kinds.size(); ++i) {
         const auto b = served + std::chrono::milliseconds(sc.start_ms + static_cast<int>(i) * sc.period_ms);
         windows.push_back({sc.kinds[i], b, b + std::chrono::milliseconds(sc.duration_ms)});
     }
+    return windows;
+}
+
+std::string kind_at(const std::vector<Window>& windows, Clock::time_point t) {
+    for (const Window& w : windows)
+        if (t >= w.begin && t < w.end) return w.kind;
+    return "";
+}
+
+// One read `v` during fault `kind` ("": none) counted in `s`. Never a stale result
+// as valid (fatal), never a wrong offset as valid.
+void note_read(const std::vector<std::uint16_t>& v, const std::string& kind, Seen& s) {
+    ++s.reads;
+    s.fault += bit(v, sb::fault);
+    s.stale += bit(v, sb::stale);
+    s.connected += bit(v, sb::camera_connected);
+    if (!bit(v, sb::valid)) return;
+    ++s.valid;
+    ASSERT_LE(v[reg::age_ms], v[reg::stale_limit_ms])
+        << "valid with age " << v[reg::age_ms] << " ms (" << (kind.empty() ? "no fault" : kind) << ")";
+    const double eg = std::abs(i32(v, reg::groove_offset_um) - kGrooveTruthUm);
+    const double ec = std::abs(i32(v, reg::calibration_offset_um) - kCalibrationTruthUm);
+    s.max_err_um = std::max({s.max_err_um, eg, ec});
+    EXPECT_LE(std::max(eg, ec), kToleranceUm)
+        << "valid with groove " << i32(v, reg::groove_offset_um) << " um, calibration "
+        << i32(v, reg::calibration_offset_um) << " um (" << (kind.empty() ? "no fault" : kind) << ")";
+}
+
+// Polls the registers every ~10 ms from the first valid read `first` through the
+// fault windows until valid has been back for half a second after `faults_over`
+// (15 s at most), counting what it sees by fault kind. Fatal failure when the
+// daemon dies, the Modbus server stops answering, the heartbeat sticks for 1 s,
+// /healthz (every 500 ms) does not answer, or a stale result is valid.
+struct FaultPoll {
+    int checks = 0;
+    std::optional<Clock::time_point> valid_again;  // first valid read after faults_over
+
+    void run(Daemon& d, MockPlc& plc, const std::vector<Window>& windows, Clock::time_point faults_over,
+             const std::vector<std::uint16_t>& first, std::map<std::string, Seen>& seen) {
+        int failed_reads = 0;
+        std::uint16_t last_hb = first[reg::heartbeat];
+        auto last_hb_change = Clock::now();
+        auto next_health = Clock::now();
+        const auto deadline = faults_over + 15s;
+        while (Clock::now() < deadline) {
+            std::this_thread::sleep_for(10ms);
+            const auto now = Clock::now();
+            ASSERT_TRUE(d.proc.running()) << "seamtrackd died\n" << d.proc.log();
+            const auto r = plc.read_all();
+            if (!r) {
+                ASSERT_LT(++failed_reads, 5) << "the Modbus server stopped answering";
+                continue;
+            }
+            failed_reads = 0;
+            ++checks;
+            const auto& v = *r;
+            if (v[reg::heartbeat] != last_hb) {
+                last_hb = v[reg::heartbeat];
+                last_hb_change = now;
+            }
+            ASSERT_LT(now - last_hb_change, 1s) << "heartbeat register stuck";
+            const std::string kind = kind_at(windows, now);
+            ASSERT_NO_FATAL_FAILURE(note_read(v, kind, seen[kind]));
+            if (bit(v, sb::valid) && now > faults_over && !valid_again) valid_again = now;
+            if (now >= next_health) {
+                next_health = now + 500ms;
+                const auto h = d.get("/healthz");
+                ASSERT_TRUE(h) << "/healthz does not answer";
+                EXPECT_EQ(h->status, 200) << h->body;
+            }
+            if (valid_again && now > *valid_again + 500ms) break;  // recovered: half a second more of checks
+        }
+    }
+};
+
+// Runs the camera process with `sc`, the daemon against it, polls until the
+// faults are over and valid is back (or a bound passes), checks the invariants.
+void run_scenario(const std::string& name, const FaultScenario& sc, ScenarioResult& out) {
+    auto& [seen, metrics_after, status_after, recovery_ms] = out;
+    const std::string dir = temp_dir(name);
+    write_file(dir + "/camera.yaml", kConfig);
+    ChildProcess camera(simcam_argv(dir + "/camera.yaml", sc), dir + "/camera.log");
+    ASSERT_TRUE(wait_for([&] { return camera.log().find("serving") != std::string::npos; }, 15s, 10ms)) << camera.log();
+    const auto served = Clock::now();  // the fault schedule counts from here (within ~10 ms)
+    const std::vector<Window> windows = fault_windows(served, sc);
     const auto faults_over = windows.back().end + 100ms;  // +100 ms: schedule vs our clock
 
     Daemon d(name + "-daemon", kConfig);
@@ -99,64 +189,11 @@ void run_scenario(const std::string& name, const FaultScenario& sc, ScenarioResu
     if (Clock::now() > windows.front().begin)
         std::printf("[ note ] the daemon became valid only after the first fault window began\n");
 
-    auto kind_at = [&](Clock::time_point t) -> std::string {
-        for (const Window& w : windows)
-            if (t >= w.begin && t < w.end) return w.kind;
-        return "";
-    };
-    int failed_reads = 0, checks = 0;
-    std::uint16_t last_hb = (*r)[reg::heartbeat];
-    auto last_hb_change = Clock::now();
-    auto next_health = Clock::now();
-    std::optional<Clock::time_point> valid_again;
-    const auto deadline = faults_over + 15s;
-    while (Clock::now() < deadline) {
-        std::this_thread::sleep_for(10ms);
-        const auto now = Clock::now();
-        ASSERT_TRUE(d.proc.running()) << "seamtrackd died\n" << d.proc.log();
-        r = plc.read_all();
-        if (!r) {
-            ASSERT_LT(++failed_reads, 5) << "the Modbus server stopped answering";
-            continue;
-        }
-        failed_reads = 0;
-        ++checks;
-        const auto& v = *r;
-        if (v[reg::heartbeat] != last_hb) {
-            last_hb = v[reg::heartbeat];
-            last_hb_change = now;
-        }
-        ASSERT_LT(now - last_hb_change, 1s) << "heartbeat register stuck";
-        const std::string kind = kind_at(now);
-        Seen& s = seen[kind];
-        ++s.reads;
-        s.fault += bit(v, sb::fault);
-        s.stale += bit(v, sb::stale);
-        s.connected += bit(v, sb::camera_connected);
-        if (bit(v, sb::valid)) {
-            ++s.valid;
-            // Never a stale result as valid, never a wrong offset as valid.
-            ASSERT_LE(v[reg::age_ms], v[reg::stale_limit_ms]) << "valid with age " << v[reg::age_ms] << " ms ("
-                                                              << (kind.empty() ? "no fault" : kind) << ")";
-            const double eg = std::abs(i32(v, reg::groove_offset_um) - kGrooveTruthUm);
-            const double ec = std::abs(i32(v, reg::calibration_offset_um) - kCalibrationTruthUm);
-            s.max_err_um = std::max({s.max_err_um, eg, ec});
-            EXPECT_LE(std::max(eg, ec), kToleranceUm)
-                << "valid with groove " << i32(v, reg::groove_offset_um) << " um, calibration "
-                << i32(v, reg::calibration_offset_um) << " um (" << (kind.empty() ? "no fault" : kind) << ")";
-            if (now > faults_over && !valid_again) valid_again = now;
-        }
-        if (now >= next_health) {
-            next_health = now + 500ms;
-            const auto h = d.get("/healthz");
-            ASSERT_TRUE(h) << "/healthz does not answer";
-            EXPECT_EQ(h->status, 200) << h->body;
-        }
-        if (valid_again && now > *valid_again + 500ms) break;  // recovered: half a second more of checks
-    }
-    ASSERT_TRUE(valid_again) << "not valid again within 15 s of the last fault window\n" << d.proc.log();
-    recovery_ms = std::chrono::duration<double, std::milli>(*valid_again - windows.back().end).count();
-    EXPECT_GT(checks, 500) << "too few register reads to mean anything";
+    FaultPoll poll;
+    ASSERT_NO_FATAL_FAILURE(poll.run(d, plc, windows, faults_over, *r, seen));
+    ASSERT_TRUE(poll.valid_again) << "not valid again within 15 s of the last fault window\n" << d.proc.log();
+    recovery_ms = std::chrono::duration<double, std::milli>(*poll.valid_again - windows.back().end).count();
+    EXPECT_GT(poll.checks, 500) << "too few register reads to mean anything";
     EXPECT_NE(camera.log().find("fault window " + std::to_string(sc.kinds.size())), std::string::npos)
         << camera.log();
 

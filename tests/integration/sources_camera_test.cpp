@@ -270,6 +270,73 @@ TEST(SourcesSimCamera, Measure768x576At100Fps) {
 
 // ------------------------------------------------------------ real fake camera process
 
+namespace {
+
+// The frames a source hands over from arv-fake-gv-camera, each checked against
+// the fake's pattern, (x + y + frame_id) % 255 with frame_id the raw 16-bit id.
+class FakePatternRecorder {
+public:
+    FrameSource::Sink sink() {
+        return [this](Frame&& f) {
+            const unsigned raw = static_cast<unsigned>(f.camera_frame_id & 0xFFFF);
+            bool ok = f.gray.type() == CV_8UC1;
+            for (int y = 0; ok && y < f.gray.rows; y += 37)
+                for (int x = 0; ok && x < f.gray.cols; x += 29)
+                    ok = f.gray.at<std::uint8_t>(y, x) == static_cast<std::uint8_t>((x + y + raw) % 255);
+            std::lock_guard lk(mu_);
+            recs_.push_back({f.sequence, f.camera_frame_id, f.missing_before, -1, ok, f.gray.cols, f.gray.rows,
+                             f.capture_time, Clock::now()});
+        };
+    }
+    std::size_t count() const {
+        std::lock_guard lk(mu_);
+        return recs_.size();
+    }
+    // `f` on the records, under the lock (the source's thread adds to them meanwhile).
+    template <class F>
+    auto with_records(F&& f) const {
+        std::lock_guard lk(mu_);
+        return f(recs_);
+    }
+
+private:
+    mutable std::mutex mu_;
+    std::vector<Record> recs_;
+};
+
+// Every record in order, 512 x 512 with the fake's pattern; ids increasing and
+// consecutive except for gaps the source counted (`st`, read after the records).
+void expect_ids_account_for_every_frame(const std::vector<Record>& recs, const SourceStats& st, bool wrapped) {
+    const std::uint64_t unusable = st.stream_errors + st.rejected_frames;
+    std::uint64_t unusable_in_gaps = 0;
+    if (wrapped) {
+        EXPECT_LT(recs.front().id, 65536u);
+    }
+    for (std::size_t i = 0; i < recs.size(); ++i) {
+        EXPECT_EQ(recs[i].sequence, i + 1);
+        EXPECT_TRUE(recs[i].content_ok) << "frame " << i << " id " << recs[i].id;
+        EXPECT_EQ(recs[i].w, 512);
+        EXPECT_EQ(recs[i].h, 512);
+        EXPECT_LE(recs[i].capture, recs[i].arrival);
+        if (i > 0) {
+            EXPECT_GT(recs[i].id, recs[i - 1].id);
+            // Ids are consecutive except for counted gaps; 0 is skipped at the wrap.
+            // A gap holds ids never seen (missing_before) and ids that arrived
+            // unusable (an incomplete buffer: counted in stream_errors, not as
+            // missing; seen under TSan, where the slowed receiver loses packets).
+            const std::uint64_t step = recs[i].id - recs[i - 1].id;
+            const bool across_wrap = (recs[i - 1].id >> 16) != (recs[i].id >> 16);
+            const std::uint64_t accounted = 1 + recs[i].missing + (across_wrap ? 1 : 0);
+            EXPECT_GE(step, accounted) << "frame " << i;
+            if (step > accounted) unusable_in_gaps += step - accounted;
+        }
+    }
+    EXPECT_LE(unusable_in_gaps, unusable)
+        << "id gaps not explained by missing_before, stream_errors or rejected_frames";
+}
+
+}  // namespace
+
 TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     const auto exe = find_on_path("arv-fake-gv-camera-0.8");
     ASSERT_TRUE(exe) << "arv-fake-gv-camera-0.8 not on PATH (Debian aravis-tools, installed by scripts/setup.sh)";
@@ -284,60 +351,24 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     cfg.reconnect_initial = 250ms;
     cfg.reconnect_max = 1000ms;
     GigECameraSource src(cfg);
-    std::mutex mu;
-    std::vector<Record> recs;
-    src.start([&](Frame&& f) {
-        // The fake's pattern: (x + y + frame_id) % 255, frame_id the raw 16-bit id.
-        const unsigned raw = static_cast<unsigned>(f.camera_frame_id & 0xFFFF);
-        bool ok = f.gray.type() == CV_8UC1;
-        for (int y = 0; ok && y < f.gray.rows; y += 37)
-            for (int x = 0; ok && x < f.gray.cols; x += 29)
-                ok = f.gray.at<std::uint8_t>(y, x) == static_cast<std::uint8_t>((x + y + raw) % 255);
-        std::lock_guard lk(mu);
-        recs.push_back({f.sequence, f.camera_frame_id, f.missing_before, -1, ok, f.gray.cols, f.gray.rows,
-                        f.capture_time, Clock::now()});
-    });
-    auto count = [&] {
-        std::lock_guard lk(mu);
-        return recs.size();
-    };
-    ASSERT_TRUE(wait_until([&] { return count() >= 10; }, 15s)) << src.stats().last_error;
+    FakePatternRecorder frames;
+    src.start(frames.sink());
+    ASSERT_TRUE(wait_until([&] { return frames.count() >= 10; }, 15s)) << src.stats().last_error;
     EXPECT_EQ(src.stats().state, SourceState::kStreaming);
     EXPECT_NE(src.stats().description.find("512x512 Mono8"), std::string::npos) << src.stats().description;
 
     // Frame ids unwrap across 65535 (the fake starts near 65400, 25 fps).
-    const bool wrapped = wait_until([&] { std::lock_guard lk(mu); return !recs.empty() && recs.back().id > 65536 + 5; }, 12s, 50ms);
-    {
-        std::lock_guard lk(mu);
-        // Read after the records: every unusable buffer whose id lies in a
-        // recorded gap is counted in these already (more may follow the last record).
-        const auto st = src.stats();
-        const std::uint64_t unusable = st.stream_errors + st.rejected_frames;
-        std::uint64_t unusable_in_gaps = 0;
-        if (wrapped) {
-            EXPECT_LT(recs.front().id, 65536u);
-        }
-        for (std::size_t i = 0; i < recs.size(); ++i) {
-            EXPECT_EQ(recs[i].sequence, i + 1);
-            EXPECT_TRUE(recs[i].content_ok) << "frame " << i << " id " << recs[i].id;
-            EXPECT_EQ(recs[i].w, 512);
-            EXPECT_EQ(recs[i].h, 512);
-            EXPECT_LE(recs[i].capture, recs[i].arrival);
-            if (i > 0) {
-                EXPECT_GT(recs[i].id, recs[i - 1].id);
-                // Ids are consecutive except for counted gaps; 0 is skipped at the wrap.
-                // A gap holds ids never seen (missing_before) and ids that arrived
-                // unusable (an incomplete buffer: counted in stream_errors, not as
-                // missing; seen under TSan, where the slowed receiver loses packets).
-                const std::uint64_t step = recs[i].id - recs[i - 1].id;
-                const bool across_wrap = (recs[i - 1].id >> 16) != (recs[i].id >> 16);
-                const std::uint64_t accounted = 1 + recs[i].missing + (across_wrap ? 1 : 0);
-                EXPECT_GE(step, accounted) << "frame " << i;
-                if (step > accounted) unusable_in_gaps += step - accounted;
-            }
-        }
-        EXPECT_LE(unusable_in_gaps, unusable) << "id gaps not explained by missing_before, stream_errors or rejected_frames";
-    }
+    const bool wrapped = wait_until(
+        [&] {
+            return frames.with_records([](const auto& recs) { return !recs.empty() && recs.back().id > 65536 + 5; });
+        },
+        12s, 50ms);
+    frames.with_records([&](const std::vector<Record>& recs) {
+        // Stats read after the records: every unusable buffer whose id lies in a
+        // recorded gap is counted in them already (more may follow the last record).
+        expect_ids_account_for_every_frame(recs, src.stats(), wrapped);
+        return 0;
+    });
     if (!wrapped) ADD_FAILURE() << "no frame id wrap seen within 12 s";
 
     // Kill the camera: the source notices within 1 s.
@@ -363,17 +394,17 @@ TEST(SourcesGigE, StreamsDetectsLossAndReconnects) {
     std::printf("[measure] restart -> streaming again: %.2f s, connect failures %llu\n",
                 std::chrono::duration<double>(Clock::now() - t_restart).count(),
                 static_cast<unsigned long long>(src.stats().connect_failures));
-    {
-        std::lock_guard lk(mu);
+    frames.with_records([](const std::vector<Record>& recs) {
         for (std::size_t i = 1; i < recs.size(); ++i) EXPECT_GT(recs[i].id, recs[i - 1].id);
         EXPECT_TRUE(recs.back().content_ok);
-    }
+        return 0;
+    });
     const auto t_stop = Clock::now();
     src.stop();
     EXPECT_LT(Clock::now() - t_stop, 2s);
-    const std::size_t after_stop = count();
+    const std::size_t after_stop = frames.count();
     std::this_thread::sleep_for(100ms);
-    EXPECT_EQ(count(), after_stop);  // no sink calls after stop()
+    EXPECT_EQ(frames.count(), after_stop);  // no sink calls after stop()
     EXPECT_EQ(src.stats().state, SourceState::kStopped);
 }
 

@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -282,17 +283,18 @@ TEST(SourcesFault, IncompleteBuffersAreCountedNeverDeliveredAndStreamingResumes)
     EXPECT_NE(st.last_error, "");
 }
 
-// Corrupt pixels are a frame of the right size and format: the source delivers
-// them, the engine sees them. Acceptable per frame: not valid, or valid within
-// 100 um of the truth. Truth: the ring frame's lateral positions (wobble 1.5 mm,
-// so a held old result would show as an error).
-TEST(SourcesFault, CorruptContentNeverGivesAConfidentWrongOffset) {
-    GvcpPortLock lock;
-    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
-    ServiceConfig scfg;  // the service's defaults: 768x576, pitch 0, spacing 35 mm
+namespace {
+
+// The service's defaults (768x576, pitch 0, spacing 35 mm) at 30 fps, wobble 1.5 mm,
+// with four 700 ms windows of noise, black, saturated and truncated frames.
+ServiceConfig corrupt_content_service_config() {
+    ServiceConfig scfg;
     scfg.simulation.frame_rate_hz = 30;
     scfg.simulation.ring_frames = 48;
     scfg.simulation.wobble_mm = 1.5;
+    return scfg;
+}
+SimulatedCameraConfig corrupt_content_camera_config(const ServiceConfig& scfg) {
     SimulatedCameraConfig cfg = make_simulated_camera_config(scfg);
     cfg.camera.packet_socket = use_packet_socket();
     cfg.faults.kinds = {CameraFault::kNoise, CameraFault::kBlack, CameraFault::kSaturated, CameraFault::kTruncated};
@@ -300,23 +302,55 @@ TEST(SourcesFault, CorruptContentNeverGivesAConfidentWrongOffset) {
     cfg.faults.duration = 700ms;
     cfg.faults.period = 1400ms;
     cfg.faults.windows = 4;
+    return cfg;
+}
+
+// The engine's verdict on one delivered frame.
+struct Judged {
+    CameraFault fault;
+    bool valid;
+    double err_um;  // worse of the two lines, valid frames only
+    Clock::time_point at;
+};
+
+// Per fault kind: frames, valid frames, max error of the valid (um). Every valid
+// frame must be within 100 um of the truth.
+std::map<CameraFault, std::array<double, 3>> tally(const std::vector<Judged>& all) {
+    std::map<CameraFault, std::array<double, 3>> per;
+    for (const Judged& r : all) {
+        auto& p = per[r.fault];
+        p[0] += 1;
+        if (r.valid) {
+            p[1] += 1;
+            p[2] = std::max(p[2], r.err_um);
+            EXPECT_LE(r.err_um, 100.0) << to_string(r.fault) << ": valid with an error of " << r.err_um << " um";
+        }
+    }
+    return per;
+}
+
+}  // namespace
+
+// Corrupt pixels are a frame of the right size and format: the source delivers
+// them, the engine sees them. Acceptable per frame: not valid, or valid within
+// 100 um of the truth. Truth: the ring frame's lateral positions (wobble 1.5 mm,
+// so a held old result would show as an error).
+TEST(SourcesFault, CorruptContentNeverGivesAConfidentWrongOffset) {
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    const ServiceConfig scfg = corrupt_content_service_config();
+    const SimulatedCameraConfig cfg = corrupt_content_camera_config(scfg);
     const PipelineConfig pcfg = make_pipeline_config(scfg);
     seamtrack::vision::TrackingEngine engine(pcfg.detector, pcfg.tracking);
 
-    struct Result {
-        CameraFault fault;
-        bool valid;
-        double err_um;  // worse of the two lines, valid frames only
-        Clock::time_point at;
-    };
     std::mutex mu;
-    std::vector<Result> results;
+    std::vector<Judged> results;
     SimulatedCameraSource src(cfg);
     src.start([&](Frame&& f) {
         const int ring = src.ring_index(f.camera_frame_id);
         if (ring < 0) return;
         const auto m = engine.process(f.gray, f.sequence);
-        Result r{src.fault_of(f.camera_frame_id), false, 0, Clock::now()};
+        Judged r{src.fault_of(f.camera_frame_id), false, 0, Clock::now()};
         r.valid = m.found && std::min(m.confidence[0], m.confidence[1]) >= pcfg.min_confidence &&
                   std::isfinite(m.offset_mm[0]) && std::isfinite(m.offset_mm[1]);
         if (r.valid) {
@@ -331,32 +365,22 @@ TEST(SourcesFault, CorruptContentNeverGivesAConfidentWrongOffset) {
     const auto end = Clock::now();
     auto valid_after_end = [&] {
         std::lock_guard lk(mu);
-        return std::count_if(results.begin(), results.end(), [&](const Result& r) { return r.at > end && r.valid; });
+        return std::count_if(results.begin(), results.end(), [&](const Judged& r) { return r.at > end && r.valid; });
     };
     const bool recovered = wait_until([&] { return valid_after_end() >= 5; }, 10s);
     const SourceStats st = src.stats();
     src.stop();
 
-    std::map<CameraFault, std::array<double, 3>> per;  // frames, valid, max error
-    double first_valid_ms = -1;
-    std::vector<Result> all;
+    std::vector<Judged> all;
     {
         std::lock_guard lk(mu);
         all = results;
     }
-    for (const Result& r : all) {
-        auto& p = per[r.fault];
-        p[0] += 1;
-        if (r.valid) {
-            p[1] += 1;
-            p[2] = std::max(p[2], r.err_um);
-        }
+    auto per = tally(all);
+    double first_valid_ms = -1;
+    for (const Judged& r : all)
         if (first_valid_ms < 0 && r.at > end && r.valid)
             first_valid_ms = std::chrono::duration<double, std::milli>(r.at - end).count();
-        if (r.valid) {
-            EXPECT_LE(r.err_um, 100.0) << to_string(r.fault) << ": valid with an error of " << r.err_um << " um";
-        }
-    }
     for (const auto& [f, p] : per)
         std::printf("[ measured ] corrupt content %-10s: %4.0f frames, %4.0f valid, max error of the valid %.1f um\n",
                     to_string(f), p[0], p[1], p[2]);

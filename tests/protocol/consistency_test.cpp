@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -31,6 +32,64 @@ std::string check_float_block(const std::uint16_t* f, WordOrder order) {
         return "float sentinel";
     }
     return {};
+}
+
+// What one client saw; the first problem with its sequence number.
+struct ClientResult {
+    long reads = 0, torn = 0, errors = 0, backwards = 0;
+    std::uint32_t first_seq = 0, last_seq = 0;
+    std::string first_problem;
+
+    void note(std::uint32_t seq, const std::string& problem) {
+        ++reads;
+        if (!problem.empty()) {
+            if (torn++ == 0) first_problem = problem + " seq " + std::to_string(seq);
+        }
+        if (seq < last_seq) ++backwards;
+        if (first_seq == 0) first_seq = seq;
+        last_seq = seq;
+    }
+};
+
+// One read of kind 0..3 (3: the float block alone, 1: the whole map with function
+// 04, else with 03): "" when it is one consistent measurement, else what is wrong;
+// nullopt when the read failed. `seq`: the sequence it read.
+std::optional<std::string> read_and_check(ptest::Client& c, int kind, std::uint32_t& seq) {
+    std::uint16_t r[125];
+    if (kind == 3) {  // float block alone
+        if (c.read(reg::float_block, 23, r) != 23) return std::nullopt;
+        seq = get_u32(r);
+        return check_float_block(r, WordOrder::kCdab);
+    }
+    const int rc = kind == 1 ? c.read_input(0, reg::count, r) : c.read(0, reg::count, r);
+    if (rc != reg::count) return std::nullopt;
+    std::string problem = ptest::check_consistent(r, reg::count, WordOrder::kCdab);
+    if (problem.empty() && !check_float_block(r + reg::float_block, WordOrder::kCdab).empty())
+        problem = "float block of full read";
+    if (problem.empty() && get_u32(r + reg::f_sequence) != get_u32(r + reg::sequence)) problem = "two sequences";
+    seq = get_u32(r + reg::sequence);
+    return problem;
+}
+
+// A mock PLC reading kinds drawn from `seed` until `deadline` (at most `max_reads`).
+void poll_and_check(std::uint16_t port, unsigned seed, std::chrono::steady_clock::time_point deadline, long max_reads,
+                    ClientResult& res) {
+    ptest::Client c(port);
+    if (!c.connect()) {
+        res.errors = 1;
+        return;
+    }
+    std::mt19937 rng(seed);
+    for (long n = 0; n < max_reads && std::chrono::steady_clock::now() < deadline; ++n) {
+        const int kind = static_cast<int>(rng() % 4);
+        std::uint32_t seq = 0;
+        const auto problem = read_and_check(c, kind, seq);
+        if (!problem) {
+            ++res.errors;
+            continue;
+        }
+        res.note(seq, *problem);
+    }
 }
 
 }  // namespace
@@ -61,58 +120,12 @@ TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
         }
     });
 
-    struct Result {
-        long reads = 0, torn = 0, errors = 0, backwards = 0;
-        std::uint32_t first_seq = 0, last_seq = 0;
-        std::string first_problem;
-    };
-    std::vector<Result> results(kClients);
+    std::vector<ClientResult> results(kClients);
     std::vector<std::thread> clients;
     const auto deadline = std::chrono::steady_clock::now() + kDuration;
-    for (int i = 0; i < kClients; ++i) {
-        clients.emplace_back([&, i] {
-            Result& res = results[static_cast<std::size_t>(i)];
-            ptest::Client c(server.port());
-            if (!c.connect()) {
-                res.errors = 1;
-                return;
-            }
-            std::mt19937 rng(static_cast<unsigned>(i));
-            std::uint16_t r[125];
-            for (long n = 0; n < kMaxReadsPerClient && std::chrono::steady_clock::now() < deadline; ++n) {
-                const int kind = static_cast<int>(rng() % 4);
-                std::string problem;
-                std::uint32_t seq = 0;
-                if (kind == 3) {  // float block alone
-                    if (c.read(reg::float_block, 23, r) != 23) {
-                        ++res.errors;
-                        continue;
-                    }
-                    problem = check_float_block(r, WordOrder::kCdab);
-                    seq = get_u32(r);
-                } else {
-                    const int rc = kind == 1 ? c.read_input(0, reg::count, r) : c.read(0, reg::count, r);
-                    if (rc != reg::count) {
-                        ++res.errors;
-                        continue;
-                    }
-                    problem = ptest::check_consistent(r, reg::count, WordOrder::kCdab);
-                    if (problem.empty() && !check_float_block(r + reg::float_block, WordOrder::kCdab).empty())
-                        problem = "float block of full read";
-                    if (problem.empty() && get_u32(r + reg::f_sequence) != get_u32(r + reg::sequence))
-                        problem = "two sequences";
-                    seq = get_u32(r + reg::sequence);
-                }
-                ++res.reads;
-                if (!problem.empty()) {
-                    if (res.torn++ == 0) res.first_problem = problem + " seq " + std::to_string(seq);
-                }
-                if (seq < res.last_seq) ++res.backwards;
-                if (res.first_seq == 0) res.first_seq = seq;
-                res.last_seq = seq;
-            }
-        });
-    }
+    for (int i = 0; i < kClients; ++i)
+        clients.emplace_back(poll_and_check, server.port(), static_cast<unsigned>(i), deadline, kMaxReadsPerClient,
+                             std::ref(results[static_cast<std::size_t>(i)]));
     for (auto& t : clients) t.join();
     stop.store(true);
     publisher.join();

@@ -517,203 +517,178 @@ struct ResourceTrack {
     }
 };
 
-}  // namespace
-
-TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
-    const int seconds = soak_seconds();
-    std::printf("[ soak     ] %d s (SEAMTRACK_SOAK_SECONDS), %d PLC clients at %.0f Hz, camera %.0f fps 768x576\n",
-                seconds, kClients, 1000.0 / kPollPeriod.count(), kFps);
-    std::fflush(stdout);
-    const auto wall_start = Clock::now();
-
-    const std::string dir = temp_dir("soak");
-    write_file(dir + "/seamtrack.yaml", config_yaml());
-    const std::vector<std::string> cam_argv{bin_dir() + "/seamtrack", "simcam", "--config", dir + "/seamtrack.yaml",
-                                            "--fps", std::to_string(static_cast<int>(kFps))};
-    // Nobody else may serve a GigE camera on loopback meanwhile (RESOURCE_LOCK loopback_gige covers
-    // one ctest run only): wait for the port to be free.
-    if (foreign_gvcp_sockets(0) > 0) {
-        std::printf("[ soak     ] GVCP port 3956 is in use by another process: waiting (at most 120 s)\n");
-        std::fflush(stdout);
-        ASSERT_TRUE(wait_for([] { return foreign_gvcp_sockets(0) == 0; }, 120s, 500ms))
-            << "GVCP port 3956 stayed in use by another process (a concurrent integration test?)";
+// ------------------------------------------------------------------ the soak's parts
+// The camera process, `seamtrack simcam` at kFps on the soak's configuration,
+// started again after each kill (its log file afresh each time).
+class SimCam {
+public:
+    explicit SimCam(const std::string& dir)
+        : argv_{bin_dir() + "/seamtrack", "simcam", "--config", dir + "/seamtrack.yaml", "--fps",
+                std::to_string(static_cast<int>(kFps))},
+          log_(dir + "/camera.log") {}
+    // Starts it and waits (20 s) for it to serve: false when it did not come up.
+    bool start() {
+        fs::remove(log_);
+        proc_ = std::make_unique<ChildProcess>(argv_, log_);
+        const bool up =
+            wait_for([&] { return proc_->log().find("serving") != std::string::npos || !proc_->running(); }, 20s);
+        return up && proc_->running();
     }
-    const std::string cam_log = dir + "/camera.log";
-    auto start_camera = [&] {
-        fs::remove(cam_log);
-        auto c = std::make_unique<ChildProcess>(cam_argv, cam_log);
-        const bool up = wait_for([&] { return c->log().find("serving") != std::string::npos || !c->running(); }, 20s);
-        return std::make_pair(std::move(c), up && c->running());
-    };
-    auto [camera, cam_up] = start_camera();
-    ASSERT_TRUE(cam_up) << "seamtrack simcam did not start (port 3956 in use?)\n" << camera->log();
+    ChildProcess& proc() { return *proc_; }
 
-    Daemon d("soak-daemon", config_yaml());
-    ASSERT_TRUE(d.wait_http(20s)) << d.proc.log();
-    const pid_t pid = d.proc.pid();
+private:
+    std::vector<std::string> argv_;
+    std::string log_;
+    std::unique_ptr<ChildProcess> proc_;
+};
 
-    // The clients: connected before the soak clock starts; constant for the whole run.
-    Shared sh;
-    std::vector<std::unique_ptr<Plc>> plcs;
-    for (int i = 0; i < kClients; ++i) {
-        plcs.push_back(std::make_unique<Plc>(d.modbus_port));
-        ASSERT_TRUE(wait_for([&] { return plcs.back()->connect(); }, 5s)) << "client " << i << "\n" << d.proc.log();
+// The camera schedule: SIGKILL every 20..30 s, restart 1.5..3 s later, then wait
+// for a valid result; what each cycle showed the PLCs (from Shared) is noted here.
+class CameraCycles {
+public:
+    CameraCycles(SimCam& cam, Shared& sh, Clock::time_point t_start)
+        : cam_(cam), sh_(sh), next_kill_(t_start + uniform_ms(20000, 30000)), steady_since_(t_start) {}
+
+    // One step of the schedule at `now`: false when the soak cannot go on (a
+    // restart failed, or no valid result within kReconnectBound of one).
+    bool step(Clock::time_point now, Clock::time_point soak_end) {
+        if (cam_state_ == Cam::kAlive && now >= next_kill_ &&
+            now + 3s + 10s + kFinalSteady <= soak_end) {  // dead + typical reconnect + final window must fit
+            kill();
+        } else if (cam_state_ == Cam::kDead && now >= restart_at_) {
+            note_cycle();
+            return restart();
+        } else if (cam_state_ == Cam::kBack) {
+            if (const std::int64_t v = sh_.valid_again_ns; v != 0) {
+                max_reconnect_s = std::max(max_reconnect_s, ms(v - ns(restarted_at_)) / 1000);
+                ++cycles;
+                cam_state_ = Cam::kAlive;
+                steady_since_ = Clock::now();
+            } else if (now - restarted_at_ > kReconnectBound) {
+                problems.note("not valid again within " + std::to_string(kReconnectBound.count()) +
+                              " s of the camera restart");
+                return false;
+            }
+        }
+        return true;
     }
-    {
-        std::vector<std::uint16_t> r;
-        ASSERT_TRUE(wait_for([&] { return plcs[0]->read_all(r) && bit(r, sb::valid); }, 30s, 50ms))
-            << "never valid on the camera process\n" << d.proc.log();
+    bool dead() const { return cam_state_ == Cam::kDead; }
+    // Connected and valid for `d` at `at`.
+    bool steady_for(Clock::duration d, Clock::time_point at) const {
+        return cam_state_ == Cam::kAlive && at - steady_since_ >= d;
     }
 
-    const auto t_start = Clock::now();
-    const auto soak_end = t_start + std::chrono::seconds(seconds);
-    const auto hard_deadline = soak_end + kOverrun;
-    sh.t0_ns = ns(t_start);
-    std::vector<ClientStats> stats(kClients);
-    ThreadGuard guard{sh, {}};
-    for (int i = 0; i < kClients; ++i)
-        guard.threads.emplace_back(client_loop, i, std::ref(*plcs[i]), std::ref(sh), std::ref(stats[i]), hard_deadline);
-
-    // --- the camera schedule, the scrapes and the samples (this thread).
-    enum class Cam { kAlive, kDead, kBack };  // kBack: restarted, waiting for a valid result
-    Cam cam = Cam::kAlive;
-    std::mt19937 rng(20240607);
-    auto uniform_ms = [&](int lo, int hi) { return std::chrono::milliseconds(std::uniform_int_distribution<int>(lo, hi)(rng)); };
-    Clock::time_point next_kill = t_start + uniform_ms(20000, 30000), restart_at{}, restarted_at{}, killed_at{};
-    Clock::time_point steady_since = t_start;  // connected and valid since
     int cycles = 0;
     double max_disc_ms = 0, max_invalid_ms = 0, max_valid_after_kill_ms = 0, max_reconnect_s = 0;
-    std::uint64_t http_ok = 0, http_fail = 0, snapshot_stale_as_fresh = 0;
-    double max_http_ms = 0;
-    std::string last_metrics;
-    Findings cycle_problems;
-    ResourceTrack res;
-    bool warm = false;
-    std::vector<std::pair<int, std::uint64_t>> prev_waits;
-    double max_runqueue_wait_ms = 0;
-    Clock::time_point max_runqueue_wait_at = t_start;
-    std::string port_clash;
-    Clock::time_point next_scrape = t_start, next_progress = t_start + 30s;
+    Findings problems;
 
-    while (Clock::now() < hard_deadline) {
-        const auto now = Clock::now();
-        if (cam == Cam::kAlive && now >= soak_end && now - steady_since >= kFinalSteady) break;
-        if (!d.proc.running()) break;
+private:
+    enum class Cam { kAlive, kDead, kBack };  // kBack: restarted, waiting for a valid result
 
-        // Camera drops.
-        if (cam == Cam::kAlive && now >= next_kill &&
-            now + 3s + 10s + kFinalSteady <= soak_end) {  // dead + typical reconnect + final window must fit
-            sh.first_disconnected_ns = 0;
-            sh.first_invalid_ns = 0;
-            sh.last_valid_after_kill_ns = 0;
-            camera->kill_now();  // SIGKILL + reap
-            killed_at = Clock::now();
-            sh.dead_since_ns = ns(killed_at);
-            sh.last_kill_ns = ns(killed_at);
-            restart_at = killed_at + uniform_ms(1500, 3000);
-            next_kill = killed_at + uniform_ms(20000, 30000);
-            cam = Cam::kDead;
-        } else if (cam == Cam::kDead && now >= restart_at) {
-            const std::int64_t disc = sh.first_disconnected_ns, inval = sh.first_invalid_ns,
-                               last_valid = sh.last_valid_after_kill_ns;
-            const std::int64_t k = ns(killed_at);
-            if (disc == 0) cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected never 0");
-            else max_disc_ms = std::max(max_disc_ms, ms(disc - k));
-            if (inval == 0) cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": valid never 0");
-            else max_invalid_ms = std::max(max_invalid_ms, ms(inval - k));
-            if (last_valid != 0) max_valid_after_kill_ms = std::max(max_valid_after_kill_ms, ms(last_valid - k));
-            if (disc != 0 && ms(disc - k) > kDisconnectDetectBoundMs)
-                cycle_problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected 0 only after " +
-                                    std::to_string(ms(disc - k)) + " ms");
-            // The restart: everything seen so far is "old".
-            sh.valid_again_ns = 0;
-            sh.restart_seq_floor = sh.max_seq_seen.load();
-            sh.dead_since_ns = 0;
-            ++sh.epoch;
-            auto [c, up] = start_camera();
-            camera = std::move(c);
-            if (!up) {
-                cycle_problems.note("camera restart failed: " + camera->log());
-                break;
-            }
-            restarted_at = Clock::now();
-            cam = Cam::kBack;
-        } else if (cam == Cam::kBack) {
-            if (const std::int64_t v = sh.valid_again_ns; v != 0) {
-                max_reconnect_s = std::max(max_reconnect_s, ms(v - ns(restarted_at)) / 1000);
-                ++cycles;
-                cam = Cam::kAlive;
-                steady_since = Clock::now();
-            } else if (now - restarted_at > kReconnectBound) {
-                cycle_problems.note("not valid again within " + std::to_string(kReconnectBound.count()) +
-                                    " s of the camera restart");
-                break;
-            }
-        }
-        if (!warm && now - t_start >= kWarmup && cycles >= 1) warm = true;
-
-
-        // Scrapes and samples, once a second.
-        if (now >= next_scrape) {
-            next_scrape += 1s;
-            if (foreign_gvcp_sockets(cam == Cam::kDead ? 0 : camera->pid()) > 0) {
-                port_clash = "another process opened GVCP port 3956 " +
-                             std::to_string(std::chrono::duration<double>(now - t_start).count()) +
-                             " s into the soak (a concurrent integration test?): the service may have talked to "
-                             "its camera; the soak's results are void";
-                break;
-            }
-            for (const char* target : {"/metrics", "/snapshot.jpg"}) {
-                const auto h0 = Clock::now();
-                auto resp = d.get(target);
-                max_http_ms = std::max(max_http_ms, std::chrono::duration<double, std::milli>(Clock::now() - h0).count());
-                const bool snap = std::string(target) == "/snapshot.jpg";
-                if (!resp || resp->status != 200 ||
-                    (snap ? resp->body.size() < 1000 || static_cast<unsigned char>(resp->body[0]) != 0xFF ||
-                                static_cast<unsigned char>(resp->body[1]) != 0xD8
-                          : resp->body.find("seamtrack_frames_processed_total") == std::string::npos)) {
-                    ++http_fail;
-                    continue;
-                }
-                ++http_ok;
-                if (snap && resp->header("x-seamtrack-valid") == "1" &&
-                    std::atol(resp->header("x-seamtrack-frame-age-ms").c_str()) > kStaleLimitMs + 5)
-                    ++snapshot_stale_as_fresh;
-                if (!snap) last_metrics = std::move(resp->body);
-            }
-            // After the fetches: no connection of ours is open to the HTTP server now.
-            std::this_thread::sleep_for(20ms);
-            const bool connected_steady = cam == Cam::kAlive && Clock::now() - steady_since >= kSteadyAfterReconnect;
-            res.sample(anon_rss_kb(pid), fd_count(pid), warm && connected_steady);
-            // How long the service's most-waiting thread stood in a run queue during the last second:
-            // tells a loaded machine (the service not given a CPU) from a service that blocks itself.
-            auto waits = runqueue_wait_ns(pid);
-            for (const auto& [tid, w] : waits)
-                for (const auto& [ptid, pw] : prev_waits)
-                    if (tid == ptid && w >= pw && ms(static_cast<std::int64_t>(w - pw)) > max_runqueue_wait_ms) {
-                        max_runqueue_wait_ms = ms(static_cast<std::int64_t>(w - pw));
-                        max_runqueue_wait_at = Clock::now();
-                    }
-            prev_waits = std::move(waits);
-        }
-        if (now >= next_progress) {
-            next_progress += 30s;
-            std::printf("[ soak     ] t=%.0f s reads=%llu cycles=%d rss_kb=%ld fds=%d findings=%llu\n",
-                        std::chrono::duration<double>(now - t_start).count(),
-                        static_cast<unsigned long long>(sh.reads.load()), cycles, res.rss_last, res.fd_last,
-                        static_cast<unsigned long long>(sh.torn.total + sh.status_bad.total + sh.stale_as_fresh.total +
-                                                        sh.seq_back.total + sh.old_after_restart.total +
-                                                        sh.hb_stall.total + sh.hb_clock.total + sh.read_errors.total));
-            std::fflush(stdout);
-        }
-        std::this_thread::sleep_for(10ms);
+    std::chrono::milliseconds uniform_ms(int lo, int hi) {
+        return std::chrono::milliseconds(std::uniform_int_distribution<int>(lo, hi)(rng_));
     }
-    const double soak_s = std::chrono::duration<double>(Clock::now() - t_start).count();
-    guard.join();
-    ASSERT_TRUE(port_clash.empty()) << port_clash;
-    ASSERT_TRUE(d.proc.running()) << "seamtrackd died during the soak\n" << d.proc.log();
+    void kill() {
+        sh_.first_disconnected_ns = 0;
+        sh_.first_invalid_ns = 0;
+        sh_.last_valid_after_kill_ns = 0;
+        cam_.proc().kill_now();  // SIGKILL + reap
+        killed_at_ = Clock::now();
+        sh_.dead_since_ns = ns(killed_at_);
+        sh_.last_kill_ns = ns(killed_at_);
+        restart_at_ = killed_at_ + uniform_ms(1500, 3000);
+        next_kill_ = killed_at_ + uniform_ms(20000, 30000);
+        cam_state_ = Cam::kDead;
+    }
+    // What the PLCs saw between the kill and now.
+    void note_cycle() {
+        const std::int64_t disc = sh_.first_disconnected_ns, inval = sh_.first_invalid_ns,
+                           last_valid = sh_.last_valid_after_kill_ns;
+        const std::int64_t k = ns(killed_at_);
+        if (disc == 0)
+            problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected never 0");
+        else
+            max_disc_ms = std::max(max_disc_ms, ms(disc - k));
+        if (inval == 0)
+            problems.note("cycle " + std::to_string(cycles + 1) + ": valid never 0");
+        else
+            max_invalid_ms = std::max(max_invalid_ms, ms(inval - k));
+        if (last_valid != 0) max_valid_after_kill_ms = std::max(max_valid_after_kill_ms, ms(last_valid - k));
+        if (disc != 0 && ms(disc - k) > kDisconnectDetectBoundMs)
+            problems.note("cycle " + std::to_string(cycles + 1) + ": camera_connected 0 only after " +
+                          std::to_string(ms(disc - k)) + " ms");
+    }
+    // The restart: everything seen so far is "old".
+    bool restart() {
+        sh_.valid_again_ns = 0;
+        sh_.restart_seq_floor = sh_.max_seq_seen.load();
+        sh_.dead_since_ns = 0;
+        ++sh_.epoch;
+        if (!cam_.start()) {
+            problems.note("camera restart failed: " + cam_.proc().log());
+            return false;
+        }
+        restarted_at_ = Clock::now();
+        cam_state_ = Cam::kBack;
+        return true;
+    }
 
-    // --- the aggregates.
+    SimCam& cam_;
+    Shared& sh_;
+    std::mt19937 rng_{20240607};
+    Cam cam_state_ = Cam::kAlive;
+    Clock::time_point next_kill_, restart_at_{}, restarted_at_{}, killed_at_{};
+    Clock::time_point steady_since_;  // connected and valid since
+};
+
+// /metrics and /snapshot.jpg, fetched once a second.
+struct HttpScrapes {
+    std::uint64_t ok = 0, failed = 0, snapshot_stale_as_fresh = 0;
+    double max_ms = 0;
+
+    void scrape(Daemon& d) {
+        for (const char* target : {"/metrics", "/snapshot.jpg"}) {
+            const auto h0 = Clock::now();
+            auto resp = d.get(target);
+            max_ms = std::max(max_ms, std::chrono::duration<double, std::milli>(Clock::now() - h0).count());
+            const bool snap = std::string(target) == "/snapshot.jpg";
+            if (!resp || resp->status != 200 ||
+                (snap ? resp->body.size() < 1000 || static_cast<unsigned char>(resp->body[0]) != 0xFF ||
+                            static_cast<unsigned char>(resp->body[1]) != 0xD8
+                      : resp->body.find("seamtrack_frames_processed_total") == std::string::npos)) {
+                ++failed;
+                continue;
+            }
+            ++ok;
+            if (snap && resp->header("x-seamtrack-valid") == "1" &&
+                std::atol(resp->header("x-seamtrack-frame-age-ms").c_str()) > kStaleLimitMs + 5)
+                ++snapshot_stale_as_fresh;
+        }
+    }
+};
+
+// How long the service's most-waiting thread stood in a run queue during one
+// second: tells a loaded machine (the service not given a CPU) from a service
+// that blocks itself.
+struct RunqueueWatch {
+    std::vector<std::pair<int, std::uint64_t>> prev;
+    double max_ms = 0;
+    Clock::time_point max_at;
+
+    void sample(pid_t pid) {
+        auto waits = runqueue_wait_ns(pid);
+        for (const auto& [tid, w] : waits)
+            for (const auto& [ptid, pw] : prev)
+                if (tid == ptid && w >= pw && ms(static_cast<std::int64_t>(w - pw)) > max_ms) {
+                    max_ms = ms(static_cast<std::int64_t>(w - pw));
+                    max_at = Clock::now();
+                }
+        prev = std::move(waits);
+    }
+};
+
+// The clients' figures together: sums, and the worst of the maxima.
+ClientStats combined(const std::vector<ClientStats>& stats) {
     ClientStats all;
     for (const ClientStats& s : stats) {
         all.reads += s.reads;
@@ -729,134 +704,311 @@ TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
         all.max_hb_gap_raw_ms = std::max(all.max_hb_gap_raw_ms, s.max_hb_gap_raw_ms);
         all.slow_replies += s.slow_replies;
     }
-    std::uint32_t seq_first = stats[0].first_seq, seq_last_seen = stats[0].last_seq;
+    return all;
+}
 
-    // --- frame accounting, with the flow stopped so nothing is in flight: the camera is
+std::uint64_t total_findings(const Shared& sh) {
+    return sh.torn.total + sh.status_bad.total + sh.stale_as_fresh.total + sh.seq_back.total +
+           sh.old_after_restart.total + sh.hb_stall.total + sh.hb_clock.total + sh.read_errors.total;
+}
+
+// The frame counters at the end, with the flow stopped.
+struct FrameAccounts {
+    std::string metrics;  // the /metrics text they were read from
+    double processed = 0, superseded = 0, dropped_camera = 0, missing = 0, reconnects = 0, delivered = 0;
+    bool have_rejected = false;  // /status reports engine.rejected
+    double rejected = 0;
+    std::uint32_t seq_final = 0;
+    double seq_expected = 0, unaccounted = 0;
+};
+
+// The whole soak: the processes and clients it starts, each phase one method,
+// the figures they leave for the next.
+class Soak {
+public:
+    explicit Soak(int seconds) : seconds_(seconds), dir_(temp_dir("soak")), cam_(dir_) {}
+
+    // The camera process (once GVCP is free), seamtrackd, the connected clients and a first valid result.
+    void start() {
+        write_file(dir_ + "/seamtrack.yaml", config_yaml());
+        // Nobody else may serve a GigE camera on loopback meanwhile (RESOURCE_LOCK loopback_gige covers
+        // one ctest run only): wait for the port to be free.
+        if (foreign_gvcp_sockets(0) > 0) {
+            std::printf("[ soak     ] GVCP port 3956 is in use by another process: waiting (at most 120 s)\n");
+            std::fflush(stdout);
+            ASSERT_TRUE(wait_for([] { return foreign_gvcp_sockets(0) == 0; }, 120s, 500ms))
+                << "GVCP port 3956 stayed in use by another process (a concurrent integration test?)";
+        }
+        ASSERT_TRUE(cam_.start()) << "seamtrack simcam did not start (port 3956 in use?)\n" << cam_.proc().log();
+
+        d_ = std::make_unique<Daemon>("soak-daemon", config_yaml());
+        ASSERT_TRUE(d_->wait_http(20s)) << d_->proc.log();
+        pid_ = d_->proc.pid();
+
+        // The clients: connected before the soak clock starts; constant for the whole run.
+        for (int i = 0; i < kClients; ++i) {
+            plcs_.push_back(std::make_unique<Plc>(d_->modbus_port));
+            ASSERT_TRUE(wait_for([&] { return plcs_.back()->connect(); }, 5s)) << "client " << i << "\n"
+                                                                               << d_->proc.log();
+        }
+        std::vector<std::uint16_t> r;
+        ASSERT_TRUE(wait_for([&] { return plcs_[0]->read_all(r) && bit(r, sb::valid); }, 30s, 50ms))
+            << "never valid on the camera process\n"
+            << d_->proc.log();
+    }
+
+    // The clients polling on their threads; on this one the camera schedule, the
+    // scrapes and the samples until the soak is over (or cannot go on).
+    void run() {
+        t_start_ = Clock::now();
+        const auto soak_end = t_start_ + std::chrono::seconds(seconds_);
+        const auto hard_deadline = soak_end + kOverrun;
+        sh_.t0_ns = ns(t_start_);
+        for (int i = 0; i < kClients; ++i)
+            guard_.threads.emplace_back(client_loop, i, std::ref(*plcs_[i]), std::ref(sh_), std::ref(stats_[i]),
+                                        hard_deadline);
+        cycles_ = std::make_unique<CameraCycles>(cam_, sh_, t_start_);
+        runqueue_.max_at = t_start_;
+        bool warm = false;
+        Clock::time_point next_scrape = t_start_, next_progress = t_start_ + 30s;
+        while (Clock::now() < hard_deadline) {
+            const auto now = Clock::now();
+            if (cycles_->steady_for(kFinalSteady, now) && now >= soak_end) break;
+            if (!d_->proc.running()) break;
+            if (!cycles_->step(now, soak_end)) break;
+            if (!warm && now - t_start_ >= kWarmup && cycles_->cycles >= 1) warm = true;
+            if (now >= next_scrape) {  // scrapes and samples, once a second
+                next_scrape += 1s;
+                if (foreign_gvcp_sockets(cycles_->dead() ? 0 : cam_.proc().pid()) > 0) {
+                    port_clash_ = "another process opened GVCP port 3956 " +
+                                  std::to_string(std::chrono::duration<double>(now - t_start_).count()) +
+                                  " s into the soak (a concurrent integration test?): the service may have talked "
+                                  "to its camera; the soak's results are void";
+                    break;
+                }
+                scrapes_.scrape(*d_);
+                // After the fetches: no connection of ours is open to the HTTP server now.
+                std::this_thread::sleep_for(20ms);
+                const bool connected_steady = cycles_->steady_for(kSteadyAfterReconnect, Clock::now());
+                res_.sample(anon_rss_kb(pid_), fd_count(pid_), warm && connected_steady);
+                runqueue_.sample(pid_);
+            }
+            if (now >= next_progress) {
+                next_progress += 30s;
+                std::printf("[ soak     ] t=%.0f s reads=%llu cycles=%d rss_kb=%ld fds=%d findings=%llu\n",
+                            std::chrono::duration<double>(now - t_start_).count(),
+                            static_cast<unsigned long long>(sh_.reads.load()), cycles_->cycles, res_.rss_last,
+                            res_.fd_last, static_cast<unsigned long long>(total_findings(sh_)));
+                std::fflush(stdout);
+            }
+            std::this_thread::sleep_for(10ms);
+        }
+        soak_s_ = std::chrono::duration<double>(Clock::now() - t_start_).count();
+        guard_.join();
+        all_ = combined(stats_);
+    }
+
+    // The run counts: no other camera on the port, seamtrackd alive throughout.
+    void expect_run_undisturbed() {
+        ASSERT_TRUE(port_clash_.empty()) << port_clash_;
+        ASSERT_TRUE(d_->proc.running()) << "seamtrackd died during the soak\n" << d_->proc.log();
+    }
+
+    // Frame accounting, with the flow stopped so nothing is in flight: the camera is
     // stopped, the engine drains the hand-off (<= 2 frames), the supervisor refreshes the
     // metrics (every 100 ms).
-    ASSERT_TRUE(camera->stop(SIGTERM, 10s)) << "seamtrack simcam did not stop on SIGTERM";
-    const auto cam_stopped = Clock::now();
-    nlohmann::json status;
-    ASSERT_TRUE(wait_for(
-        [&] {
-            auto s = d.get("/status");
-            if (!s || s->status != 200) return false;
-            status = nlohmann::json::parse(s->body, nullptr, false);
-            return !status.is_discarded() && !status["camera"]["connected"].get<bool>();
-        },
-        5s, 50ms))
-        << "camera still connected after its process stopped";
-    std::this_thread::sleep_for(std::max(Clock::duration(0), cam_stopped + 1500ms - Clock::now()));
-    auto m = d.get("/metrics");
-    auto s = d.get("/status");
-    std::vector<std::uint16_t> regs;
-    ASSERT_TRUE(m && s && (plcs[0]->read_all(regs) || (plcs[0]->connect() && plcs[0]->read_all(regs))))
-        << "final reads failed";
-    status = nlohmann::json::parse(s->body);
-    const double processed = metric(m->body, "seamtrack_frames_processed_total");
-    const double superseded = metric(m->body, "seamtrack_frames_dropped_total{reason=\"superseded\"}");
-    const double dropped_camera = metric(m->body, "seamtrack_frames_dropped_total{reason=\"camera\"}");
-    const double missing = metric(m->body, "seamtrack_camera_errors_total{kind=\"missing\"}");
-    const double reconnects = metric(m->body, "seamtrack_camera_reconnects_total");
-    const double delivered = status["camera"]["frames"].get<double>();  // /metrics has no delivered counter
-    // Frames the engine refused (wrong size): /status engine.rejected when the service reports it.
-    const bool have_rejected = status["engine"].contains("rejected");
-    const double rejected = have_rejected ? status["engine"]["rejected"].get<double>() : 0.0;
-    const std::uint32_t seq_final = u32(regs, reg::sequence);
-    // pipeline.cpp: the sequence is +1 for every processed frame and every rejected one
-    // (re-publishing on a camera loss or stall keeps it), from 0 at start.
-    const double seq_expected = std::fmod(processed + rejected, 4294967296.0);
-    const double unaccounted = delivered - (processed + superseded + rejected);
-
-    // --- the figures, one per line.
-    const long rss_growth = res.end_rss_median() - res.base_rss_median();
-    const int fd_growth = res.end_fd_min() - res.base_fd_min();
-    const std::uint64_t torn = sh.torn.total, status_bad = sh.status_bad.total;
-    const std::uint64_t stale_fresh = sh.stale_as_fresh.total + sh.old_after_restart.total + snapshot_stale_as_fresh;
-    std::printf("soak: duration_s=%.0f clients=%d reads=%llu valid_reads=%llu read_errors=%llu\n", soak_s, kClients,
-                static_cast<unsigned long long>(all.reads), static_cast<unsigned long long>(all.valid_reads),
-                static_cast<unsigned long long>(all.errors));
-    std::printf("soak: torn=%llu status_inconsistent=%llu\n", static_cast<unsigned long long>(torn),
-                static_cast<unsigned long long>(status_bad));
-    std::printf("soak: stale_as_fresh=%llu (registers %llu, old measurement after restart %llu, snapshot %llu) "
-                "seq_backwards=%llu\n",
-                static_cast<unsigned long long>(stale_fresh),
-                static_cast<unsigned long long>(sh.stale_as_fresh.total.load()),
-                static_cast<unsigned long long>(sh.old_after_restart.total.load()),
-                static_cast<unsigned long long>(snapshot_stale_as_fresh),
-                static_cast<unsigned long long>(sh.seq_back.total.load()));
-    std::printf("soak: camera_cycles=%d reconnects_metric=%.0f max_disconnect_detect_ms=%.0f (bound %d) "
-                "max_valid_drop_ms=%.0f max_valid_after_kill_ms=%.0f (bound %d) max_reconnect_s=%.1f\n",
-                cycles, reconnects, max_disc_ms, kDisconnectDetectBoundMs, max_invalid_ms, max_valid_after_kill_ms,
-                kStaleLimitMs + kInFlightAllowanceMs, max_reconnect_s);
-    std::printf("soak: max_heartbeat_gap_ms=%.1f (bound %d, at t=%.1f s) heartbeat_clock_errors=%llu max_rtt_ms=%.1f "
-                "mean_rtt_ms=%.2f slow_replies_50ms=%llu client_max_wakeup_lag_ms=%.1f max_heartbeat_gap_raw_ms=%.1f\n",
-                all.max_hb_gap_ms, kHeartbeatGapBoundMs, ms(all.max_hb_gap_at_ns - sh.t0_ns) / 1000,
-                static_cast<unsigned long long>(sh.hb_clock.total.load()), all.max_rtt_ms,
-                all.reads ? all.sum_rtt_ms / all.reads : 0.0, static_cast<unsigned long long>(all.slow_replies),
-                all.max_sched_lag_ms, all.max_hb_gap_raw_ms);
-    std::printf("soak: service_max_runqueue_wait_ms_per_s=%.0f (at t=%.0f s; one thread, runnable but not given a "
-                "CPU: machine load)\n",
-                max_runqueue_wait_ms, std::chrono::duration<double>(max_runqueue_wait_at - t_start).count());
-    std::printf("soak: frames delivered=%.0f processed=%.0f superseded=%.0f rejected=%.0f%s unaccounted=%.0f "
-                "camera_dropped=%.0f (missing %.0f)\n",
-                delivered, processed, superseded, rejected, have_rejected ? "" : " (not reported)", unaccounted,
-                dropped_camera, missing);
-    std::printf("soak: sequence final=%u expected=%.0f (processed+rejected) advance_seen=%u\n", seq_final,
-                seq_expected, seq_last_seen - seq_first);
-    std::printf("soak: rss_anon_kb first=%ld last=%ld max=%ld base_median=%ld end_median=%ld rss_growth_kb=%ld (bound <%ld)"
-                " vm_rss_kb_at_end=%ld\n",
-                res.rss_first, res.rss_last, res.rss_max, res.base_rss_median(), res.end_rss_median(), rss_growth,
-                kRssGrowthBoundKb, total_rss_kb(pid));
-    std::printf("soak: fds first=%d last=%d max=%d base=%d end=%d fd_growth=%d\n", res.fd_first, res.fd_last,
-                res.fd_max, res.base_fd_min(), res.end_fd_min(), fd_growth);
-    std::printf("soak: http ok=%llu failed=%llu max_ms=%.0f\n", static_cast<unsigned long long>(http_ok),
-                static_cast<unsigned long long>(http_fail), max_http_ms);
-    std::printf("soak: reads=%llu torn=%llu stale_as_fresh=%llu max_heartbeat_gap_ms=%.1f max_rtt_ms=%.1f "
-                "rss_growth_kb=%ld fd_growth=%d unaccounted_frames=%.0f seq_vs_processed=%.0f\n",
-                static_cast<unsigned long long>(all.reads), static_cast<unsigned long long>(torn),
-                static_cast<unsigned long long>(stale_fresh), all.max_hb_gap_ms, all.max_rtt_ms, rss_growth, fd_growth,
-                unaccounted, static_cast<double>(seq_final) - seq_expected);
-    std::fflush(stdout);
-
-    // --- the checks.
-    EXPECT_EQ(all.errors, 0u) << sh.read_errors.text();
-    EXPECT_GT(static_cast<double>(all.reads), 0.7 * kClients * 100 * soak_s) << "the clients did not poll at ~100 Hz";
-    EXPECT_EQ(torn, 0u) << sh.torn.text();
-    EXPECT_EQ(status_bad, 0u) << sh.status_bad.text();
-    EXPECT_EQ(sh.stale_as_fresh.total, 0u) << sh.stale_as_fresh.text();
-    EXPECT_EQ(sh.old_after_restart.total, 0u) << sh.old_after_restart.text();
-    EXPECT_EQ(snapshot_stale_as_fresh, 0u) << "/snapshot.jpg said valid on a frame older than the limit";
-    EXPECT_EQ(sh.seq_back.total, 0u) << sh.seq_back.text();
-    EXPECT_EQ(sh.hb_stall.total, 0u) << sh.hb_stall.text();
-    EXPECT_LE(all.max_hb_gap_ms, kHeartbeatGapBoundMs);
-    EXPECT_EQ(sh.hb_clock.total, 0u) << sh.hb_clock.text();
-    EXPECT_EQ(cycle_problems.total, 0u) << cycle_problems.text() << d.proc.log();
-    EXPECT_GE(cycles, seconds >= 60 ? std::max(1, (seconds - 25) / 30) : 0) << "too few camera drop cycles";
-    EXPECT_EQ(reconnects, static_cast<double>(cycles)) << "seamtrack_camera_reconnects_total vs the camera restarts";
-    EXPECT_EQ(http_fail, 0u);
-    EXPECT_GE(all.valid_reads, all.reads / 2) << "mostly not valid: the soak did not exercise the valid path";
-    // Accounting: every delivered frame is processed, superseded or rejected (nothing in flight now).
-    EXPECT_TRUE(std::isfinite(processed) && std::isfinite(superseded)) << m->body;
-    EXPECT_GE(unaccounted, 0) << "more frames processed/dropped than delivered";
-    EXPECT_LE(unaccounted, 2) << "frames delivered but neither processed nor counted as dropped";
-    EXPECT_EQ(static_cast<double>(seq_final), seq_expected)
-        << "the sequence register does not count processed + rejected frames";
-    EXPECT_GE(processed, 0.9 * delivered - 100) << "the engine processed too few of the frames";
-    // Resources, after warm-up.
-    ASSERT_TRUE(res.complete()) << "too few connected samples after warm-up for the resource checks";
-    EXPECT_LT(rss_growth, kRssGrowthBoundKb) << "resident memory grew";
-    EXPECT_EQ(fd_growth, 0) << "file descriptors grew";
-
-    // --- SIGTERM: exit 0.
-    for (auto& p : plcs) p->close();
-    const auto st = d.proc.stop(SIGTERM, 10s);
-    ASSERT_TRUE(st) << "seamtrackd did not exit within 10 s of SIGTERM";
-    EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << d.proc.log();
-    std::printf("soak: exit=%d wall_s=%.0f\n", WIFEXITED(*st) ? WEXITSTATUS(*st) : -1,
-                std::chrono::duration<double>(Clock::now() - wall_start).count());
-    if (::testing::Test::HasFailure()) {
-        const std::string log = d.proc.log();
-        std::printf("seamtrackd log (last 4000 bytes):\n%s\n", log.substr(log.size() > 4000 ? log.size() - 4000 : 0).c_str());
+    void read_frame_accounts() {
+        ASSERT_TRUE(cam_.proc().stop(SIGTERM, 10s)) << "seamtrack simcam did not stop on SIGTERM";
+        const auto cam_stopped = Clock::now();
+        nlohmann::json status;
+        ASSERT_TRUE(wait_for(
+            [&] {
+                auto s = d_->get("/status");
+                if (!s || s->status != 200) return false;
+                status = nlohmann::json::parse(s->body, nullptr, false);
+                return !status.is_discarded() && !status["camera"]["connected"].get<bool>();
+            },
+            5s, 50ms))
+            << "camera still connected after its process stopped";
+        std::this_thread::sleep_for(std::max(Clock::duration(0), cam_stopped + 1500ms - Clock::now()));
+        auto m = d_->get("/metrics");
+        auto s = d_->get("/status");
+        std::vector<std::uint16_t> regs;
+        ASSERT_TRUE(m && s && (plcs_[0]->read_all(regs) || (plcs_[0]->connect() && plcs_[0]->read_all(regs))))
+            << "final reads failed";
+        status = nlohmann::json::parse(s->body);
+        FrameAccounts& a = accounts_;
+        a.metrics = m->body;
+        a.processed = metric(m->body, "seamtrack_frames_processed_total");
+        a.superseded = metric(m->body, "seamtrack_frames_dropped_total{reason=\"superseded\"}");
+        a.dropped_camera = metric(m->body, "seamtrack_frames_dropped_total{reason=\"camera\"}");
+        a.missing = metric(m->body, "seamtrack_camera_errors_total{kind=\"missing\"}");
+        a.reconnects = metric(m->body, "seamtrack_camera_reconnects_total");
+        a.delivered = status["camera"]["frames"].get<double>();  // /metrics has no delivered counter
+        // Frames the engine refused (wrong size): /status engine.rejected when the service reports it.
+        a.have_rejected = status["engine"].contains("rejected");
+        a.rejected = a.have_rejected ? status["engine"]["rejected"].get<double>() : 0.0;
+        a.seq_final = u32(regs, reg::sequence);
+        // pipeline.cpp: the sequence is +1 for every processed frame and every rejected one
+        // (re-publishing on a camera loss or stall keeps it), from 0 at start.
+        a.seq_expected = std::fmod(a.processed + a.rejected, 4294967296.0);
+        a.unaccounted = a.delivered - (a.processed + a.superseded + a.rejected);
     }
+
+    // The figures, one per line.
+    void print_figures() const {
+        const CameraCycles& c = *cycles_;
+        const FrameAccounts& a = accounts_;
+        const ClientStats& all = all_;
+        std::printf("soak: duration_s=%.0f clients=%d reads=%llu valid_reads=%llu read_errors=%llu\n", soak_s_,
+                    kClients, static_cast<unsigned long long>(all.reads),
+                    static_cast<unsigned long long>(all.valid_reads), static_cast<unsigned long long>(all.errors));
+        std::printf("soak: torn=%llu status_inconsistent=%llu\n", static_cast<unsigned long long>(sh_.torn.total),
+                    static_cast<unsigned long long>(sh_.status_bad.total));
+        std::printf(
+            "soak: stale_as_fresh=%llu (registers %llu, old measurement after restart %llu, snapshot %llu) "
+            "seq_backwards=%llu\n",
+            static_cast<unsigned long long>(stale_as_fresh()),
+            static_cast<unsigned long long>(sh_.stale_as_fresh.total.load()),
+            static_cast<unsigned long long>(sh_.old_after_restart.total.load()),
+            static_cast<unsigned long long>(scrapes_.snapshot_stale_as_fresh),
+            static_cast<unsigned long long>(sh_.seq_back.total.load()));
+        std::printf(
+            "soak: camera_cycles=%d reconnects_metric=%.0f max_disconnect_detect_ms=%.0f (bound %d) "
+            "max_valid_drop_ms=%.0f max_valid_after_kill_ms=%.0f (bound %d) max_reconnect_s=%.1f\n",
+            c.cycles, a.reconnects, c.max_disc_ms, kDisconnectDetectBoundMs, c.max_invalid_ms,
+            c.max_valid_after_kill_ms, kStaleLimitMs + kInFlightAllowanceMs, c.max_reconnect_s);
+        std::printf(
+            "soak: max_heartbeat_gap_ms=%.1f (bound %d, at t=%.1f s) heartbeat_clock_errors=%llu "
+            "max_rtt_ms=%.1f mean_rtt_ms=%.2f slow_replies_50ms=%llu client_max_wakeup_lag_ms=%.1f "
+            "max_heartbeat_gap_raw_ms=%.1f\n",
+            all.max_hb_gap_ms, kHeartbeatGapBoundMs, ms(all.max_hb_gap_at_ns - sh_.t0_ns) / 1000,
+            static_cast<unsigned long long>(sh_.hb_clock.total.load()), all.max_rtt_ms,
+            all.reads ? all.sum_rtt_ms / all.reads : 0.0, static_cast<unsigned long long>(all.slow_replies),
+            all.max_sched_lag_ms, all.max_hb_gap_raw_ms);
+        std::printf(
+            "soak: service_max_runqueue_wait_ms_per_s=%.0f (at t=%.0f s; one thread, runnable but not given "
+            "a CPU: machine load)\n",
+            runqueue_.max_ms, std::chrono::duration<double>(runqueue_.max_at - t_start_).count());
+        std::printf(
+            "soak: frames delivered=%.0f processed=%.0f superseded=%.0f rejected=%.0f%s unaccounted=%.0f "
+            "camera_dropped=%.0f (missing %.0f)\n",
+            a.delivered, a.processed, a.superseded, a.rejected, a.have_rejected ? "" : " (not reported)", a.unaccounted,
+            a.dropped_camera, a.missing);
+        std::printf("soak: sequence final=%u expected=%.0f (processed+rejected) advance_seen=%u\n", a.seq_final,
+                    a.seq_expected, stats_[0].last_seq - stats_[0].first_seq);
+        std::printf(
+            "soak: rss_anon_kb first=%ld last=%ld max=%ld base_median=%ld end_median=%ld rss_growth_kb=%ld "
+            "(bound <%ld) vm_rss_kb_at_end=%ld\n",
+            res_.rss_first, res_.rss_last, res_.rss_max, res_.base_rss_median(), res_.end_rss_median(), rss_growth(),
+            kRssGrowthBoundKb, total_rss_kb(pid_));
+        std::printf("soak: fds first=%d last=%d max=%d base=%d end=%d fd_growth=%d\n", res_.fd_first, res_.fd_last,
+                    res_.fd_max, res_.base_fd_min(), res_.end_fd_min(), fd_growth());
+        std::printf("soak: http ok=%llu failed=%llu max_ms=%.0f\n", static_cast<unsigned long long>(scrapes_.ok),
+                    static_cast<unsigned long long>(scrapes_.failed), scrapes_.max_ms);
+        std::printf(
+            "soak: reads=%llu torn=%llu stale_as_fresh=%llu max_heartbeat_gap_ms=%.1f max_rtt_ms=%.1f "
+            "rss_growth_kb=%ld fd_growth=%d unaccounted_frames=%.0f seq_vs_processed=%.0f\n",
+            static_cast<unsigned long long>(all.reads), static_cast<unsigned long long>(sh_.torn.total),
+            static_cast<unsigned long long>(stale_as_fresh()), all.max_hb_gap_ms, all.max_rtt_ms, rss_growth(),
+            fd_growth(), a.unaccounted, static_cast<double>(a.seq_final) - a.seq_expected);
+        std::fflush(stdout);
+    }
+
+    // What the PLCs saw, the camera cycles, the scrapes, the frame accounting and,
+    // after warm-up, the resources (fatal when too few samples for them).
+    void expect_figures() {
+        const CameraCycles& c = *cycles_;
+        const FrameAccounts& a = accounts_;
+        const ClientStats& all = all_;
+        EXPECT_EQ(all.errors, 0u) << sh_.read_errors.text();
+        EXPECT_GT(static_cast<double>(all.reads), 0.7 * kClients * 100 * soak_s_)
+            << "the clients did not poll at ~100 Hz";
+        EXPECT_EQ(sh_.torn.total, 0u) << sh_.torn.text();
+        EXPECT_EQ(sh_.status_bad.total, 0u) << sh_.status_bad.text();
+        EXPECT_EQ(sh_.stale_as_fresh.total, 0u) << sh_.stale_as_fresh.text();
+        EXPECT_EQ(sh_.old_after_restart.total, 0u) << sh_.old_after_restart.text();
+        EXPECT_EQ(scrapes_.snapshot_stale_as_fresh, 0u) << "/snapshot.jpg said valid on a frame older than the limit";
+        EXPECT_EQ(sh_.seq_back.total, 0u) << sh_.seq_back.text();
+        EXPECT_EQ(sh_.hb_stall.total, 0u) << sh_.hb_stall.text();
+        EXPECT_LE(all.max_hb_gap_ms, kHeartbeatGapBoundMs);
+        EXPECT_EQ(sh_.hb_clock.total, 0u) << sh_.hb_clock.text();
+        EXPECT_EQ(c.problems.total, 0u) << cycles_->problems.text() << d_->proc.log();
+        EXPECT_GE(c.cycles, seconds_ >= 60 ? std::max(1, (seconds_ - 25) / 30) : 0) << "too few camera drop cycles";
+        EXPECT_EQ(a.reconnects, static_cast<double>(c.cycles))
+            << "seamtrack_camera_reconnects_total vs the camera restarts";
+        EXPECT_EQ(scrapes_.failed, 0u);
+        EXPECT_GE(all.valid_reads, all.reads / 2) << "mostly not valid: the soak did not exercise the valid path";
+        // Accounting: every delivered frame is processed, superseded or rejected (nothing in flight now).
+        EXPECT_TRUE(std::isfinite(a.processed) && std::isfinite(a.superseded)) << a.metrics;
+        EXPECT_GE(a.unaccounted, 0) << "more frames processed/dropped than delivered";
+        EXPECT_LE(a.unaccounted, 2) << "frames delivered but neither processed nor counted as dropped";
+        EXPECT_EQ(static_cast<double>(a.seq_final), a.seq_expected)
+            << "the sequence register does not count processed + rejected frames";
+        EXPECT_GE(a.processed, 0.9 * a.delivered - 100) << "the engine processed too few of the frames";
+        // Resources, after warm-up.
+        ASSERT_TRUE(res_.complete()) << "too few connected samples after warm-up for the resource checks";
+        EXPECT_LT(rss_growth(), kRssGrowthBoundKb) << "resident memory grew";
+        EXPECT_EQ(fd_growth(), 0) << "file descriptors grew";
+    }
+
+    // SIGTERM: exit 0 (and the log's end when anything failed).
+    void expect_clean_exit(Clock::time_point wall_start) {
+        for (auto& p : plcs_) p->close();
+        const auto st = d_->proc.stop(SIGTERM, 10s);
+        ASSERT_TRUE(st) << "seamtrackd did not exit within 10 s of SIGTERM";
+        EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << d_->proc.log();
+        std::printf("soak: exit=%d wall_s=%.0f\n", WIFEXITED(*st) ? WEXITSTATUS(*st) : -1,
+                    std::chrono::duration<double>(Clock::now() - wall_start).count());
+        if (::testing::Test::HasFailure()) {
+            const std::string log = d_->proc.log();
+            std::printf("seamtrackd log (last 4000 bytes):\n%s\n",
+                        log.substr(log.size() > 4000 ? log.size() - 4000 : 0).c_str());
+        }
+    }
+
+private:
+    long rss_growth() const { return res_.end_rss_median() - res_.base_rss_median(); }
+    int fd_growth() const { return res_.end_fd_min() - res_.base_fd_min(); }
+    std::uint64_t stale_as_fresh() const {
+        return sh_.stale_as_fresh.total + sh_.old_after_restart.total + scrapes_.snapshot_stale_as_fresh;
+    }
+
+    const int seconds_;
+    const std::string dir_;
+    SimCam cam_;
+    std::unique_ptr<Daemon> d_;
+    pid_t pid_ = 0;
+    Shared sh_;
+    std::vector<std::unique_ptr<Plc>> plcs_;
+    std::vector<ClientStats> stats_ = std::vector<ClientStats>(kClients);
+    ThreadGuard guard_{sh_, {}};  // after what the client threads use: joined first
+    Clock::time_point t_start_{};
+    std::unique_ptr<CameraCycles> cycles_;
+    HttpScrapes scrapes_;
+    ResourceTrack res_;
+    RunqueueWatch runqueue_;
+    std::string port_clash_;
+    double soak_s_ = 0;
+    ClientStats all_;
+    FrameAccounts accounts_;
+};
+
+}  // namespace
+
+TEST(SeamtrackdSoak, FullRateWithPlcsScrapesAndCameraDrops) {
+    const int seconds = soak_seconds();
+    std::printf("[ soak     ] %d s (SEAMTRACK_SOAK_SECONDS), %d PLC clients at %.0f Hz, camera %.0f fps 768x576\n",
+                seconds, kClients, 1000.0 / kPollPeriod.count(), kFps);
+    std::fflush(stdout);
+    const auto wall_start = Clock::now();
+
+    Soak soak(seconds);
+    ASSERT_NO_FATAL_FAILURE(soak.start());
+    soak.run();
+    ASSERT_NO_FATAL_FAILURE(soak.expect_run_undisturbed());
+    ASSERT_NO_FATAL_FAILURE(soak.read_frame_accounts());
+    soak.print_figures();
+    ASSERT_NO_FATAL_FAILURE(soak.expect_figures());
+    soak.expect_clean_exit(wall_start);
 }

@@ -36,6 +36,30 @@ double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
     return n ? s / n : INFINITY;
 }
 
+// A tracking engine for `s`, told the plate's travel per frame (as the PLC's travel
+// speed reaches it); the rest of TrackingConfig as it comes.
+TrackingEngine engine_told_the_travel(const SceneSpec& s) {
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    return TrackingEngine(detector_config_for(s), tc);
+}
+
+// Runs `eng` over frames 0 .. frames-1 of `gen`: from frame `from` on, both lines
+// within 1 px of the truth on every frame. Returns how many frames it tracked.
+int track_within_a_pixel(TrackingEngine& eng, const SceneGenerator& gen, int frames, int from) {
+    int tracked = 0;
+    for (int n = 0; n < frames; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        if (n >= from) {
+            EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
+            EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
+        }
+        tracked += m.mode == EngineMode::kTracking;
+    }
+    return tracked;
+}
+
 // The plate of the parallel-scratch tests: pitch 0 and none of the generator's own
 // scratches, so that the one draw_parallel_scratch() draws is the only one.
 SceneSpec spec_for_a_drawn_scratch() {
@@ -59,20 +83,8 @@ TEST(ParticleTracker, FollowsADriftingCurvedLine) {
     s.drift_mm_per_frame = 0.3;  // ~2 px per frame sideways
     s.curvature_per_m = 1.5;
     SceneGenerator gen(s, 21);
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
-    int tracked = 0;
-    for (int n = 0; n < 40; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = eng.process(f.image, n);
-        if (n >= 2) {
-            EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
-            EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
-        }
-        tracked += m.mode == EngineMode::kTracking;
-    }
-    EXPECT_GE(tracked, 38);
+    TrackingEngine eng = engine_told_the_travel(s);
+    EXPECT_GE(track_within_a_pixel(eng, gen, 40, 2), 38);
 }
 
 TEST(ParticleTracker, PredictionTransportsTheModelWithThePlate) {
@@ -314,9 +326,7 @@ TEST(TrackingEngine, FollowsMotionThatReversesAtFiveMillimetresAFrame) {
     s.heading_deg = -20;
     s.curvature_per_m = 4;
     s.calibration_x_mm = -5;
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
+    TrackingEngine eng = engine_told_the_travel(s);
     SceneGenerator gen(s, 43);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 28, eng);
     expect_followed(eng, right, 24, 4);
@@ -422,16 +432,6 @@ TEST(TrackingEngine, StaysOnTheCentreOfAWideEngravedGroove) {
     s.calibration_width_mm = 1.2;
     s.drift_mm_per_frame = 0.2;
     SceneGenerator gen(s, 8);
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
-    int tracked = 0;
-    for (int n = 0; n < 20; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = eng.process(f.image, n);
-        EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
-        EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
-        if (m.mode == EngineMode::kTracking) ++tracked;
-    }
-    EXPECT_GE(tracked, 15);
+    TrackingEngine eng = engine_told_the_travel(s);
+    EXPECT_GE(track_within_a_pixel(eng, gen, 20, 0), 15);
 }

@@ -263,8 +263,31 @@ public:
         const std::string who = tbuf + std::string("client ") + std::to_string(id_) + " seq " + std::to_string(seq) + " status " +
                                 hex_status(st) + " age " + std::to_string(r[reg::age_ms]) + ": ";
         const int limit = r[reg::stale_limit_ms];
+        const Reply x{r, st, valid, seq, who, limit};
+        check_torn(x);
+        check_status_bits(x);
+        check_freshness(x, t_send, t_recv);
+        check_sequence(x);
+        check_heartbeat(x, t_sched, t_send, t_recv);
+    }
 
-        // --- torn: the integer block and the float mirror describe one measurement.
+    // A failed read: the heartbeat gap runs on (measured at the next good reply).
+    void failed() {}
+
+private:
+    // One reply and what check() read from it first.
+    struct Reply {
+        const std::vector<std::uint16_t>& r;
+        std::uint16_t st;
+        bool valid;
+        std::uint32_t seq;
+        const std::string& who;  // "t=... client N seq S status 0x... age A: "
+        int limit;               // the stale limit register (ms)
+    };
+
+    // Torn: the integer block and the float mirror describe one measurement.
+    void check_torn(const Reply& x) {
+        const auto& [r, st, valid, seq, who, limit] = x;
         if (u32(r, reg::f_sequence) != seq)
             sh_.torn.note(who + "sequence copy at 32..33 is " + std::to_string(u32(r, reg::f_sequence)));
         auto close_to = [](double i, double f, double scale) {
@@ -309,8 +332,11 @@ public:
         if (std::abs(r[reg::age_ms] - f32(r, reg::f_age_ms)) > 1.0f)
             sh_.torn.note(who + "age " + std::to_string(r[reg::age_ms]) + " vs float " +
                           std::to_string(f32(r, reg::f_age_ms)));
+    }
 
-        // --- status bits self-consistent.
+    // The status bits self-consistent; the constant and reserved registers as they must be.
+    void check_status_bits(const Reply& x) {
+        const auto& [r, st, valid, seq, who, limit] = x;
         const int mode_bits = ((st & sb::tracking) ? 1 : 0) + ((st & sb::detecting) ? 1 : 0) + ((st & sb::lost) ? 1 : 0);
         const std::uint16_t mode = r[reg::mode];
         const std::uint16_t mode_bit = mode == 0 ? sb::detecting : mode == 1 ? sb::tracking : mode == 2 ? sb::lost : 0;
@@ -329,8 +355,13 @@ public:
             if (r[a] != 0) sh_.status_bad.note(who + "reserved register " + std::to_string(a) + " not 0");
         for (int a = 55; a <= 63; ++a)
             if (r[a] != 0) sh_.status_bad.note(who + "reserved register " + std::to_string(a) + " not 0");
+    }
 
-        // --- stale as fresh.
+    // Stale as fresh: never valid older than the limit, nor (beyond the in-flight allowance)
+    // after the camera was killed, nor an old measurement first after a restart; the
+    // times of the first disconnected / invalid / valid-again replies for the cycle figures.
+    void check_freshness(const Reply& x, std::int64_t t_send, std::int64_t t_recv) {
+        const auto& [r, st, valid, seq, who, limit] = x;
         if (valid && r[reg::age_ms] > limit) sh_.stale_as_fresh.note(who + "valid while older than the limit");
         const std::int64_t dead = sh_.dead_since_ns.load();
         if (dead != 0) {
@@ -358,7 +389,11 @@ public:
                                            " is not newer than " + std::to_string(floor_));
             if (dead == 0 && epoch > 0) set_once(sh_.valid_again_ns, t_recv);
         }
-        // Sequence never goes backwards on one connection (valid or not).
+    }
+
+    // The sequence never goes backwards on one connection (valid or not, and among the valid).
+    void check_sequence(const Reply& x) {
+        const auto& [r, st, valid, seq, who, limit] = x;
         if (st_.have_seq && seq < st_.last_seq)
             sh_.seq_back.note(who + "sequence went back from " + std::to_string(st_.last_seq) +
                               (valid ? " (valid)" : ""));
@@ -373,8 +408,11 @@ public:
         st_.have_seq = true;
         st_.last_seq = seq;
         atomic_max(sh_.max_seq_seen, seq);
+    }
 
-        // --- server heartbeat: +1 per 10 ms, never frozen, never behind the clock.
+    // The server heartbeat: +1 per 10 ms, never frozen, never behind the clock.
+    void check_heartbeat(const Reply& x, std::int64_t t_sched, std::int64_t t_send, std::int64_t t_recv) {
+        const auto& [r, st, valid, seq, who, limit] = x;
         const std::uint16_t hb = r[reg::heartbeat];
         if (have_hb_) {
             const int adv = static_cast<std::uint16_t>(hb - prev_hb_);
@@ -413,10 +451,6 @@ public:
         prev_recv_ = t_recv;
     }
 
-    // A failed read: the heartbeat gap runs on (measured at the next good reply).
-    void failed() {}
-
-private:
     int id_;
     Shared& sh_;
     ClientStats& st_;

@@ -112,12 +112,13 @@ private:
     void slowloris_http(std::uint16_t port) {
         attackers_.emplace_back([this, port] {
             std::vector<std::unique_ptr<Socket>> slow;
+            slow.reserve(40);
             for (int i = 0; i < 40; ++i) slow.push_back(std::make_unique<Socket>(port));
             const std::string head = "GET /status HTTP/1.1\r\nHost: x\r\nX-Slow: ";
             for (std::size_t i = 0; !stop_; ++i) {
                 for (auto& s : slow) {
                     const char c = i < head.size() ? head[i] : 'a';
-                    if (!s->send_bytes(&c, 1)) s.reset(new Socket(port));
+                    if (!s->send_bytes(&c, 1)) s = std::make_unique<Socket>(port);
                 }
                 std::this_thread::sleep_for(100ms);
             }

@@ -122,6 +122,7 @@ TEST(ProtocolConsistency, SixteenClientsAt500HzSeeNoTornReads) {
 
     std::vector<ClientResult> results(kClients);
     std::vector<std::thread> clients;
+    clients.reserve(kClients);
     const auto deadline = std::chrono::steady_clock::now() + kDuration;
     for (int i = 0; i < kClients; ++i)
         clients.emplace_back(poll_and_check, server.port(), static_cast<unsigned>(i), deadline, kMaxReadsPerClient,

@@ -215,6 +215,7 @@ struct Storm {
             }
         }
         std::vector<std::unique_ptr<ptest::RawSocket>> held;
+        held.reserve(static_cast<std::size_t>(burst));
         for (int i = 0; i < burst; ++i) held.push_back(std::make_unique<ptest::RawSocket>(port));
         for (auto& h : held) {
             if (!h->ok()) continue;
@@ -290,12 +291,11 @@ private:
         }
         std::uint16_t r[reg::count];
         for (long i = 0; i < 1'000'000 && !stop_.load(); ++i) {
-            if (c.read(0, reg::count, r) != reg::count)
-                ++bad_;
-            else if (get_u32(r + reg::sequence) != 778 || get_i32(r + reg::groove_offset_um) != groove_um)
-                ++bad_;
-            else
+            const bool answered = c.read(0, reg::count, r) == reg::count;
+            if (answered && get_u32(r + reg::sequence) == 778 && get_i32(r + reg::groove_offset_um) == groove_um)
                 ++ok_;
+            else
+                ++bad_;
             std::this_thread::sleep_for(2ms);
         }
     }

@@ -58,7 +58,7 @@ public:
     bool bound() const { return bound_; }
 
     std::vector<Clock::time_point> pings;  // every WATCHDOG=1
-    bool ready() const { return ready_; }   // READY=1 came
+    bool ready() const { return ready_; }  // READY=1 came
     // READY=1 came more than `d` ago.
     bool ready_longer_than(Clock::duration d) const { return ready_ && Clock::now() - ready_at_ > d; }
 

@@ -37,6 +37,46 @@ double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
     return n ? s / n : INFINITY;
 }
 
+// A tracking engine for `s`, told the plate's travel per frame (as the PLC's travel
+// speed reaches it); the rest of TrackingConfig as it comes.
+TrackingEngine engine_told_the_travel(const SceneSpec& s) {
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    return TrackingEngine(detector_config_for(s), tc);
+}
+
+// Runs `eng` over frames 0 .. frames-1 of `gen`: from frame `from` on, both lines
+// within 1 px of the truth on every frame. Returns how many frames it tracked.
+int track_within_a_pixel(TrackingEngine& eng, const SceneGenerator& gen, int frames, int from) {
+    int tracked = 0;
+    for (int n = 0; n < frames; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        if (n >= from) {
+            EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
+            EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
+        }
+        tracked += m.mode == EngineMode::kTracking;
+    }
+    return tracked;
+}
+
+// The plate of the parallel-scratch tests: pitch 0 and none of the generator's own
+// scratches, so that the one draw_parallel_scratch() draws is the only one.
+SceneSpec spec_for_a_drawn_scratch() {
+    SceneSpec s = spec(0);
+    s.scratches = 0;
+    return s;
+}
+
+// A scratch much brighter than the scribed line, parallel to it 9 px to its right
+// over rows 40..330 (60% of the height): stronger than the line itself.
+void draw_parallel_scratch(SceneFrame& f) {
+    const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
+    const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
+    cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
+}
+
 }  // namespace
 
 TEST(ParticleTracker, FollowsADriftingCurvedLine) {
@@ -44,20 +84,8 @@ TEST(ParticleTracker, FollowsADriftingCurvedLine) {
     s.drift_mm_per_frame = 0.3;  // ~2 px per frame sideways
     s.curvature_per_m = 1.5;
     SceneGenerator gen(s, 21);
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
-    int tracked = 0;
-    for (int n = 0; n < 40; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = eng.process(f.image, n);
-        if (n >= 2) {
-            EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
-            EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
-        }
-        tracked += m.mode == EngineMode::kTracking;
-    }
-    EXPECT_GE(tracked, 38);
+    TrackingEngine eng = engine_told_the_travel(s);
+    EXPECT_GE(track_within_a_pixel(eng, gen, 40, 2), 38);
 }
 
 TEST(ParticleTracker, PredictionTransportsTheModelWithThePlate) {
@@ -110,20 +138,13 @@ TEST(TrackingEngine, ModeSwitchLosesAndRecoversElsewhere) {
 // height, appears at frame 5: the track must stay on the line (held, and unsure while
 // the two cannot be told apart), never claiming the scratch.
 TEST(TrackingEngine, DoesNotLockOntoAParallelScratch) {
-    SceneSpec s = spec(0);
-    s.scratches = 0;
+    const SceneSpec s = spec_for_a_drawn_scratch();
     SceneGenerator gen(s, 8);
     TrackingConfig tc;
     TrackingEngine eng(detector_config_for(s), tc);
     for (int n = 0; n < 30; ++n) {
         SceneFrame f = gen.render(n);
-        // A bright scratch 9 px right of the calibration line, parallel, over 60% of the height,
-        // from frame 5 on: stronger than the scribed line itself.
-        if (n >= 5) {
-            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
-            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
-            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
-        }
+        if (n >= 5) draw_parallel_scratch(f);  // from frame 5 on
         const Measurement m = eng.process(f.image, n);
         const double e = mean_error(m.model, f, kCalibration);
         const bool asserted = std::min(m.confidence[0], m.confidence[1]) >= 0.5;
@@ -306,9 +327,7 @@ TEST(TrackingEngine, FollowsMotionThatReversesAtFiveMillimetresAFrame) {
     s.heading_deg = -20;
     s.curvature_per_m = 4;
     s.calibration_x_mm = -5;
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
+    TrackingEngine eng = engine_told_the_travel(s);
     SceneGenerator gen(s, 43);
     const int right = expect_tracking_never_worse(s, [&](int n) { return gen.render(n); }, 28, eng);
     expect_followed(eng, right, 24, 4);
@@ -341,8 +360,7 @@ TEST(TrackingEngine, ReDetectsOnTheSameFrameWhenTheLinesJump) {
 // reported prediction (the lines vanish) carries the detector's assessment of exactly the
 // reported pair on that frame, not a capped copy of some other measurement's.
 TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
-    SceneSpec s = spec(0);
-    s.scratches = 0;
+    const SceneSpec s = spec_for_a_drawn_scratch();
     SceneGenerator gen(s, 8);
     SceneSpec blank = s;
     blank.lines_visible = false;
@@ -352,11 +370,7 @@ TEST(TrackingEngine, AReportedPredictionCarriesTheDetectorsAssessmentOfIt) {
     int compared = 0;
     for (int n = 0; n < 16; ++n) {
         SceneFrame f = n < 12 ? gen.render(n) : gen_blank.render(n);
-        if (n >= 5 && n < 12) {  // the bright parallel scratch of DoesNotLockOntoAParallelScratch
-            const int x0 = static_cast<int>(std::lround(f.truth_x[kCalibration][40] + 9));
-            const int x1 = static_cast<int>(std::lround(f.truth_x[kCalibration][330] + 9));
-            cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
-        }
+        if (n >= 5 && n < 12) draw_parallel_scratch(f);
         const std::uint64_t held = eng.stats().held;
         const Measurement m = eng.process(f.image, n);
         const bool reported_prediction = m.model.a == eng.diagnostics().prediction.a && n >= 5;
@@ -419,18 +433,8 @@ TEST(TrackingEngine, StaysOnTheCentreOfAWideEngravedGroove) {
     s.calibration_width_mm = 1.2;
     s.drift_mm_per_frame = 0.2;
     SceneGenerator gen(s, 8);
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(detector_config_for(s), tc);
-    int tracked = 0;
-    for (int n = 0; n < 20; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = eng.process(f.image, n);
-        EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "frame " << n;
-        EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "frame " << n;
-        if (m.mode == EngineMode::kTracking) ++tracked;
-    }
-    EXPECT_GE(tracked, 15);
+    TrackingEngine eng = engine_told_the_travel(s);
+    EXPECT_GE(track_within_a_pixel(eng, gen, 20, 0), 15);
 }
 
 TEST(ParticleTracker, AJumpInTheSpacingTeachesNoSpacingVelocity) {

@@ -25,6 +25,13 @@ SceneSpec spec(double pitch = 6) {
     return s;
 }
 
+// spec() without its distractors (rust, scratches, glare).
+SceneSpec plain_spec(double pitch) {
+    SceneSpec s = spec(pitch);
+    s.rust = 0; s.scratches = 0; s.glare = 0;
+    return s;
+}
+
 double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
     double s = 0;
     int n = 0;
@@ -91,9 +98,8 @@ TEST(ParticleTracker, FollowsADriftingCurvedLine) {
 TEST(ParticleTracker, PredictionTransportsTheModelWithThePlate) {
     // A heading makes a straight path drift across the image as the plate moves: the
     // motion model must predict that drift from the travel alone.
-    SceneSpec s = spec(10);
+    SceneSpec s = plain_spec(10);
     s.heading_deg = 3;
-    s.rust = 0; s.scratches = 0; s.glare = 0;
     SceneGenerator gen(s, 2);
     const SceneFrame f0 = gen.render(0), f5 = gen.render(5);
     ParticleTracker pt;
@@ -441,12 +447,10 @@ TEST(ParticleTracker, AJumpInTheSpacingTeachesNoSpacingVelocity) {
     // The lines are parallel on the plate: the spacing in the image moves slowly. A measurement
     // whose groove jumped onto another edge (a bevel's far side) must not be extrapolated, or the
     // next prediction lands further out still; a sideways move of both lines is motion.
-    SceneSpec s = spec(0);
-    s.rust = 0; s.scratches = 0; s.glare = 0;
-    SceneGenerator gen(s, 3);
-    const LinePairModel m0 = gen.render(0).truth_model;
-    ParticleTracker pt;
+    const SceneSpec s = plain_spec(0);
+    const LinePairModel m0 = SceneGenerator(s, 3).render(0).truth_model;
     Rng rng(1);
+    ParticleTracker pt;
     pt.init(m0, 480, rng);
     pt.predict(s.camera, 0.0, rng);
     const double y0 = m0.y0, w0 = m0.x(1, y0) - m0.x(0, y0);
@@ -473,8 +477,7 @@ TEST(TrackingEngine, ASpacingChangeMustRepeatBeforeItIsAsserted) {
     // The lines are parallel on the plate, so a groove that jumps 20 px against the
     // calibration line is as likely another edge as the groove: not asserted on the first
     // frames. Repeated on 3 consecutive frames, it is believed.
-    SceneSpec s = spec(0);
-    s.rust = 0; s.scratches = 0; s.glare = 0;
+    const SceneSpec s = plain_spec(0);
     SceneGenerator gen(s, 8);
     TrackingEngine eng(detector_config_for(s), TrackingConfig{});
     auto moved_groove = [](SceneFrame f) {

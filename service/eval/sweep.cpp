@@ -51,6 +51,8 @@ enum Bucket : int {
     kScratchesParallel,
     kGrinding,
     kVignetting,
+    kForcibleCount,  // the buckets above may be forced by the draw; those below are only measured
+    kWashedOut = kForcibleCount,
     kBucketCount
 };
 
@@ -61,6 +63,7 @@ constexpr double kWideBevelMm = 6, kSpacingOffRel = 0.08, kPitchDeg = 12, kCurve
 constexpr int kLargeWidth = 1024;
 constexpr double kFlameLevel = 0.3, kGlareLevel = 0.6, kFastLateralPx = 10, kFastTravelMm = 3.5;
 constexpr double kParallelLevel = 0.35, kGrindingLevel = 0.5, kVignettingLevel = 0.5;
+constexpr double kWashedOutShare = 0.5;
 
 // Lowest line contrast after the exposure gain, over the noise sigma.
 double contrast_to_noise(const vision::SceneSpec& s) {
@@ -127,7 +130,7 @@ const std::vector<std::string>& sweep_bucket_names() {
         "all",          "low light",     "over-exposed",   "high gain noise",    "motion blur",
         "thin/faint lines", "wide bevel", "spacing off prior", "pitch >= 12",    "curved",
         "angled heading", "large frames", "flame",          "glare",              "fast lateral",
-        "fast travel",  "scratches parallel", "grinding streaks", "vignetting"};
+        "fast travel",  "scratches parallel", "grinding streaks", "vignetting", "washed-out line"};
     return kNames;
 }
 
@@ -152,6 +155,7 @@ const std::vector<std::string>& sweep_bucket_definitions() {
         "scratch density x share nearly along the lines >= 0.35",
         "grinding streaks >= 0.5",
         "vignetting >= 0.5",
+        "a line clipped white (most pixels within 4 px of it >= 250) on half its rows or more (measured, never forced)",
     };
     return kDefs;
 }
@@ -180,6 +184,7 @@ std::vector<int> sweep_buckets_of(const SweepScenario& sc, const SweepMeasured& 
     add(s.scratches * s.scratches_parallel >= kParallelLevel, kScratchesParallel);
     add(s.grinding >= kGrindingLevel, kGrinding);
     add(s.vignetting >= kVignettingLevel, kVignetting);
+    add(m.washed_out_share >= kWashedOutShare, kWashedOut);
     return b;
 }
 
@@ -362,7 +367,7 @@ void keep_pair_in_view(vision::SceneSpec& s, int frames) {
 SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double large_share) {
     SweepScenario sc;
     sc.index = index;
-    sc.forced = 1 + index % (kBucketCount - 1);
+    sc.forced = 1 + index % (kForcibleCount - 1);
     Draw d(seed, index, sc.forced);
     sc.scene_seed = d.r.next();
     vision::SceneSpec& s = sc.spec;
@@ -425,11 +430,34 @@ struct SequenceTables {
 // What the buckets measure on the rendered frames, accumulated frame by frame.
 struct FrameMeasures {
     double pixels;  // per frame
-    double grey = 0, sat = 0, prev_x = kNaN;
+    double grey = 0, sat = 0, washed = 0, prev_x = kNaN;
+
+    // The larger share, of the two lines, of the rows (every 4th, inside the image) where most
+    // pixels within 4 px of the line are clipped white: there the line cannot be seen.
+    static double washed_out_share(const vision::SceneFrame& f) {
+        double worst = 0;
+        for (int line = 0; line < 2; ++line) {
+            int rows = 0, clipped = 0;
+            for (int y = 0; y < f.image.rows; y += 4) {
+                const double x = f.truth_x[static_cast<std::size_t>(line)][static_cast<std::size_t>(y)];
+                if (!std::isfinite(x) || x < 0 || x >= f.image.cols) continue;
+                const int x0 = std::max(0, static_cast<int>(std::lround(x)) - 4);
+                const int x1 = std::min(f.image.cols - 1, static_cast<int>(std::lround(x)) + 4);
+                const std::uint8_t* row = f.image.ptr<std::uint8_t>(y);
+                int hi = 0;
+                for (int c = x0; c <= x1; ++c) hi += row[c] >= 250;
+                ++rows;
+                clipped += 2 * hi > x1 - x0 + 1;
+            }
+            if (rows > 0) worst = std::max(worst, static_cast<double>(clipped) / rows);
+        }
+        return worst;
+    }
 
     void add(const vision::SceneFrame& f, const vision::PlateTruth& pt, double torch, SweepMeasured& m) {
         grey += cv::mean(f.image)[0];
         sat += static_cast<double>(cv::countNonZero(f.image == 255)) / pixels;
+        washed += washed_out_share(f);
         const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
         if (std::isfinite(gx) && std::isfinite(prev_x))
             m.peak_motion_px = std::max(m.peak_motion_px, std::abs(gx - prev_x));
@@ -440,6 +468,7 @@ struct FrameMeasures {
     void finish(int frames, SweepMeasured& m) const {
         m.mean_grey = grey / std::max(1, frames);
         m.saturated_share = sat / std::max(1, frames);
+        m.washed_out_share = washed / std::max(1, frames);
     }
 };
 
@@ -700,6 +729,7 @@ nlohmann::json sequence_json(const SweepSequence& q) {
     j["buckets"] = b;
     j["mean_grey"] = q.measured.mean_grey;
     j["saturated_share"] = q.measured.saturated_share;
+    j["washed_out_share"] = q.measured.washed_out_share;
     j["peak_motion_px"] = q.measured.peak_motion_px;
     j["max_abs_heading_deg"] = q.measured.max_abs_heading_deg;
     j["seconds"] = q.seconds;

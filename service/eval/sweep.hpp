@@ -36,6 +36,7 @@ struct SweepScenario {
 struct SweepMeasured {
     double mean_grey = 0;           // mean over frames of the frame mean
     double saturated_share = 0;     // share of pixels at 255, mean over frames
+    double washed_out_share = 0;    // the worse line's share of rows clipped white around it, mean over frames
     double peak_motion_px = 0;      // largest frame-to-frame groove motion at the torch row
     double max_abs_heading_deg = 0; // over the frames, at the torch row
 };

@@ -195,6 +195,25 @@ void report_draw(std::ostringstream& o, const SweepOptions& opt) {
 }
 
 // One row per bucket and mode, then the bucket definitions.
+// How much of what tracking gets wrong is on sequences where a line is washed out (the
+// bucket of that name): there most of the line is not in the image to be seen.
+void report_washed_out(std::ostringstream& o, const SweepResult& r) {
+    const auto& names = sweep_bucket_names();
+    const auto it = std::find(names.begin(), names.end(), "washed-out line");
+    if (it == names.end() || r.stats.empty()) return;
+    const SweepStats& all = r.stats[0][1];
+    const SweepStats& w = r.stats[static_cast<std::size_t>(it - names.begin())][1];
+    const double wrong_all = all.frames * (1 - all.acc_both), wrong_w = w.frames * (1 - w.acc_both);
+    const int rest = all.frames - w.frames;
+    o << "\nWashed-out lines: " << w.sequences << " sequences (" << w.frames << " frames) have a line clipped white on "
+      << "half its rows or more. Tracking is wrong on " << fmt("%.0f", wrong_w) << " of their frames, "
+      << fmt("%.0f", wrong_w) << " of the " << fmt("%.0f", wrong_all) << " frames it gets wrong in the whole sweep";
+    if (rest > 0)
+        o << "; on the other " << all.sequences - w.sequences << " sequences its acc_both is "
+          << share((all.frames * all.acc_both - w.frames * w.acc_both) / rest);
+    o << ". This is a measurement of the rendered frames, not a target: the issue's targets count every sequence.\n";
+}
+
 void report_buckets(std::ostringstream& o, const SweepResult& r) {
     const auto& names = sweep_bucket_names();
     const auto& defs = sweep_bucket_definitions();
@@ -216,6 +235,7 @@ void report_buckets(std::ostringstream& o, const SweepResult& r) {
         }
     o << "\nBuckets (a sequence may be in several):\n\n";
     for (std::size_t b = 0; b < names.size(); ++b) o << "- **" << names[b] << "**: " << defs[b] << "\n";
+    report_washed_out(o, r);
 }
 
 // ECE per mode, the figure, and the bins per mode.

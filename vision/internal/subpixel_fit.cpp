@@ -127,15 +127,25 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const do
         c1[j + 1] = c1[j] + P[j];
         c2[j + 1] = c2[j] + static_cast<double>(P[j]) * P[j];
     }
+    // The dot products of all shifts at once, the shift innermost (it vectorises); each
+    // shift's sum still adds its terms in the order j = 0..N-1, so the values are the same
+    // as one dot product after the other.
+    const int ns = 2 * max_shift + 1;
+    const float* P0 = P + (S - W - max_shift);
+    double dots[2 * kMaxHalf + 1];
+    for (int i = 0; i < ns; ++i) dots[i] = 0;
+    for (int j = 0; j < N; ++j) {
+        const double t = tc[j];
+        const float* Pj = P0 + j;
+        for (int i = 0; i < ns; ++i) dots[i] += Pj[i] * t;
+    }
     int best = -1;
     for (int s = -max_shift; s <= max_shift; ++s) {
         const int b = S - W + s;
         const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
         const double pm = sum1 / N;
         const double pn = sum2 - sum1 * pm;
-        double dot = 0;
-        for (int j = 0; j < N; ++j) dot += P[b + j] * tc[j];
-        const double num = dot - pm * tc_sum;
+        const double num = dots[s + max_shift] - pm * tc_sum;
         const int i = s + max_shift;
         // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
         ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
@@ -163,24 +173,25 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
                                       LineEvidence& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const int cols = gray.cols;
-    prof_.clear();
+    // Written in place (no push_back): at most one profile per visited row.
+    const int max_rows = (gray.rows + opt.row_step - 1) / opt.row_step;
+    if (prof_.size() < static_cast<size_t>(max_rows) * n) prof_.resize(static_cast<size_t>(max_rows) * n);
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);
         if (xl >= 0 && xl < cols) ++ev.rows_in_view;
         if (xl - S < 0 || xl + S > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
+        float* out = &prof_[static_cast<size_t>(rows) * n];
+        for (int j = 0; j < n; ++j) out[j] = sample_row(row, cols, xl + (j - S));
         double mean = 0;
-        const size_t base = prof_.size();
-        for (int j = 0; j < n; ++j) {
-            const float v = sample_row(row, cols, xl + (j - S));
-            prof_.push_back(v);
-            if (j >= S - W && j <= S + W) mean += v;
-        }
+        for (int j = S - W; j <= S + W; ++j) mean += out[j];
         mean /= (2 * W + 1);
-        for (int j = 0; j < n; ++j) prof_[base + j] -= static_cast<float>(mean);
+        const float fm = static_cast<float>(mean);
+        for (int j = 0; j < n; ++j) out[j] -= fm;
         ++rows;
     }
+    prof_rows_ = rows;
     return rows;
 }
 
@@ -215,10 +226,20 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
 int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,
                                    int row_step, std::vector<float>& out) {
     const int n = d_hi - d_lo + 1, cols = gray.cols;
-    prof_.clear();
     if (n < 8) {  // too narrow to say anything (e.g. a pair whose lines have crossed)
         out.assign(static_cast<size_t>(std::max(n, 0)), 0.0f);
         return 0;
+    }
+    // Column-major (one column of `max_rows` per sample across the line), so that each
+    // column's median selects in place: the same values in the same order as gathering
+    // them from row-major profiles, hence the same median.
+    const int max_rows = (gray.rows + row_step - 1) / row_step;
+    if (colmaj_.size() < static_cast<size_t>(max_rows) * n) colmaj_.resize(static_cast<size_t>(max_rows) * n);
+    float* cm = colmaj_.data();
+    float* rowbuf = row_tmp_.data();
+    if (row_tmp_.size() < static_cast<size_t>(n)) {
+        row_tmp_.resize(n);
+        rowbuf = row_tmp_.data();
     }
     int rows = 0;
     for (int y = 0; y < gray.rows; y += row_step) {
@@ -226,19 +247,22 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
         if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         double mean = 0;
-        const size_t base = prof_.size();
         for (int j = 0; j < n; ++j) {
-            const float v = sample_row(row, cols, xl + d_lo + j);
-            prof_.push_back(v);
-            mean += v;
+            rowbuf[j] = sample_row(row, cols, xl + d_lo + j);
+            mean += rowbuf[j];
         }
         mean /= n;
-        for (int j = 0; j < n; ++j) prof_[base + j] -= static_cast<float>(mean);
+        const float fm = static_cast<float>(mean);
+        for (int j = 0; j < n; ++j) cm[static_cast<size_t>(j) * max_rows + rows] = rowbuf[j] - fm;
         ++rows;
     }
     out.assign(n, 0.0f);
     if (rows < 8) return rows;
-    column_medians(rows, n, 0, n, out.data());
+    for (int j = 0; j < n; ++j) {
+        float* c = cm + static_cast<size_t>(j) * max_rows;
+        std::nth_element(c, c + rows / 2, c + rows);
+        out[j] = c[rows / 2];
+    }
     return rows;
 }
 
@@ -361,7 +385,7 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     for (float v : T) tn += (v - tm) * (v - tm);
     if (tn <= 1e-6) return;
     // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
-    const int rows = static_cast<int>(prof_.size() / n);
+    const int rows = prof_rows_;
     const int N = 2 * W + 1;
     double tc[2 * kMaxHalf + 1], tc_sum = 0;
     for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;

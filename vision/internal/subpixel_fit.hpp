@@ -93,7 +93,10 @@ private:
     void fit_residuals(const LinePairModel& m, double inlier_px, std::array<LineEvidence, 2>& ev) const;
     // grad_ = derivative of wide_ smoothed over 2 px each side (0 at the two ends); returns max |grad_|.
     float smoothed_gradient();
-    std::vector<float> prof_;      // rows x width samples
+    std::vector<float> prof_;      // prof_rows_ x width samples (may be longer: reused between calls)
+    int prof_rows_ = 0;
+    std::vector<float> colmaj_;    // median_profile's samples, column-major
+    std::vector<float> row_tmp_;
     std::vector<float> col_;
     std::vector<float> tmpl_;
     std::array<std::vector<float>, 2> tmpl_line_;

@@ -9,6 +9,40 @@ namespace seamtrack::vision {
 
 float EdgeImage::direction(const EdgePixel& p) { return std::atan2(p.gy, p.gx); }
 
+void EdgeImage::sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands) {
+    // cv::Sobel(gray, gx, CV_16S, 1, 0, 3, 1, 0, BORDER_REPLICATE): [-1 0 1] across, [1 2 1] down.
+    // Only where it is read: every column of the histogram's rows (odd), the bands (and
+    // their neighbours for the suppression) of the others.
+    const int rows = gray.rows, cols = gray.cols;
+    gx_.create(rows, cols, CV_16S);
+    auto span = [&](int y, int x0, int x1) {  // columns [x0, x1), 1 <= x0, x1 <= cols - 1
+        const std::uint8_t* a = gray.ptr<std::uint8_t>(y - 1);
+        const std::uint8_t* b = gray.ptr<std::uint8_t>(y);
+        const std::uint8_t* c = gray.ptr<std::uint8_t>(y + 1);
+        short* o = gx_.ptr<short>(y);
+        for (int x = x0; x < x1; ++x)
+            o[x] = static_cast<short>((a[x + 1] - a[x - 1]) + 2 * (b[x + 1] - b[x - 1]) + (c[x + 1] - c[x - 1]));
+    };
+    auto edge_column = [&](int y, int x, int xl, int xr) {  // a border column, replicated
+        const std::uint8_t* a = gray.ptr<std::uint8_t>(y - 1);
+        const std::uint8_t* b = gray.ptr<std::uint8_t>(y);
+        const std::uint8_t* c = gray.ptr<std::uint8_t>(y + 1);
+        gx_.ptr<short>(y)[x] = static_cast<short>((a[xr] - a[xl]) + 2 * (b[xr] - b[xl]) + (c[xr] - c[xl]));
+    };
+    for (int y = 1; y + 1 < rows; ++y) {
+        if (y % 2 == 1) {
+            span(y, 1, cols - 1);
+        } else {
+            for (const auto& [bx0, bx1] : bands) {
+                const int xa = std::max(1, bx0), xb = std::min(cols - 1, bx1);
+                if (xa < xb) span(y, std::max(1, xa - 1), std::min(cols - 1, xb + 1));
+            }
+        }
+        edge_column(y, 0, 0, 1);
+        edge_column(y, cols - 1, cols - 2, cols - 1);
+    }
+}
+
 void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& opt) {
     full_band_.assign(1, {1, gray.cols - 1});
     compute(gray, scale, opt, full_band_);
@@ -20,9 +54,16 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // Eqs 2-3: 3x3 Sobel; /4 keeps the response in grey levels per pixel.
     // ksize 5 smooths direction noise on the small coarse level; 1/16 rescales it to the 3x3 range
     // (the 5x5 kernel's response to a ramp is 16x the 3x3 one's).
-    const double ks = opt.ksize == 5 ? 1.0 / 16.0 : 1.0;
-    cv::Sobel(gray, gx_, CV_16S, 1, 0, opt.ksize, ks, 0, cv::BORDER_REPLICATE);
-    cv::Sobel(gray, gy_, CV_16S, 0, 1, opt.ksize, ks, 0, cv::BORDER_REPLICATE);
+    // The 3x3 responses are small integers: computed here, gx for the whole level and gy
+    // only at the pixels that pass the gx tests (the same values cv::Sobel gives).
+    const bool sobel3 = opt.ksize == 3 && gray.rows >= 3 && gray.cols >= 3;
+    if (sobel3) {
+        sobel3_gx(gray, bands);
+    } else {
+        const double ks = opt.ksize == 5 ? 1.0 / 16.0 : 1.0;
+        cv::Sobel(gray, gx_, CV_16S, 1, 0, opt.ksize, ks, 0, cv::BORDER_REPLICATE);
+        cv::Sobel(gray, gy_, CV_16S, 0, 1, opt.ksize, ks, 0, cv::BORDER_REPLICATE);
+    }
     const int rows = gray.rows, cols = gray.cols;
 
     // Amplitude quantile from a histogram of |gx| (the lines are near-vertical,
@@ -55,25 +96,43 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     const float inv = static_cast<float>(1.0 / scale);
     const float off = 0.5f * inv - 0.5f;
     const float thr4 = threshold_ * 4.0f;
+    // |gx| >= thr4 as an integer test: |gx| is an integer, exact in float.
+    const int ithr = static_cast<int>(std::ceil(thr4));
+    mask_.resize(static_cast<size_t>(cols));
     for (int y = 0; y < rows; ++y) {
         row_start_[y] = static_cast<std::uint32_t>(pixels_.size());
         if (y == 0 || y == rows - 1) continue;
         const short* px = gx_.ptr<short>(y);
-        const short* py = gy_.ptr<short>(y);
-        for (const auto& [bx0, bx1] : bands)
-        for (int x = std::max(1, bx0); x < std::min(cols - 1, bx1); ++x) {
-            const float ax = std::abs(static_cast<float>(px[x]));
-            if (ax < thr4) continue;
-            const float ay = std::abs(static_cast<float>(py[x]));
-            if (ay > opt.max_abs_tan * ax) continue;
-            // Non-maximum suppression across the (near-vertical) edge, same sign only.
+        const short* py = sobel3 ? nullptr : gy_.ptr<short>(y);
+        const std::uint8_t* g0 = gray.ptr<std::uint8_t>(y - 1);
+        const std::uint8_t* g2 = gray.ptr<std::uint8_t>(y + 1);
+        for (const auto& [bx0, bx1] : bands) {
+            const int xa = std::max(1, bx0), xb = std::min(cols - 1, bx1);
+            if (xa >= xb) continue;
+            // The gx tests (threshold, non-maximum suppression across the line) for the
+            // whole band first, branch-free (it vectorises); then only the candidates.
+            std::uint8_t* mk = mask_.data();
             if (opt.horizontal_nms) {
-                const float l = std::abs(static_cast<float>(px[x - 1]));
-                const float r = std::abs(static_cast<float>(px[x + 1]));
-                if (ax < l || ax <= r) continue;
+                for (int x = xa; x < xb; ++x) {
+                    const int a = std::abs(static_cast<int>(px[x]));
+                    const int l = std::abs(static_cast<int>(px[x - 1]));
+                    const int r = std::abs(static_cast<int>(px[x + 1]));
+                    mk[x] = static_cast<std::uint8_t>((a >= ithr) & (a >= l) & (a > r));
+                }
+            } else {
+                for (int x = xa; x < xb; ++x)
+                    mk[x] = static_cast<std::uint8_t>(std::abs(static_cast<int>(px[x])) >= ithr);
             }
-            const float gxv = px[x] * 0.25f, gyv = py[x] * 0.25f;
-            pixels_.push_back(EdgePixel{x * inv + off, y * inv + off, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)});
+            for (int x = xa; x < xb; ++x) {
+                if (!mk[x]) continue;
+                const float ax = std::abs(static_cast<float>(px[x]));
+                const int gyi = sobel3 ? (g2[x - 1] + 2 * g2[x] + g2[x + 1]) - (g0[x - 1] + 2 * g0[x] + g0[x + 1])
+                                       : static_cast<int>(py[x]);
+                const float ay = std::abs(static_cast<float>(gyi));
+                if (ay > opt.max_abs_tan * ax) continue;
+                const float gxv = px[x] * 0.25f, gyv = static_cast<float>(gyi) * 0.25f;
+                pixels_.push_back(EdgePixel{x * inv + off, y * inv + off, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)});
+            }
         }
     }
     row_start_[rows] = static_cast<std::uint32_t>(pixels_.size());

@@ -41,8 +41,6 @@ public:
                  const std::vector<std::pair<int, int>>& bands);
 
     const std::vector<EdgePixel>& pixels() const { return pixels_; }
-    const cv::Mat& gx() const { return gx_; }    // CV_16S, level resolution
-    const cv::Mat& gy() const { return gy_; }
     double scale() const { return scale_; }
     float threshold() const { return threshold_; }
     float gradient_scale() const { return scale_gx_; }  // median |gx| of the frame, grey levels
@@ -53,7 +51,13 @@ public:
     static float direction(const EdgePixel& p);
 
 private:
+    // gx_ of a CV_8UC1 level with the 3x3 kernel (BORDER_REPLICATE), as cv::Sobel gives it,
+    // where compute() reads it: all of the histogram's rows, the bands of the others.
+    void sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands);
+    // Sobel responses, raw units. 3x3: gx_ only where sobel3_gx() says (gy is computed
+    // per candidate pixel); 5x5: both, everywhere.
     cv::Mat gx_, gy_;
+    std::vector<std::uint8_t> mask_;
     std::vector<EdgePixel> pixels_;
     std::vector<std::uint32_t> row_start_;
     std::vector<std::uint32_t> hist_;

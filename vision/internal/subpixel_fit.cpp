@@ -110,6 +110,41 @@ bool groove_feature(const std::vector<float>& g, float gmax, int W, int thin_max
     return true;
 }
 
+// The k-th smallest of a[0, n) (a is reordered): the same value std::nth_element puts
+// at a[k], selected without data-dependent branches (median-of-three pivot, counted,
+// then the side holding the k-th compacted in place), which on these noisy profiles
+// costs a fraction of nth_element's mispredicted comparisons. No NaNs.
+inline float kth_smallest(float* a, int n, int k) {
+    int lo = 0, hi = n;  // the k-th of the whole is in a[lo, hi)
+    while (hi - lo > 16) {
+        const float x0 = a[lo], x1 = a[lo + (hi - lo) / 2], x2 = a[hi - 1];
+        const float p = std::max(std::min(x0, x1), std::min(std::max(x0, x1), x2));
+        int nl = 0, ne = 0;
+        for (int i = lo; i < hi; ++i) {
+            nl += a[i] < p ? 1 : 0;
+            ne += a[i] == p ? 1 : 0;
+        }
+        const int kk = k - lo;
+        if (kk >= nl && kk < nl + ne) return p;
+        const bool below = kk < nl;
+        int j = lo;
+        for (int i = lo; i < hi; ++i) {
+            const float v = a[i];
+            a[j] = v;
+            j += (below ? v < p : v > p) ? 1 : 0;
+        }
+        if (!below) k = lo + (kk - nl - ne);
+        hi = j;
+    }
+    for (int i = lo + 1; i < hi; ++i) {  // insertion sort of the last few
+        const float v = a[i];
+        int j = i;
+        for (; j > lo && a[j - 1] > v; --j) a[j] = a[j - 1];
+        a[j] = v;
+    }
+    return a[k];
+}
+
 constexpr int kMaxHalf = 16;  // most half_window and max_shift the per-row match's stack buffers hold
 
 // NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
@@ -199,8 +234,7 @@ void SubpixelFitter::column_medians(int rows, int n, int first, int count, float
     col_.resize(rows);
     for (int j = 0; j < count; ++j) {
         for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (first + j)];
-        std::nth_element(col_.begin(), col_.begin() + rows / 2, col_.end());
-        out[j] = col_[rows / 2];
+        out[j] = kth_smallest(col_.data(), rows, rows / 2);
     }
 }
 
@@ -260,8 +294,7 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
     if (rows < 8) return rows;
     for (int j = 0; j < n; ++j) {
         float* c = cm + static_cast<size_t>(j) * max_rows;
-        std::nth_element(c, c + rows / 2, c + rows);
-        out[j] = c[rows / 2];
+        out[j] = kth_smallest(c, rows, rows / 2);
     }
     return rows;
 }

@@ -185,12 +185,18 @@ Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, 
         d = full_detection(gray, frame_id, times);
     }
     // A spacing change (this frame's measurement slid, or the detection sits at another
-    // spacing while the measurement still finds the pair) must repeat on consecutive frames
-    // before it is believed (TrackingConfig::spacing_jump_px): until then the changed result is
-    // no candidate, so neither its position nor its confidence reaches the output or the track.
+    // spacing while the measurement still finds the pair) that starts over a healthy track (seen
+    // on the frame before) must repeat on consecutive frames before it is believed
+    // (TrackingConfig::spacing_jump_px): until then the changed result is no candidate, so
+    // neither its position nor its confidence reaches the output or the track. Over a poor
+    // track there is no spacing to defend, and a sure detection wins at once.
     const bool d_jumps = seen(d) && m.found && spacing_jumps(d.model, predicted);
     const bool change = (slid && seen(m)) || d_jumps;
-    const bool confirmed = change && ++spacing_disagree_ >= cfg_.disagree_to_switch;
+    bool confirmed = false;
+    if (change) {
+        if (spacing_disagree_ == 0) change_over_healthy_ = poor_ == 0;
+        confirmed = !change_over_healthy_ || ++spacing_disagree_ >= cfg_.disagree_to_switch;
+    }
     if (!change || confirmed) spacing_disagree_ = 0;
     if (d_jumps && !confirmed) d = Measurement{};
     if (seen(d)) {
@@ -234,7 +240,7 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
     // Periodic full re-detection. One that agrees with the prediction is the
     // measurement; otherwise the track measures this frame too, and a confident
     // detection that disagrees with it must do so 3 times in a row before it replaces a
-    // healthy track; over a poor track it wins at once, unless it changes the spacing.
+    // healthy track; over a poor track it wins at once.
     const Measurement d = full_detection(gray, frame_id, times);
     if (seen(d) && agrees(d.model, diag_.prediction, cfg_.agree_px)) {
         disagree_ = 0;
@@ -251,8 +257,7 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
         disagree_ = 0;
         out = d;
         source = Source::kDetected;
-    } else if ((poor_ > 0 && !spacing_jumps(d.model, diag_.prediction)) ||
-               ++disagree_ >= cfg_.disagree_to_switch) {
+    } else if (poor_ > 0 || ++disagree_ >= cfg_.disagree_to_switch) {
         out = d;
         source = Source::kDetected;
         relocked = true;

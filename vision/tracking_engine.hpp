@@ -141,6 +141,7 @@ private:
     EngineStats stats_;
     TrackDiagnostics diag_;
     int poor_ = 0, since_redetect_ = 0, disagree_ = 0, spacing_disagree_ = 0;
+    bool change_over_healthy_ = false;  // the spacing change being counted began over a healthy track
     double lik_ref_ = 0;
     bool lik_ref_valid_ = false;
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;

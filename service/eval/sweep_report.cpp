@@ -206,8 +206,8 @@ void report_washed_out(std::ostringstream& o, const SweepResult& r) {
     const double wrong_all = all.frames * (1 - all.acc_both), wrong_w = w.frames * (1 - w.acc_both);
     const int rest = all.frames - w.frames;
     o << "\nWashed-out lines: " << w.sequences << " sequences (" << w.frames << " frames) have a line clipped white on "
-      << "half its rows or more. Tracking is wrong on " << fmt("%.0f", wrong_w) << " of their frames, "
-      << fmt("%.0f", wrong_w) << " of the " << fmt("%.0f", wrong_all) << " frames it gets wrong in the whole sweep";
+      << "half its rows or more. They hold " << fmt("%.0f", wrong_w) << " of the " << fmt("%.0f", wrong_all)
+      << " frames tracking gets wrong in the whole sweep";
     if (rest > 0)
         o << "; on the other " << all.sequences - w.sequences << " sequences its acc_both is "
           << share((all.frames * all.acc_both - w.frames * w.acc_both) / rest);

@@ -39,6 +39,9 @@ struct CommandState {
     std::uint32_t redetect_requests = 0;   // number of accepted force-redetect pulses
     std::uint32_t reset_requests = 0;      // number of accepted reset-counters pulses
     SteadyTime plc_heartbeat_changed{};    // last time the PLC heartbeat value changed
+    // Last time enable went 0 -> 1 ({} = enabled from the start): only a
+    // measurement captured at or after it can be valid (docs/registers.md, "Enable").
+    SteadyTime enabled_since{};
 };
 
 // Called on the server thread for every accepted command register write, in

@@ -180,7 +180,11 @@ void encode_image(RegisterImage& image, const std::optional<Measurement>& latest
     if (latest) {
         const Measurement& m = *latest;
         status |= encode_measurement_state(r, m, fo);
-        valid = m.found && m.camera_connected && !m.fault && !stale && std::isfinite(m.groove_offset_mm) &&
+        // The PLC's enable is applied here, at read time, from the command state
+        // of this very reply: enable = 0 withdraws valid in the next reply, not
+        // after the next frame; after enable = 1 only a frame captured since is valid.
+        const bool enabled = extras.commands.enable && m.capture_time >= extras.commands.enabled_since;
+        valid = enabled && m.found && m.camera_connected && !m.fault && !stale && std::isfinite(m.groove_offset_mm) &&
                 std::isfinite(m.calibration_offset_mm);
     }
     if (valid) {

@@ -120,6 +120,7 @@ void RequestHandler::apply_write(std::uint16_t address, std::uint16_t value, Ste
                                  std::vector<Command>& emitted) {
     switch (address) {
         case reg::cmd_enable:
+            if (value != 0 && !commands_.enable) commands_.enabled_since = now;  // a rewritten 1 is no new enable
             commands_.enable = value != 0;
             emitted.push_back({CommandKind::kEnable, value});
             break;

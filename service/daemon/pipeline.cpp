@@ -370,7 +370,7 @@ PipelineStatus Pipeline::status() const {
     s.frames_superseded = slot_.superseded();
     if (s.last) {
         s.age_ms = ms_between(s.last->capture_time, now);
-        s.valid = result_valid(*s.last, now) && !s.stalled;
+        s.valid = enabled_ && result_valid(*s.last, now) && !s.stalled;  // as the Modbus valid bit: enable at once
     }
     if (!s.last || s.age_ms > 1000) s.engine_fps = 0;  // no recent frame: no rate, not the last one seen
     if (!lat.empty()) {

@@ -198,6 +198,30 @@ TEST(ProtocolRegisterMap, CameraDisconnectedFaultNotFoundAreInvalid) {
     EXPECT_FALSE(img[reg::status] & status_bit::valid);
 }
 
+// The PLC's enable is part of valid, from the command state the image is encoded
+// with: disabled -> not valid, sentinels; re-enabled -> valid only for a frame
+// captured at or after the enable.
+TEST(ProtocolRegisterMap, EnableIsPartOfValid) {
+    CommandState cs;
+    cs.enable = false;
+    auto img = encode(good(kT0), kT0 + 1ms, WordOrder::kAbcd, cs);
+    EXPECT_EQ(img[reg::status] & (status_bit::valid | status_bit::enabled), 0);
+    EXPECT_TRUE(img[reg::status] & status_bit::found);
+    EXPECT_EQ(get_i32(&img[reg::groove_offset_um]), kInvalidI32);
+    EXPECT_TRUE(std::isnan(get_f32(&img[reg::f_groove_offset_mm], WordOrder::kAbcd)));
+
+    cs.enable = true;
+    cs.enabled_since = kT0 + 1us;  // enabled just after the frame was captured
+    img = encode(good(kT0), kT0 + 1ms, WordOrder::kAbcd, cs);
+    EXPECT_EQ(img[reg::status] & (status_bit::valid | status_bit::enabled), status_bit::enabled);
+    EXPECT_EQ(get_i32(&img[reg::groove_offset_um]), kInvalidI32);
+
+    cs.enabled_since = kT0;  // a frame captured at the enable counts
+    img = encode(good(kT0), kT0 + 1ms, WordOrder::kAbcd, cs);
+    EXPECT_TRUE(img[reg::status] & status_bit::valid);
+    EXPECT_EQ(get_i32(&img[reg::groove_offset_um]), -12345);
+}
+
 TEST(ProtocolRegisterMap, NoMeasurementYet) {
     CommandState cs;
     cs.enable = false;

@@ -280,6 +280,83 @@ TEST_F(ProtocolServer, StalenessWithFakeClock) {
     (void)t0;
 }
 
+// Issue 15: the PLC's enable = 0 withdraws valid in the reply to the very next
+// read, not once the next frame has been processed. Nothing new is published
+// between the write and the read: the server alone must apply it.
+TEST_F(ProtocolServer, EnableZeroWithdrawsValidInTheVeryNextRead) {
+    start();
+    server->publish(sample());
+    clock->advance(5ms);
+    ptest::Client c(server->port());
+    ASSERT_TRUE(c.connect());
+    std::uint16_t r[reg::count]{};
+    ASSERT_EQ(c.read(0, reg::count, r), reg::count);
+    ASSERT_TRUE(r[reg::status] & status_bit::valid);
+
+    ASSERT_EQ(c.write(reg::cmd_enable, 0), 1);  // function 06
+    ASSERT_EQ(c.read(0, reg::count, r), reg::count);
+    EXPECT_EQ(r[reg::status] & (status_bit::valid | status_bit::enabled), 0) << std::hex << r[reg::status];
+    EXPECT_TRUE(r[reg::status] & status_bit::found) << "found still tells what the engine saw";
+    EXPECT_EQ(get_i32(r + reg::groove_offset_um), kInvalidI32);
+    EXPECT_EQ(get_i32(r + reg::calibration_offset_um), kInvalidI32);
+    EXPECT_TRUE(std::isnan(get_f32(r + reg::f_groove_offset_mm, WordOrder::kAbcd)));
+    EXPECT_EQ(get_u32(r + reg::sequence), 1001u);  // still names the measurement
+    EXPECT_EQ(r[reg::cmd_enable], 0);
+
+    // The same through function 16 (the whole command block, as a PLC writes it
+    // every cycle), on a second connection that only reads.
+    ASSERT_EQ(c.write(reg::cmd_enable, 1), 1);
+    clock->advance(1ms);
+    Measurement m = sample();
+    m.sequence = 1002;
+    m.capture_time = clock->now();
+    server->publish(m);
+    ptest::Client reader(server->port());
+    ASSERT_TRUE(reader.connect());
+    ASSERT_EQ(reader.read(0, reg::count, r), reg::count);
+    ASSERT_TRUE(r[reg::status] & status_bit::valid);
+    ASSERT_EQ(c.write_many(reg::cmd_enable, {0, 0, 0, 0, 0, 0}), 6);
+    ASSERT_EQ(reader.read(0, reg::count, r), reg::count);
+    EXPECT_EQ(r[reg::status] & (status_bit::valid | status_bit::enabled), 0) << std::hex << r[reg::status];
+    EXPECT_EQ(get_i32(r + reg::groove_offset_um), kInvalidI32);
+}
+
+// enable 0 -> 1: valid comes back with the first measurement whose frame was
+// captured after the write, not from one taken while output was disabled
+// (docs/registers.md, "Enable").
+TEST_F(ProtocolServer, EnableOneValidatesOnlyFramesCapturedAfterIt) {
+    start();
+    ptest::Client c(server->port());
+    ASSERT_TRUE(c.connect());
+    std::uint16_t r[reg::count]{};
+    ASSERT_EQ(c.write(reg::cmd_enable, 0), 1);
+    server->publish(sample());  // captured while disabled
+    clock->advance(5ms);
+    ASSERT_EQ(c.write(reg::cmd_enable, 1), 1);
+    ASSERT_EQ(c.read(0, reg::count, r), reg::count);
+    EXPECT_EQ(r[reg::status] & (status_bit::valid | status_bit::enabled), status_bit::enabled)
+        << std::hex << r[reg::status];
+    EXPECT_EQ(get_i32(r + reg::groove_offset_um), kInvalidI32);
+
+    clock->advance(10ms);  // the next frame
+    Measurement m = sample();
+    m.sequence = 1002;
+    m.capture_time = clock->now();
+    server->publish(m);
+    ASSERT_EQ(c.read(0, reg::count, r), reg::count);
+    EXPECT_TRUE(r[reg::status] & status_bit::valid) << std::hex << r[reg::status];
+    EXPECT_EQ(get_i32(r + reg::groove_offset_um), -3217);
+
+    // Writing enable = 1 again (a PLC rewriting its command block every cycle)
+    // is no new enable: the measurement stays valid.
+    clock->advance(1ms);
+    ASSERT_EQ(c.write_many(reg::cmd_enable, {1, 0, 0, 0, 0, 0}), 6);
+    ASSERT_EQ(c.write(reg::cmd_enable, 1), 1);
+    ASSERT_EQ(c.read(0, reg::count, r), reg::count);
+    EXPECT_TRUE(r[reg::status] & status_bit::valid) << std::hex << r[reg::status];
+    EXPECT_EQ(get_i32(r + reg::groove_offset_um), -3217);
+}
+
 TEST_F(ProtocolServer, ConfigurableStaleLimit) {
     config.stale_limit = 50ms;
     start();

@@ -160,6 +160,8 @@ const std::vector<std::string>& sweep_bucket_definitions() {
     return kDefs;
 }
 
+int sweep_washed_out_bucket() { return kWashedOut; }
+
 std::vector<int> sweep_buckets_of(const SweepScenario& sc, const SweepMeasured& m) {
     const vision::SceneSpec& s = sc.spec;
     std::vector<int> b{kAll};

@@ -90,6 +90,8 @@ std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int fram
 
 const std::vector<std::string>& sweep_bucket_names();
 const std::vector<std::string>& sweep_bucket_definitions();
+// Index of the "washed-out line" bucket, measured on the frames only (never forced by the draw).
+int sweep_washed_out_bucket();
 std::vector<int> sweep_buckets_of(const SweepScenario& sc, const SweepMeasured& m);
 
 struct SweepStats {

@@ -194,15 +194,12 @@ void report_draw(std::ostringstream& o, const SweepOptions& opt) {
          "0..0.5, scratches 0..1 (near-parallel share 0.35 or 0.5..0.9), grinding streaks 0 or 0.2..1 (25%) |\n\n";
 }
 
-// One row per bucket and mode, then the bucket definitions.
 // How much of what tracking gets wrong is on sequences where a line is washed out (the
 // bucket of that name): there most of the line is not in the image to be seen.
 void report_washed_out(std::ostringstream& o, const SweepResult& r) {
-    const auto& names = sweep_bucket_names();
-    const auto it = std::find(names.begin(), names.end(), "washed-out line");
-    if (it == names.end() || r.stats.empty()) return;
+    if (r.stats.empty()) return;
     const SweepStats& all = r.stats[0][1];
-    const SweepStats& w = r.stats[static_cast<std::size_t>(it - names.begin())][1];
+    const SweepStats& w = r.stats[static_cast<std::size_t>(sweep_washed_out_bucket())][1];
     const double wrong_all = all.frames * (1 - all.acc_both), wrong_w = w.frames * (1 - w.acc_both);
     const int rest = all.frames - w.frames;
     o << "\nWashed-out lines: " << w.sequences << " sequences (" << w.frames << " frames) have a line clipped white on "
@@ -214,6 +211,7 @@ void report_washed_out(std::ostringstream& o, const SweepResult& r) {
     o << ". This is a measurement of the rendered frames, not a target: the issue's targets count every sequence.\n";
 }
 
+// One row per bucket and mode, then the bucket definitions.
 void report_buckets(std::ostringstream& o, const SweepResult& r) {
     const auto& names = sweep_bucket_names();
     const auto& defs = sweep_bucket_definitions();

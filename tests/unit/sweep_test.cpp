@@ -48,10 +48,10 @@ TEST(Sweep, ScenarioDrawIsDeterministicAndInRange) {
         EXPECT_LE(s.camera.pitch_deg, 20.0);
         EXPECT_TRUE(s.camera.width == 640 || s.camera.width == 768 || s.camera.width == 1024 || s.camera.width == 1280);
     }
-    // Every bucket but "all" and the last, "washed-out line", which is measured on the frames only.
+    // Every bucket but "all" and "washed-out line", which is measured on the frames only.
     EXPECT_EQ(forced.size(), sweep_bucket_names().size() - 2);
-    EXPECT_EQ(sweep_bucket_names().back(), "washed-out line");
-    EXPECT_EQ(forced.count(static_cast<int>(sweep_bucket_names().size()) - 1), 0u);
+    EXPECT_EQ(sweep_bucket_names()[static_cast<std::size_t>(sweep_washed_out_bucket())], "washed-out line");
+    EXPECT_EQ(forced.count(sweep_washed_out_bucket()), 0u);
     EXPECT_EQ(sweep_bucket_names().size(), sweep_bucket_definitions().size());
 }
 

@@ -19,7 +19,9 @@
 #include <fstream>
 #include <functional>
 #include <optional>
+#include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -41,15 +43,23 @@ namespace fs = std::filesystem;
 inline std::string bin_dir() { return SEAMTRACK_BIN_DIR; }
 inline std::string source_dir() { return SEAMTRACK_SOURCE_DIR; }
 
-// A port nobody listens on right now (bound once to port 0, then released).
+// A port nobody listens on right now (bound once to port 0, then released),
+// never one this process has handed out before: the kernel may give the same
+// ephemeral port to two binds in a row once the first is released, and a daemon
+// told to use one port for both Modbus and HTTP refuses to start (seen in CI).
 inline std::uint16_t free_port() {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a = loopback_address(0);
-    socklen_t len = sizeof a;
-    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-    ::close(fd);
-    return ntohs(a.sin_port);
+    static std::set<std::uint16_t> handed_out;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+        const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+        if (fd < 0) continue;
+        sockaddr_in a = loopback_address(0);
+        socklen_t len = sizeof a;
+        const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
+        ::close(fd);
+        if (ok && handed_out.insert(ntohs(a.sin_port)).second) return ntohs(a.sin_port);
+    }
+    throw std::runtime_error("free_port: no fresh loopback port in 100 binds");
 }
 
 // tests/support/wait_until.hpp, polling every 20 ms (HTTP and Modbus requests to a child).

@@ -49,3 +49,6 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)
 endif()
 add_subdirectory(tests)
 add_subdirectory(bench)
+
+# The Debian package: install rules and CPack DEB (scripts/package.sh).
+include(packaging/debian.cmake)

@@ -14,7 +14,9 @@ pkgs=(cmake ninja-build g++ pkg-config
   python3 mbpoll python3-pymodbus python3-serial-asyncio prometheus
   python3-opencv python3-numpy
   chromium
-  clang libclang-rt-14-dev clang-tidy clang-format util-linux)
+  clang libclang-rt-14-dev clang-tidy clang-format util-linux
+  # scripts/package.sh and its test: dpkg-shlibdeps (Depends), lintian, systemd-analyze
+  dpkg-dev lintian systemd)
 
 missing=()
 for p in "${pkgs[@]}"; do

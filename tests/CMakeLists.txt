@@ -56,3 +56,15 @@ endif()
 # bucket) and lists the issue's targets that are not met yet (docs/accuracy.md).
 add_test(NAME accuracy.sweep_ci COMMAND $<TARGET_FILE:seamtrack> sweep --ci --quiet)
 set_tests_properties(accuracy.sweep_ci PROPERTIES LABELS accuracy TIMEOUT 1200)
+
+# The Debian package (packaging/debian.cmake, scripts/package.sh): cpack from this
+# build tree, its control data and file list, lintian with 0 errors, the unit against
+# the package, and the packaged seamtrackd's --print-config run from an unpacked root
+# (tests/package/deb_package_test.sh; about 15 s). The package is the release build's:
+# not registered in the sanitizer builds (scripts/sanitize.sh runs the integration label).
+if(NOT SEAMTRACK_SANITIZE)
+  add_test(NAME integration.deb_package
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/deb_package_test.sh
+            ${CMAKE_CPACK_COMMAND} ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
+  set_tests_properties(integration.deb_package PROPERTIES LABELS integration TIMEOUT 300)
+endif()

@@ -67,4 +67,12 @@ if(NOT SEAMTRACK_SANITIZE)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/deb_package_test.sh
             ${CMAKE_CPACK_COMMAND} ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
   set_tests_properties(integration.deb_package PROPERTIES LABELS integration TIMEOUT 300)
+  # The maintainer scripts under the real dpkg, adduser and deb-systemd-helper:
+  # install, upgrade, invalid configuration, remove, purge, in a private mount
+  # namespace over overlays of /usr /etc /var (the host is never touched; about 25 s).
+  # Skipped (77) where unshare -m is not allowed (root with CAP_SYS_ADMIN).
+  add_test(NAME integration.deb_install
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/deb_install_test.sh
+            ${CMAKE_CPACK_COMMAND} ${CMAKE_BINARY_DIR} ${PROJECT_VERSION})
+  set_tests_properties(integration.deb_install PROPERTIES LABELS integration TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()

@@ -7,11 +7,11 @@
 # Needs cmake, ninja, g++ and the -dev packages (scripts/setup.sh) and dpkg-dev
 # (dpkg-shlibdeps works out Depends).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-top=$(pwd)
+top=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$top}
 mkdir -p "$out"
-out=$(cd "$out" && pwd)
+out=$(cd "$out" && pwd)  # relative to where it was called from
+cd "$top"
 
 command -v dpkg-shlibdeps >/dev/null || {
   echo "package.sh: dpkg-shlibdeps not found: install dpkg-dev (scripts/setup.sh does)" >&2

@@ -3,7 +3,8 @@
 # configuration (a conffile), the systemd unit and the docs; the maintainer scripts
 # in packaging/debian/ create the `seamtrack` system user and /var/lib/seamtrack,
 # enable the unit and start it only when the configuration validates.
-# Checked by the CTest test integration.deb_package (tests/package/deb_package_test.sh).
+# Checked by the CTest tests integration.deb_package (the .deb, lintian) and
+# integration.deb_install (the maintainer scripts under dpkg), in tests/package/.
 set(_deb ${CMAKE_CURRENT_LIST_DIR}/debian)
 
 # The packaged files. Only the product binaries: tests, benches and the test-only

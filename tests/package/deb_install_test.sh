@@ -6,14 +6,16 @@
 # systemctl and deb-systemd-invoke are stubs that log what they were asked to do.
 #   A. no running systemd (a chroot, a container): install creates the seamtrack
 #      system user and /var/lib/seamtrack (seamtrack:seamtrack 0750), enables the
-#      unit, registers the conffile, and calls no systemctl at all;
+#      unit only when the operator does, registers the conffile, and calls no
+#      systemctl at all;
 #   B. systemd running, reinstall (the upgrade path): the user is not made twice,
 #      a running service is try-restarted, never started;
 #   C. an invalid /etc/seamtrack/seamtrack.yaml: the upgrade neither starts nor
 #      restarts, says why, keeps the admin's file, and dpkg still succeeds;
 #   D. remove: the service is stopped, the configuration and /var/lib/seamtrack stay;
 #   E. purge: both are gone, the enablement too; the user stays;
-#   F. a fresh install with systemd running starts the service.
+#   F. a fresh install with systemd running does not start the service (the shipped
+#      file names the simulated camera) and says how to.
 # Skipped (exit 77) where the machine does not allow unshare -m (needs root with
 # CAP_SYS_ADMIN); a missing tool fails it.
 # usage: deb_install_test.sh CPACK BUILD_DIR VERSION
@@ -62,11 +64,13 @@ if [[ ${1:-} == --inside ]]; then
     [[ $home == /var/lib/seamtrack ]] || fail "A: seamtrack's home is $home"
     [[ $(stat -c '%U:%G %a' /var/lib/seamtrack) == "seamtrack:seamtrack 750" ]] ||
         fail "A: /var/lib/seamtrack is $(stat -c '%U:%G %a' /var/lib/seamtrack)"
-    [[ $(readlink "$wants") == /lib/systemd/system/seamtrackd.service ]] || fail "A: the unit is not enabled: $(ls -l "$wants" 2>&1; cat "$S/dpkg.out")"
+    [[ -e $wants ]] && fail "A: a first install enabled the unit (the shipped file names the simulated camera)"
+    mkdir -p "$(dirname "$wants")"  # the operator, after configuring: systemctl enable (a stub here)
+    ln -s /lib/systemd/system/seamtrackd.service "$wants"
     dpkg-query -W -f='${Conffiles}' seamtrack | grep -q "$conf" || fail "A: $conf is not a registered conffile"
     [[ -x /usr/bin/seamtrackd && -f $conf ]] || fail "A: files missing"
     [[ -s $log ]] && fail "A: systemctl was called without a running systemd: $(cat "$log")"
-    note "A (no systemd): installed; user seamtrack uid $uid, shell $shell; /var/lib/seamtrack seamtrack:seamtrack 750; unit enabled; no systemctl call"
+    note "A (no systemd): installed; user seamtrack uid $uid, shell $shell; /var/lib/seamtrack seamtrack:seamtrack 750; unit not enabled; no systemctl call"
 
     # B. systemd running, the upgrade path (reinstall)
     mkdir -p /run/systemd/system
@@ -75,6 +79,7 @@ if [[ ${1:-} == --inside ]]; then
     [[ $(grep -c '^seamtrack:' /etc/passwd) == 1 ]] || fail "B: seamtrack is in /etc/passwd $(grep -c '^seamtrack:' /etc/passwd) times"
     grep -qx 'deb-systemd-invoke try-restart seamtrackd.service' "$log" || fail "B: no try-restart: $(cat "$log")"
     grep -q 'deb-systemd-invoke start' "$log" && fail "B: an upgrade started the service: $(cat "$log")"
+    [[ $(readlink "$wants") == /lib/systemd/system/seamtrackd.service ]] || fail "B: the upgrade dropped the operator's enablement"
     note "B (upgrade): user kept (once), $(tr '\n' ';' <"$log")"
 
     # C. invalid configuration
@@ -107,9 +112,11 @@ if [[ ${1:-} == --inside ]]; then
     # F. fresh install, systemd running
     : >"$log"
     dpkg_ -i "$deb"
-    grep -qx 'deb-systemd-invoke start seamtrackd.service' "$log" || fail "F: not started: $(cat "$log")"
+    grep -q 'deb-systemd-invoke \(start\|restart\|try-restart\)' "$log" && fail "F: a first install started the service: $(cat "$log")"
+    grep -q "systemctl enable --now seamtrackd" "$S/dpkg.out" || fail "F: no word on how to start it"
+    [[ -e $wants ]] && fail "F: a first install enabled the unit"
     [[ $(stat -c '%U:%G %a' /var/lib/seamtrack) == "seamtrack:seamtrack 750" ]] || fail "F: /var/lib/seamtrack"
-    note "F (fresh install, valid config): $(tr '\n' ';' <"$log")"
+    note "F (fresh install): not started; $(tr '\n' ';' <"$log")"
     exit 0
 fi
 

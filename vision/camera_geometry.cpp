@@ -1,6 +1,7 @@
 #include "vision/camera_geometry.hpp"
 
 #include <cmath>
+#include <initializer_list>
 #include <limits>
 #include <numbers>
 
@@ -54,6 +55,8 @@ const char* CameraGeometry::invalid_reason() const {
     if (!(height_mm > 0) || !std::isfinite(height_mm)) return "height_mm must be > 0";
     if (!std::isfinite(cx) || !std::isfinite(cy)) return "principal point must be finite";
     if (!(pitch_deg > -60 && pitch_deg < 60)) return "pitch_deg must be within (-60, 60)";
+    for (const double k : {k1, k2, p1, p2, k3})
+        if (!std::isfinite(k)) return "distortion coefficients must be finite";
     if (width < 16 || height < 16 || width > 8192 || height > 8192) return "frame size must be 16..8192 px";
     // The whole image must lie below the horizon.
     if (std::isfinite(horizon_row()) && pitch_deg > 0 && horizon_row() >= -1.0) return "horizon inside the image";

@@ -12,8 +12,16 @@ struct CameraGeometry {
     double pitch_deg = 0.0;    // 0 = straight down, >0 = tilted forward (lines converge upwards)
     int width = 640;
     int height = 480;
+    // Lens distortion (OpenCV's model: radial k1, k2, k3, tangential p1, p2) of the
+    // camera's raw frames. The engine itself works on undistorted frames whose
+    // pinhole is (focal_px, cx, cy) above: the service removes the distortion
+    // before the engine (service/daemon/frame_undistorter.hpp), so nothing in
+    // vision/ reads these except has_distortion() and vision/lens_distortion.hpp.
+    double k1 = 0.0, k2 = 0.0, p1 = 0.0, p2 = 0.0, k3 = 0.0;
 
     double pitch_rad() const;
+    // Any distortion coefficient non-zero.
+    bool has_distortion() const { return k1 != 0.0 || k2 != 0.0 || p1 != 0.0 || p2 != 0.0 || k3 != 0.0; }
     // Image row of the horizon, hz = cy - f / tan(pitch). Infinite (+-inf) at pitch 0.
     double horizon_row() const;
     // 1 / (y0 - hz): zero for a camera looking straight down; the model's conditioning parameter.

@@ -11,6 +11,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "vision/lens_distortion.hpp"
+
 namespace seamtrack::vision {
 namespace {
 
@@ -902,17 +904,12 @@ cv::Mat read_out(const FrameContext& c, const cv::Mat& img) {
     return out;
 }
 
-}  // namespace
-
-SceneGenerator::SceneGenerator(const SceneSpec& spec, std::uint64_t seed) : spec_(spec), seed_(seed) {}
-
 // The layers in order, each on the float radiance image: the plate (texture,
 // rust, lines), its sparse marks and grinding, the optics (blur, motion blur),
 // the light in image coordinates (glare, flame), exposure; then visibility is
-// measured and the sensor reads the frame out.
-SceneFrame SceneGenerator::render(std::uint64_t n) const {
-    const FrameContext c = frame_context(spec_, seed_, n);
-    SceneFrame f;
+// measured. The sensor's read-out comes after (and after the lens distortion).
+cv::Mat render_radiance(const FrameContext& c, SceneFrame& f) {
+    const SceneSpec& spec = c.s;
     place_truth(c, f);
     f.truth_model = truth_model(c);
 
@@ -923,18 +920,117 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
     const PlateView view = plate_view(c.cam, c.W, c.H);
     add_plate_marks(c, view, img);
     if (c.W > 1 && c.H > 1)
-        add_grinding(img, c.cam, c.rowZ, c.rowS, c.T, grinding_bands(std::clamp(spec_.grinding, 0.0, 1.0), seed_, view, c.T));
+        add_grinding(img, c.cam, c.rowZ, c.rowS, c.T, grinding_bands(std::clamp(spec.grinding, 0.0, 1.0), c.seed, view, c.T));
 
     // The optics.
-    if (spec_.blur_px > 0) gaussian_blur(img, spec_.blur_px);
-    motion_blur_vertical(img, spec_.motion_blur_px);
+    if (spec.blur_px > 0) gaussian_blur(img, spec.blur_px);
+    motion_blur_vertical(img, spec.motion_blur_px);
 
     std::vector<float> gx;  // scratch row shared by the light blobs
     add_glare(c, img, gx);
     add_flame(c, img, gx);
-    apply_exposure(img, c.cam, spec_.exposure_gain, spec_.vignetting);
+    apply_exposure(img, c.cam, spec.exposure_gain, spec.vignetting);
 
     measure_visibility(c, img, f);
+    return img;
+}
+
+// A distorting lens: the scene is rendered through the ideal pinhole on a
+// canvas with a margin large enough for every pixel of the distorted frame,
+// then each distorted pixel takes the ideal image where its ray lands
+// (bilinear), and the truth per row follows the lines through the lens.
+SceneFrame render_distorted(const SceneSpec& spec, std::uint64_t seed, std::uint64_t n) {
+    const CameraGeometry& cam = spec.camera;
+    const int W = std::clamp(cam.width, 1, 8192), H = std::clamp(cam.height, 1, 8192);
+    const auto Wz = static_cast<std::size_t>(W), Hz = static_cast<std::size_t>(H);
+    std::vector<float> mapx(Wz * Hz), mapy(Wz * Hz);
+    double xmin = 0, xmax = W - 1.0, ymin = 0, ymax = H - 1.0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            double xu = x, yu = y;
+            undistort_pixel(cam, x, y, xu, yu);
+            xmin = std::min(xmin, xu), xmax = std::max(xmax, xu), ymin = std::min(ymin, yu), ymax = std::max(ymax, yu);
+            mapx[static_cast<std::size_t>(y) * Wz + static_cast<std::size_t>(x)] = static_cast<float>(xu);
+            mapy[static_cast<std::size_t>(y) * Wz + static_cast<std::size_t>(x)] = static_cast<float>(yu);
+        }
+    const int mx = static_cast<int>(std::ceil(-xmin)) + 3, my = static_cast<int>(std::ceil(-ymin)) + 3;
+    SceneSpec ideal = spec;
+    ideal.camera.k1 = ideal.camera.k2 = ideal.camera.p1 = ideal.camera.p2 = ideal.camera.k3 = 0.0;
+    ideal.camera.cx += mx, ideal.camera.cy += my;
+    ideal.camera.width = std::min(8192, mx + static_cast<int>(std::ceil(xmax)) + 4);
+    ideal.camera.height = std::min(8192, my + static_cast<int>(std::ceil(ymax)) + 4);
+    const FrameContext ci = frame_context(ideal, seed, n);
+    SceneFrame fi;
+    const cv::Mat big = render_radiance(ci, fi);
+
+    cv::Mat img(H, W, CV_32F);
+    for (int y = 0; y < H; ++y) {
+        auto* row = img.ptr<float>(y);
+        for (int x = 0; x < W; ++x) {
+            const std::size_t i = static_cast<std::size_t>(y) * Wz + static_cast<std::size_t>(x);
+            const double u = std::clamp(static_cast<double>(mapx[i]) + mx, 0.0, big.cols - 1.001);
+            const double v = std::clamp(static_cast<double>(mapy[i]) + my, 0.0, big.rows - 1.001);
+            const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
+            const auto fu = static_cast<float>(u - u0), fv = static_cast<float>(v - v0);
+            const float* r0 = big.ptr<float>(v0);
+            const float* r1 = big.ptr<float>(v0 + 1);
+            row[x] = (1 - fv) * ((1 - fu) * r0[u0] + fu * r0[u0 + 1]) + fv * ((1 - fu) * r1[u0] + fu * r1[u0 + 1]);
+        }
+    }
+
+    const FrameContext c = frame_context(spec, seed, n);
+    SceneFrame f;
+    f.truth_model = truth_model(c);  // of the undistorted image
+    f.travel_mm = fi.travel_mm, f.lateral_mm = fi.lateral_mm, f.heading_deg = fi.heading_deg;
+    f.curvature_per_m = fi.curvature_per_m;
+    for (std::size_t i = 0; i < 2; ++i) {
+        f.truth_x[i].assign(Hz, kNaN);
+        f.visible_rows[i].assign(Hz, 0);
+        // Walk the ideal truth down its rows, through the lens, and sample each distorted row.
+        const auto& tx = fi.truth_x[i];
+        double px = kNaN, py = kNaN;
+        std::uint8_t pv = 0;
+        for (std::size_t yi = 0; yi < tx.size(); ++yi) {
+            if (!std::isfinite(tx[yi])) {
+                px = py = kNaN;
+                continue;
+            }
+            double xd = 0, yd = 0;
+            distort_pixel(cam, tx[yi] - mx, static_cast<double>(yi) - my, xd, yd);
+            const std::uint8_t vis = fi.visible_rows[i][yi];
+            if (std::isfinite(py) && yd > py) {
+                for (int r = static_cast<int>(std::ceil(py)); r <= static_cast<int>(std::floor(yd)); ++r) {
+                    if (r < 0 || r >= H) continue;
+                    const double t = (r - py) / (yd - py);
+                    const double x = px + t * (xd - px);
+                    if (x < -0.5 || x > W - 0.5) continue;
+                    f.truth_x[i][static_cast<std::size_t>(r)] = x;
+                    f.visible_rows[i][static_cast<std::size_t>(r)] = t < 0.5 ? pv : vis;
+                }
+            }
+            px = xd, py = yd, pv = vis;
+        }
+        int in_view = 0, seen = 0;
+        for (std::size_t y = 0; y < Hz; ++y) {
+            if (!std::isfinite(f.truth_x[i][y])) continue;
+            ++in_view;
+            seen += f.visible_rows[i][y];
+        }
+        f.visible_fraction[i] = in_view > 0 ? static_cast<double>(seen) / in_view : 0.0;
+    }
+    f.image = read_out(c, img);
+    return f;
+}
+
+}  // namespace
+
+SceneGenerator::SceneGenerator(const SceneSpec& spec, std::uint64_t seed) : spec_(spec), seed_(seed) {}
+
+SceneFrame SceneGenerator::render(std::uint64_t n) const {
+    if (spec_.camera.has_distortion()) return render_distorted(spec_, seed_, n);
+    const FrameContext c = frame_context(spec_, seed_, n);
+    SceneFrame f;
+    const cv::Mat img = render_radiance(c, f);
     f.image = read_out(c, img);
     return f;
 }

@@ -70,7 +70,8 @@ simulation:
   noise_sigma: 4
 
 # The camera above the plate (pinhole model) and the size of the frames the
-# engine receives. Calibrate these for the real camera.
+# engine receives. Calibrate these for the real camera: seamtrack calibrate
+# (docs/commissioning.md).
 geometry:
   # Focal length in pixels, > 0.
   focal_px: 1700
@@ -85,6 +86,16 @@ geometry:
   # Frame size in pixels, 16..8192 each.
   width: 768
   height: 576
+  # Lens distortion of the raw frames (OpenCV's model: radial k1, k2, k3,
+  # tangential p1, p2; finite numbers), as `seamtrack calibrate --write` writes
+  # them with the lines above. When any is non-zero the service undistorts every
+  # frame before the engine (one remap with maps made at start), onto a pinhole
+  # with focal_px, cx, cy above; all 0 = no correction at all.
+  k1: 0
+  k2: 0
+  p1: 0
+  p2: 0
+  k3: 0
 
 engine:
   # Prior of the calibration-to-groove spacing in mm, > 0 (the PLC may override it).

@@ -282,6 +282,12 @@ const ConfigKey kKeys[] = {
      .comment = "frame width in pixels"},
     {.path = "geometry.height", .member = MEMBER(geometry.height), .range = ints(16, 8192),
      .comment = "frame height in pixels"},
+    {.path = "geometry.k1", .member = MEMBER(geometry.k1), .range = finite(),
+     .comment = "lens distortion, radial r^2 (seamtrack calibrate; all 0 = none)"},
+    {.path = "geometry.k2", .member = MEMBER(geometry.k2), .range = finite(), .comment = "lens distortion, radial r^4"},
+    {.path = "geometry.p1", .member = MEMBER(geometry.p1), .range = finite(), .comment = "lens distortion, tangential"},
+    {.path = "geometry.p2", .member = MEMBER(geometry.p2), .range = finite(), .comment = "lens distortion, tangential"},
+    {.path = "geometry.k3", .member = MEMBER(geometry.k3), .range = finite(), .comment = "lens distortion, radial r^6"},
 
     // engine
     {.path = "engine.expected_spacing_mm", .member = MEMBER(engine.expected_spacing_mm), .range = positive(),

@@ -418,7 +418,8 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
     const auto& gb = b.geometry;
     const bool same_geometry = ga.focal_px == gb.focal_px && ga.cx == gb.cx && ga.cy == gb.cy &&
                                ga.height_mm == gb.height_mm && ga.pitch_deg == gb.pitch_deg &&
-                               ga.width == gb.width && ga.height == gb.height;
+                               ga.width == gb.width && ga.height == gb.height && ga.k1 == gb.k1 &&
+                               ga.k2 == gb.k2 && ga.p1 == gb.p1 && ga.p2 == gb.p2 && ga.k3 == gb.k3;
     return same_geometry && a.config_file == b.config_file && a.camera == b.camera &&
            a.simulation == b.simulation && a.engine == b.engine && a.modbus == b.modbus && a.http == b.http &&
            a.recording == b.recording &&
@@ -498,6 +499,17 @@ std::string to_yaml(const ServiceConfig& cfg) {
     std::ostringstream o;
     write_section(o, config_tree(), cfg, 0);
     return o.str();
+}
+
+std::string section_yaml(const ServiceConfig& cfg, std::string_view section) {
+    for (const ConfigSection& child : config_tree().children) {
+        if (child.key != nullptr || child.name != section) continue;
+        std::ostringstream o;
+        o << child.name << ":\n";
+        write_section(o, child, cfg, 1);
+        return o.str();
+    }
+    throw std::logic_error("no configuration section " + std::string(section));
 }
 
 }  // namespace seamtrack::service

@@ -121,7 +121,7 @@ struct ServiceConfig {
     std::string config_file;            // "" = defaults only
     CameraConfig camera;
     SimulationConfig simulation;
-    vision::CameraGeometry geometry{1700.0, 383.5, 287.5, 260.0, 0.0, 768, 576};
+    vision::CameraGeometry geometry{1700.0, 383.5, 287.5, 260.0, 0.0, 768, 576, 0.0, 0.0, 0.0, 0.0, 0.0};
     EngineConfig engine;
     ModbusConfig modbus;
     HttpConfig http;
@@ -173,5 +173,8 @@ CommandLine interpret_command_line(int argc, const char* const* argv,
 
 // The effective configuration as YAML (for --print-config and the logs).
 std::string to_yaml(const ServiceConfig& cfg);
+// One top-level section ("geometry") as to_yaml() writes it, for a tool that
+// writes that block of a config file (seamtrack calibrate --write).
+std::string section_yaml(const ServiceConfig& cfg, std::string_view section);
 
 }  // namespace seamtrack::service

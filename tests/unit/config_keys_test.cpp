@@ -13,6 +13,7 @@
 #include "service/config/config_keys.hpp"
 #include "service/config/service_config.hpp"
 #include "service/daemon/daemon.hpp"
+#include "service/daemon/frame_undistorter.hpp"
 
 namespace {
 
@@ -157,4 +158,22 @@ TEST(ConfigKeys, EngineKeysReachTheDetector) {
     EXPECT_DOUBLE_EQ(p.detector.spacing_sigma_rel, 0.2);
     EXPECT_DOUBLE_EQ(p.detector.max_line_width_mm, 2.5);
     EXPECT_DOUBLE_EQ(p.detector.max_bevel_width_mm, 17);
+}
+
+// The lens distortion keys parse from YAML and reach the pipeline's camera, whose
+// undistorter is active exactly when one of them is non-zero.
+TEST(ConfigKeys, DistortionKeysReachThePipelinesCamera) {
+    const svc::ServiceConfig cfg = svc::parse_config_yaml(
+        "geometry:\n  k1: -0.25\n  k2: 0.06\n  p1: 0.0006\n  p2: -0.0004\n  k3: 0.001\n", "lens.yaml");
+    EXPECT_NO_THROW(svc::validate(cfg));
+    const auto p = svc::make_pipeline_config(cfg);
+    EXPECT_DOUBLE_EQ(p.detector.camera.k1, -0.25);
+    EXPECT_DOUBLE_EQ(p.detector.camera.k2, 0.06);
+    EXPECT_DOUBLE_EQ(p.detector.camera.p1, 0.0006);
+    EXPECT_DOUBLE_EQ(p.detector.camera.p2, -0.0004);
+    EXPECT_DOUBLE_EQ(p.detector.camera.k3, 0.001);
+    EXPECT_TRUE(svc::FrameUndistorter(p.detector.camera).active());
+    const svc::ServiceConfig defaults;
+    EXPECT_FALSE(svc::FrameUndistorter(svc::make_pipeline_config(defaults).detector.camera).active());
+    EXPECT_THROW(svc::validate(svc::parse_config_yaml("geometry:\n  k1: .nan\n", "lens.yaml")), svc::ConfigError);
 }

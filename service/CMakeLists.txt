@@ -26,10 +26,13 @@ seamtrack_room(seamtrack_sources sources
 seamtrack_room(seamtrack_http http seamtrack_protocol Boost::headers Threads::Threads)
 # Configuration: YAML file + command line.
 seamtrack_room(seamtrack_config config seamtrack_vision seamtrack_sim yaml-cpp CLI11::CLI11)
+# Camera calibration (seamtrack calibrate): OpenCV calib3d, the config writer.
+seamtrack_room(seamtrack_calibration calibration
+  seamtrack_config seamtrack_vision opencv_calib3d opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
 # The daemon's pipeline: engine thread, publishers, metrics, snapshot, status.
 seamtrack_room(seamtrack_daemon daemon
   seamtrack_sources seamtrack_http seamtrack_config seamtrack_protocol seamtrack_vision seamtrack_dataset
-  prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs)
+  prometheus-cpp::core nlohmann_json::nlohmann_json spdlog::spdlog opencv_imgproc opencv_imgcodecs opencv_calib3d)
 
 # The shipped binary has no main-loop hook (seamtrackd_loop_hook.hpp); the tests'
 # seamtrackd_stall_test_bin (tests/CMakeLists.txt) is the same main with one.

@@ -41,7 +41,8 @@ double quantile(std::vector<double> v, double q) {
 
 Pipeline::Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics,
                    std::shared_ptr<const Clock> clock)
-    : cfg_(std::move(cfg)), source_(source), server_(server), metrics_(metrics), clock_(std::move(clock)) {
+    : cfg_(std::move(cfg)), source_(source), server_(server), metrics_(metrics), clock_(std::move(clock)),
+      undistorter_(cfg_.detector.camera) {
     if (!clock_) throw std::invalid_argument("Pipeline: null clock");
     rebuild_engine(cfg_.detector.line_spacing_mm);
 }
@@ -197,6 +198,9 @@ void Pipeline::process(Frame& f) {
     wait_out_injected_stall(t0);
     apply_plc_commands();
     const double travel_mm = travel_since_last_frame(f);
+    // The engine, the snapshot and the recording see the corrected frame (the
+    // overlay is drawn on the image the lines were found in).
+    if (undistorter_.active()) f.gray = undistorter_.apply(f.gray);
 
     const vision::Measurement m = engine_->process(f.gray, f.sequence, travel_mm, clock_.get());
     const double engine_ms = ms_between(t0, clock_->now());

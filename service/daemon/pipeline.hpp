@@ -31,6 +31,7 @@
 #include "protocol/commands.hpp"
 #include "protocol/measurement.hpp"
 #include "protocol/server.hpp"
+#include "service/daemon/frame_undistorter.hpp"
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/published_measurement.hpp"
@@ -146,6 +147,7 @@ private:
     LatestFrameSlot slot_;
 
     // Engine thread only.
+    FrameUndistorter undistorter_;  // inactive (no maps) without lens distortion
     std::unique_ptr<vision::TrackingEngine> engine_;
     double engine_spacing_mm_ = 0;
     std::uint32_t seen_redetect_ = 0, seen_reset_ = 0;

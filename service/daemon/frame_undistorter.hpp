@@ -1,0 +1,31 @@
+// Removes the lens distortion of a raw camera frame before the engine sees it:
+// the engine's line model (eq 1) and its millimetres hold for a pinhole, and
+// with k1 = -0.25 at 768x576 a line near the image border bends by several
+// pixels. The maps are made once from the geometry (cv::initUndistortRectifyMap
+// onto the pinhole focal_px, cx, cy: the same camera matrix on both sides), and
+// each frame is one cv::remap (bilinear, fixed-point maps): ~0.2 ms per
+// 768x576 frame (seam_bench BM_Undistort, docs/performance.md). With every
+// coefficient 0 there are no maps and apply() is never called: the frames reach
+// the engine untouched, bit for bit.
+#pragma once
+
+#include <opencv2/core/mat.hpp>
+
+#include "vision/camera_geometry.hpp"
+
+namespace seamtrack::service {
+
+class FrameUndistorter {
+public:
+    explicit FrameUndistorter(const vision::CameraGeometry& geometry);
+    // False when the geometry has no distortion: frames pass as they are.
+    bool active() const { return !map1_.empty(); }
+    // The undistorted frame (CV_8UC1, same size) in a new buffer: the caller may
+    // keep the result (the snapshot does) while the next frame is corrected.
+    cv::Mat apply(const cv::Mat& raw) const;
+
+private:
+    cv::Mat map1_, map2_;
+};
+
+}  // namespace seamtrack::service

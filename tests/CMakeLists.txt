@@ -21,8 +21,8 @@ function(seamtrack_test_binary name label)
   endif()
 endfunction()
 
-seamtrack_test_binary(unit_tests unit seamtrack_daemon seamtrack_hough_baseline)
-seamtrack_test_binary(accuracy_tests accuracy)
+seamtrack_test_binary(unit_tests unit seamtrack_daemon seamtrack_calibration seamtrack_hough_baseline)
+seamtrack_test_binary(accuracy_tests accuracy seamtrack_daemon seamtrack_calibration)
 seamtrack_test_binary(integration_tests integration seamtrack_daemon)
 
 # seamtrackd's own main with a test-only main-loop hook that makes the engine hang
@@ -33,6 +33,10 @@ add_executable(seamtrackd_stall_test_bin
   ${CMAKE_CURRENT_SOURCE_DIR}/integration/stall_injection/engine_stall_hook.cpp)
 target_link_libraries(seamtrackd_stall_test_bin PRIVATE seamtrack_daemon)
 target_compile_definitions(seamtrackd_stall_test_bin PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
+# unit/calibrate_cli_test.cpp runs the seamtrack tool.
+if(TARGET unit_tests)
+  add_dependencies(unit_tests seamtrack)
+endif()
 if(TARGET integration_tests)
   add_dependencies(integration_tests seamtrackd_stall_test_bin seamtrackd)
 endif()

@@ -28,5 +28,6 @@ Command add_synth_command(CLI::App& app);   // synth_command.cpp
 Command add_score_command(CLI::App& app);   // score_command.cpp
 Command add_simcam_command(CLI::App& app);  // simcam_command.cpp
 Command add_sweep_command(CLI::App& app);   // sweep_command.cpp (service/eval/sweep_cli)
+Command add_calibrate_command(CLI::App& app);  // calibrate_command.cpp
 
 }  // namespace seamtrack::tools

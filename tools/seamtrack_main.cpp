@@ -3,6 +3,7 @@
 //   seamtrack score DATASET PREDICTIONS [--tol PX] [--conf C]                              (score_command.cpp)
 //   seamtrack synth OUTDIR --frames N --seed S [scene options]                            (synth_command.cpp)
 //   seamtrack sweep [--sequences N] [--frames F] [--seed S] [--ci] [--fit-confidence FILE] ...   (service/eval/sweep_cli.cpp)
+//   seamtrack calibrate IMAGES... --board COLSxROWS --square-mm S [--write FILE] [--report DIR] ...  (calibrate_command.cpp)
 //   seamtrack simcam [--config FILE] [--fps HZ]   the simulated GigE camera alone, until SIGINT/SIGTERM
 //                    [--fault KINDS --fault-start-ms N --fault-period-ms N --fault-duration-ms N
 //                     --fault-windows N --fault-loss-ratio R --fault-size WxH]   fault injection (simcam_command.cpp)
@@ -53,7 +54,7 @@ int main(int argc, char** argv) try {
     namespace tools = seamtrack::tools;
     const std::vector<Command> commands{tools::add_eval_command(app), tools::add_synth_command(app),
                                         tools::add_score_command(app), tools::add_simcam_command(app),
-                                        tools::add_sweep_command(app)};
+                                        tools::add_sweep_command(app), tools::add_calibrate_command(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -7,7 +7,7 @@ file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/seam_*.cpp
 if(BENCH_SOURCES)
   add_executable(seam_bench ${BENCH_SOURCES})
   target_include_directories(seam_bench PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(seam_bench PRIVATE seamtrack_vision seamtrack_sim seamtrack_hough_baseline seamtrack_eval benchmark::benchmark)
+  target_link_libraries(seam_bench PRIVATE seamtrack_vision seamtrack_sim seamtrack_hough_baseline seamtrack_eval seamtrack_daemon opencv_calib3d benchmark::benchmark)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/modbus/CMakeLists.txt)
   add_subdirectory(modbus)

@@ -16,7 +16,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <opencv2/calib3d.hpp>
+
 #include "bench/hough_baseline.hpp"
+#include "service/daemon/frame_undistorter.hpp"
 #include "sim/scene_generator.hpp"
 #include "vision/groove_detector.hpp"
 #include "vision/internal/arht.hpp"
@@ -261,6 +264,70 @@ void BM_Stage_SubpixelFit(benchmark::State& state) {
     }
 }
 
+// Lens distortion correction per frame, the two ways docs/performance.md compares
+// (k1 = -0.25 at 768x576, the calibration tests' lens): the service's whole-frame
+// remap (maps made once: FrameUndistorter) ...
+CameraGeometry distorted_camera(int w, int h) {
+    CameraGeometry g;
+    g.width = w, g.height = h;
+    g.focal_px = 900.0 * w / 768.0, g.cx = (w - 1) / 2.0 + 7.8, g.cy = (h - 1) / 2.0 - 6.9;
+    g.k1 = -0.25, g.k2 = 0.06, g.p1 = 0.0006, g.p2 = -0.0004;
+    return g;
+}
+
+void BM_Undistort(benchmark::State& state) {
+    const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
+    const Sequence& s = sequence(w, h);
+    const seamtrack::service::FrameUndistorter u(distorted_camera(w, h));
+    std::size_t i = 0;
+    for (auto _ : state) {
+        cv::Mat out = u.apply(s.frames[i++ % s.frames.size()].image);
+        benchmark::DoNotOptimize(out.data);
+    }
+}
+
+// The same remap with OpenCV allowed N threads (arg 2), and nearest-neighbour
+// instead of bilinear (arg 3 = 1): for the record in performance.md.
+void BM_UndistortVariants(benchmark::State& state) {
+    const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
+    const int threads = static_cast<int>(state.range(2));
+    const bool nearest = state.range(3) != 0;
+    const Sequence& s = sequence(w, h);
+    const CameraGeometry g = distorted_camera(w, h);
+    const cv::Matx33d k(g.focal_px, 0, g.cx, 0, g.focal_px, g.cy, 0, 0, 1);
+    const cv::Matx<double, 1, 5> d(g.k1, g.k2, g.p1, g.p2, g.k3);
+    cv::Mat m1, m2;
+    cv::initUndistortRectifyMap(k, d, cv::noArray(), k, cv::Size(w, h), CV_16SC2, m1, m2);
+    const int before = cv::getNumThreads();
+    cv::setNumThreads(threads);
+    std::size_t i = 0;
+    cv::Mat out;
+    for (auto _ : state) {
+        if (nearest)
+            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, cv::noArray(), cv::INTER_NEAREST);
+        else
+            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, m2, cv::INTER_LINEAR);
+        benchmark::DoNotOptimize(out.data);
+    }
+    cv::setNumThreads(before);
+}
+
+// ... and undistorting only the fitted lines' points (two per row), the
+// alternative: cheaper, but the engine would then fit eq 1 to lines the lens has
+// bent (it is not eq 1 in the raw image), so it is not what the service does.
+void BM_UndistortLinePoints(benchmark::State& state) {
+    const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
+    const CameraGeometry g = distorted_camera(w, h);
+    const cv::Matx33d k(g.focal_px, 0, g.cx, 0, g.focal_px, g.cy, 0, 0, 1);
+    const cv::Matx<double, 1, 5> d(g.k1, g.k2, g.p1, g.p2, g.k3);
+    std::vector<cv::Point2f> pts, out;
+    for (int y = 0; y < h; ++y) pts.emplace_back(0.3f * w, static_cast<float>(y)), pts.emplace_back(0.7f * w, static_cast<float>(y));
+    for (auto _ : state) {
+        cv::undistortPoints(pts, out, k, d, cv::noArray(), k);
+        benchmark::DoNotOptimize(out.data());
+    }
+}
+
 void Resolutions(benchmark::internal::Benchmark* b) {
     b->Args({640, 480})->Args({768, 576})->Args({1280, 1024})->Unit(benchmark::kMillisecond)->MinTime(0.5);
 }
@@ -286,6 +353,11 @@ BENCHMARK(BM_Stage_SobelEdges)->Apply(ResolutionsLevels);
 BENCHMARK(BM_Stage_Arht)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_ProfileAndTabu)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_SubpixelFit)->Apply(ResolutionsUs);
+BENCHMARK(BM_Undistort)->Apply(ResolutionsUs);
+BENCHMARK(BM_UndistortVariants)
+    ->Args({768, 576, 1, 0})->Args({768, 576, 2, 0})->Args({768, 576, 1, 1})
+    ->Unit(benchmark::kMicrosecond)->MinTime(0.3)->UseRealTime();
+BENCHMARK(BM_UndistortLinePoints)->Args({768, 576})->Unit(benchmark::kMicrosecond)->MinTime(0.3);
 
 }  // namespace
 

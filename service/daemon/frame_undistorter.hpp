@@ -3,8 +3,10 @@
 // with k1 = -0.25 at 768x576 a line near the image border bends by several
 // pixels. The maps are made once from the geometry (cv::initUndistortRectifyMap
 // onto the pinhole focal_px, cx, cy: the same camera matrix on both sides), and
-// each frame is one cv::remap (bilinear, fixed-point maps): ~0.2 ms per
-// 768x576 frame (seam_bench BM_Undistort, docs/performance.md). With every
+// each frame is one cv::remap (bilinear, fixed-point maps): about 1.45 ms of
+// CPU per 768x576 frame on the reference machine, half a detection and more
+// than the 0.3 ms aimed for (seam_bench BM_Undistort, docs/performance.md;
+// undistorting only the fitted points is cheaper but inaccurate). With every
 // coefficient 0 there are no maps and apply() is never called: the frames reach
 // the engine untouched, bit for bit.
 #pragma once

@@ -321,7 +321,8 @@ void BM_UndistortLinePoints(benchmark::State& state) {
     const cv::Matx33d k(g.focal_px, 0, g.cx, 0, g.focal_px, g.cy, 0, 0, 1);
     const cv::Matx<double, 1, 5> d(g.k1, g.k2, g.p1, g.p2, g.k3);
     std::vector<cv::Point2f> pts, out;
-    for (int y = 0; y < h; ++y) pts.emplace_back(0.3f * w, static_cast<float>(y)), pts.emplace_back(0.7f * w, static_cast<float>(y));
+    for (int y = 0; y < h; ++y)
+        pts.emplace_back(0.3f * w, static_cast<float>(y)), pts.emplace_back(0.7f * w, static_cast<float>(y));
     for (auto _ : state) {
         cv::undistortPoints(pts, out, k, d, cv::noArray(), k);
         benchmark::DoNotOptimize(out.data());
@@ -355,8 +356,12 @@ BENCHMARK(BM_Stage_ProfileAndTabu)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_SubpixelFit)->Apply(ResolutionsUs);
 BENCHMARK(BM_Undistort)->Apply(ResolutionsUs);
 BENCHMARK(BM_UndistortVariants)
-    ->Args({768, 576, 1, 0})->Args({768, 576, 2, 0})->Args({768, 576, 1, 1})
-    ->Unit(benchmark::kMicrosecond)->MinTime(0.3)->UseRealTime();
+    ->Args({768, 576, 1, 0})
+    ->Args({768, 576, 2, 0})
+    ->Args({768, 576, 1, 1})
+    ->Unit(benchmark::kMicrosecond)
+    ->MinTime(0.3)
+    ->UseRealTime();
 BENCHMARK(BM_UndistortLinePoints)->Args({768, 576})->Unit(benchmark::kMicrosecond)->MinTime(0.3);
 
 }  // namespace

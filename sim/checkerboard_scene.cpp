@@ -36,8 +36,11 @@ BoardFrame board_frame(const CheckerboardSpec& b, const BoardPlacement& w) {
     bx = rotate_about(bx, by, w.tilt_y_deg), bz = rotate_about(bz, by, w.tilt_y_deg);
     bx = rotate_about(bx, up, w.turn_deg), by = rotate_about(by, up, w.turn_deg), bz = rotate_about(bz, up, w.turn_deg);
     const double hx = 0.5 * (b.cols - 1) * b.square_mm, hy = 0.5 * (b.rows - 1) * b.square_mm;
-    BoardFrame f{{w.x_mm - hx * bx[0] - hy * by[0], w.z_mm - hx * bx[1] - hy * by[1], w.up_mm - hx * bx[2] - hy * by[2]},
-                 bx, by, bz};
+    BoardFrame f{
+        {w.x_mm - hx * bx[0] - hy * by[0], w.z_mm - hx * bx[1] - hy * by[1], w.up_mm - hx * bx[2] - hy * by[2]},
+        bx,
+        by,
+        bz};
     return f;
 }
 
@@ -52,7 +55,8 @@ CheckerboardRenderer::CheckerboardRenderer(const CameraGeometry& camera, double 
     for (int y = 0; y <= H; ++y)
         for (int x = 0; x <= W; ++x) {
             double xn = 0, yn = 0;
-            undistort_normalized(cam_, (x - 0.5 - cam_.cx) / cam_.focal_px, (y - 0.5 - cam_.cy) / cam_.focal_px, xn, yn);
+            undistort_normalized(cam_, (x - 0.5 - cam_.cx) / cam_.focal_px, (y - 0.5 - cam_.cy) / cam_.focal_px, xn,
+                                 yn);
             ray_[static_cast<std::size_t>(y) * static_cast<std::size_t>(W + 1) + static_cast<std::size_t>(x)] =
                 cv::Point2f(static_cast<float>(xn), static_cast<float>(yn));
         }
@@ -66,7 +70,8 @@ cv::Mat CheckerboardRenderer::render(const CheckerboardSpec& board, const BoardP
     const Vec3 oc{bf.origin[0] - C[0], bf.origin[1] - C[1], bf.origin[2] - C[2]};
     const double num = dot(oc, bf.bz);
     const double s = board.square_mm;
-    const double umin = -2 * s, umax = (board.cols + 1) * s, vmin = -2 * s, vmax = (board.rows + 1) * s;  // paper: one square of margin
+    const double umin = -2 * s, umax = (board.cols + 1) * s, vmin = -2 * s,
+                 vmax = (board.rows + 1) * s;  // paper: one square of margin
     const auto& R = r_;
     auto shade = [&](double xn, double yn) {
         // World ray R^T (xn, yn, 1).

@@ -15,7 +15,7 @@
 namespace seamtrack::vision {
 
 struct CheckerboardSpec {
-    int cols = 9, rows = 6;   // inner corners (squares: cols + 1 by rows + 1)
+    int cols = 9, rows = 6;  // inner corners (squares: cols + 1 by rows + 1)
     double square_mm = 20.0;
 };
 
@@ -26,9 +26,9 @@ struct CheckerboardSpec {
 // axis -Z (down the image), its normal into the plate.
 struct BoardPlacement {
     double x_mm = 0, z_mm = 0, up_mm = 0;  // the board's centre
-    double turn_deg = 0;    // about the vertical (a board lying askew)
-    double tilt_x_deg = 0;  // about the board's x axis (lifting its near or far edge)
-    double tilt_y_deg = 0;  // about the board's y axis (lifting its left or right edge)
+    double turn_deg = 0;                   // about the vertical (a board lying askew)
+    double tilt_x_deg = 0;                 // about the board's x axis (lifting its near or far edge)
+    double tilt_y_deg = 0;                 // about the board's y axis (lifting its left or right edge)
 };
 
 class CheckerboardRenderer {

@@ -920,7 +920,8 @@ cv::Mat render_radiance(const FrameContext& c, SceneFrame& f) {
     const PlateView view = plate_view(c.cam, c.W, c.H);
     add_plate_marks(c, view, img);
     if (c.W > 1 && c.H > 1)
-        add_grinding(img, c.cam, c.rowZ, c.rowS, c.T, grinding_bands(std::clamp(spec.grinding, 0.0, 1.0), c.seed, view, c.T));
+        add_grinding(img, c.cam, c.rowZ, c.rowS, c.T,
+                     grinding_bands(std::clamp(spec.grinding, 0.0, 1.0), c.seed, view, c.T));
 
     // The optics.
     if (spec.blur_px > 0) gaussian_blur(img, spec.blur_px);

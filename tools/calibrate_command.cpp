@@ -170,16 +170,18 @@ int run_calibrate(const CalibrateArgs& a) {
 
 Command add_calibrate_command(CLI::App& app) {
     auto a = std::make_shared<CalibrateArgs>();
-    auto* c = app.add_subcommand("calibrate",
-                                 "Camera intrinsics, lens distortion and pose from checkerboard views (docs/commissioning.md)");
+    auto* c = app.add_subcommand(
+        "calibrate", "Camera intrinsics, lens distortion and pose from checkerboard views (docs/commissioning.md)");
     c->add_option("IMAGES", a->inputs, "image files or folders of them (sorted by name); the board at several tilts");
     c->add_option("--board", a->board, "inner corners COLSxROWS, e.g. 9x6")->required();
     c->add_option("--square-mm", a->square_mm, "square size in mm as printed")->required();
-    c->add_option("--plate-view", a->plate_view, "the image with the board lying flat on the plate (default: the first)");
+    c->add_option("--plate-view", a->plate_view,
+                  "the image with the board lying flat on the plate (default: the first)");
     c->add_option("--write", a->write, "write the geometry block into this YAML config (replaced; the rest kept)");
     c->add_option("--report", a->report, "write report.json, report.txt and per-view PNGs with residuals here");
     c->add_option("--max-rms", a->max_rms, "refuse a reprojection RMS above this, px")->check(CLI::PositiveNumber);
-    c->add_option("--print-board", a->print_board, "write a printable board (SVG, true size) of --board and --square-mm");
+    c->add_option("--print-board", a->print_board,
+                  "write a printable board (SVG, true size) of --board and --square-mm");
     c->add_flag("--quiet", a->quiet, "no progress on the terminal");
     return {c, "seamtrack calibrate", [a] { return run_calibrate(*a); }};
 }

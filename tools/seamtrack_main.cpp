@@ -52,7 +52,7 @@ int main(int argc, char** argv) try {
     CLI::App app{"seamtrack: calibration/groove line detection for the plate-cutting robot"};
     app.require_subcommand(1);
     namespace tools = seamtrack::tools;
-    const std::vector<Command> commands{tools::add_eval_command(app), tools::add_synth_command(app),
+    const std::vector<Command> commands{tools::add_eval_command(app),  tools::add_synth_command(app),
                                         tools::add_score_command(app), tools::add_simcam_command(app),
                                         tools::add_sweep_command(app), tools::add_calibrate_command(app)};
     try {

@@ -47,13 +47,13 @@ double corner_spacing(const std::vector<cv::Point2f>& c, int cols, int rows) {
 std::vector<cv::Point2f> find_corners(const CalibrationView& v, const CalibrationOptions& o) {
     std::vector<cv::Point2f> corners;
     const cv::Size pattern(o.cols, o.rows);
-    const bool found = !v.gray.empty() &&
-                       cv::findChessboardCorners(v.gray, pattern, corners,
-                                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
+    const bool found =
+        !v.gray.empty() && cv::findChessboardCorners(v.gray, pattern, corners,
+                                                     cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
     if (!found)
-        throw CalibrationRefused("no " + std::to_string(o.cols) + "x" + std::to_string(o.rows) +
-                                 " board found in " + v.name +
-                                 " (--board counts inner corners; the whole board must be in view, sharp and evenly lit)");
+        throw CalibrationRefused(
+            "no " + std::to_string(o.cols) + "x" + std::to_string(o.rows) + " board found in " + v.name +
+            " (--board counts inner corners; the whole board must be in view, sharp and evenly lit)");
     const double spacing = corner_spacing(corners, o.cols, o.rows);
     const int half = std::clamp(static_cast<int>(std::floor(0.4 * spacing)), 2, 11);
     cv::cornerSubPix(v.gray, corners, cv::Size(half, half), cv::Size(-1, -1),
@@ -79,8 +79,8 @@ void plate_pose(const cv::Matx33d& rb, const Vec3& t, CalibrationResult& r) {
         }
     const Vec3 forward = up.cross(lateral);
     // World -> camera: its columns are the world axes (X, Z, Up) in camera coordinates.
-    const vision::Rotation3 rwc{lateral[0], forward[0], up[0], lateral[1], forward[1], up[1],
-                                lateral[2], forward[2], up[2]};
+    const vision::Rotation3 rwc{lateral[0], forward[0], up[0],      lateral[1], forward[1],
+                                up[1],      lateral[2], forward[2], up[2]};
     const vision::CameraAngles a = vision::angles_of(rwc);
     r.height_mm = -up.dot(t);
     r.pitch_deg = a.pitch_deg, r.roll_deg = a.roll_deg, r.yaw_deg = a.yaw_deg;
@@ -92,15 +92,17 @@ void check_mount(const CalibrationResult& r, const CalibrationOptions& o) {
                                  " mm, pitch " + fixed(r.pitch_deg, 2) + " deg): is the plate view (" +
                                  r.views[r.plate_view].name + ") the board lying flat on the plate?");
     if (std::abs(r.roll_deg) > o.max_roll_deg)
-        throw CalibrationRefused("pose refused: roll " + fixed(r.roll_deg, 2) + " deg, the engine's line model takes |roll| <= " +
-                                 fixed(o.max_roll_deg, 1) + " deg: " + (r.roll_deg > 0 ? "raise" : "lower") +
+        throw CalibrationRefused("pose refused: roll " + fixed(r.roll_deg, 2) +
+                                 " deg, the engine's line model takes |roll| <= " + fixed(o.max_roll_deg, 1) +
+                                 " deg: " + (r.roll_deg > 0 ? "raise" : "lower") +
                                  " the camera's right side (image +x) by " + fixed(std::abs(r.roll_deg), 2) +
                                  " deg, turning it about the image's vertical axis");
     if (std::abs(r.yaw_deg) > o.max_yaw_deg)
-        throw CalibrationRefused("pose refused: yaw " + fixed(r.yaw_deg, 2) + " deg, the engine takes |yaw| <= " +
-                                 fixed(o.max_yaw_deg, 1) + " deg (a heading bias and offsets skewed by Z sin yaw): turn the camera " +
-                                 fixed(std::abs(r.yaw_deg), 2) + " deg " + (r.yaw_deg > 0 ? "clockwise" : "counter-clockwise") +
-                                 " about the vertical, seen from above (or lay the board square to the travel)");
+        throw CalibrationRefused(
+            "pose refused: yaw " + fixed(r.yaw_deg, 2) + " deg, the engine takes |yaw| <= " + fixed(o.max_yaw_deg, 1) +
+            " deg (a heading bias and offsets skewed by Z sin yaw): turn the camera " + fixed(std::abs(r.yaw_deg), 2) +
+            " deg " + (r.yaw_deg > 0 ? "clockwise" : "counter-clockwise") +
+            " about the vertical, seen from above (or lay the board square to the travel)");
 }
 
 }  // namespace
@@ -119,8 +121,9 @@ CalibrationResult calibrate(const std::vector<CalibrationView>& views, const Cal
         throw CalibrationRefused("--board must count at least 3x2 inner corners");
     if (!(o.square_mm > 0)) throw CalibrationRefused("--square-mm must be > 0");
     if (views.size() < o.min_views)
-        throw CalibrationRefused("too few views: " + std::to_string(views.size()) + " given, calibration needs at least " +
-                                 std::to_string(o.min_views) + " (the board held at different tilts, one lying flat on the plate)");
+        throw CalibrationRefused("too few views: " + std::to_string(views.size()) +
+                                 " given, calibration needs at least " + std::to_string(o.min_views) +
+                                 " (the board held at different tilts, one lying flat on the plate)");
     if (o.plate_view >= views.size())
         throw CalibrationRefused("the plate view is number " + std::to_string(o.plate_view + 1) + " of only " +
                                  std::to_string(views.size()));
@@ -172,8 +175,9 @@ CalibrationResult calibrate(const std::vector<CalibrationView>& views, const Cal
         r.views.push_back(std::move(vr));
     }
     if (!(r.rms_px <= o.max_rms_px)) {
-        const auto worst = std::max_element(r.views.begin(), r.views.end(),
-                                            [](const ViewResidual& a, const ViewResidual& b) { return a.rms_px < b.rms_px; });
+        const auto worst =
+            std::max_element(r.views.begin(), r.views.end(),
+                             [](const ViewResidual& a, const ViewResidual& b) { return a.rms_px < b.rms_px; });
         throw CalibrationRefused("reprojection RMS " + fixed(r.rms_px, 3) + " px is above " + fixed(o.max_rms_px, 3) +
                                  " px (worst view " + worst->name + ", " + fixed(worst->rms_px, 3) +
                                  " px): retake it sharp and with the board flat, or check --square-mm and --board");
@@ -258,18 +262,19 @@ void write_calibration_report(const CalibrationResult& r, const std::vector<Cali
 }
 
 std::string checkerboard_svg(int cols, int rows, double s) {
-    if (cols < 2 || rows < 2 || !(s > 0)) throw std::invalid_argument("--board needs at least 2x2 inner corners and --square-mm > 0");
+    if (cols < 2 || rows < 2 || !(s > 0))
+        throw std::invalid_argument("--board needs at least 2x2 inner corners and --square-mm > 0");
     const double w = (cols + 3) * s, h = (rows + 3) * s + 12.0;  // margin of one square, a caption line
     std::ostringstream o;
     o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << w << "mm\" height=\"" << h << "mm\" viewBox=\"0 0 " << w
-      << " " << h << "\">\n"
+      << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << w << "mm\" height=\"" << h << "mm\" viewBox=\"0 0 "
+      << w << " " << h << "\">\n"
       << "<rect x=\"0\" y=\"0\" width=\"" << w << "\" height=\"" << h << "\" fill=\"white\"/>\n";
     for (int j = 0; j <= rows; ++j)
         for (int i = 0; i <= cols; ++i)
             if ((i + j) % 2 == 0)
-                o << "<rect x=\"" << (i + 1) * s << "\" y=\"" << (j + 1) * s << "\" width=\"" << s << "\" height=\"" << s
-                  << "\" fill=\"black\"/>\n";
+                o << "<rect x=\"" << (i + 1) * s << "\" y=\"" << (j + 1) * s << "\" width=\"" << s << "\" height=\""
+                  << s << "\" fill=\"black\"/>\n";
     o << "<text x=\"" << s << "\" y=\"" << (rows + 3) * s + 6.0
       << "\" font-family=\"sans-serif\" font-size=\"4\">seamtrack calibrate --board " << cols << "x" << rows
       << " --square-mm " << s << "  |  print at 100% (no scaling), check one square measures " << s

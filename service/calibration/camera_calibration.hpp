@@ -29,11 +29,11 @@ public:
 };
 
 struct CalibrationOptions {
-    int cols = 9, rows = 6;        // inner corners
+    int cols = 9, rows = 6;  // inner corners
     double square_mm = 20.0;
-    std::size_t plate_view = 0;    // which view has the board lying flat on the plate
-    std::size_t min_views = 5;     // calibrateCamera's 9 unknowns need the board at several tilts
-    double max_rms_px = 1.0;       // above: refused (corners mis-detected, board not flat, lens not in focus)
+    std::size_t plate_view = 0;  // which view has the board lying flat on the plate
+    std::size_t min_views = 5;   // calibrateCamera's 9 unknowns need the board at several tilts
+    double max_rms_px = 1.0;     // above: refused (corners mis-detected, board not flat, lens not in focus)
     // Mount limits the engine's model accepts: its rows are lines of equal depth
     // on the plate (no roll), and its offsets are across the camera's own axis (yaw
     // = a heading bias, and a lateral shift of Z sin yaw at the torch row).
@@ -57,11 +57,11 @@ struct ViewResidual {
 
 struct CalibrationResult {
     int width = 0, height = 0;
-    double fx = 0, fy = 0;                 // free aspect fit (reported)
-    double focal_px = 0, cx = 0, cy = 0;   // square-pixel fit: what the geometry uses
-    std::array<double, 5> dist{};          // k1, k2, p1, p2, k3 of the square-pixel fit
+    double fx = 0, fy = 0;                // free aspect fit (reported)
+    double focal_px = 0, cx = 0, cy = 0;  // square-pixel fit: what the geometry uses
+    std::array<double, 5> dist{};         // k1, k2, p1, p2, k3 of the square-pixel fit
     double height_mm = 0, pitch_deg = 0, roll_deg = 0, yaw_deg = 0;
-    double rms_px = 0;                     // reprojection RMS over all corners of all views
+    double rms_px = 0;  // reprojection RMS over all corners of all views
     std::size_t plate_view = 0;
     std::vector<ViewResidual> views;
 

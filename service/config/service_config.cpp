@@ -417,9 +417,9 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
     const auto& ga = a.geometry;
     const auto& gb = b.geometry;
     const bool same_geometry = ga.focal_px == gb.focal_px && ga.cx == gb.cx && ga.cy == gb.cy &&
-                               ga.height_mm == gb.height_mm && ga.pitch_deg == gb.pitch_deg &&
-                               ga.width == gb.width && ga.height == gb.height && ga.k1 == gb.k1 &&
-                               ga.k2 == gb.k2 && ga.p1 == gb.p1 && ga.p2 == gb.p2 && ga.k3 == gb.k3;
+                               ga.height_mm == gb.height_mm && ga.pitch_deg == gb.pitch_deg && ga.width == gb.width &&
+                               ga.height == gb.height && ga.k1 == gb.k1 && ga.k2 == gb.k2 && ga.p1 == gb.p1 &&
+                               ga.p2 == gb.p2 && ga.k3 == gb.k3;
     return same_geometry && a.config_file == b.config_file && a.camera == b.camera &&
            a.simulation == b.simulation && a.engine == b.engine && a.modbus == b.modbus && a.http == b.http &&
            a.recording == b.recording &&

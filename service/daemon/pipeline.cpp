@@ -41,7 +41,11 @@ double quantile(std::vector<double> v, double q) {
 
 Pipeline::Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics,
                    std::shared_ptr<const Clock> clock)
-    : cfg_(std::move(cfg)), source_(source), server_(server), metrics_(metrics), clock_(std::move(clock)),
+    : cfg_(std::move(cfg)),
+      source_(source),
+      server_(server),
+      metrics_(metrics),
+      clock_(std::move(clock)),
       undistorter_(cfg_.detector.camera) {
     if (!clock_) throw std::invalid_argument("Pipeline: null clock");
     rebuild_engine(cfg_.detector.line_spacing_mm);

@@ -75,7 +75,8 @@ TEST(DistortedLinePair, OffsetsAtTheTorchRowWithinATenthOfAMillimetreWithTheCali
             ++e.frames;
             if (std::min(m.confidence[0], m.confidence[1]) >= 0.5) ++e.asserted;
             for (int i = 0; i < 2; ++i) {
-                const double err = std::abs(m.offset_mm[static_cast<std::size_t>(i)] - t.offset_mm[static_cast<std::size_t>(i)]);
+                const double err =
+                    std::abs(m.offset_mm[static_cast<std::size_t>(i)] - t.offset_mm[static_cast<std::size_t>(i)]);
                 e.mean_abs[i] += err / kFrames;
                 e.max_abs[i] = std::max(e.max_abs[i], err);
             }
@@ -109,21 +110,23 @@ TEST(DistortedLinePair, OffsetsAtTheTorchRowWithinATenthOfAMillimetreWithTheCali
         score(pinhole.detect(fp.image, static_cast<std::uint64_t>(n)), control);
         score(true_lens.detect(undistort_true.apply(f.image), static_cast<std::uint64_t>(n)), with_true);
     }
-    std::printf("distorted line pair, offsets at the torch row vs truth (calibration, groove), %d frames:\n"
-                "  corrected:  mean %.3f, %.3f mm, max %.3f, %.3f mm, asserted %d\n"
-                "  ignored:    mean %.3f, %.3f mm, max %.3f, %.3f mm, asserted %d\n",
-                kFrames, with.mean_abs[0], with.mean_abs[1], with.max_abs[0], with.max_abs[1], with.asserted,
-                without.mean_abs[0], without.mean_abs[1], without.max_abs[0], without.max_abs[1], without.asserted);
+    std::printf(
+        "distorted line pair, offsets at the torch row vs truth (calibration, groove), %d frames:\n"
+        "  corrected:  mean %.3f, %.3f mm, max %.3f, %.3f mm, asserted %d\n"
+        "  ignored:    mean %.3f, %.3f mm, max %.3f, %.3f mm, asserted %d\n",
+        kFrames, with.mean_abs[0], with.mean_abs[1], with.max_abs[0], with.max_abs[1], with.asserted,
+        without.mean_abs[0], without.mean_abs[1], without.max_abs[0], without.max_abs[1], without.asserted);
     std::printf("  undistorting only the fitted points at the torch row: mean %.3f, %.3f mm, max %.3f, %.3f mm\n",
                 points_only.mean_abs[0], points_only.mean_abs[1], points_only.max_abs[0], points_only.max_abs[1]);
-    std::printf("  controls: no distortion, true pinhole: mean %.3f, %.3f mm, asserted %d; corrected with the true lens: "
-                "mean %.3f, %.3f mm, asserted %d\n",
-                control.mean_abs[0], control.mean_abs[1], control.asserted, with_true.mean_abs[0], with_true.mean_abs[1],
-                with_true.asserted);
+    std::printf(
+        "  controls: no distortion, true pinhole: mean %.3f, %.3f mm, asserted %d; corrected with the true lens: "
+        "mean %.3f, %.3f mm, asserted %d\n",
+        control.mean_abs[0], control.mean_abs[1], control.asserted, with_true.mean_abs[0], with_true.mean_abs[1],
+        with_true.asserted);
     // Every frame counts, asserted or not (the confidence is the detector's
     // business; on this scene it withholds a few frames even without any lens).
-    EXPECT_LT(with.max_abs[1], 0.1);  // the groove
-    EXPECT_LT(with.max_abs[0], 0.1);  // the calibration line
+    EXPECT_LT(with.max_abs[1], 0.1);      // the groove
+    EXPECT_LT(with.max_abs[0], 0.1);      // the calibration line
     EXPECT_GT(without.mean_abs[1], 0.3);  // the correction is what makes the difference
 }
 

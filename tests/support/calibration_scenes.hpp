@@ -26,20 +26,38 @@ inline vision::CameraGeometry calibration_camera() {
 
 inline vision::CheckerboardSpec calibration_board() { return {9, 6, 15.0}; }
 
-// The flat view first, then the board at different tilts (every corner at
-// least 12 px inside the frame, checked).
+// The flat view first, then the board at different tilts and places, so that
+// the corners reach every part of the frame (every corner at least 12 px
+// inside it, checked).
 inline std::vector<vision::BoardPlacement> calibration_placements() {
     return {
-        {0, 64, 0, 0, 0, 0},        {-25, 60, 40, 10, 25, 0},   {25, 60, 40, -10, -25, 0},
-        {0, 70, 40, 0, 0, 30},      {0, 55, 40, 5, 0, -30},     {-30, 80, 20, 20, 20, 20},
-        {30, 45, 20, -20, -20, -20}, {30, 80, 30, 15, 15, -25}, {-30, 45, 30, -15, -15, 25},
-        {0, 60, 50, 30, 10, 10},    {-45, 64, 0, 0, 0, 0},      {45, 64, 10, 0, 0, 0},
+        {0, 64, 0, 0, 0, 0},
+        {-25, 60, 40, 10, 25, 0},
+        {25, 60, 40, -10, -25, 0},
+        {0, 70, 40, 0, 0, 30},
+        {0, 55, 40, 5, 0, -30},
+        {-30, 80, 20, 20, 20, 20},
+        {30, 45, 20, -20, -20, -20},
+        {30, 80, 30, 15, 15, -25},
+        {-30, 45, 30, -15, -15, 25},
+        {0, 60, 50, 30, 10, 10},
+        {-45, 64, 0, 0, 0, 0},
+        {45, 64, 10, 0, 0, 0},
+        // Towards the frame's bottom (the torch row) and top, where the lens bends most.
+        {0, 16, 0, 0, 0, 0},
+        {-45, 18, 0, 0, 0, 0},
+        {45, 18, 0, 0, 0, 0},
+        {-30, 22, 30, 10, 25, 0},
+        {30, 22, 30, -10, -25, 15},
+        {0, 115, 0, 0, 0, 0},
+        {-50, 110, 0, 10, 0, 0},
+        {50, 110, 0, -10, 0, 0},
     };
 }
 
-inline std::vector<service::CalibrationView> render_calibration_views(const vision::CameraGeometry& cam, double roll_deg,
-                                                                      double yaw_deg,
-                                                                      const std::vector<vision::BoardPlacement>& where) {
+inline std::vector<service::CalibrationView> render_calibration_views(
+    const vision::CameraGeometry& cam, double roll_deg, double yaw_deg,
+    const std::vector<vision::BoardPlacement>& where) {
     const vision::CheckerboardRenderer renderer(cam, roll_deg, yaw_deg);
     std::vector<service::CalibrationView> views;
     for (std::size_t i = 0; i < where.size(); ++i) {

@@ -74,11 +74,11 @@ TEST(CalibrateCli, PrintsTheGeometryWritesTheReportAndTheConfigBlock) {
         EXPECT_TRUE(j.contains(k)) << k;
     EXPECT_NEAR(j["focal_px"].get<double>(), 900.0, 4.5);
     EXPECT_EQ(j["dist"].size(), 5u);
-    EXPECT_EQ(j["views"].get<int>(), 12);
-    for (const char* f : {"report.json", "report.txt", "view_01.png", "view_12.png"})
+    EXPECT_EQ(j["views"].get<std::size_t>(), seamtrack::test::calibration_placements().size());
+    for (const char* f : {"report.json", "report.txt", "view_01.png", "view_12.png", "view_20.png"})
         EXPECT_TRUE(fs::exists(tmp.path / "report" / f)) << f;
     const auto report = nlohmann::json::parse(slurp(tmp.path / "report" / "report.json"));
-    EXPECT_EQ(report["per_view"].size(), 12u);
+    EXPECT_EQ(report["per_view"].size(), seamtrack::test::calibration_placements().size());
 
     const seamtrack::service::ServiceConfig c = seamtrack::service::load_config_file(cfg.string());
     EXPECT_NO_THROW(seamtrack::service::validate(c));
@@ -95,9 +95,9 @@ TEST(CalibrateCli, RefusesAViewWithoutTheBoardWithExitStatus2AndOneLine) {
     seamtrack::test::TempDir tmp("seamtrack_calibcli");
     write_views(tmp.path / "shots");
     ASSERT_TRUE(cv::imwrite((tmp.path / "shots" / "05.png").string(), cv::Mat(576, 768, CV_8UC1, cv::Scalar(90))));
-    const Proc p = run((tmp.path / "shots").string() + " --board 9x6 --square-mm 15 --write " +
-                           (tmp.path / "out.yaml").string(),
-                       tmp.path);
+    const Proc p =
+        run((tmp.path / "shots").string() + " --board 9x6 --square-mm 15 --write " + (tmp.path / "out.yaml").string(),
+            tmp.path);
     EXPECT_EQ(p.status, 2);
     EXPECT_EQ(p.out, "");
     EXPECT_EQ(std::count(p.err.begin(), p.err.end(), '\n'), 1) << p.err;

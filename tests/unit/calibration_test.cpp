@@ -40,8 +40,8 @@ TEST(CameraPose, AtZeroRollAndYawTheRotationIsTheGeometrysPinhole) {
 }
 
 TEST(CameraPose, AnglesRoundTrip) {
-    for (const vision::CameraAngles a : {vision::CameraAngles{12, 0.7, -1.5}, vision::CameraAngles{-5, -2, 3},
-                                         vision::CameraAngles{30, 10, 20}}) {
+    for (const vision::CameraAngles a :
+         {vision::CameraAngles{12, 0.7, -1.5}, vision::CameraAngles{-5, -2, 3}, vision::CameraAngles{30, 10, 20}}) {
         const vision::CameraAngles b = vision::angles_of(vision::world_to_camera(a));
         EXPECT_NEAR(b.pitch_deg, a.pitch_deg, 1e-9);
         EXPECT_NEAR(b.roll_deg, a.roll_deg, 1e-9);
@@ -86,12 +86,14 @@ TEST(Calibration, RecoversIntrinsicsDistortionAndPoseFromRenderedBoards) {
     const double roll = 0.4, yaw = -0.6;
     const auto views = test::render_calibration_views(truth, roll, yaw, test::calibration_placements());
     const service::CalibrationResult r = service::calibrate(views, test::calibration_options());
-    std::printf("calibration (true -> recovered): focal %.2f -> %.2f (fx %.2f fy %.2f), cx %.2f -> %.2f, "
-                "cy %.2f -> %.2f, k1 %.4f -> %.4f, k2 %.4f -> %.4f, height %.2f -> %.2f mm, pitch %.3f -> %.3f deg, "
-                "roll %.3f -> %.3f deg, yaw %.3f -> %.3f deg, rms %.3f px, %zu views\n",
-                truth.focal_px, r.focal_px, r.fx, r.fy, truth.cx, r.cx, truth.cy, r.cy, truth.k1, r.dist[0], truth.k2,
-                r.dist[1], truth.height_mm, r.height_mm, truth.pitch_deg, r.pitch_deg, roll, r.roll_deg, yaw,
-                r.yaw_deg, r.rms_px, r.views.size());
+    std::printf(
+        "calibration (true -> recovered): focal %.2f -> %.2f (fx %.2f fy %.2f), cx %.2f -> %.2f, "
+        "cy %.2f -> %.2f, k1 %.4f -> %.4f, k2 %.4f -> %.4f, p1 %.5f -> %.5f, p2 %.5f -> %.5f, k3 %.4f -> %.4f, height "
+        "%.2f -> %.2f mm, pitch %.3f -> %.3f deg, "
+        "roll %.3f -> %.3f deg, yaw %.3f -> %.3f deg, rms %.3f px, %zu views\n",
+        truth.focal_px, r.focal_px, r.fx, r.fy, truth.cx, r.cx, truth.cy, r.cy, truth.k1, r.dist[0], truth.k2,
+        r.dist[1], truth.p1, r.dist[2], truth.p2, r.dist[3], truth.k3, r.dist[4], truth.height_mm, r.height_mm,
+        truth.pitch_deg, r.pitch_deg, roll, r.roll_deg, yaw, r.yaw_deg, r.rms_px, r.views.size());
     EXPECT_NEAR(r.focal_px, truth.focal_px, 0.005 * truth.focal_px);
     EXPECT_NEAR(r.cx, truth.cx, 2.0);
     EXPECT_NEAR(r.cy, truth.cy, 2.0);
@@ -137,8 +139,8 @@ TEST(Calibration, RefusesAViewWithoutABoardNamingIt) {
 TEST(Calibration, RefusesTooFewViewsSayingHowManyAreNeeded) {
     auto where = test::calibration_placements();
     where.resize(3);
-    const std::string m = refusal(test::render_calibration_views(test::calibration_camera(), 0, 0, where),
-                                  test::calibration_options());
+    const std::string m =
+        refusal(test::render_calibration_views(test::calibration_camera(), 0, 0, where), test::calibration_options());
     EXPECT_NE(m.find("too few views: 3 given, calibration needs at least 5"), std::string::npos) << m;
 }
 
@@ -152,17 +154,17 @@ TEST(Calibration, RefusesAReprojectionRmsAboveTheLimit) {
 }
 
 TEST(Calibration, RefusesARolledMountSayingHowFarToCorrectIt) {
-    const std::string m = refusal(
-        test::render_calibration_views(test::calibration_camera(), 2.5, 0, test::calibration_placements()),
-        test::calibration_options());
+    const std::string m =
+        refusal(test::render_calibration_views(test::calibration_camera(), 2.5, 0, test::calibration_placements()),
+                test::calibration_options());
     EXPECT_NE(m.find("pose refused: roll 2.5"), std::string::npos) << m;
     EXPECT_NE(m.find("raise the camera's right side (image +x) by 2.5"), std::string::npos) << m;
 }
 
 TEST(Calibration, RefusesAYawedMountSayingHowFarToTurnIt) {
-    const std::string m = refusal(
-        test::render_calibration_views(test::calibration_camera(), 0, -3.0, test::calibration_placements()),
-        test::calibration_options());
+    const std::string m =
+        refusal(test::render_calibration_views(test::calibration_camera(), 0, -3.0, test::calibration_placements()),
+                test::calibration_options());
     EXPECT_NE(m.find("pose refused: yaw -3.0"), std::string::npos) << m;
     EXPECT_NE(m.find("counter-clockwise"), std::string::npos) << m;
 }

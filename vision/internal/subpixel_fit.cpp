@@ -17,6 +17,23 @@ inline float sample_row(const std::uint8_t* row, int cols, double x) {
     return row[i] * (1.0f - f) + row[i + 1] * f;
 }
 
+// sample_row at x_j = x(j) for j in [0, n), x increasing by one per j and all inside
+// [0, cols - 1]: the same values, computed without a branch or a float-to-int conversion
+// per sample. With i0 = int(x(0)), x(j) lies in [i0 + j, i0 + j + 1] (rounding is
+// monotone, and the x(j) are x(0) plus integers), so interpolating from i0 + j with
+// f = x(j) - (i0 + j) gives what sample_row gives: the same i and f, or, where x(j)
+// rounded up to the integer i0 + j + 1, weight 1 on that same pixel. The last sample
+// goes through sample_row, which clamps (x may round onto cols - 1).
+template <class X>
+inline void sample_span(const std::uint8_t* row, int cols, X x, int n, float* out) {
+    const int i0 = static_cast<int>(x(0));
+    for (int j = 0; j + 1 < n; ++j) {
+        const float f = static_cast<float>(x(j) - static_cast<double>(i0 + j));
+        out[j] = row[i0 + j] * (1.0f - f) + row[i0 + j + 1] * f;
+    }
+    if (n > 0) out[n - 1] = sample_row(row, cols, x(n - 1));
+}
+
 // Sub-pixel position of an extremum at index i of v (parabola through i-1, i, i+1).
 inline double parabolic(const float* v, int i) {
     const double l = v[i - 1], c = v[i], r = v[i + 1];
@@ -218,7 +235,7 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         if (xl - S < 0 || xl + S > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         float* out = &prof_[static_cast<size_t>(rows) * n];
-        for (int j = 0; j < n; ++j) out[j] = sample_row(row, cols, xl + (j - S));
+        sample_span(row, cols, [xl, S](int j) { return xl + (j - S); }, n, out);
         double mean = 0;
         for (int j = S - W; j <= S + W; ++j) mean += out[j];
         mean /= (2 * W + 1);
@@ -280,11 +297,9 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
         const double xl = m.x(line, y);
         if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
+        sample_span(row, cols, [xl, d_lo](int j) { return xl + d_lo + j; }, n, rowbuf);
         double mean = 0;
-        for (int j = 0; j < n; ++j) {
-            rowbuf[j] = sample_row(row, cols, xl + d_lo + j);
-            mean += rowbuf[j];
-        }
+        for (int j = 0; j < n; ++j) mean += rowbuf[j];
         mean /= n;
         const float fm = static_cast<float>(mean);
         for (int j = 0; j < n; ++j) cm[static_cast<size_t>(j) * max_rows + rows] = rowbuf[j] - fm;

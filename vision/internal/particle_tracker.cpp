@@ -20,9 +20,26 @@ double gauss(Rng& rng) {
 void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height,
                           float amp_cap) {
     scale_ = e.scale();
-    w_ = static_cast<int>(std::ceil(full_width * scale_));
-    h_ = static_cast<int>(std::ceil(full_height * scale_));
-    map_.assign(static_cast<size_t>(w_) * h_, 0.0f);
+    const int w = static_cast<int>(std::ceil(full_width * scale_));
+    const int h = static_cast<int>(std::ceil(full_height * scale_));
+    if (w != w_ || h != h_ || map_.size() != static_cast<size_t>(w) * h) {
+        w_ = w;
+        h_ = h;
+        map_.assign(static_cast<size_t>(w_) * h_, 0.0f);
+        dirty_.assign(static_cast<size_t>(h_), {w_, -1});
+    } else {
+        // Only the bands the last frame wrote are non-zero (edges lie near the prediction).
+        for (int y = 0; y < h_; ++y) {
+            auto& [lo, hi] = dirty_[static_cast<size_t>(y)];
+            if (lo <= hi) std::fill(&map_[static_cast<size_t>(y) * w_ + lo], &map_[static_cast<size_t>(y) * w_ + hi] + 1, 0.0f);
+            lo = w_;
+            hi = -1;
+        }
+    }
+    // The full-resolution row of every other level row (1, 3, ...), which pair_score reads.
+    const double inv_d = 1.0 / scale_;
+    row_y_.clear();
+    for (int yl = 1; yl < h_ - 1; yl += 2) row_y_.push_back((yl + 0.5) * inv_d - 0.5);
     const float inv = static_cast<float>(1.0 / scale_);
     for (const EdgePixel& p : e.pixels()) {
         const double a = shape.offset_through(p.x, p.y);
@@ -39,22 +56,30 @@ void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int fu
             const int x = xl + d;
             if (x >= 0 && x < w_) row[x] += wt * kS[d + 3];
         }
+        auto& [lo, hi] = dirty_[static_cast<size_t>(yl)];
+        lo = std::max(0, std::min(lo, xl - 3));
+        hi = std::min(w_ - 1, std::max(hi, xl + 3));
     }
 }
 
-double LikelihoodMap::line_score(const LinePairModel& m, int line) const {
-    double s = 0;
-    const double inv = 1.0 / scale_;
+std::array<double, 2> LikelihoodMap::pair_score(const LinePairModel& m) const {
+    std::array<double, 2> s{0, 0};
     // Every other level row: the particles differ by a pixel or two, which 1/4 of the
-    // full-resolution rows resolve as well as all of them.
-    for (int yl = 1; yl < h_ - 1; yl += 2) {
-        const double y = (yl + 0.5) * inv - 0.5;
-        const double xl = (m.x(line, y) + 0.5) * scale_ - 0.5;
-        const int i = static_cast<int>(std::floor(xl));
-        if (i < 0 || i + 1 >= w_) continue;
-        const double f = xl - i;
-        const float* row = &map_[static_cast<size_t>(yl) * w_];
-        s += row[i] * (1 - f) + row[i + 1] * f;
+    // full-resolution rows resolve as well as all of them. Both lines in one pass: the
+    // bend term k t^2 / (1 + eps t) of LinePairModel::x is the same for both, computed
+    // once (the same operations in the same order, so the same sums as one line at a time).
+    for (size_t r = 0; r < row_y_.size(); ++r) {
+        const double t = row_y_[r] - m.y0;
+        const double bend = m.k * t * t / (1.0 + m.eps * t);
+        const float* row = &map_[static_cast<size_t>(2 * r + 1) * w_];
+        for (int line = 0; line < 2; ++line) {
+            const double x = m.a[line] + (m.b + m.eps * (m.a[line] - m.xc)) * t + bend;
+            const double xl = (x + 0.5) * scale_ - 0.5;
+            const int i = static_cast<int>(std::floor(xl));
+            if (i < 0 || i + 1 >= w_) continue;
+            const double f = xl - i;
+            s[line] += row[i] * (1 - f) + row[i + 1] * f;
+        }
     }
     return s;
 }
@@ -148,7 +173,8 @@ TrackEstimate ParticleTracker::update(const LikelihoodMap& map, double mu_px, do
     for (size_t i = 0; i < n; ++i) {
         const LinePairModel m = to_model(p_[i]);
         // Same MAP score as the detector: log-likelihood of both lines plus the spacing prior.
-        const double ll = std::log1p(map.line_score(m, 0)) + std::log1p(map.line_score(m, 1));
+        const std::array<double, 2> score = map.pair_score(m);
+        const double ll = std::log1p(score[0]) + std::log1p(score[1]);
         best_ll = std::max(best_ll, ll);
         logw_[i] = (ll + spacing_log_prior(m.a[0], m.a[1], mu_px, sigma_px)) / opt_.temperature;
         mx = std::max(mx, logw_[i]);

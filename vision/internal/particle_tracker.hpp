@@ -16,6 +16,7 @@
 #pragma once
 
 #include <array>
+#include <utility>
 #include <vector>
 
 #include "vision/camera_geometry.hpp"
@@ -38,10 +39,13 @@ struct TrackEstimate {
 class LikelihoodMap {
 public:
     void build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height, float amp_cap);
-    double line_score(const LinePairModel& m, int line) const;
+    // Eq 11 of each line of `m`: the map summed along the line, on every other level row.
+    std::array<double, 2> pair_score(const LinePairModel& m) const;
 
 private:
     std::vector<float> map_;
+    std::vector<double> row_y_;  // full-resolution y of the level rows pair_score reads
+    std::vector<std::pair<int, int>> dirty_;  // per row, the columns written since the map was zero
     int w_ = 0, h_ = 0;
     double scale_ = 0.5;
 };

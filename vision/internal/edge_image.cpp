@@ -9,9 +9,9 @@ namespace seamtrack::vision {
 
 float EdgeImage::direction(const EdgePixel& p) { return std::atan2(p.gy, p.gx); }
 
-void EdgeImage::sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands) {
+void EdgeImage::sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands, int hist_step) {
     // cv::Sobel(gray, gx, CV_16S, 1, 0, 3, 1, 0, BORDER_REPLICATE): [-1 0 1] across, [1 2 1] down.
-    // Only where it is read: every column of the histogram's rows (odd), the bands (and
+    // Only where it is read: every column of the histogram's rows, the bands (and
     // their neighbours for the suppression) of the others.
     const int rows = gray.rows, cols = gray.cols;
     gx_.create(rows, cols, CV_16S);
@@ -30,7 +30,7 @@ void EdgeImage::sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, 
         gx_.ptr<short>(y)[x] = static_cast<short>((a[xr] - a[xl]) + 2 * (b[xr] - b[xl]) + (c[xr] - c[xl]));
     };
     for (int y = 1; y + 1 < rows; ++y) {
-        if (y % 2 == 1) {
+        if (y % hist_step == 1) {
             span(y, 1, cols - 1);
         } else {
             for (const auto& [bx0, bx1] : bands) {
@@ -57,8 +57,9 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // The 3x3 responses are small integers: computed here, gx for the whole level and gy
     // only at the pixels that pass the gx tests (the same values cv::Sobel gives).
     const bool sobel3 = opt.ksize == 3 && gray.rows >= 3 && gray.cols >= 3;
+    const int hist_step = sobel3 ? std::max(2, opt.hist_row_step) : 2;
     if (sobel3) {
-        sobel3_gx(gray, bands);
+        sobel3_gx(gray, bands, hist_step);
     } else {
         const double ks = opt.ksize == 5 ? 1.0 / 16.0 : 1.0;
         cv::Sobel(gray, gx_, CV_16S, 1, 0, opt.ksize, ks, 0, cv::BORDER_REPLICATE);
@@ -68,12 +69,13 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
 
     // Amplitude quantile from a histogram of |gx| (the lines are near-vertical,
     // so their energy is in gx): a threshold that adapts to contrast and texture.
-    // (Every other row: the quantile of ~50k samples is as good as of 100k.)
+    // (Every other row, or every fourth while tracking: the quantile of ~25-50k samples
+    // is as good as of 100k.)
     // Histogram in raw units (a quarter grey level per bin for 3x3).
     constexpr int kBins = 4096;
     hist_.assign(kBins, 0);
     std::uint64_t total = 0;
-    for (int y = 1; y < rows - 1; y += 2) {
+    for (int y = 1; y < rows - 1; y += hist_step) {
         const short* px = gx_.ptr<short>(y);
         for (int x = 1; x < cols - 1; ++x) ++hist_[std::min(kBins - 1, std::abs(static_cast<int>(px[x])))];
         total += static_cast<std::uint64_t>(cols - 2);

@@ -26,6 +26,7 @@ struct EdgeOptions {
     float max_abs_tan = 1.2f;      // ...whose iso-line slope |dx/dy| is at most this (near-vertical lines)
     bool horizontal_nms = true;    // thin edges to one pixel across the line
     int ksize = 3;                 // Sobel aperture (3 or 5); responses are normalised to grey levels per 2 px
+    int hist_row_step = 2;         // the amplitude histogram reads rows 1, 1 + step, ... (3x3 only)
 };
 
 // Edge pixels of one pyramid level. `scale` = level size / full size (1, 1/2, 1/4):
@@ -53,7 +54,7 @@ public:
 private:
     // gx_ of a CV_8UC1 level with the 3x3 kernel (BORDER_REPLICATE), as cv::Sobel gives it,
     // where compute() reads it: all of the histogram's rows, the bands of the others.
-    void sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands);
+    void sobel3_gx(const cv::Mat& gray, const std::vector<std::pair<int, int>>& bands, int hist_step);
     // Sobel responses, raw units. 3x3: gx_ only where sobel3_gx() says (gy is computed
     // per candidate pixel); 5x5: both, everywhere.
     cv::Mat gx_, gy_;

@@ -30,30 +30,60 @@ float edge_weight(const EdgePixel& p, double s, float amp_cap) {
     return static_cast<float>(std::min(p.amp, amp_cap) * c2);
 }
 
-void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max,
-                          double R_level, float amp_cap) {
+void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
     bin_ = 1.0 / edges.scale();
     a_min_ = a_min;
     const int n = std::max(1, static_cast<int>(std::ceil((a_max - a_min) / bin_)) + 1);
     v_.assign(static_cast<size_t>(n), 0.0);
+}
+
+inline void OffsetProfile::add(double a, float w, int R, double R_level) {
+    const int n = static_cast<int>(v_.size());
+    const double fb = (a - a_min_) / bin_;
+    const int c = static_cast<int>(std::lround(fb));
+    if (c + R < 0 || c - R >= n) return;
+    for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
+        const double D = j - fb;
+        if (std::abs(D) > R_level) continue;
+        v_[j] += w * s_of_d(D);  // S(D), eq 12
+    }
+}
+
+void OffsetProfile::finish() {
+    tmp_ = v_;
+    std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());
+    floor_ = tmp_[tmp_.size() / 2];
+}
+
+void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max,
+                          double R_level, float amp_cap) {
+    reset(edges, a_min, a_max);
     const int R = static_cast<int>(std::ceil(R_level));
     for (const EdgePixel& p : edges.pixels()) {
         const double a = shape.offset_through(p.x, p.y);
         const double s = shape.slope(0, p.y) + shape.eps * (a - shape.a[0]);  // slope of the line through p
         const float w = edge_weight(p, s, amp_cap);
-        if (w <= 0) continue;
-        const double fb = (a - a_min_) / bin_;
-        const int c = static_cast<int>(std::lround(fb));
-        if (c + R < 0 || c - R >= n) continue;
-        for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
-            const double D = j - fb;
-            if (std::abs(D) > R_level) continue;
-            v_[j] += w * s_of_d(D);  // S(D), eq 12
-        }
+        if (w > 0) add(a, w, R, R_level);
     }
-    tmp_ = v_;
-    std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());
-    floor_ = tmp_[tmp_.size() / 2];
+    finish();
+}
+
+void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shape, const std::array<double, 2>& a_min,
+                               const std::array<double, 2>& a_max, double R_level, float amp_cap,
+                               std::array<OffsetProfile, 2>& p) {
+    p[0].reset(edges, a_min[0], a_max[0]);
+    p[1].reset(edges, a_min[1], a_max[1]);
+    const int R = static_cast<int>(std::ceil(R_level));
+    for (const EdgePixel& px : edges.pixels()) {
+        const double a = shape.offset_through(px.x, px.y);
+        const double s = shape.slope(0, px.y) + shape.eps * (a - shape.a[0]);
+        const float w = edge_weight(px, s, amp_cap);
+        if (w <= 0) continue;
+        p[0].add(a, w, R, R_level);
+        p[1].add(a, w, R, R_level);
+    }
+    p[0].finish();
+    p[1].finish();
 }
 
 double OffsetProfile::at(double a) const {

@@ -6,6 +6,7 @@
 // angle between its gradient and the line normal.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "vision/internal/edge_image.hpp"
@@ -29,6 +30,12 @@ class OffsetProfile {
 public:
     void build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max, double R_level,
                float amp_cap);
+    // p[0] over [a_min[0], a_max[0]] and p[1] over [a_min[1], a_max[1]], both with `shape`, in
+    // one pass over the edges: what two build() calls give, each pixel's offset and weight
+    // computed once.
+    static void build_pair(const EdgeImage& edges, const LinePairModel& shape, const std::array<double, 2>& a_min,
+                           const std::array<double, 2>& a_max, double R_level, float amp_cap,
+                           std::array<OffsetProfile, 2>& p);
     double at(double a) const;          // linear interpolation, full-resolution offset
     double bin_width() const { return bin_; }
     double a_min() const { return a_min_; }
@@ -36,6 +43,10 @@ public:
     double noise_floor() const { return floor_; }  // median bin value
 
 private:
+    void reset(const EdgeImage& edges, double a_min, double a_max);
+    void add(double a, float w, int R, double R_level);
+    void finish();
+
     std::vector<double> v_;
     std::vector<double> tmp_;
     double a_min_ = 0, bin_ = 1;

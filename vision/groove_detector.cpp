@@ -20,6 +20,14 @@ namespace seamtrack::vision {
 
 namespace {
 
+// Tracking (a prediction within a pixel or two) reads fewer rows than a detection:
+// the 1/2-level amplitude histogram every 4th row (not every 2nd), and the sub-pixel
+// fit, ridge and close-rival medians every 4th full-resolution row at 768x576 (not
+// every 2nd), still over a hundred rows each. The CI sweep's tracking figures moved
+// by at most 0.001 (docs/performance.md).
+constexpr int kTrackHistRowStep = 4;
+constexpr int kTrackRowSparsity = 2;
+
 double smoothstep(double e0, double e1, double x) {
     const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
     return t * t * (3 - 2 * t);
@@ -319,7 +327,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
     so.max_line_px = max_line_px;
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
-    const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
+    // Tracking reads every other row of what a detection reads: the prediction is close,
+    // and the fit and the medians still see well over a hundred rows.
+    const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0))) *
+                         (prior && prior->single_pass ? kTrackRowSparsity : 1);
     std::array<LineEvidence, 2> ev;
     if (hold) {
         so.row_step = row_base;
@@ -343,8 +354,8 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
     const double range = prior ? prior->offset_range_px : 8.0;
     // Eq 11 for each line as a function of its offset, precomputed once over the search
     // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
-    prof2[0].build(e2, m, m.a[0] - range - 8, m.a[0] + range + 8, R2, cap);
-    prof2[1].build(e2, m, m.a[1] - range - 8, m.a[1] + range + 8, R2, cap);
+    OffsetProfile::build_pair(e2, m, {m.a[0] - range - 8, m.a[1] - range - 8}, {m.a[0] + range + 8, m.a[1] + range + 8},
+                              R2, cap, prof2);
     auto E = [&](const std::array<double, 2>& o) {
         return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
                spacing_log_prior(o[0], o[1], mu, sigma_px);
@@ -502,7 +513,9 @@ bool GrooveDetector::Impl::prepare(const cv::Mat& gray, std::uint64_t frame_id, 
             bands[0].second = std::max(bands[0].second, bands[1].second);
             bands.pop_back();
         }
-        e2.compute(half, 0.5, EdgeOptions{}, bands);
+        EdgeOptions eo;
+        eo.hist_row_step = kTrackHistRowStep;
+        e2.compute(half, 0.5, eo, bands);
     } else {
         e2.compute(half, 0.5, EdgeOptions{});
     }

@@ -6,6 +6,8 @@ namespace seamtrack::vision {
 
 struct ParticleOptions {
     int particles = 96;
+    // The particles' score (eq 11) reads every this-many-th row of the 1/2 level.
+    int score_row_step = 4;
     // Initial spread around a detection and per-frame diffusion (1 sigma) of a steady track.
     double init_u_px = 1.5, init_w_px = 1.0, init_b = 0.004, init_bend_px = 1.0;
     double diff_u_px = 0.8, diff_w_px = 0.3, diff_b = 0.002, diff_bend_px = 0.4;

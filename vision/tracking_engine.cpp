@@ -94,7 +94,8 @@ bool TrackingEngine::filter_on_frame(const cv::Mat& gray, std::uint64_t frame_id
     if (!usable) return false;  // not a frame of this camera: nothing to measure or detect
     StageSpan span(clock_, times, Stage::kFilter);
     const EdgeImage& e2 = detector_.half_edges();
-    map_->build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold());
+    map_->build(e2, predicted, det_cfg_.camera.width, det_cfg_.camera.height, 4.0f * e2.threshold(),
+                cfg_.particles.score_row_step);
     est = tracker_->update(*map_, mu_px_ * std::sqrt(1 + predicted.b * predicted.b), sigma_px_, rng_);
     return true;
 }

@@ -18,7 +18,7 @@ double gauss(Rng& rng) {
 }  // namespace
 
 void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height,
-                          float amp_cap) {
+                          float amp_cap, int row_step) {
     scale_ = e.scale();
     const int w = static_cast<int>(std::ceil(full_width * scale_));
     const int h = static_cast<int>(std::ceil(full_height * scale_));
@@ -36,10 +36,14 @@ void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int fu
             hi = -1;
         }
     }
-    // The full-resolution row of every other level row (1, 3, ...), which pair_score reads.
+    // The level rows pair_score reads (1, 1 + row_step, ...) and their full-resolution y.
     const double inv_d = 1.0 / scale_;
+    row_l_.clear();
     row_y_.clear();
-    for (int yl = 1; yl < h_ - 1; yl += 2) row_y_.push_back((yl + 0.5) * inv_d - 0.5);
+    for (int yl = 1; yl < h_ - 1; yl += std::max(1, row_step)) {
+        row_l_.push_back(yl);
+        row_y_.push_back((yl + 0.5) * inv_d - 0.5);
+    }
     const float inv = static_cast<float>(1.0 / scale_);
     for (const EdgePixel& p : e.pixels()) {
         const double a = shape.offset_through(p.x, p.y);
@@ -64,14 +68,14 @@ void LikelihoodMap::build(const EdgeImage& e, const LinePairModel& shape, int fu
 
 std::array<double, 2> LikelihoodMap::pair_score(const LinePairModel& m) const {
     std::array<double, 2> s{0, 0};
-    // Every other level row: the particles differ by a pixel or two, which 1/4 of the
-    // full-resolution rows resolve as well as all of them. Both lines in one pass: the
+    // Every other level row, or fewer: the particles differ by a pixel or two, which a
+    // fraction of the full-resolution rows resolves as well as all of them. Both lines in one pass: the
     // bend term k t^2 / (1 + eps t) of LinePairModel::x is the same for both, computed
     // once (the same operations in the same order, so the same sums as one line at a time).
     for (size_t r = 0; r < row_y_.size(); ++r) {
         const double t = row_y_[r] - m.y0;
         const double bend = m.k * t * t / (1.0 + m.eps * t);
-        const float* row = &map_[static_cast<size_t>(2 * r + 1) * w_];
+        const float* row = &map_[static_cast<size_t>(row_l_[r]) * w_];
         for (int line = 0; line < 2; ++line) {
             const double x = m.a[line] + (m.b + m.eps * (m.a[line] - m.xc)) * t + bend;
             const double xl = (x + 0.5) * scale_ - 0.5;

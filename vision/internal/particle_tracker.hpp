@@ -38,13 +38,16 @@ struct TrackEstimate {
 // along its row, so a particle's likelihood is one lookup per row and line.
 class LikelihoodMap {
 public:
-    void build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height, float amp_cap);
-    // Eq 11 of each line of `m`: the map summed along the line, on every other level row.
+    // row_step: pair_score reads level rows 1, 1 + row_step, ...
+    void build(const EdgeImage& e, const LinePairModel& shape, int full_width, int full_height, float amp_cap,
+               int row_step = 2);
+    // Eq 11 of each line of `m`: the map summed along the line, on build()'s rows.
     std::array<double, 2> pair_score(const LinePairModel& m) const;
 
 private:
     std::vector<float> map_;
-    std::vector<double> row_y_;  // full-resolution y of the level rows pair_score reads
+    std::vector<int> row_l_;     // the level rows pair_score reads
+    std::vector<double> row_y_;  // their full-resolution y
     std::vector<std::pair<int, int>> dirty_;  // per row, the columns written since the map was zero
     int w_ = 0, h_ = 0;
     double scale_ = 0.5;

@@ -27,9 +27,6 @@ namespace {
 // by at most 0.001 (docs/performance.md).
 constexpr int kTrackHistRowStep = 4;
 constexpr int kTrackRowSparsity = 2;
-// A detection's precise (second) sub-pixel pass reads every other row too (every
-// row before): CI sweep detection acc_both -0.0006, groove p95 0.038 -> 0.039 mm.
-constexpr int kDetectPreciseRowStep = 2;
 
 double smoothstep(double e0, double e1, double x) {
     const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
@@ -427,7 +424,7 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
         so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
         so.tukey0 = so.max_shift + 2.0;
         if (!fitter.refine(gray, m, so, ev)) return false;
-        so.row_step = kDetectPreciseRowStep * row_base;
+        so.row_step = row_base;
         so.max_shift = SubpixelOptions{}.max_shift;
         so.tukey0 = SubpixelOptions{}.tukey0;
         if (!fitter.refine(gray, m, so, ev)) return false;

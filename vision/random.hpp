@@ -2,6 +2,7 @@
 // randomness is a pure function of (seed, frame id), with no global state.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 namespace seamtrack::vision {
@@ -37,6 +38,12 @@ public:
     // Uniform integer in [0, n).
     std::uint32_t below(std::uint32_t n) {
         return static_cast<std::uint32_t>((static_cast<std::uint64_t>(next() >> 32) * n) >> 32);
+    }
+
+    // The generator's whole state (an engine saved and restored continues the same stream).
+    std::array<std::uint64_t, 4> state() const { return {s_[0], s_[1], s_[2], s_[3]}; }
+    void set_state(const std::array<std::uint64_t, 4>& s) {
+        for (int i = 0; i < 4; ++i) s_[i] = s[static_cast<std::size_t>(i)];
     }
 
 private:

@@ -50,6 +50,39 @@ void TrackingEngine::reset() {
     lik_ref_valid_ = false;
 }
 
+EngineState TrackingEngine::save_state() const {
+    EngineState s;
+    s.mode = mode_;
+    s.stats = stats_;
+    s.poor = poor_;
+    s.since_redetect = since_redetect_;
+    s.disagree = disagree_;
+    s.spacing_disagree = spacing_disagree_;
+    s.change_over_healthy = change_over_healthy_;
+    s.lik_ref = lik_ref_;
+    s.lik_ref_valid = lik_ref_valid_;
+    s.rng = rng_.state();
+    s.tracker = tracker_->save();
+    return s;
+}
+
+bool TrackingEngine::restore_state(const EngineState& s) {
+    ParticleTracker t(cfg_.particles);
+    if (!t.restore(s.tracker)) return false;
+    *tracker_ = std::move(t);
+    mode_ = s.mode;
+    stats_ = s.stats;
+    poor_ = s.poor;
+    since_redetect_ = s.since_redetect;
+    disagree_ = s.disagree;
+    spacing_disagree_ = s.spacing_disagree;
+    change_over_healthy_ = s.change_over_healthy;
+    lik_ref_ = s.lik_ref;
+    lik_ref_valid_ = s.lik_ref_valid;
+    rng_.set_state(s.rng);
+    return true;
+}
+
 bool TrackingEngine::seen(const Measurement& m) const { return m.found && min_conf(m) >= cfg_.accept_conf; }
 
 double TrackingEngine::max_offset_diff(const LinePairModel& a, const LinePairModel& b) const {

@@ -9,8 +9,10 @@
 // track are not blindly accepted.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include <opencv2/core/mat.hpp>
 
@@ -66,6 +68,21 @@ struct EngineStats {
     std::uint64_t rescued = 0;             // ... of which found the pair (reported instead of the track)
 };
 
+// Everything a TrackingEngine carries from one frame to the next (not its configuration).
+// Saved before a frame and restored into an engine built with the same configuration, the
+// engine gives bit-identical results from that frame on: a recording starts with the live
+// engine's state, so its replay reproduces what was published (docs/operations.md).
+struct EngineState {
+    EngineMode mode = EngineMode::kDetecting;
+    EngineStats stats;
+    int poor = 0, since_redetect = 0, disagree = 0, spacing_disagree = 0;
+    bool change_over_healthy = false;
+    double lik_ref = 0;
+    bool lik_ref_valid = false;
+    std::array<std::uint64_t, 4> rng{};
+    std::vector<double> tracker;  // the particle filter, flattened (its own layout)
+};
+
 // What the checks saw on the last tracked frame (tests and diagnostics).
 struct TrackDiagnostics {
     LinePairModel prediction;              // motion model alone
@@ -87,6 +104,12 @@ public:
     Measurement process(const cv::Mat& gray, std::uint64_t frame_id, double travel_mm = -1,
                         const StageClock* clock = nullptr);
     void reset();  // forget the track (a PLC "force re-detect")
+
+    // The state before the next frame (a few kB: the particles); cheap enough for every frame.
+    EngineState save_state() const;
+    // Continues from a saved state; false (and nothing changed) when `s` does not fit this
+    // engine (a particle vector of another layout).
+    bool restore_state(const EngineState& s);
 
     EngineMode mode() const { return mode_; }
     const EngineStats& stats() const { return stats_; }

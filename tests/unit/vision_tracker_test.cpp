@@ -512,3 +512,38 @@ TEST(TrackingEngine, ASpacingChangeMustRepeatBeforeItIsAsserted) {
     EXPECT_GE(first_asserted, 3) << "a spacing change asserted before it repeated";
     EXPECT_GE(asserted_new, 2) << "the repeated change was never believed";
 }
+
+// A recording's replay starts from the live engine's saved state: an engine restored
+// from save_state() before frame 25 gives bit-identical results from there on, in every
+// mode (the state crosses a periodic re-detection at 30 and the detection of frame 25's
+// track), as the engine that ran frames 0..24 itself.
+TEST(TrackingEngineState, RestoredEngineContinuesBitIdentically) {
+    SceneSpec s = spec(6);
+    s.travel_mm_per_frame = 2.0;
+    const SceneGenerator gen(s, 11);
+    TrackingEngine live = engine_told_the_travel(s);
+    EngineState at25;
+    std::vector<Measurement> tail;
+    for (int n = 0; n < 70; ++n) {
+        if (n == 25) at25 = live.save_state();
+        const Measurement m = live.process(gen.render(n).image, static_cast<std::uint64_t>(n + 1000));
+        if (n >= 25) tail.push_back(m);
+    }
+    ASSERT_EQ(at25.mode, EngineMode::kTracking);
+    TrackingEngine replay = engine_told_the_travel(s);
+    ASSERT_TRUE(replay.restore_state(at25));
+    for (int n = 25; n < 70; ++n) {
+        const Measurement m = replay.process(gen.render(n).image, static_cast<std::uint64_t>(n + 1000));
+        const Measurement& l = tail[static_cast<std::size_t>(n - 25)];
+        ASSERT_EQ(m.mode, l.mode) << n;
+        ASSERT_EQ(m.found, l.found) << n;
+        ASSERT_EQ(m.offset_mm[0], l.offset_mm[0]) << n;
+        ASSERT_EQ(m.offset_mm[1], l.offset_mm[1]) << n;
+        ASSERT_EQ(m.confidence[0], l.confidence[0]) << n;
+        ASSERT_EQ(m.confidence[1], l.confidence[1]) << n;
+    }
+    EXPECT_EQ(replay.stats().frames, live.stats().frames);
+    EngineState bad = at25;
+    bad.tracker.pop_back();
+    EXPECT_FALSE(replay.restore_state(bad));
+}

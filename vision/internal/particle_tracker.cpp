@@ -229,4 +229,62 @@ void ParticleTracker::recentre(const LinePairModel& m) {
     mean_ = m;
 }
 
+namespace {
+void put_model(std::vector<double>& v, const LinePairModel& m) {
+    v.insert(v.end(), {m.y0, m.xc, m.eps, m.a[0], m.a[1], m.b, m.k});
+}
+LinePairModel get_model(const double* d) {
+    LinePairModel m;
+    m.y0 = d[0];
+    m.xc = d[1];
+    m.eps = d[2];
+    m.a = {d[3], d[4]};
+    m.b = d[5];
+    m.k = d[6];
+    return m;
+}
+constexpr std::size_t kModelDoubles = 7;
+}  // namespace
+
+// Layout: n, then n particles (k, w, u, b), n log weights, n weights; mean, prediction
+// (7 each), velocity, surprise (4 each), h2, predicted spread.
+std::vector<double> ParticleTracker::save() const {
+    std::vector<double> v;
+    const std::size_t n = p_.size();
+    v.reserve(1 + 6 * n + 2 * kModelDoubles + 10);
+    v.push_back(static_cast<double>(n));
+    for (const P& p : p_) v.insert(v.end(), {p.k, p.w, p.u, p.b});
+    const bool weighted = logw_.size() == n && w_.size() == n;
+    for (std::size_t i = 0; i < n; ++i) v.push_back(weighted ? logw_[i] : 0.0);
+    for (std::size_t i = 0; i < n; ++i) v.push_back(weighted ? w_[i] : 0.0);
+    put_model(v, mean_);
+    put_model(v, predicted_);
+    v.insert(v.end(), {vel_.k, vel_.w, vel_.u, vel_.b, surprise_.k, surprise_.w, surprise_.u, surprise_.b, h2_,
+                       pred_spread_});
+    return v;
+}
+
+bool ParticleTracker::restore(const std::vector<double>& v) {
+    if (v.empty() || !(v[0] >= 0) || v[0] > 1e6 || v[0] != std::floor(v[0])) return false;
+    const auto n = static_cast<std::size_t>(v[0]);
+    if (v.size() != 1 + 6 * n + 2 * kModelDoubles + 10) return false;
+    const double* d = v.data() + 1;
+    p_.resize(n);
+    for (std::size_t i = 0; i < n; ++i, d += 4) p_[i] = P{d[0], d[1], d[2], d[3]};
+    logw_.assign(d, d + n);
+    d += n;
+    w_.assign(d, d + n);
+    d += n;
+    mean_ = get_model(d);
+    d += kModelDoubles;
+    predicted_ = get_model(d);
+    d += kModelDoubles;
+    vel_ = P{d[0], d[1], d[2], d[3]};
+    surprise_ = P{d[4], d[5], d[6], d[7]};
+    h2_ = d[8];
+    pred_spread_ = d[9];
+    tmp_.clear();
+    return true;
+}
+
 }  // namespace seamtrack::vision

@@ -77,6 +77,11 @@ public:
     double surprise_px() const { return reach(surprise_); }
     // Larger spread (1 sigma) of u and w in the predicted cloud, px.
     double predicted_spread_px() const { return pred_spread_; }
+    // The filter's whole state (particles, weights, motion state), flattened, for
+    // TrackingEngine::save_state(); restore() refuses a vector that save() did not make
+    // (returns false and changes nothing).
+    std::vector<double> save() const;
+    bool restore(const std::vector<double>& v);
 
 private:
     struct P { double k, w, u, b; };

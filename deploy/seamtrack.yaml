@@ -139,6 +139,13 @@ http:
   max_request_bytes: 8192
   # JPEG quality of /snapshot.jpg, 1..100.
   snapshot_quality: 80
+  # Write endpoints (POST /record, the live page's Record button). Refused with
+  # 403 unless allow_write is true, and then from any address not in
+  # write_allowed_clients (IPv4 literals, as modbus.allowed_clients; empty =
+  # everyone); more than one per write_min_interval_ms (0..3600000) gets 429.
+  allow_write: false
+  write_allowed_clients: ["127.0.0.1"]
+  write_min_interval_ms: 2000
 
 # Snapshots to disk for later diagnosis: the frame whose result turned from
 # valid to not valid, and optionally one every `every_ms`. JPEG files named
@@ -153,6 +160,19 @@ recording:
   every_ms: 0            # 0 = not periodic; else 100..86400000
   min_interval_ms: 1000  # at most one on_invalid file per this long
   keep: 200              # 1..100000
+  # Recordings in the dataset format (docs/operations.md, "Recording and
+  # replaying"): one folder per recording in sequences_dir ("" = off; under
+  # systemd /var/lib/seamtrack/recordings) with meta.json, frames/NNNNNN.png,
+  # results.csv and the engine's start state; replayed by
+  # `seamtrackd --camera file:DIR` and `seamtrack eval DIR`.
+  sequences_dir: ""
+  pretrigger_s: 2           # frames before the trigger kept in memory, 0..60 s ...
+  pretrigger_mb: 64         # ... in at most this many MB (0 = none), 0..4096
+  max_seconds: 60           # longest POST /record?seconds=N, (0, 3600]
+  sequence_on_invalid: false  # also record around each valid -> not valid
+  sequence_after_s: 2       # ... until this long after it, 0..600 s
+  sequences_keep: 20        # newest recordings kept, 1..10000
+  sequences_max_mb: 2048    # and at most this much disk, 1..10000000 MB
 
 # Log level: trace, debug, info, warn, error, critical or off.
 log_level: info

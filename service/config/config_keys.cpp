@@ -160,12 +160,20 @@ void check_float_word_order(const Checker& k, const ServiceConfig& cfg) {
               "modbus.float_word_order", "must be abcd or cdab", o);
 }
 
-void check_allowed_clients(const Checker& k, const ServiceConfig& cfg) {
-    const auto& clients = cfg.modbus.allowed_clients;
+// An allow-list: IPv4 literals (the same rule for Modbus and the HTTP write endpoints).
+void check_ipv4_list(const Checker& k, const std::vector<std::string>& clients, const std::string& key) {
     for (std::size_t i = 0; i < clients.size(); ++i) {
-        k.require(is_ipv4_literal(clients[i]), "modbus.allowed_clients[" + std::to_string(i) + "]",
-                  "must be an IPv4 address", clients[i]);
+        k.require(is_ipv4_literal(clients[i]), key + "[" + std::to_string(i) + "]", "must be an IPv4 address",
+                  clients[i]);
     }
+}
+
+void check_allowed_clients(const Checker& k, const ServiceConfig& cfg) {
+    check_ipv4_list(k, cfg.modbus.allowed_clients, "modbus.allowed_clients");
+}
+
+void check_write_allowed_clients(const Checker& k, const ServiceConfig& cfg) {
+    check_ipv4_list(k, cfg.http.write_allowed_clients, "http.write_allowed_clients");
 }
 
 bool same_socket(const ListenAddress& a, const ListenAddress& b) {
@@ -334,6 +342,13 @@ const ConfigKey kKeys[] = {
      .comment = "largest request accepted (request line + headers)"},
     {.path = "http.snapshot_quality", .member = MEMBER(http.snapshot_quality), .range = ints(1, 100),
      .reloadable = true, .comment = "JPEG quality of /snapshot.jpg"},
+    {.path = "http.allow_write", .member = MEMBER(http.allow_write),
+     .comment = "allow the write endpoints (POST /record); false = 403"},
+    {.path = "http.write_allowed_clients", .member = MEMBER(http.write_allowed_clients),
+     .check = check_write_allowed_clients,
+     .comment = "IPv4 addresses allowed to use them; empty = everyone"},
+    {.path = "http.write_min_interval_ms", .member = MEMBER(http.write_min_interval), .range = ints(0, 3600000),
+     .comment = "at most one write request per this long (429)"},
 
     // recording
     {.path = "recording.dir", .member = MEMBER(recording.dir), .reloadable = true,
@@ -347,6 +362,25 @@ const ConfigKey kKeys[] = {
      .reloadable = true, .comment = "at most one on_invalid file per this long"},
     {.path = "recording.keep", .member = COUNT(recording.keep), .range = ints(1, 100000), .reloadable = true,
      .comment = "newest files kept in dir"},
+    {.path = "recording.sequences_dir", .member = MEMBER(recording.sequences_dir), .reloadable = true,
+     .comment = "folder for recordings in the dataset format; \"\" = off"},
+    {.path = "recording.pretrigger_s", .member = MEMBER(recording.pretrigger_s),
+     .range = real(0, false, 60, false, "must be in [0, 60]"), .reloadable = true,
+     .comment = "seconds before the trigger kept in memory"},
+    {.path = "recording.pretrigger_mb", .member = COUNT(recording.pretrigger_mb), .range = ints(0, 4096),
+     .reloadable = true, .comment = "memory for them at most, MB; 0 = no pre-trigger"},
+    {.path = "recording.max_seconds", .member = MEMBER(recording.max_seconds),
+     .range = real(0, true, 3600, false, "must be in (0, 3600]"), .reloadable = true,
+     .comment = "longest recording POST /record accepts"},
+    {.path = "recording.sequence_on_invalid", .member = MEMBER(recording.sequence_on_invalid), .reloadable = true,
+     .comment = "record around each valid -> not valid transition"},
+    {.path = "recording.sequence_after_s", .member = MEMBER(recording.sequence_after_s),
+     .range = real(0, false, 600, false, "must be in [0, 600]"), .reloadable = true,
+     .comment = "that recording goes on this long after it"},
+    {.path = "recording.sequences_keep", .member = COUNT(recording.sequences_keep), .range = ints(1, 10000),
+     .reloadable = true, .comment = "newest recordings kept"},
+    {.path = "recording.sequences_max_mb", .member = COUNT(recording.sequences_max_mb), .range = ints(1, 10000000),
+     .reloadable = true, .comment = "disk used by recordings at most, MB"},
 
     {.path = "log_level", .member = MEMBER(log_level), .check = check_log_level, .reloadable = true,
      .flag = "--log-level", .flag_value = "LEVEL", .flag_help = "trace|debug|info|warn|error|critical|off (log_level)",

@@ -102,6 +102,11 @@ struct HttpConfig {
     std::chrono::milliseconds request_timeout{5000};
     std::size_t max_request_bytes = 8192;
     int snapshot_quality = 80;          // JPEG quality 1..100
+    // Write endpoints (POST /record): refused (403) unless allowed, and then only from these
+    // IPv4 addresses (empty = everyone, as modbus.allowed_clients); at most one per interval (429).
+    bool allow_write = false;
+    std::vector<std::string> write_allowed_clients{"127.0.0.1"};
+    std::chrono::milliseconds write_min_interval{2000};
     bool operator==(const HttpConfig&) const = default;
 };
 
@@ -114,6 +119,16 @@ struct RecordingConfig {
     std::chrono::milliseconds every{0};              // also one every this long (0 = not periodic)
     std::chrono::milliseconds min_interval{1000};    // at most one on_invalid file per this long
     std::size_t keep = 200;                          // newest files kept in dir; older ones are deleted
+    // Recordings in the dataset format (POST /record, or around valid -> not valid), each a
+    // folder in sequences_dir ("" = off): frames as PNG, results.csv, the engine's start state.
+    std::string sequences_dir;
+    double pretrigger_s = 2;                         // frames before the trigger kept in memory ...
+    std::size_t pretrigger_mb = 64;                  // ... at most this much (0 = no pre-trigger)
+    double max_seconds = 60;                         // longest POST /record?seconds=N
+    bool sequence_on_invalid = false;                // record around each valid -> not valid
+    double sequence_after_s = 2;                     // ... for this long after it
+    std::size_t sequences_keep = 20;                 // newest recordings kept
+    std::size_t sequences_max_mb = 2048;             // and at most this much on disk
     bool operator==(const RecordingConfig&) const = default;
 };
 

@@ -139,7 +139,11 @@ TEST(ConfigKeys, ReloadableKeysAreLogLevelSnapshotQualityAndRecording) {
     }
     EXPECT_EQ(reloadable, (std::vector<std::string>{"http.snapshot_quality", "recording.dir", "recording.on_invalid",
                                                     "recording.every_ms", "recording.min_interval_ms",
-                                                    "recording.keep", "log_level"}));
+                                                    "recording.keep", "recording.sequences_dir",
+                                                    "recording.pretrigger_s", "recording.pretrigger_mb",
+                                                    "recording.max_seconds", "recording.sequence_on_invalid",
+                                                    "recording.sequence_after_s", "recording.sequences_keep",
+                                                    "recording.sequences_max_mb", "log_level"}));
 }
 
 }  // namespace

@@ -286,12 +286,12 @@ private:
         bool keep_alive = req.keep_alive();
 
         const auto method = req.method();
-        if (method != bhttp::verb::get && method != bhttp::verb::head) {
+        if (method != bhttp::verb::get && method != bhttp::verb::head && method != bhttp::verb::post) {
             srv_.bad.fetch_add(1);
             Response r;
             r.status = 405;
             r.body = "method not allowed\n";
-            r.headers.emplace_back("Allow", "GET, HEAD");
+            r.headers.emplace_back("Allow", "GET, HEAD, POST");
             return send(std::move(r), version, keep_alive, false);
         }
         const std::string target(req.target());
@@ -301,7 +301,12 @@ private:
         }
 
         Request hreq;
-        hreq.method = method == bhttp::verb::head ? "HEAD" : "GET";
+        hreq.method = method == bhttp::verb::head ? "HEAD" : method == bhttp::verb::post ? "POST" : "GET";
+        {
+            beast::error_code ec;
+            const auto peer = stream_.socket().remote_endpoint(ec);
+            if (!ec) hreq.remote = peer.address().to_string();
+        }
         const auto q = target.find('?');
         hreq.path = target.substr(0, q);
         hreq.query = q == std::string::npos ? std::string() : target.substr(q + 1);

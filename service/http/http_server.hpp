@@ -1,7 +1,8 @@
 // A small HTTP/1.1 server (Boost.Beast) on one port for /metrics, /snapshot.jpg,
 // /status, /healthz and the live page. Defensive by default: a connection cap,
 // a deadline on every read and write, small header and body limits; GET and
-// HEAD only. The handler runs on the server's own I/O thread.
+// HEAD, and POST for the write endpoints (the handler decides who may: the
+// peer's address is in the request). The handler runs on the server's own I/O thread.
 #pragma once
 
 #include <chrono>
@@ -18,9 +19,10 @@
 namespace seamtrack::service::http {
 
 struct Request {
-    std::string method;   // "GET" or "HEAD" (others are answered 405 before the handler)
+    std::string method;   // "GET", "HEAD" or "POST" (others are answered 405 before the handler)
     std::string path;     // target without the query, e.g. "/status"
     std::string query;    // after '?', "" when none
+    std::string remote;   // the peer's IP address ("127.0.0.1"), "" when unknown
 };
 
 struct Response {

@@ -127,6 +127,10 @@ body.nodata #history,body.stale #history{opacity:.35}
 <div class="panel"><div class="label">Frames / dropped</div><div class="val data" id="frames">—</div></div>
 </div>
 <div id="warnings"></div>
+<div class="panel" id="recordpanel"><span class="label">Recording</span>
+<button id="record" type="button">Record 10 s</button>
+<span id="record-state" class="sub">—</span>
+<a href="/recordings">recordings</a></div>
 <div class="panel" id="plotpanel">
 <div id="plothead"><span class="label">Last 30 s</span>
 <span><span class="key" style="background:var(--blue)"></span>groove offset (mm)
@@ -205,7 +209,28 @@ body.nodata #history,body.stale #history{opacity:.35}
     var rc = get(s, ["camera", "reconnects"]);
     if (num(rc) && rc > 0) w.push("camera reconnects: " + rc);
     set("warnings", w.length ? "\u26a0 " + w.join(" \u00b7 ") : "");
+    var rec = s.recordings;
+    if (Date.now() > recordMsgUntil) {
+      set("record-state", !rec ? "\u2014" : !rec.enabled ? "off (recording.sequences_dir)" :
+          rec.active ? "recording " + rec.active_name :
+          (rec.ok ? "" : "last failed: " + rec.last_error + " \u00b7 ") + rec.written + " written" +
+          (rec.last_recording ? ", newest " + rec.last_recording : ""));
+    }
   }
+
+  // ---- Record button: POST /record (the service decides who may: 403 / 429).
+  var recordMsgUntil = 0;
+  $("record").addEventListener("click", function () {
+    fetch("/record?seconds=10", { method: "POST", cache: "no-store" })
+      .then(function (r) { return r.text().then(function (t) { return { status: r.status, text: t }; }); })
+      .then(function (r) {
+        var msg = r.status === 202 ? "started" : "refused (" + r.status + "): " + r.text.trim();
+        if (r.status === 202) { try { msg = "recording " + JSON.parse(r.text).name; } catch (e) {} }
+        set("record-state", msg);
+        recordMsgUntil = Date.now() + 3000;
+      })
+      .catch(function () { set("record-state", "no answer"); recordMsgUntil = Date.now() + 3000; });
+  });
 
   // ---- /status polling: one request at a time, aborted after STATUS_TIMEOUT.
   function poll() {

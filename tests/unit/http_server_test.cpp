@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <mutex>
+
 #include "clock/fake_clock.hpp"
 
 #include <atomic>
@@ -153,25 +155,39 @@ TEST(HttpServer, NotFoundFromHandler) {
     EXPECT_EQ(r->body, "not found\n");
 }
 
-TEST(HttpServer, PostIs405WithAllow) {
+TEST(HttpServer, PostReachesTheHandlerWithThePeerAddressOtherMethodsAre405) {
     std::atomic<int> calls{0};
+    std::mutex mu;  // the handler runs on the server's thread
+    std::string remote, method;
     Started s(test_config(), [&](const sh::Request& q) {
         ++calls;
+        std::lock_guard lk(mu);
+        remote = q.remote;
+        method = q.method;
         return demo_handler(q);
     });
     th::Conn c(s.port());
-    ASSERT_TRUE(c.send("POST /hello HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\n\r\nabc"));
+    ASSERT_TRUE(c.send("PUT /hello HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\n\r\nabc"));
     auto r = c.read_response();
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 405);
-    EXPECT_EQ(r->header("allow"), "GET, HEAD");
+    EXPECT_EQ(r->header("allow"), "GET, HEAD, POST");
     EXPECT_EQ(calls.load(), 0);
+    ASSERT_TRUE(c.send("POST /hello HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\n\r\nabc"));
+    auto rp = c.read_response();
+    ASSERT_TRUE(rp);
+    EXPECT_EQ(calls.load(), 1);
+    {
+        std::lock_guard lk(mu);
+        EXPECT_EQ(method, "POST");
+        EXPECT_EQ(remote, "127.0.0.1");
+    }
     // The request was well-formed: the connection stays usable.
     ASSERT_TRUE(c.send(th::get_request("/hello")));
     auto r2 = c.read_response();
     ASSERT_TRUE(r2);
     EXPECT_EQ(r2->status, 200);
-    for (const char* m : {"PUT", "DELETE", "OPTIONS"}) {
+    for (const char* m : {"PATCH", "DELETE", "OPTIONS"}) {
         auto x = th::fetch(s.port(), "/hello", m);
         ASSERT_TRUE(x) << m;
         EXPECT_EQ(x->status, 405) << m;

@@ -8,8 +8,11 @@
 #include "dataset/dataset.hpp"
 #include "service/config/config_keys.hpp"
 #include "service/daemon/http_routes.hpp"
+#include "dataset/recording.hpp"
 #include "service/daemon/metrics.hpp"
+#include "service/daemon/sequence_recorder.hpp"
 #include "service/daemon/snapshot_recorder.hpp"
+#include "service/daemon/write_policy.hpp"
 #include "service/http/http_server.hpp"
 #include "service/sources/file_source.hpp"
 #include "service/sources/gige_camera_source.hpp"
@@ -141,6 +144,20 @@ void adopt_dataset_geometry(ServiceConfig& cfg) {
     if (m.line_spacing_mm > 0) cfg.engine.expected_spacing_mm = m.line_spacing_mm;
     cfg.engine.torch_row = m.ref_row;
     if (m.travel_mm_per_frame > 0) cfg.engine.travel_mm_per_frame = m.travel_mm_per_frame;
+    // A recording also says how its engine was set up (meta.json recording.engine): the replay
+    // builds the same engine, or it could not reproduce the results.
+    eval::RecordedEngine rec;
+    if (eval::load_recorded_engine(cfg.camera.path, m, rec)) {
+        cfg.engine.expected_spacing_mm = rec.detector.line_spacing_mm;
+        cfg.engine.spacing_sigma_rel = rec.detector.spacing_sigma_rel;
+        cfg.engine.max_line_width_mm = rec.detector.max_line_width_mm;
+        cfg.engine.max_bevel_width_mm = rec.detector.max_bevel_width_mm;
+        cfg.engine.torch_row = rec.detector.torch_row;
+        cfg.engine.seed = rec.detector.seed;
+        cfg.engine.travel_mm_per_frame = rec.tracking.travel_mm_per_frame;
+        spdlog::info("recording {}: engine settings from meta.json (seed {}, spacing {} mm)", m.name,
+                     cfg.engine.seed, cfg.engine.expected_spacing_mm);
+    }
     spdlog::info("dataset {}: geometry {}x{} f={} px, pitch {} deg, spacing {} mm, torch row {} (from meta.json)",
                  m.name, m.width, m.height, m.camera.focal_px, m.camera.pitch_deg, cfg.engine.expected_spacing_mm,
                  m.ref_row);
@@ -187,13 +204,31 @@ void Daemon::start() {
     modbus_->set_command_callback([pipeline](const protocol::Command& c) { pipeline->on_command(c); });
     SnapshotRecorder* recorder = recorder_.get();
     const Clock* clock = clock_.get();
-    pipeline_->set_result_observer([recorder, clock](const std::shared_ptr<const SnapshotData>& snap, bool valid) {
-        recorder->observe(snap, valid, clock->now());
-    });
+    const PipelineConfig pcfg = make_pipeline_config(cfg_);
+    RecordingContext rctx;
+    rctx.camera = cfg_.geometry;
+    rctx.detector = pcfg.detector;
+    rctx.tracking = pcfg.tracking;
+    rctx.min_confidence = pcfg.min_confidence;
+    rctx.fps = cfg_.camera.frame_rate_hz > 0 ? cfg_.camera.frame_rate_hz
+               : cfg_.camera.kind == CameraKind::kSimulated ? cfg_.simulation.frame_rate_hz
+                                                             : 0.0;
+    rctx.config = config_values(cfg_);
+    sequences_ = std::make_unique<SequenceRecorder>(cfg_.recording, rctx, clock_);
+    if (!cfg_.recording.sequences_dir.empty()) spdlog::info("recordings go to {}", cfg_.recording.sequences_dir);
+    write_policy_ = std::make_unique<WritePolicy>(
+        WritePolicyConfig{cfg_.http.allow_write, cfg_.http.write_allowed_clients, cfg_.http.write_min_interval});
+    SequenceRecorder* sequences = sequences_.get();
+    pipeline_->set_engine_state_wanted([sequences] { return sequences->wants_engine_state(); });
+    pipeline_->set_result_observer(
+        [recorder, sequences, clock](const std::shared_ptr<const SnapshotData>& snap, bool valid) {
+            recorder->observe(snap, valid, clock->now());
+            sequences->observe(snap, valid);
+        });
 
     routes_ = std::make_unique<HttpRoutes>(RouteSources{version_, started_, kind_name(cfg_.camera.kind), *metrics_,
-                                                        *recorder_, *pipeline_, *modbus_,
-                                                        [this] { return reload_state(); }, clock_});
+                                                        *recorder_, *sequences_, *write_policy_, *pipeline_, *modbus_, [this] { return reload_state(); },
+                                                        clock_});
     HttpRoutes* routes = routes_.get();
     http_ = std::make_unique<http::HttpServer>(make_http_server_config(cfg_),
                                                [routes](const http::Request& r) { return routes->handle(r); });
@@ -202,8 +237,10 @@ void Daemon::start() {
     try {
         http_->start();
         recorder_->start();
+        sequences_->start();
         pipeline_->start();
     } catch (...) {
+        sequences_->stop();
         recorder_->stop();
         http_->stop();
         modbus_->stop();
@@ -222,6 +259,7 @@ void Daemon::stop() {
     if (!running_) return;
     pipeline_->stop();  // source first, then the engine
     recorder_->stop();
+    sequences_->stop();
     http_->stop();
     modbus_->stop();
     running_ = false;
@@ -264,6 +302,7 @@ ReloadOutcome Daemon::reload(const std::function<ServiceConfig()>& load) {
     applied_cfg_.recording = next.recording;
     spdlog::set_level(spdlog::level::from_str(next.log_level));
     if (recorder_) recorder_->reconfigure(next.recording, next.http.snapshot_quality);
+    if (sequences_) sequences_->reconfigure(next.recording);
     ++reloads_applied_;
     reload_error_.clear();
     if (metrics_) metrics_->config_reload(true);

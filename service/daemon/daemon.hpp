@@ -22,6 +22,8 @@ class HttpServer;
 }
 class Metrics;
 class SnapshotRecorder;
+class SequenceRecorder;
+class WritePolicy;
 class HttpRoutes;
 struct ReloadState;
 
@@ -82,6 +84,8 @@ private:
     std::unique_ptr<HttpRoutes> routes_;  // outlives http_, which calls it
     std::unique_ptr<http::HttpServer> http_;
     std::unique_ptr<SnapshotRecorder> recorder_;
+    std::unique_ptr<SequenceRecorder> sequences_;
+    std::unique_ptr<WritePolicy> write_policy_;
     bool running_ = false;
     // The configuration now in effect for reloadable keys, and the last reload (guarded by reload_mutex_).
     mutable std::mutex reload_mutex_;

@@ -1,14 +1,21 @@
 #include "service/daemon/http_routes.hpp"
 
 #include <cmath>
+#include <cstdlib>
+#include <optional>
 #include <utility>
 
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "protocol/server.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/pipeline.hpp"
+#include "dataset/dataset.hpp"
+#include "service/daemon/sequence_recorder.hpp"
 #include "service/daemon/snapshot_recorder.hpp"
+#include "service/daemon/tar_archive.hpp"
+#include "service/daemon/write_policy.hpp"
 #include "service/daemon/snapshot_render.hpp"
 #include "service/daemon/status_json.hpp"
 
@@ -20,8 +27,44 @@ double HttpRoutes::uptime_s() const {
     return std::chrono::duration<double>(src_.clock->now() - src_.started).count();
 }
 
+namespace {
+http::Response text(int status, const std::string& body) {
+    return http::Response{status, "text/plain; charset=utf-8", body + "\n", {}};
+}
+http::Response method_not_allowed(const char* allow) {
+    http::Response r = text(405, "method not allowed");
+    r.headers.emplace_back("Allow", allow);
+    return r;
+}
+// "seconds=2.5" in a query string; nullopt when absent or not a number.
+std::optional<double> query_number(const std::string& query, const std::string& key) {
+    std::size_t pos = 0;
+    while (pos <= query.size()) {
+        const std::size_t amp = query.find('&', pos);
+        const std::string part = query.substr(pos, amp == std::string::npos ? std::string::npos : amp - pos);
+        if (part.rfind(key + "=", 0) == 0) {
+            const std::string v = part.substr(key.size() + 1);
+            char* end = nullptr;
+            const double d = std::strtod(v.c_str(), &end);
+            if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(d)) return std::nullopt;
+            return d;
+        }
+        if (amp == std::string::npos) break;
+        pos = amp + 1;
+    }
+    return std::nullopt;
+}
+}  // namespace
+
 http::Response HttpRoutes::handle(const http::Request& r) {
     src_.metrics.http_request();
+    if (r.path == "/record") return r.method == "POST" ? record(r) : method_not_allowed("POST");
+    if (r.method == "POST") return method_not_allowed("GET, HEAD");
+    if (r.path == "/recordings") return recordings();
+    static const std::string kArchives = "/recordings/";
+    if (r.path.rfind(kArchives, 0) == 0 && r.path.size() > kArchives.size() + 4 &&
+        r.path.compare(r.path.size() - 4, 4, ".tar") == 0)
+        return recording_archive(r.path.substr(kArchives.size(), r.path.size() - kArchives.size() - 4));
     if (r.path == "/metrics") return metrics();
     if (r.path == "/status") return status();
     if (r.path == "/snapshot.jpg") return snapshot();
@@ -34,6 +77,8 @@ http::Response HttpRoutes::metrics() {
     // Counters fed by the supervisor; uptime and recording set now.
     const RecorderStats rs = src_.recorder.stats();
     src_.metrics.update_recording(rs.enabled, rs.ok, rs.written, rs.failed, rs.skipped);
+    const SequenceRecorderStats ss = src_.sequences.stats();
+    src_.metrics.update_sequences(ss.enabled, ss.ok, ss.active, ss.written, ss.failed, ss.refused, ss.ring_bytes);
     return http::Response{200, "text/plain; version=0.0.4; charset=utf-8", src_.metrics.text(uptime_s()), {}};
 }
 
@@ -47,6 +92,14 @@ http::Response HttpRoutes::status() {
                       {"failed", rs.failed},         {"skipped", rs.skipped},
                       {"last_error", rs.last_error}, {"last_file", rs.last_file}};
     const ReloadState rl = src_.reload_state();
+    const SequenceRecorderStats ss = src_.sequences.stats();
+    j["recordings"] = {{"enabled", ss.enabled},           {"dir", ss.dir},
+                       {"active", ss.active},             {"active_name", ss.active_name},
+                       {"ok", ss.ok},                     {"written", ss.written},
+                       {"failed", ss.failed},             {"refused", ss.refused},
+                       {"frames_written", ss.frames_written}, {"last_error", ss.last_error},
+                       {"last_recording", ss.last_recording}, {"ring_frames", ss.ring_frames},
+                       {"ring_bytes", ss.ring_bytes},     {"ring_seconds", ss.ring_seconds}};
     j["config"] = {{"file", rl.config_file},
                    {"reloads_applied", rl.reloads_applied},
                    {"reloads_refused", rl.reloads_refused},
@@ -94,6 +147,48 @@ http::Response HttpRoutes::healthz() const {
     body += std::string("\ncamera ") + to_string(s.camera.state) +
             (s.valid ? "\nresult valid\n" : "\nresult not valid\n");
     return http::Response{ok ? 200 : 503, "text/plain; charset=utf-8", body, {}};
+}
+
+http::Response HttpRoutes::record(const http::Request& r) {
+    const WriteVerdict v = src_.write_policy.check(r.remote, src_.clock->now());
+    if (v != WriteVerdict::kAllowed) {
+        spdlog::warn("http: POST /record from {} refused: {}", r.remote.empty() ? "?" : r.remote, to_string(v));
+        return text(http_status(v), to_string(v));
+    }
+    const std::optional<double> seconds = query_number(r.query, "seconds");
+    if (!seconds) return text(400, "POST /record?seconds=N (N in seconds)");
+    std::string message;
+    const int status = src_.sequences.trigger(*seconds, "manual", message);
+    if (status != 202) return text(status, message);
+    spdlog::info("http: recording {} started by {} ({} s after now)", message, r.remote, *seconds);
+    nlohmann::json j = {{"name", message}, {"seconds", *seconds}, {"archive", "/recordings/" + message + ".tar"}};
+    return http::Response{202, "application/json", j.dump(), {}};
+}
+
+http::Response HttpRoutes::recordings() const {
+    const SequenceRecorderStats st = src_.sequences.stats();
+    nlohmann::json list = nlohmann::json::array();
+    for (const RecordingInfo& i : src_.sequences.list()) {
+        list.push_back({{"name", i.name},
+                        {"frames", i.frames},
+                        {"bytes", i.bytes},
+                        {"trigger", i.trigger},
+                        {"archive", "/recordings/" + i.name + ".tar"}});
+    }
+    nlohmann::json j = {{"enabled", st.enabled}, {"dir", st.dir},         {"active", st.active},
+                        {"active_name", st.active_name}, {"recordings", list}};
+    return http::Response{200, "application/json", j.dump(), {}};
+}
+
+http::Response HttpRoutes::recording_archive(const std::string& name) const {
+    const auto dir = src_.sequences.find(name);
+    if (!dir) return not_found();
+    std::string body, err;
+    if (!tar_folder(*dir, name, body, err)) return text(500, "cannot archive " + name + ": " + err);
+    return http::Response{200,
+                          "application/x-tar",
+                          std::move(body),
+                          {{"Content-Disposition", "attachment; filename=\"" + name + ".tar\""}}};
 }
 
 http::Response HttpRoutes::live_page() {

@@ -1,5 +1,6 @@
 // seamtrackd's HTTP endpoints, one function each: /metrics, /status,
-// /snapshot.jpg, /healthz and the live page (/). handle() is the handler the
+// /snapshot.jpg, /healthz, the live page (/), and the recordings (POST
+// /record, the service's only write endpoint; GET /recordings[/NAME.tar]). handle() is the handler the
 // HttpServer calls on its I/O thread; everything it reads is thread-safe.
 #pragma once
 
@@ -22,6 +23,8 @@ namespace seamtrack::service {
 class Metrics;
 class Pipeline;
 class SnapshotRecorder;
+class SequenceRecorder;
+class WritePolicy;
 
 // The configuration side of /status and /snapshot.jpg, read from the daemon
 // under its reload lock.
@@ -40,6 +43,8 @@ struct RouteSources {
     std::string camera_kind;  // "sim", "gige", "file"
     Metrics& metrics;
     SnapshotRecorder& recorder;
+    SequenceRecorder& sequences;
+    WritePolicy& write_policy;
     Pipeline& pipeline;
     protocol::Server& modbus;
     std::function<ReloadState()> reload_state;  // thread-safe
@@ -57,6 +62,11 @@ public:
     http::Response status();
     http::Response snapshot();
     http::Response healthz() const;
+    // POST /record?seconds=N (the write policy first: 403 / 429), GET /recordings (JSON),
+    // GET /recordings/NAME.tar (the folder as one tar archive).
+    http::Response record(const http::Request& request);
+    http::Response recordings() const;
+    http::Response recording_archive(const std::string& name) const;
     static http::Response live_page();
     static http::Response not_found();
 

@@ -72,6 +72,8 @@ struct Metrics::Impl {
     prometheus::Counter* http_requests = nullptr;
     prometheus::Gauge *recording_enabled = nullptr, *recording_ok = nullptr;
     Mirrored rec_written, rec_failed, rec_skipped;
+    prometheus::Gauge *seq_enabled = nullptr, *seq_ok = nullptr, *seq_active = nullptr, *seq_ring = nullptr;
+    Mirrored seq_written, seq_failed, seq_refused;
     prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
     prometheus::Gauge* reload_ok = nullptr;
 
@@ -166,6 +168,18 @@ void Metrics::Impl::add_service(prometheus::Registry& r) {
     rec_written.counter = &rec.Add({{"result", "written"}});
     rec_failed.counter = &rec.Add({{"result", "failed"}});
     rec_skipped.counter = &rec.Add({{"result", "skipped"}});
+    seq_enabled = gauge(r, "seamtrack_sequence_recording_enabled",
+                        "1 when recordings in the dataset format are possible (recording.sequences_dir set)");
+    seq_ok = gauge(r, "seamtrack_sequence_recording_ok",
+                   "0 when the last recording failed (disk full, folder unwritable, writer behind)");
+    seq_active = gauge(r, "seamtrack_sequence_recording_active", "1 while a recording is taken or written");
+    seq_ring = gauge(r, "seamtrack_sequence_pretrigger_bytes", "Memory held by the pre-trigger ring of frames");
+    auto& seq = counter_family(r, "seamtrack_sequence_recordings_total",
+                               "Recordings by result: written, failed (nothing kept), refused (one was active, or "
+                               "recording off)");
+    seq_written.counter = &seq.Add({{"result", "written"}});
+    seq_failed.counter = &seq.Add({{"result", "failed"}});
+    seq_refused.counter = &seq.Add({{"result", "refused"}});
     auto& reload = counter_family(r, "seamtrack_config_reloads_total",
                                   "Configuration reloads (SIGHUP) by result: applied, or refused (invalid: the "
                                   "running configuration stays)");
@@ -190,6 +204,7 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
     I.add_modbus(r);
     I.add_service(r);
     I.recording_ok->Set(1);
+    I.seq_ok->Set(1);
     I.reload_ok->Set(1);
     I.offset[0]->Set(NAN);
     I.offset[1]->Set(NAN);
@@ -259,6 +274,18 @@ void Metrics::update_recording(bool enabled, bool ok, std::uint64_t written, std
     I.rec_written.follow(written);
     I.rec_failed.follow(failed);
     I.rec_skipped.follow(skipped);
+}
+
+void Metrics::update_sequences(bool enabled, bool ok, bool active, std::uint64_t written, std::uint64_t failed,
+                               std::uint64_t refused, std::size_t ring_bytes) {
+    auto& I = *impl_;
+    I.seq_enabled->Set(enabled ? 1 : 0);
+    I.seq_ok->Set(ok ? 1 : 0);
+    I.seq_active->Set(active ? 1 : 0);
+    I.seq_ring->Set(static_cast<double>(ring_bytes));
+    I.seq_written.follow(written);
+    I.seq_failed.follow(failed);
+    I.seq_refused.follow(refused);
 }
 
 void Metrics::config_reload(bool applied) {

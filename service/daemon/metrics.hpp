@@ -41,6 +41,9 @@ public:
     void set_rates(double camera_hz, double engine_hz);
     // Snapshots to disk (service/daemon/snapshot_recorder.hpp), before each exposition.
     void update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed, std::uint64_t skipped);
+    // Recordings in the dataset format (service/daemon/sequence_recorder.hpp), likewise.
+    void update_sequences(bool enabled, bool ok, bool active, std::uint64_t written, std::uint64_t failed,
+                          std::uint64_t refused, std::size_t ring_bytes);
     // Main thread, after each configuration reload (SIGHUP): applied or refused.
     void config_reload(bool applied);
     // HTTP thread.

@@ -158,23 +158,27 @@ void Pipeline::wait_out_injected_stall(SteadyTime t0) {
 }
 
 // PLC commands, applied between frames.
-void Pipeline::apply_plc_commands() {
+bool Pipeline::apply_plc_commands() {
+    bool reset = false;
     const std::uint32_t spacing_x100 = expected_spacing_x100_;
     const double spacing = spacing_x100 ? spacing_x100 / 100.0 : cfg_.detector.line_spacing_mm;
     if (spacing != engine_spacing_mm_) {
         spdlog::info("engine: expected spacing now {:.2f} mm, re-detecting", spacing);
         rebuild_engine(spacing);
+        reset = true;
     }
     if (const std::uint32_t r = redetect_requests_; r != seen_redetect_) {
         seen_redetect_ = r;
         engine_->reset();
         ++plc_redetects_;
+        reset = true;
         spdlog::info("engine: re-detect requested by the PLC");
     }
     if (const std::uint32_t r = reset_requests_; r != seen_reset_) {
         seen_reset_ = r;
         stats_offset_ = engine_->stats();
     }
+    return reset;
 }
 
 double Pipeline::travel_since_last_frame(const Frame& f) {
@@ -195,15 +199,22 @@ void Pipeline::process(Frame& f) {
     }
     busy_since_ns_ = to_ns(t0);
     wait_out_injected_stall(t0);
-    apply_plc_commands();
-    const double travel_mm = travel_since_last_frame(f);
+    FrameInputs in;
+    in.engine_reset = apply_plc_commands();
+    // A replayed recording (file source) carries the live engine's state and inputs.
+    if (f.engine_state && !engine_->restore_state(*f.engine_state))
+        spdlog::error("engine: the recording's engine state does not fit this engine; replay not exact");
+    if (f.engine_reset) engine_->reset();
+    const double travel_mm = f.travel_mm >= 0 ? f.travel_mm : travel_since_last_frame(f);
+    in.travel_mm = travel_mm;
+    if (state_wanted_ && state_wanted_()) in.before = std::make_shared<vision::EngineState>(engine_->save_state());
 
     const vision::Measurement m = engine_->process(f.gray, f.sequence, travel_mm, clock_.get());
     const double engine_ms = ms_between(t0, clock_->now());
 
     protocol::Measurement p = to_published(m, next_stamp(f), enabled_, cfg_.min_confidence);
     const vision::EngineStats stats = minus(engine_->stats(), stats_offset_);
-    const double latency_s = publish(f, m, p, engine_ms, stats);
+    const double latency_s = publish(f, m, p, engine_ms, stats, std::move(in));
     metrics_.frame_processed(m.stage_ms, engine_ms, latency_s);
     const bool valid = p.found && result_valid(p, clock_->now());
     metrics_.set_result(valid, m.mode, m.confidence, m.offset_mm);
@@ -213,7 +224,7 @@ void Pipeline::process(Frame& f) {
 
 // Publishes to the register bank and updates the views, under the view lock.
 double Pipeline::publish(const Frame& f, const vision::Measurement& m, protocol::Measurement& p, double engine_ms,
-                         const vision::EngineStats& stats) {
+                         const vision::EngineStats& stats, FrameInputs inputs) {
     std::lock_guard lock(view_mutex_);
     p.fps = engine_fps_;
     p.latency_ms = ms_between(f.capture_time, clock_->now());
@@ -225,6 +236,11 @@ double Pipeline::publish(const Frame& f, const vision::Measurement& m, protocol:
     snap->result = m;
     snap->published = p;
     snap->processing_ms = engine_ms;
+    snap->engine_frame_id = f.sequence;
+    snap->travel_mm = inputs.travel_mm;
+    snap->engine_spacing_mm = engine_spacing_mm_;
+    snap->engine_reset = inputs.engine_reset || f.engine_reset;
+    snap->engine_before = std::move(inputs.before);
     snapshot_ = std::move(snap);
     latencies_ms_.push_back(latency_s * 1000.0);
     if (latencies_ms_.size() > cfg_.latency_window) latencies_ms_.pop_front();

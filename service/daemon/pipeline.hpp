@@ -62,6 +62,14 @@ struct SnapshotData {
     vision::Measurement result;
     protocol::Measurement published;
     double processing_ms = 0;
+    // What a recording needs to replay this frame exactly (recording.sequences_dir): the id
+    // and travel the engine was given, its spacing prior, whether it was reset just before
+    // (a PLC re-detect), and its state before the frame (only while a recorder asks for it).
+    std::uint64_t engine_frame_id = 0;
+    double travel_mm = -1;
+    double engine_spacing_mm = 0;
+    bool engine_reset = false;
+    std::shared_ptr<const vision::EngineState> engine_before;
 };
 
 struct HistorySample {
@@ -114,6 +122,10 @@ public:
     using ResultObserver = std::function<void(const std::shared_ptr<const SnapshotData>&, bool valid)>;
     void set_result_observer(ResultObserver observer) { observer_ = std::move(observer); }
 
+    // Save the engine's state before every frame into SnapshotData::engine_before (a few kB
+    // copied on the engine thread) while `on` returns true; set before start().
+    void set_engine_state_wanted(std::function<bool()> on) { state_wanted_ = std::move(on); }
+
     // Fault injection for tests: the engine thread waits this long (on the pipeline's
     // clock) on its next frame.
     void inject_engine_stall(std::chrono::milliseconds d) { stall_injection_ms_.store(d.count()); }
@@ -125,11 +137,16 @@ private:
     std::string geometry_mismatch(const Frame& f) const;  // "" = the frame fits the configured camera
     void reject(const Frame& f, const std::string& why);
     void wait_out_injected_stall(SteadyTime t0);
-    void apply_plc_commands();
+    bool apply_plc_commands();  // true when the engine was reset or rebuilt
     double travel_since_last_frame(const Frame& f);  // mm, or -1 = the configured default
     FrameStamp next_stamp(const Frame& f);
+    struct FrameInputs {  // what the engine was given for the frame (SnapshotData)
+        double travel_mm = -1;
+        bool engine_reset = false;
+        std::shared_ptr<const vision::EngineState> before;
+    };
     double publish(const Frame& f, const vision::Measurement& m, protocol::Measurement& p, double engine_ms,
-                   const vision::EngineStats& stats);  // returns the latency in s
+                   const vision::EngineStats& stats, FrameInputs inputs);  // returns the latency in s
     void notify_observer(bool valid);
     void rebuild_engine(double spacing_mm);
     bool result_valid(const protocol::Measurement& m, SteadyTime now) const;
@@ -155,6 +172,7 @@ private:
     vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
 
     ResultObserver observer_;
+    std::function<bool()> state_wanted_;
 
     // PLC commands (Modbus thread -> engine thread).
     std::atomic<bool> enabled_{true};

@@ -81,6 +81,18 @@ void FileSource::start(Sink sink) {
                 throw std::runtime_error("file source " + cfg_.path + ": " + e.what());
             }
             if (meta_.frames <= 0) throw std::runtime_error("file source " + cfg_.path + ": dataset has no frames");
+            recorded_.clear();
+            start_state_.reset();
+            if (eval::is_recording(p)) {
+                try {
+                    recorded_ = eval::load_results(p, meta_);
+                    if (fs::is_regular_file(p / eval::kEngineStateFile, ec))
+                        start_state_ = std::make_shared<const vision::EngineState>(eval::parse_engine_state(
+                            eval::read_text_file(p / eval::kEngineStateFile), (p / eval::kEngineStateFile).string()));
+                } catch (const std::exception& e) {
+                    throw std::runtime_error("file source " + cfg_.path + ": " + e.what());
+                }
+            }
             count_ = static_cast<std::uint64_t>(meta_.frames);
             desc = "Dataset " + cfg_.path + " (" + meta_.name + ", " + std::to_string(meta_.frames) + " frames, " +
                    std::to_string(meta_.width) + "x" + std::to_string(meta_.height) + ")";
@@ -211,6 +223,13 @@ void FileSource::run() {
             f.gray = std::move(img);
             f.sequence = ++sequence;
             f.camera_frame_id = pass * pass_count + n;
+            if (n < recorded_.size()) {
+                const eval::RecordedResult& r = recorded_[n];
+                f.sequence = r.engine_frame_id;
+                f.travel_mm = r.travel_mm;
+                f.engine_reset = r.engine_reset;
+                if (n == 0) f.engine_state = start_state_;
+            }
             f.missing_before = skipped;
             skipped = 0;
             const SteadyTime t = now();

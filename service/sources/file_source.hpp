@@ -12,6 +12,11 @@
 // pass). A frame that cannot be decoded, or whose size differs from the first
 // frame's, is counted in rejected_frames (last_error says why) and skipped;
 // the next delivered frame's missing_before says how many were skipped.
+//
+// A recording (a dataset folder with results.csv, written by seamtrackd) is
+// replayed as it was taken: each frame carries the engine frame id and travel
+// the live engine was given, and frame 0 (of every loop) the live engine's
+// state before it (engine_state.json), so the pipeline reproduces the results.
 #pragma once
 
 #include <cstdint>
@@ -21,6 +26,7 @@
 #include <vector>
 
 #include "dataset/dataset.hpp"
+#include "dataset/recording.hpp"
 #include "service/sources/threaded_source.hpp"
 
 namespace cv {
@@ -65,6 +71,10 @@ private:
     std::vector<std::filesystem::path> files_;  // kImages
     std::uint64_t count_ = 0;
     eval::DatasetMeta meta_;                    // kDataset
+    // kDataset that is a recording (results.csv): what the live engine was given per frame,
+    // and its state before frame 0, handed on with the frames so the replay is exact.
+    std::vector<eval::RecordedResult> recorded_;
+    std::shared_ptr<const vision::EngineState> start_state_;
     std::unique_ptr<cv::VideoCapture> video_;   // kVideo
 };
 

@@ -11,7 +11,9 @@
 #include <nlohmann/json.hpp>
 
 #include "dataset/dataset.hpp"
+#include "dataset/recording.hpp"
 #include "service/eval/evaluator.hpp"
+#include "service/eval/replay.hpp"
 #include "tools/command.hpp"
 
 namespace seamtrack::tools {
@@ -43,7 +45,28 @@ std::string safe_file_name(const std::string& name) {
     return out.empty() ? "dataset" : out;
 }
 
+// A recording of seamtrackd (results.csv beside meta.json): replayed through the engine the
+// service ran and compared with what it published; exit 1 when not reproduced.
+int run_recording_replay(const EvalArgs& a) {
+    eval::ReplayOptions opt;
+    opt.threads = a.threads > 0 ? a.threads : 1;
+    opt.progress = !a.quiet && ::isatty(STDERR_FILENO) == 1;
+    const eval::ReplayResult r = eval::run_replay(a.dataset, opt);
+    nlohmann::json j = eval::replay_json(r);
+    if (!a.no_predictions) {
+        const fs::path out =
+            a.predictions.empty() ? fs::path(safe_file_name(r.meta.name) + ".predictions.csv") : fs::path(a.predictions);
+        eval::write_table(out, r.predictions);
+        j["predictions"] = out.string();
+    } else {
+        j["predictions"] = nullptr;
+    }
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+    return r.reproduced() ? 0 : 1;
+}
+
 int run_eval(const EvalArgs& a) {
+    if (eval::is_recording(a.dataset) && !fs::exists(fs::path(a.dataset) / "truth.csv")) return run_recording_replay(a);
     eval::EvalOptions opt;
     opt.mode = a.mode;
     opt.threads = a.threads;
@@ -72,7 +95,10 @@ Command add_eval_command(CLI::App& app) {
     auto a = std::make_shared<EvalArgs>();
     auto* ev = app.add_subcommand("eval", "Run the engine over a dataset (tests/data/datasets/FORMAT.md), write "
                                           "predictions, print one JSON line of scores (score.py semantics)");
-    ev->add_option("DATASET", a->dataset, "dataset folder (meta.json, truth.csv, frames/)")->required();
+    ev->add_option("DATASET", a->dataset,
+                   "dataset folder (meta.json, truth.csv, frames/); a seamtrackd recording (results.csv, no "
+                   "truth.csv) is replayed and compared with its results.csv (exit 1 when not reproduced)")
+        ->required();
     ev->add_option("--predictions", a->predictions,
                    "prediction CSV to write (default: ./<dataset name>.predictions.csv)");
     ev->add_flag("--no-predictions", a->no_predictions, "score in memory only, write no prediction file");

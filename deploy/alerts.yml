@@ -102,3 +102,12 @@ groups:
         annotations:
           summary: "Snapshots cannot be written on {{ $labels.instance }}"
           description: "Disk full or recording.dir unwritable (/status recording.last_error). Steering is not affected; diagnosis snapshots are lost."
+
+      - alert: SeamtrackSequenceRecordingFailed
+        expr: seamtrack_sequence_recording_enabled == 1 and on (instance, job) seamtrack_sequence_recording_ok == 0
+        for: 1m
+        labels:
+          severity: warning
+        annotations:
+          summary: "A recording could not be written on {{ $labels.instance }}"
+          description: "The last recording (POST /record or the automatic one) failed: disk full, recording.sequences_dir unwritable or the writer too slow (/status recordings.last_error). It was removed; steering is not affected. Clears with the next recording written."

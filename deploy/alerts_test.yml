@@ -186,6 +186,29 @@ tests:
               summary: "Snapshots cannot be written on cell"
               description: "Disk full or recording.dir unwritable (/status recording.last_error). Steering is not affected; diagnosis snapshots are lost."
 
+  # A recording failed at t=60s (disk full): alert after 1 min; recordings off: never.
+  - interval: 30s
+    input_series:
+      - series: 'seamtrack_sequence_recording_enabled{job="seamtrack", instance="cell"}'
+        values: '1x10'
+      - series: 'seamtrack_sequence_recording_ok{job="seamtrack", instance="cell"}'
+        values: '1 1 0x8'
+      - series: 'seamtrack_sequence_recording_enabled{job="seamtrack", instance="off"}'
+        values: '0x10'
+      - series: 'seamtrack_sequence_recording_ok{job="seamtrack", instance="off"}'
+        values: '0x10'
+    alert_rule_test:
+      - eval_time: 90s
+        alertname: SeamtrackSequenceRecordingFailed
+        exp_alerts: []
+      - eval_time: 150s
+        alertname: SeamtrackSequenceRecordingFailed
+        exp_alerts:
+          - exp_labels: {severity: warning, job: seamtrack, instance: cell}
+            exp_annotations:
+              summary: "A recording could not be written on cell"
+              description: "The last recording (POST /record or the automatic one) failed: disk full, recording.sequences_dir unwritable or the writer too slow (/status recordings.last_error). It was removed; steering is not affected. Clears with the next recording written."
+
   # 3 rejected frames a second for 2 minutes: bad-frames alert after 1 min of it.
   - interval: 15s
     input_series:

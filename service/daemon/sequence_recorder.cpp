@@ -186,6 +186,7 @@ void SequenceRecorder::observe(const std::shared_ptr<const SnapshotData>& snap, 
         const bool was_valid = prev_valid_;
         prev_valid_ = valid;
         if (!snap || stop_ || cfg_.sequences_dir.empty()) return;
+        last_sequence_ = snap->published.sequence;
         const Entry e{snap, valid};
         const std::size_t bytes = entry_bytes(*snap);
         if (job_ && job_->taking) {
@@ -253,7 +254,7 @@ int SequenceRecorder::trigger(double seconds, const std::string& reason, std::st
         }
         const SteadyTime now = clock_->now();
         Job j;
-        const std::uint64_t seq = ring_.empty() ? 0 : ring_.back().snap->published.sequence;
+        const std::uint64_t seq = last_sequence_;
         j.name = std::string(kPrefix) + utc_stamp(std::chrono::system_clock::now()) + "-seq" + std::to_string(seq) +
                  "-" + reason;
         j.reason = reason;

@@ -136,6 +136,7 @@ private:
     std::deque<Entry> queue_;        // frames of job_ for the writer
     std::size_t queue_bytes_ = 0;
     bool prev_valid_ = false;
+    std::uint64_t last_sequence_ = 0;  // of the newest result seen (names a recording)
     SequenceRecorderStats stats_;
     SteadyTime last_error_log_{};
     std::thread thread_;

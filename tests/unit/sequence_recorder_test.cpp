@@ -295,3 +295,33 @@ TEST(TarArchive, TarListsAndExtractsTheFolder) {
     EXPECT_EQ(fs::file_size(d.path / "out" / "rec-x" / "frames" / "000000.png"), 1000u);
     EXPECT_TRUE(fs::is_regular_file(d.path / "out" / "rec-x" / "meta.json"));
 }
+
+TEST(SequenceRecorder, RecordsAroundAValidToInvalidTransitionWhenAskedTo) {
+    EXPECT_FALSE(RecordingConfig{}.sequence_on_invalid);  // off by default
+    Folder f;
+    RecordingConfig cfg = f.config();
+    cfg.pretrigger_s = 0.3;
+    cfg.sequence_on_invalid = true;
+    cfg.sequence_after_s = 0.2;
+    auto clock = std::make_shared<seamtrack::FakeClock>();
+    SequenceRecorder r(cfg, context(), clock);
+    r.start();
+    std::uint64_t seq = 0;
+    for (int i = 0; i < 12; ++i) {
+        clock->advance(100ms);
+        r.observe(frame(++seq, clock->now()), i < 8);  // frame 9 is the first not valid
+    }
+    const SequenceRecorderStats s = wait_settled(r, 1);
+    ASSERT_EQ(s.written, 1u) << s.last_error;
+    const auto list = r.list();
+    ASSERT_EQ(list.size(), 1u);
+    EXPECT_EQ(list[0].trigger, "invalid");
+    const fs::path rec = f.dir.path / list[0].name;
+    const auto rows = seamtrack::eval::load_results(rec, seamtrack::eval::load_meta(rec));
+    ASSERT_EQ(rows.size(), 6u);  // 0.3 s before and including the transition, 0.2 s after it
+    EXPECT_EQ(rows.front().sequence, 6u);
+    EXPECT_TRUE(rows[2].valid);
+    EXPECT_FALSE(rows[3].valid);
+    EXPECT_EQ(rows[3].sequence, 9u);
+    EXPECT_EQ(rows.back().sequence, 11u);
+}

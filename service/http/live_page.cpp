@@ -67,6 +67,8 @@ border:3px solid var(--dim);color:var(--dim);text-transform:uppercase}
 .stats .val{font-size:24px;font-weight:600;margin-top:2px;white-space:nowrap;overflow:hidden;text-overflow:ellipsis}
 .ok{color:var(--green)}.warn{color:var(--amber)}.bad{color:var(--red)}
 #plotpanel{margin-top:10px}
+#recordpanel{margin-top:10px;display:flex;gap:12px;align-items:center}
+#recordpanel a{color:var(--blue)}
 #plothead{display:flex;justify-content:space-between;flex-wrap:wrap;gap:8px;font-size:15px}
 .key{display:inline-block;width:14px;height:4px;vertical-align:middle;margin:0 6px 0 12px}
 #history{display:block;width:100%;height:190px;margin-top:6px}

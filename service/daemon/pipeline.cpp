@@ -202,8 +202,13 @@ void Pipeline::process(Frame& f) {
     FrameInputs in;
     in.engine_reset = apply_plc_commands();
     // A replayed recording (file source) carries the live engine's state and inputs.
-    if (f.engine_state && !engine_->restore_state(*f.engine_state))
-        spdlog::error("engine: the recording's engine state does not fit this engine; replay not exact");
+    // Its counters stay this engine's (they only count; the metrics mirror them).
+    if (f.engine_state) {
+        vision::EngineState s = *f.engine_state;
+        s.stats = engine_->stats();
+        if (!engine_->restore_state(s))
+            spdlog::error("engine: the recording's engine state does not fit this engine; replay not exact");
+    }
     if (f.engine_reset) engine_->reset();
     const double travel_mm = f.travel_mm >= 0 ? f.travel_mm : travel_since_last_frame(f);
     in.travel_mm = travel_mm;

@@ -227,7 +227,7 @@ void FileSource::run() {
                 const eval::RecordedResult& r = recorded_[n];
                 f.sequence = r.engine_frame_id;
                 f.travel_mm = r.travel_mm;
-                f.engine_reset = r.engine_reset;
+                f.engine_reset = r.engine_reset && n > 0;  // frame 0's is in the saved state
                 if (n == 0) f.engine_state = start_state_;
             }
             f.missing_before = skipped;

@@ -113,7 +113,12 @@ TEST(SeamtrackdSequenceRecording, PostRecordThenEvalAndFileReplayReproduceItAndI
     const fs::path rec = fs::path(recs) / name;
     const eval::DatasetMeta meta = eval::load_meta(rec);
     const std::vector<eval::RecordedResult> recorded = eval::load_results(rec, meta);
-    EXPECT_GE(meta.frames, 60);  // ~1 s before (25 frames/s) and 2 s after the trigger
+    // ~1 s before (25 frames/s) and 2 s after the trigger; a sanitizer build's engine is too slow
+    // for 25 frames/s (the hand-off drops what it cannot process, and so does the recording).
+    EXPECT_GE(meta.frames, kSanitizerBuild ? 10 : 60);
+    std::ifstream meta_in(rec / "meta.json");
+    const auto meta_json = nlohmann::json::parse(meta_in);
+    EXPECT_GT(meta_json["recording"]["pretrigger_frames"].get<int>(), 0) << "the ring's frames are in it";
     EXPECT_TRUE(fs::is_regular_file(rec / "engine_state.json"));
     int valid = 0;
     for (const auto& x : recorded) valid += x.valid ? 1 : 0;

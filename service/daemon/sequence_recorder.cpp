@@ -24,7 +24,7 @@ using nlohmann::json;
 
 namespace {
 
-constexpr std::size_t kMiB = 1024 * 1024;
+constexpr std::size_t kMiB = std::size_t{1024} * 1024;
 constexpr const char* kPrefix = "rec-";
 constexpr int kRowStep = 16;  // results.csv / predictions.csv give the lines every 16 rows
 
@@ -235,21 +235,21 @@ void SequenceRecorder::observe(const std::shared_ptr<const SnapshotData>& snap, 
     if (wake) cv_.notify_one();
 }
 
-int SequenceRecorder::trigger(double seconds, const std::string& reason, std::string& why) {
+int SequenceRecorder::trigger(double seconds, const std::string& reason, std::string& message) {
     {
         std::lock_guard lk(mu_);
         if (cfg_.sequences_dir.empty() || stop_) {
             ++stats_.refused;
-            why = "recording is off (recording.sequences_dir is not set)";
+            message = "recording is off (recording.sequences_dir is not set)";
             return 503;
         }
         if (!(seconds > 0 && seconds <= cfg_.max_seconds)) {
-            why = "seconds must be in (0, " + eval::format_number(cfg_.max_seconds) + "] (recording.max_seconds)";
+            message = "seconds must be in (0, " + eval::format_number(cfg_.max_seconds) + "] (recording.max_seconds)";
             return 400;
         }
         if (job_) {
             ++stats_.refused;
-            why = "a recording is already being taken: " + job_->name;
+            message = "a recording is already being taken: " + job_->name;
             return 409;
         }
         const SteadyTime now = clock_->now();
@@ -268,7 +268,7 @@ int SequenceRecorder::trigger(double seconds, const std::string& reason, std::st
         job_ = j;
         stats_.active = true;
         stats_.active_name = j.name;
-        why = j.name;
+        message = j.name;
     }
     cv_.notify_one();
     return 202;

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <string_view>
 #include <vector>
 
 namespace seamtrack::service {
@@ -12,6 +13,9 @@ namespace seamtrack::service {
 namespace fs = std::filesystem;
 
 namespace {
+
+// Text into a fixed-width header field (NUL padding is already there; no terminator needed).
+void put(char* field, std::string_view v) { std::copy(v.begin(), v.end(), field); }
 
 void octal(char* field, std::size_t width, unsigned long long v) {
     std::snprintf(field, width, "%0*llo", static_cast<int>(width - 1), v);
@@ -29,18 +33,18 @@ bool header(std::string& out, const std::string& name, unsigned long long size, 
         prefix = name.substr(0, cut);
         base = name.substr(cut + 1);
     }
-    std::memcpy(h, base.data(), base.size());
+    put(h, base);
     octal(h + 100, 8, directory ? 0755 : 0644);
     octal(h + 108, 8, 0);
     octal(h + 116, 8, 0);
     octal(h + 124, 12, size);
     octal(h + 136, 12, 0);
     h[156] = directory ? '5' : '0';
-    std::memcpy(h + 257, "ustar", 6);
-    std::memcpy(h + 263, "00", 2);
-    std::memcpy(h + 265, "seamtrack", 9);
-    std::memcpy(h + 297, "seamtrack", 9);
-    std::memcpy(h + 345, prefix.data(), prefix.size());
+    put(h + 257, std::string_view("ustar\0", 6));
+    put(h + 263, "00");
+    put(h + 265, "seamtrack");
+    put(h + 297, "seamtrack");
+    put(h + 345, prefix);
     std::memset(h + 148, ' ', 8);
     unsigned sum = 0;
     for (unsigned char c : h) sum += c;

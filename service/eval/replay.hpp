@@ -38,7 +38,7 @@ struct ReplayResult {
 };
 
 // Throws DatasetError on a malformed recording.
-ReplayResult run_replay(const std::filesystem::path& recording, const ReplayOptions& opt);
+ReplayResult run_replay(const std::filesystem::path& dir, const ReplayOptions& opt);
 nlohmann::json replay_json(const ReplayResult& r);
 
 }  // namespace seamtrack::eval

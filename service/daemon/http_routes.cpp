@@ -183,6 +183,14 @@ http::Response HttpRoutes::recordings() const {
 http::Response HttpRoutes::recording_archive(const std::string& name) const {
     const auto dir = src_.sequences.find(name);
     if (!dir) return not_found();
+    // Built in memory on this thread: a recording too large for that is copied from the folder instead.
+    constexpr std::uint64_t kMaxArchiveBytes = std::uint64_t{512} << 20;
+    for (const RecordingInfo& i : src_.sequences.list()) {
+        if (i.name == name && i.bytes > kMaxArchiveBytes)
+            return text(503, name + " is " + std::to_string(i.bytes >> 20) +
+                                 " MB, more than the 512 MB served as one archive: copy the folder from "
+                                 "recording.sequences_dir instead");
+    }
     std::string body, err;
     if (!tar_folder(*dir, name, body, err)) return text(500, "cannot archive " + name + ": " + err);
     return http::Response{200,

@@ -94,6 +94,15 @@ groups:
           summary: "Configuration reload refused on {{ $labels.instance }}"
           description: "The configuration file was changed to invalid values and reloaded (SIGHUP); the service runs on with its previous configuration. /status config.last_reload_error names the key. A restart with this file would fail."
 
+      - alert: SeamtrackSpacingMismatch
+        expr: seamtrack_spacing_mismatch == 1
+        for: 30s
+        labels:
+          severity: warning
+        annotations:
+          summary: "Measured line spacing differs from the spacing prior on {{ $labels.instance }} (calibration?)"
+          description: "While tracking, the median measured spacing differs from the configured spacing prior (job or engine.expected_spacing_mm) by more than engine.spacing_warning_share. Check the camera calibration (geometry.height_mm, focal_px: was the camera moved or the torch height changed?) and that the loaded job matches the plate (docs/operations.md, Spacing warning)."
+
       - alert: SeamtrackRecordingFailing
         expr: seamtrack_recording_enabled == 1 and on (instance, job) seamtrack_recording_ok == 0
         for: 5m

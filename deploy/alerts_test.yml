@@ -163,6 +163,29 @@ tests:
         alertname: SeamtrackConfigReloadRefused
         exp_alerts: []
 
+  # Spacing 20% off the prior from t=5s (the service's median window already filters
+  # single frames): alert after 30 s; one blip of mismatch (t=50..55s) never fires.
+  - interval: 1s
+    input_series:
+      - series: 'seamtrack_spacing_mismatch{job="seamtrack", instance="cell"}'
+        values: '0x4 1x40 0x5'
+      - series: 'seamtrack_spacing_mismatch{job="seamtrack", instance="blip"}'
+        values: '0x49 1x5 0x20'
+    alert_rule_test:
+      - eval_time: 30s
+        alertname: SeamtrackSpacingMismatch
+        exp_alerts: []
+      - eval_time: 40s
+        alertname: SeamtrackSpacingMismatch
+        exp_alerts:
+          - exp_labels: {severity: warning, job: seamtrack, instance: cell}
+            exp_annotations:
+              summary: "Measured line spacing differs from the spacing prior on cell (calibration?)"
+              description: "While tracking, the median measured spacing differs from the configured spacing prior (job or engine.expected_spacing_mm) by more than engine.spacing_warning_share. Check the camera calibration (geometry.height_mm, focal_px: was the camera moved or the torch height changed?) and that the loaded job matches the plate (docs/operations.md, Spacing warning)."
+      - eval_time: 60s
+        alertname: SeamtrackSpacingMismatch
+        exp_alerts: []
+
   # Snapshot writes failing from t=60s (disk full): alert after 5 min; recording off: never.
   - interval: 1m
     input_series:

@@ -74,6 +74,7 @@ struct Metrics::Impl {
     Mirrored rec_written, rec_failed, rec_skipped;
     prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
     prometheus::Gauge* reload_ok = nullptr;
+    prometheus::Gauge *spacing_mismatch = nullptr, *spacing_ratio = nullptr;
 
     // The metrics by concern, registered in this order (the exposition keeps it).
     void add_engine(prometheus::Registry& r);
@@ -172,6 +173,11 @@ void Metrics::Impl::add_service(prometheus::Registry& r) {
     reload_applied = &reload.Add({{"result", "applied"}});
     reload_refused = &reload.Add({{"result", "refused"}});
     reload_ok = gauge(r, "seamtrack_config_last_reload_ok", "0 when the last configuration reload was refused, else 1");
+    spacing_mismatch = gauge(r, "seamtrack_spacing_mismatch",
+                             "1 while the median measured line spacing of the last tracked frames differs from the "
+                             "spacing prior by more than engine.spacing_warning_share (calibration warning), else 0");
+    spacing_ratio = gauge(r, "seamtrack_spacing_ratio",
+                          "Median measured line spacing over the spacing prior (NaN until the window is full)");
 }
 
 Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
@@ -191,6 +197,7 @@ Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
     I.add_service(r);
     I.recording_ok->Set(1);
     I.reload_ok->Set(1);
+    I.spacing_ratio->Set(NAN);
     I.offset[0]->Set(NAN);
     I.offset[1]->Set(NAN);
     I.plc_heartbeat_age->Set(INFINITY);
@@ -249,6 +256,11 @@ void Metrics::update_modbus(const protocol::CountersSnapshot& c, double plc_hear
 void Metrics::set_rates(double camera_hz, double engine_hz) {
     impl_->rate_camera->Set(camera_hz);
     impl_->rate_engine->Set(engine_hz);
+}
+
+void Metrics::set_spacing_check(bool mismatch, double ratio) {
+    impl_->spacing_mismatch->Set(mismatch ? 1 : 0);
+    impl_->spacing_ratio->Set(ratio > 0 ? ratio : NAN);
 }
 
 void Metrics::update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed,

@@ -39,6 +39,8 @@ public:
     void update_camera(const SourceStats& stats);
     void update_modbus(const protocol::CountersSnapshot& c, double plc_heartbeat_age_s);
     void set_rates(double camera_hz, double engine_hz);
+    // The spacing self-check (spacing_check.hpp): ratio 0 = window not full yet (NaN).
+    void set_spacing_check(bool mismatch, double ratio);
     // Snapshots to disk (service/daemon/snapshot_recorder.hpp), before each exposition.
     void update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed, std::uint64_t skipped);
     // Main thread, after each configuration reload (SIGHUP): applied or refused.

@@ -108,9 +108,20 @@ engine:
   seed: 1
   # OpenCV threads used by the engine, 1..64.
   threads: 1
+  # Both lines at least this confidence, [0, 1], for a valid result (the valid
+  # bit): job 0's confidence threshold (a job sets its own).
+  min_confidence: 0.5
   # The engine busy on one frame for longer = stalled (fault; the systemd
   # watchdog is then no longer fed), 10..600000 ms.
   stall_limit_ms: 500
+  # Spacing self-check (docs/operations.md, "Spacing warning"): while tracking, the
+  # median measured spacing over the last spacing_warning_frames valid, confident
+  # frames is compared with the spacing prior in force; off by more than this
+  # share, (0, 1], is a calibration warning (seamtrack_spacing_mismatch, /status).
+  spacing_warning_share: 0.1
+  # Frames in that median, 3..100000: the warning needs at least half of them
+  # off, so one odd frame never raises it.
+  spacing_warning_frames: 30
 
 # Modbus TCP server for the robot's PLC (register map: docs/registers.md).
 modbus:
@@ -156,3 +167,24 @@ recording:
 
 # Log level: trace, debug, info, warn, error, critical or off.
 log_level: info
+
+# Jobs, one per plate and groove type (docs/operations.md, "Jobs"): the PLC loads
+# one by writing its number to register 70 (docs/registers.md); the engine
+# re-detects on the next frame. Job 0 is the engine settings above (name
+# "default"); the list holds jobs 1, 2, ... (at most 255). A job sets:
+#   name                 what the plant calls it, unique (shown on /status and the live page)
+#   expected_spacing_mm  the spacing prior of this plate type, > 0
+#   spacing_sigma_rel    the prior's width, relative, (0, 1]
+#   groove               auto (the detector tells an engraved line from a bevel by
+#                        its width), engraved (bevel edge search off) or bevel
+#   line_order           right: the groove right of the calibration line in the
+#                        image; left: mirrored (the frame is flipped for the engine
+#                        and the results mapped back; offsets stay + = right in the image)
+#   torch_row            image row of the torch, < geometry.height; negative = bottom row
+#   min_confidence       both lines at least this for a valid result, [0, 1]
+# A key a job leaves out is job 0's value. Changing the list needs a restart.
+# Example:
+#   jobs:
+#     - {name: "S355 20mm V", expected_spacing_mm: 40, groove: bevel}
+#     - {name: "mirrored cell B", expected_spacing_mm: 35, line_order: left, torch_row: 500, min_confidence: 0.6}
+jobs: []

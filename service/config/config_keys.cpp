@@ -191,6 +191,23 @@ void check_log_level(const Checker& k, const ServiceConfig& cfg) {
               "log_level", "must be one of trace, debug, info, warn, error, critical, off", cfg.log_level);
 }
 
+void check_job_name(const Checker& k, const ServiceConfig& cfg, const JobConfig& job, const std::string& at) {
+    k.require(!job.name.empty() && std::none_of(job.name.begin(), job.name.end(),
+                                                [](char ch) { return static_cast<unsigned char>(ch) < ' '; }),
+              at + ".name", "must be a non-empty name without control characters", job.name);
+    if (job.name == job_zero(cfg).name) k.fail(at + ".name", "is job 0's name (the top-level settings)", quoted(job.name));
+    for (const JobConfig& other : cfg.jobs) {
+        if (&other == &job) break;
+        if (other.name == job.name) k.fail(at + ".name", "names a job listed before", quoted(job.name));
+    }
+}
+
+void check_job_torch_row(const Checker& k, const ServiceConfig& cfg, const JobConfig& job, const std::string& at) {
+    k.require(std::isfinite(job.torch_row) && job.torch_row < cfg.geometry.height, at + ".torch_row",
+              "must be negative (bottom row) or < geometry.height = " + std::to_string(cfg.geometry.height),
+              job.torch_row);
+}
+
 bool is_simulated(const ServiceConfig& cfg) { return cfg.camera.kind == CameraKind::kSimulated; }
 bool is_not_simulated(const ServiceConfig& cfg) { return !is_simulated(cfg); }
 
@@ -306,8 +323,16 @@ const ConfigKey kKeys[] = {
     {.path = "engine.threads", .member = MEMBER(engine.threads), .range = ints(1, 64), .flag = "--threads",
      .flag_value = "N", .flag_help = "OpenCV threads for the engine (engine.threads)", .flag_position = 8,
      .comment = "OpenCV threads used by the engine"},
+    {.path = "engine.min_confidence", .member = MEMBER(engine.min_confidence), .range = unit_interval(),
+     .comment = "both lines at least this confidence for a valid result (job 0's confidence threshold)"},
     {.path = "engine.stall_limit_ms", .member = MEMBER(engine.stall_limit), .range = ints(10, 600000),
      .comment = "engine busy on one frame for longer = stalled (fault)"},
+    {.path = "engine.spacing_warning_share", .member = MEMBER(engine.spacing_warning_share),
+     .range = real(0, true, 1, false, "must be in (0, 1]"),
+     .comment = "spacing self-check: measured/expected spacing off by more than this share = calibration warning"},
+    {.path = "engine.spacing_warning_frames", .member = MEMBER(engine.spacing_warning_frames),
+     .range = ints(3, 100000),
+     .comment = "spacing self-check: valid tracked frames whose median spacing is compared"},
 
     // modbus
     {.path = "modbus.listen", .member = MEMBER(modbus.listen), .check = check_modbus_listen,
@@ -352,6 +377,23 @@ const ConfigKey kKeys[] = {
      .flag = "--log-level", .flag_value = "LEVEL", .flag_help = "trace|debug|info|warn|error|critical|off (log_level)",
      .flag_position = 5, .comment = "trace, debug, info, warn, error, critical or off"},
 };
+#define JOB(expr) [](JobConfig& j) -> ValueRef { return &j.expr; }
+const JobKey kJobKeys[] = {
+    {.name = "name", .member = JOB(name), .check = check_job_name,
+     .comment = "what the plant calls it (shown on /status and the live page)"},
+    {.name = "expected_spacing_mm", .member = JOB(expected_spacing_mm), .range = positive(),
+     .comment = "calibration-to-groove spacing prior of this plate type"},
+    {.name = "spacing_sigma_rel", .member = JOB(spacing_sigma_rel),
+     .range = real(0, true, 1, false, "must be in (0, 1]"), .comment = "width of that prior, relative"},
+    {.name = "groove", .member = JOB(groove), .comment = "auto, engraved or bevel"},
+    {.name = "line_order", .member = JOB(line_order),
+     .comment = "right: the groove right of the calibration line in the image; left: mirrored"},
+    {.name = "torch_row", .member = JOB(torch_row), .check = check_job_torch_row,
+     .comment = "image row of the torch; negative = the bottom row"},
+    {.name = "min_confidence", .member = JOB(min_confidence), .range = unit_interval(),
+     .comment = "both lines at least this confidence for a valid result"},
+};
+#undef JOB
 // clang-format on
 
 #undef MEMBER
@@ -404,6 +446,7 @@ ConfigSection build_tree() {
 }  // namespace
 
 std::span<const ConfigKey> config_keys() { return kKeys; }
+std::span<const JobKey> job_keys() { return kJobKeys; }
 
 const ConfigKey* find_config_key(std::string_view path) {
     for (const ConfigKey& k : kKeys) {
@@ -420,9 +463,27 @@ const ConfigSection& config_tree() {
 ValueRef value_ref(const ConfigKey& key, ServiceConfig& cfg) { return key.member(cfg); }
 
 std::string value_text(const ConfigKey& key, const ServiceConfig& cfg) {
-    using config_detail::format_number;
     // The accessor only takes the member's address; nothing is written here.
-    const ValueRef ref = key.member(const_cast<ServiceConfig&>(cfg));
+    return value_text(key.member(const_cast<ServiceConfig&>(cfg)));
+}
+
+std::string job_value_text(const JobKey& key, const JobConfig& job) {
+    return value_text(key.member(const_cast<JobConfig&>(job)));  // read only
+}
+
+std::string jobs_text(const ServiceConfig& cfg) {
+    std::string out = "[";
+    for (std::size_t i = 0; i < cfg.jobs.size(); ++i) {
+        out += i ? ", {" : "{";
+        for (std::size_t k = 0; k < std::size(kJobKeys); ++k)
+            out += (k ? ", " : "") + std::string(kJobKeys[k].name) + ": " + job_value_text(kJobKeys[k], cfg.jobs[i]);
+        out += "}";
+    }
+    return out + "]";
+}
+
+std::string value_text(const ValueRef& ref) {
+    using config_detail::format_number;
     struct Emit {
         std::string operator()(double* v) const { return format_number(*v); }
         std::string operator()(int* v) const { return std::to_string(*v); }
@@ -441,6 +502,15 @@ std::string value_text(const ConfigKey& key, const ServiceConfig& cfg) {
         std::string operator()(vision::GrooveStyle* v) const {
             return *v == vision::GrooveStyle::kBevel ? "bevel" : "engraved";
         }
+        std::string operator()(LineOrder* v) const { return *v == LineOrder::kGrooveLeft ? "left" : "right"; }
+        std::string operator()(JobGroove* v) const {
+            switch (*v) {
+                case JobGroove::kEngraved: return "engraved";
+                case JobGroove::kBevel: return "bevel";
+                case JobGroove::kAuto: break;
+            }
+            return "auto";
+        }
     };
     return std::visit(Emit{}, ref);
 }
@@ -452,9 +522,28 @@ std::string default_text(const ConfigKey& key) {
 
 std::vector<std::pair<std::string, std::string>> config_values(const ServiceConfig& cfg) {
     std::vector<std::pair<std::string, std::string>> out;
-    out.reserve(std::size(kKeys));
+    out.reserve(std::size(kKeys) + 1);
     for (const ConfigKey& k : kKeys) out.emplace_back(std::string(k.path), value_text(k, cfg));
+    out.emplace_back("jobs", jobs_text(cfg));
     return out;
+}
+
+JobConfig job_zero(const ServiceConfig& cfg) {
+    JobConfig j;
+    j.name = "default";
+    j.expected_spacing_mm = cfg.engine.expected_spacing_mm;
+    j.spacing_sigma_rel = cfg.engine.spacing_sigma_rel;
+    j.torch_row = cfg.engine.torch_row;
+    j.min_confidence = cfg.engine.min_confidence;
+    return j;
+}
+
+std::size_t job_count(const ServiceConfig& cfg) { return 1 + cfg.jobs.size(); }
+
+JobConfig job_at(const ServiceConfig& cfg, std::size_t n) {
+    if (n == 0) return job_zero(cfg);
+    if (n > cfg.jobs.size()) throw std::out_of_range("job " + std::to_string(n) + " is not configured");
+    return cfg.jobs[n - 1];
 }
 
 }  // namespace seamtrack::service

@@ -40,7 +40,8 @@ struct CameraSourceRef {
     CameraConfig* camera;  // camera.source: set_camera_source() sets kind, address and path too
 };
 using ValueRef = std::variant<double*, int*, SeedRef, CountRef, std::chrono::milliseconds*, bool*, std::string*,
-                              std::vector<std::string>*, ListenAddress*, CameraSourceRef, vision::GrooveStyle*>;
+                              std::vector<std::string>*, ListenAddress*, CameraSourceRef, vision::GrooveStyle*,
+                              LineOrder*, JobGroove*>;
 
 // The values validate() accepts for a number: lo..hi (open or closed ends,
 // infinite = unbounded; always finite), or exactly `also`. Integer kinds are
@@ -71,6 +72,28 @@ struct ConfigKey {
     bool (*flag_applies)(const ServiceConfig&) = nullptr;
     std::string_view comment = {};       // what it is (deploy/seamtrack.yaml says more)
 };
+
+// A list of records: `jobs:` is a YAML list whose items are maps with the keys
+// of job_keys(), read, range-checked and written by the same code as the keys
+// above (the record's path in messages is "jobs[2].torch_row"). A record starts
+// as job_zero() of the configuration read so far, so a key it leaves out is the
+// top-level value. The list as a whole is one setting for the reload diff
+// (restart needed) and one line `jobs:` in deploy/seamtrack.yaml.
+struct JobKey {
+    std::string_view name;              // "expected_spacing_mm"
+    ValueRef (*member)(JobConfig&);
+    ValueRange range = {};
+    // Rules beyond the range (the job's path prefix, "jobs[2]", given); nullptr: none.
+    void (*check)(const config_detail::Checker&, const ServiceConfig&, const JobConfig&, const std::string&) = nullptr;
+    std::string_view comment = {};
+};
+std::span<const JobKey> job_keys();
+// The value of a job's key as to_yaml() writes it.
+std::string job_value_text(const JobKey& key, const JobConfig& job);
+// The text of any value as to_yaml() writes it.
+std::string value_text(const ValueRef& ref);
+// The whole jobs list as one flow-style YAML value ("[]" or "[{name: ..., ...}, ...]").
+std::string jobs_text(const ServiceConfig& cfg);
 
 // Every key, in the order of to_yaml() and deploy/seamtrack.yaml.
 std::span<const ConfigKey> config_keys();

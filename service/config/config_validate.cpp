@@ -48,11 +48,8 @@ void check_integer(const Checker& k, const std::string& key, const ValueRange& r
     k.fail(key, std::string(r.what), format_number(static_cast<double>(v)));  // as a real number's message
 }
 
-void check_range(const Checker& k, const ConfigKey& key, const ServiceConfig& cfg) {
-    const ValueRange& r = key.range;
+void check_value(const Checker& k, const std::string& path, const ValueRange& r, const ValueRef& ref) {
     if (!r.checked) return;
-    const std::string path(key.path);
-    const ValueRef ref = value_ref(key, const_cast<ServiceConfig&>(cfg));  // read only
     if (const auto* d = std::get_if<double*>(&ref)) {
         k.require(in_range(**d, r), path, std::string(r.what), **d);
     } else if (const auto* i = std::get_if<int*>(&ref)) {
@@ -63,6 +60,24 @@ void check_range(const Checker& k, const ConfigKey& key, const ServiceConfig& cf
         check_integer(k, path, r, static_cast<long double>(*n->value), std::to_string(*n->value), "");
     } else {
         throw std::logic_error(path + ": a range on a key that is not a number");
+    }
+}
+
+void check_range(const Checker& k, const ConfigKey& key, const ServiceConfig& cfg) {
+    check_value(k, std::string(key.path), key.range, value_ref(key, const_cast<ServiceConfig&>(cfg)));  // read only
+}
+
+// jobs: each job's keys in table order, as the top-level keys.
+void check_jobs(const Checker& k, const ServiceConfig& cfg) {
+    if (cfg.jobs.size() > kMaxJobs)
+        k.fail("jobs", "at most " + std::to_string(kMaxJobs) + " jobs", std::to_string(cfg.jobs.size()));
+    for (std::size_t i = 0; i < cfg.jobs.size(); ++i) {
+        const std::string at = "jobs[" + std::to_string(i) + "]";
+        JobConfig& job = const_cast<JobConfig&>(cfg.jobs[i]);  // read only
+        for (const JobKey& key : job_keys()) {
+            check_value(k, at + "." + std::string(key.name), key.range, key.member(job));
+            if (key.check != nullptr) key.check(k, cfg, job, at);
+        }
     }
 }
 
@@ -81,7 +96,9 @@ void check_section(const Checker& k, const ConfigSection& section, const Service
 }  // namespace
 
 void validate_with_origins(const ServiceConfig& cfg, const FlagOrigins& flags) {
-    check_section(Checker(cfg, flags), config_tree(), cfg);
+    const Checker k(cfg, flags);
+    check_section(k, config_tree(), cfg);
+    check_jobs(k, cfg);
 }
 
 }  // namespace config_detail

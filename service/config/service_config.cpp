@@ -330,18 +330,30 @@ struct Overloaded : F... {
 template <class... F>
 Overloaded(F...) -> Overloaded<F...>;
 
-// One key of the table, read with the reader of its type.
-void read_key(Section& s, const ConfigSection& leaf, ServiceConfig& cfg) {
-    const ConfigKey& key = *leaf.key;
-    const char* name = leaf.name.c_str();
+// A scalar that is one of `names` (in enum order), or refused.
+template <class E, std::size_t N>
+void read_choice(Section& s, const char* name, E& target, const std::array<const char*, N>& names, const char* what) {
+    YAML::Node n;
+    if (!s.value_node(name, n)) return;
+    for (std::size_t i = 0; i < N; ++i) {
+        if (n.IsScalar() && n.Scalar() == names[i]) {
+            target = static_cast<E>(i);
+            return;
+        }
+    }
+    s.fail(n, s.key_path(name), std::string("expected ") + what + " (got " + given(n) + ")");
+}
+
+// One value, read with the reader of its type (`range`: for the message of a count).
+void read_value(Section& s, const char* name, const ValueRange& range, const ValueRef& ref) {
     std::visit(Overloaded{
                    [&](double* v) { s.read(name, *v); },
                    [&](int* v) { s.read(name, *v); },
                    [&](SeedRef v) { s.read(name, *v.value); },
                    [&](CountRef v) {
-                       const std::string range = std::to_string(static_cast<long long>(key.range.lo)) + ".." +
-                                                 std::to_string(static_cast<long long>(key.range.hi));
-                       s.read(name, *v.value, range.c_str());
+                       const std::string text = std::to_string(static_cast<long long>(range.lo)) + ".." +
+                                                std::to_string(static_cast<long long>(range.hi));
+                       s.read(name, *v.value, text.c_str());
                    },
                    [&](std::chrono::milliseconds* v) { s.read_ms(name, *v); },
                    [&](bool* v) { s.read(name, *v); },
@@ -358,18 +370,43 @@ void read_key(Section& s, const ConfigSection& leaf, ServiceConfig& cfg) {
                        set_camera_source(*v.camera, n.Scalar());
                    },
                    [&](vision::GrooveStyle* v) {
-                       YAML::Node g;
-                       if (!s.value_node(name, g)) return;
-                       if (g.IsScalar() && g.Scalar() == "engraved") {
-                           *v = vision::GrooveStyle::kEngraved;
-                       } else if (g.IsScalar() && g.Scalar() == "bevel") {
-                           *v = vision::GrooveStyle::kBevel;
-                       } else {
-                           s.fail(g, s.key_path(name), "expected engraved or bevel (got " + given(g) + ")");
-                       }
+                       read_choice(s, name, *v, std::array<const char*, 2>{"engraved", "bevel"}, "engraved or bevel");
+                   },
+                   [&](LineOrder* v) {
+                       read_choice(s, name, *v, std::array<const char*, 2>{"right", "left"}, "right or left");
+                   },
+                   [&](JobGroove* v) {
+                       read_choice(s, name, *v, std::array<const char*, 3>{"auto", "engraved", "bevel"},
+                                   "auto, engraved or bevel");
                    },
                },
-               value_ref(key, cfg));
+               ref);
+}
+
+// One key of the table.
+void read_key(Section& s, const ConfigSection& leaf, ServiceConfig& cfg) {
+    read_value(s, leaf.name.c_str(), leaf.key->range, value_ref(*leaf.key, cfg));
+}
+
+// `jobs:` (after every key: a job starts as job 0 of what was read): a list of maps.
+void read_jobs(Section& top, ServiceConfig& cfg, const std::string& origin) {
+    YAML::Node list;
+    if (!top.value_node("jobs", list) || list.IsNull()) return;
+    if (!list.IsSequence()) top.fail(list, "jobs", "expected a list of jobs (got " + given(list) + ")");
+    std::size_t i = 0;
+    for (const auto& item : list) {
+        const std::string at = "jobs[" + std::to_string(i++) + "]";
+        if (!item.IsMap()) top.fail(item, at, "expected a map of job keys (got " + given(item) + ")");
+        JobConfig job = job_zero(cfg);
+        job.name.clear();  // a job must be named
+        Section js(item, at, origin);
+        for (const JobKey& k : job_keys()) {
+            const std::string name(k.name);
+            read_value(js, name.c_str(), k.range, k.member(job));
+        }
+        js.finish();
+        cfg.jobs.push_back(std::move(job));
+    }
 }
 
 // A section's keys and subsections in table order; unknown keys are then refused by finish().
@@ -421,8 +458,7 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
                                ga.width == gb.width && ga.height == gb.height;
     return same_geometry && a.config_file == b.config_file && a.camera == b.camera &&
            a.simulation == b.simulation && a.engine == b.engine && a.modbus == b.modbus && a.http == b.http &&
-           a.recording == b.recording &&
-           a.log_level == b.log_level;
+           a.recording == b.recording && a.log_level == b.log_level && a.jobs == b.jobs;
 }
 
 ListenAddress parse_listen(const std::string& text, const std::string& key) {
@@ -475,6 +511,7 @@ ServiceConfig parse_config_yaml(const std::string& text, const std::string& orig
     try {
         Section top(root, "", origin);
         read_section(top, config_tree(), cfg);
+        read_jobs(top, cfg, origin);
         top.finish();
     } catch (const YAML::Exception& e) {  // should not happen: every access is checked
         throw ConfigError(origin + ": " + e.what());
@@ -497,6 +534,7 @@ ServiceConfig load_config_file(const std::string& path) {
 std::string to_yaml(const ServiceConfig& cfg) {
     std::ostringstream o;
     write_section(o, config_tree(), cfg, 0);
+    o << "jobs: " << jobs_text(cfg) << "\n";
     return o.str();
 }
 

@@ -84,7 +84,35 @@ struct EngineConfig {
     std::uint64_t seed = 1;
     int threads = 1;                    // OpenCV threads for the engine
     std::chrono::milliseconds stall_limit{500};  // engine busy on one frame longer = stalled (fault)
+    // Spacing self-check: the median measured spacing over this many valid tracked
+    // frames differing from the prior by more than this share = calibration warning.
+    double spacing_warning_share = 0.1;
+    int spacing_warning_frames = 30;
+    double min_confidence = 0.5;        // both lines at least this for "found" (valid); job 0's threshold
     bool operator==(const EngineConfig&) const = default;
+};
+
+// A job (issue 14, point 6): what changes between plate and groove types, so the
+// PLC can load one by number (register 70) as with a commercial sensor's job
+// change. Job 0 is the top-level engine settings; `jobs:` lists jobs 1, 2, ...
+enum class LineOrder : std::uint8_t {
+    kGrooveRight,  // the groove right of the calibration line in the image (the dataset convention)
+    kGrooveLeft,   // mirrored setup: the frame is flipped before the engine, results mapped back
+};
+enum class JobGroove : std::uint8_t {
+    kAuto,      // the detector tells an engraved line from a bevel band by its width
+    kEngraved,  // no bevel: the bevel facing-edge search is off
+    kBevel,     // a bevel: the facing-edge search reaches engine.max_bevel_width_mm (as auto)
+};
+struct JobConfig {
+    std::string name = "default";
+    double expected_spacing_mm = 35.0;  // the spacing prior of this plate type
+    double spacing_sigma_rel = 0.12;    // its width, relative
+    JobGroove groove = JobGroove::kAuto;
+    LineOrder line_order = LineOrder::kGrooveRight;
+    double torch_row = -1;              // image row of the torch; <0: bottom row
+    double min_confidence = 0.5;        // both lines at least this for "found" (valid)
+    bool operator==(const JobConfig&) const = default;
 };
 
 struct ModbusConfig {
@@ -127,7 +155,17 @@ struct ServiceConfig {
     HttpConfig http;
     RecordingConfig recording;
     std::string log_level = "info";     // trace debug info warn error critical off
+    // Jobs 1..N (job 0 is job_zero(): the top-level engine settings). A field a job
+    // leaves out is job 0's value as the file gives it.
+    std::vector<JobConfig> jobs;
 };
+// Job 0, the default job: engine.expected_spacing_mm, spacing_sigma_rel, torch_row,
+// min_confidence; groove auto, groove right of the calibration line.
+JobConfig job_zero(const ServiceConfig& cfg);
+inline constexpr std::size_t kMaxJobs = 255;  // jobs 1..255 besides job 0
+// Job `n` (0 = job_zero, n-1 of cfg.jobs); n must be < job_count(cfg).
+JobConfig job_at(const ServiceConfig& cfg, std::size_t n);
+std::size_t job_count(const ServiceConfig& cfg);
 // Every setting equal, config_file included (geometry compared field by field).
 bool operator==(const ServiceConfig& a, const ServiceConfig& b);
 

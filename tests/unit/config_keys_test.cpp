@@ -41,6 +41,7 @@ void leaf_paths(const YAML::Node& map, const std::string& prefix, std::vector<st
 std::vector<std::string> table_paths() {
     std::vector<std::string> out;
     for (const auto& k : svc::config_keys()) out.emplace_back(k.path);
+    out.emplace_back("jobs");  // the list of records (job_keys()), written last
     return out;
 }
 

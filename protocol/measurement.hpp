@@ -27,6 +27,7 @@ struct Measurement {
     double latency_ms = 0.0;
     bool camera_connected = false;
     bool fault = false;
+    std::uint16_t job = 0;                // the job the frame was processed with (register 27)
 };
 
 }  // namespace protocol

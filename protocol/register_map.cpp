@@ -113,6 +113,7 @@ std::uint16_t encode_measurement_state(std::uint16_t* r, const Measurement& m, W
     if (m.found) status |= status_bit::found;
 
     r[reg::mode] = static_cast<std::uint16_t>(m.mode);
+    r[reg::active_job] = m.job;
     put_u32(r + reg::sequence, static_cast<std::uint32_t>(m.sequence));
     put_u32(r + reg::f_sequence, static_cast<std::uint32_t>(m.sequence));
     put_u32(r + reg::frame_id, m.frame_id);
@@ -159,6 +160,7 @@ void encode_command_block(std::uint16_t* r, const CommandState& commands) {
     r[reg::cmd_travel_speed] = commands.travel_speed_mm_s;
     r[reg::cmd_expected_spacing] = commands.expected_spacing_x100;
     r[reg::cmd_plc_heartbeat] = commands.plc_heartbeat;
+    r[reg::cmd_job] = commands.job;
 }
 
 }  // namespace
@@ -208,6 +210,7 @@ bool command_value_valid(std::uint16_t address, std::uint16_t value, const Comma
             return value == 0 ||
                    (value >= limits.expected_spacing_min_x100 && value <= limits.expected_spacing_max_x100);
         case reg::cmd_plc_heartbeat: return true;
+        case reg::cmd_job: return value < limits.job_count;
         default: return false;
     }
 }

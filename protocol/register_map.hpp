@@ -16,7 +16,8 @@
 
 namespace protocol {
 
-inline constexpr std::uint16_t kRegisterMapVersion = 1;
+// 2: job select (70) and the active job (27) added; the map is 0..70.
+inline constexpr std::uint16_t kRegisterMapVersion = 2;
 
 namespace reg {
 // --- Status / integer block (0..31) ---------------------------------------
@@ -40,7 +41,8 @@ inline constexpr std::uint16_t command_counter = 23;   // accepted write request
 inline constexpr std::uint16_t last_command_error = 24;  // exception code of last refused write, 0 none
 inline constexpr std::uint16_t stale_limit_ms = 25;    // configured staleness limit
 inline constexpr std::uint16_t map_version = 26;       // kRegisterMapVersion
-// 27..31 reserved, read as 0
+inline constexpr std::uint16_t active_job = 27;        // job the newest measurement was made with (0 if none yet)
+// 28..31 reserved, read as 0
 
 // --- float32 mirror block (32..63) ------------------------------------------
 inline constexpr std::uint16_t float_block = 32;
@@ -58,7 +60,7 @@ inline constexpr std::uint16_t f_age_ms = 52;
 inline constexpr std::uint16_t f_word_order = 54;      // uint16: 0 ABCD, 1 CDAB
 // 55..63 reserved, read as 0
 
-// --- command block (64..69), read/write -------------------------------------
+// --- command block (64..70), read/write -------------------------------------
 inline constexpr std::uint16_t command_block = 64;
 inline constexpr std::uint16_t cmd_enable = 64;            // 0/1
 inline constexpr std::uint16_t cmd_force_redetect = 65;    // write 1 = pulse, reads 0
@@ -66,9 +68,10 @@ inline constexpr std::uint16_t cmd_reset_counters = 66;    // write 1 = pulse, r
 inline constexpr std::uint16_t cmd_travel_speed = 67;      // mm/s
 inline constexpr std::uint16_t cmd_expected_spacing = 68;  // mm x100, 0 = auto
 inline constexpr std::uint16_t cmd_plc_heartbeat = 69;     // any value, echoed at 22
-inline constexpr std::uint16_t command_block_end = 70;     // one past the last command register
+inline constexpr std::uint16_t cmd_job = 70;               // job to run, 0..jobs-1 (0 = the default job)
+inline constexpr std::uint16_t command_block_end = 71;     // one past the last command register
 
-inline constexpr std::uint16_t count = 70;  // registers 0..69 exist; any address >= 70 -> exception 02
+inline constexpr std::uint16_t count = 71;  // registers 0..70 exist; any address >= 71 -> exception 02
 }  // namespace reg
 
 namespace status_bit {
@@ -106,7 +109,7 @@ struct ImageExtras {
     std::uint16_t last_command_error = 0;
 };
 
-// Fills the whole image (0..69) from the newest measurement (nullopt = none yet)
+// Fills the whole image (0..70) from the newest measurement (nullopt = none yet)
 // at time `now`. Pure function: used by the server just before each reply.
 void encode_image(RegisterImage& image, const std::optional<Measurement>& latest, SteadyTime now,
                   const EncodeOptions& options, const ImageExtras& extras);

@@ -149,6 +149,10 @@ void RequestHandler::apply_write(std::uint16_t address, std::uint16_t value, Ste
             commands_.plc_heartbeat = value;
             emitted.push_back({CommandKind::kPlcHeartbeat, value});
             break;
+        case reg::cmd_job:
+            commands_.job = value;
+            emitted.push_back({CommandKind::kJob, value});
+            break;
         default: break;
     }
 }

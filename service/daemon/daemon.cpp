@@ -65,6 +65,7 @@ std::map<std::string, Setting> flat_settings(const ServiceConfig& cfg) {
         s.value += (s.value.empty() ? "" : ", ") + value_text(key, cfg);
         s.reloadable = s.reloadable && key.reloadable;
     }
+    out["jobs"] = Setting{jobs_text(cfg), false};  // the list of records: a restart applies it
     return out;
 }
 
@@ -122,6 +123,21 @@ PipelineConfig make_pipeline_config(const ServiceConfig& cfg) {
     p.detector.seed = cfg.engine.seed;
     p.tracking.travel_mm_per_frame = cfg.engine.travel_mm_per_frame;
     p.stall_limit = cfg.engine.stall_limit;
+    p.min_confidence = cfg.engine.min_confidence;
+    for (std::size_t n = 0; n < job_count(cfg); ++n) {
+        const JobConfig j = job_at(cfg, n);
+        PipelineJob pj;
+        pj.name = j.name;
+        pj.expected_spacing_mm = j.expected_spacing_mm;
+        pj.spacing_sigma_rel = j.spacing_sigma_rel;
+        pj.torch_row = j.torch_row;
+        pj.min_confidence = j.min_confidence;
+        pj.engraved_only = j.groove == JobGroove::kEngraved;
+        pj.mirrored = j.line_order == LineOrder::kGrooveLeft;
+        p.jobs.push_back(pj);
+    }
+    p.spacing_check.share = cfg.engine.spacing_warning_share;
+    p.spacing_check.frames = static_cast<std::size_t>(cfg.engine.spacing_warning_frames);
     p.stale_limit = cfg.modbus.stale_limit;
     return p;
 }
@@ -155,6 +171,7 @@ protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg) {
     mc.float_word_order =
         cfg.modbus.float_word_order == "cdab" ? protocol::WordOrder::kCdab : protocol::WordOrder::kAbcd;
     mc.allowed_clients = cfg.modbus.allowed_clients;
+    mc.command_limits.job_count = static_cast<std::uint16_t>(job_count(cfg));  // register 70 accepts 0..count-1
     return mc;
 }
 

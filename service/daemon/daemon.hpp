@@ -40,8 +40,10 @@ SimulatedCameraConfig make_simulated_camera_config(const ServiceConfig& cfg);
 // A file source that is a dataset folder brings its geometry, spacing and torch
 // row (meta.json); they replace the configured ones. Throws on a bad meta.json.
 void adopt_dataset_geometry(ServiceConfig& cfg);
-// The engine's settings from the configuration.
+// The engine's settings from the configuration (the jobs included).
 PipelineConfig make_pipeline_config(const ServiceConfig& cfg);
+// The Modbus server's settings (register 70 accepts the configured jobs).
+protocol::ServerConfig make_modbus_server_config(const ServiceConfig& cfg);
 
 class Daemon {
 public:

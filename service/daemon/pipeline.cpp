@@ -4,8 +4,11 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
 #include <spdlog/spdlog.h>
+
+#include "service/daemon/mirrored_setup.hpp"
 
 namespace seamtrack::service {
 
@@ -41,20 +44,39 @@ double quantile(std::vector<double> v, double q) {
 
 Pipeline::Pipeline(PipelineConfig cfg, FrameSource& source, protocol::Server& server, Metrics& metrics,
                    std::shared_ptr<const Clock> clock)
-    : cfg_(std::move(cfg)), source_(source), server_(server), metrics_(metrics), clock_(std::move(clock)) {
+    : cfg_(std::move(cfg)),
+      source_(source),
+      server_(server),
+      metrics_(metrics),
+      clock_(std::move(clock)),
+      spacing_check_(cfg_.spacing_check) {
     if (!clock_) throw std::invalid_argument("Pipeline: null clock");
-    rebuild_engine(cfg_.detector.line_spacing_mm);
+    if (cfg_.jobs.empty()) {
+        PipelineJob j;
+        j.expected_spacing_mm = cfg_.detector.line_spacing_mm;
+        j.spacing_sigma_rel = cfg_.detector.spacing_sigma_rel;
+        j.torch_row = cfg_.detector.torch_row;
+        j.min_confidence = cfg_.min_confidence;
+        cfg_.jobs.push_back(j);
+    }
+    rebuild_engine(active_job().expected_spacing_mm);
 }
 
 Pipeline::~Pipeline() { stop(); }
 
 void Pipeline::rebuild_engine(double spacing_mm) {
+    const PipelineJob& job = active_job();
     vision::DetectorConfig det = cfg_.detector;
     det.line_spacing_mm = spacing_mm;
+    det.spacing_sigma_rel = job.spacing_sigma_rel;
+    det.torch_row = job.torch_row;
+    if (job.engraved_only) det.max_bevel_width_mm = 0;
+    if (job.mirrored) det.camera.cx = mirror_cx(det.camera);
     engine_ = std::make_unique<vision::TrackingEngine>(det, cfg_.tracking);
     engine_spacing_mm_ = spacing_mm;
     spacing_now_mm_ = spacing_mm;
     stats_offset_ = {};
+    spacing_check_.reset();  // a new prior: a new window
 }
 
 void Pipeline::start() {
@@ -99,6 +121,7 @@ void Pipeline::on_command(const protocol::Command& c) {
         case protocol::CommandKind::kTravelSpeed: travel_speed_mm_s_ = c.value; break;
         case protocol::CommandKind::kExpectedSpacing: expected_spacing_x100_ = c.value; break;
         case protocol::CommandKind::kPlcHeartbeat: break;  // echoed by the server itself
+        case protocol::CommandKind::kJob: job_requested_ = c.value; break;  // range-checked by the server
     }
 }
 
@@ -138,6 +161,7 @@ std::string Pipeline::geometry_mismatch(const Frame& f) const {
 void Pipeline::reject(const Frame& f, const std::string& why) {
     // Published as a fault with nothing found: the PLC sees a fresh "not valid, fault", not silence.
     protocol::Measurement p = refused_frame(next_stamp(f));
+    p.job = static_cast<std::uint16_t>(active_job_);
     std::lock_guard lock(view_mutex_);
     if (fault_ != why) spdlog::error("engine: frame refused: {}", why);
     fault_ = why;
@@ -160,7 +184,16 @@ void Pipeline::wait_out_injected_stall(SteadyTime t0) {
 // PLC commands, applied between frames.
 void Pipeline::apply_plc_commands() {
     const std::uint32_t spacing_x100 = expected_spacing_x100_;
-    const double spacing = spacing_x100 ? spacing_x100 / 100.0 : cfg_.detector.line_spacing_mm;
+    if (const std::uint32_t job = job_requested_; job != active_job_ && job < cfg_.jobs.size()) {
+        // A new job: a new engine, so nothing of the old job's track is carried over.
+        active_job_ = job;
+        job_now_ = job;
+        const double spacing = spacing_x100 ? spacing_x100 / 100.0 : active_job().expected_spacing_mm;
+        spdlog::info("engine: job {} \"{}\" loaded by the PLC (spacing {:.2f} mm{}), re-detecting", job,
+                     active_job().name, spacing, active_job().mirrored ? ", mirrored" : "");
+        rebuild_engine(spacing);
+    }
+    const double spacing = spacing_x100 ? spacing_x100 / 100.0 : active_job().expected_spacing_mm;
     if (spacing != engine_spacing_mm_) {
         spdlog::info("engine: expected spacing now {:.2f} mm, re-detecting", spacing);
         rebuild_engine(spacing);
@@ -198,10 +231,21 @@ void Pipeline::process(Frame& f) {
     apply_plc_commands();
     const double travel_mm = travel_since_last_frame(f);
 
-    const vision::Measurement m = engine_->process(f.gray, f.sequence, travel_mm, clock_.get());
+    const PipelineJob& job = active_job();
+    vision::Measurement m;
+    if (job.mirrored) {
+        // Mirrored setup: the engine sees the groove right of the calibration line, as it expects.
+        cv::flip(f.gray, flipped_, 1);
+        m = mirror_measurement(engine_->process(flipped_, f.sequence, travel_mm, clock_.get()), f.gray.cols);
+    } else {
+        m = engine_->process(f.gray, f.sequence, travel_mm, clock_.get());
+    }
     const double engine_ms = ms_between(t0, clock_->now());
 
-    protocol::Measurement p = to_published(m, next_stamp(f), enabled_, cfg_.min_confidence);
+    protocol::Measurement p = to_published(m, next_stamp(f), enabled_, job.min_confidence);
+    p.job = static_cast<std::uint16_t>(active_job_);
+    // Steady tracking only: a detection's spacing is pulled towards the prior it searched with.
+    if (p.found && m.mode == vision::EngineMode::kTracking) spacing_check_.add(m.spacing_mm, engine_spacing_mm_);
     const vision::EngineStats stats = minus(engine_->stats(), stats_offset_);
     const double latency_s = publish(f, m, p, engine_ms, stats);
     metrics_.frame_processed(m.stage_ms, engine_ms, latency_s);
@@ -237,6 +281,7 @@ double Pipeline::publish(const Frame& f, const vision::Measurement& m, protocol:
     engine_fps_ = span >= 0.5 ? (recent_captures_.size() - 1) / span : 0.0;
     ++frames_processed_;
     engine_stats_ = stats;
+    spacing_state_ = spacing_check_.state();
     fault_.clear();
     return latency_s;
 }
@@ -319,6 +364,7 @@ void Pipeline::update_slow_views(SteadyTime now, bool stalled, const SourceStats
                               : std::chrono::duration<double>(now - cmd.plc_heartbeat_changed).count();
     metrics_.update_modbus(server_.counters(), hb_age);
     metrics_.set_rates(cam.frame_rate_hz, s.age_ms >= 0 && s.age_ms < 2000 ? s.engine_fps : 0.0);
+    metrics_.set_spacing_check(s.spacing.mismatch, s.spacing.ratio);
     if (s.last && !s.valid) {
         metrics_.set_result(false, to_engine_mode(s.last->mode),
                             {s.last->confidence_calibration, s.last->confidence_groove}, {NAN, NAN});
@@ -355,6 +401,7 @@ PipelineStatus Pipeline::status() const {
         s.engine_fps = engine_fps_;
         s.frames_processed = frames_processed_;
         s.engine = engine_stats_;
+        s.spacing = spacing_state_;
         s.camera = camera_stats_;
         s.frames_rejected = frames_rejected_;
         s.fault = fault_;
@@ -365,6 +412,10 @@ PipelineStatus Pipeline::status() const {
     s.enabled = enabled_;
     s.plc_redetects = plc_redetects_;
     s.expected_spacing_mm = spacing_now_mm_;
+    const std::uint32_t job = job_now_;
+    s.job = static_cast<std::uint16_t>(job);
+    s.job_name = cfg_.jobs[job].name;  // the list never changes after construction
+    s.job_mirrored = cfg_.jobs[job].mirrored;
     if (s.stalled) s.fault = "engine stalled";
     s.camera_fps = s.camera.frame_rate_hz;
     s.frames_superseded = slot_.superseded();

@@ -34,6 +34,7 @@
 #include "service/daemon/latest_frame_slot.hpp"
 #include "service/daemon/metrics.hpp"
 #include "service/daemon/published_measurement.hpp"
+#include "service/daemon/spacing_check.hpp"
 #include "service/daemon/supervisor_policy.hpp"
 #include "service/sources/frame_source.hpp"
 #include "vision/groove_detector.hpp"
@@ -41,10 +42,26 @@
 
 namespace seamtrack::service {
 
+// One job as the engine thread applies it (service/config JobConfig, resolved).
+struct PipelineJob {
+    std::string name = "default";
+    double expected_spacing_mm = 35.0;
+    double spacing_sigma_rel = 0.12;
+    double torch_row = -1;
+    double min_confidence = 0.5;
+    bool engraved_only = false;  // groove: engraved (the bevel facing-edge search off)
+    // line_order left: the frame is flipped horizontally before the engine (whose
+    // geometry's cx is mirrored) and the results are mapped back to the camera's image.
+    bool mirrored = false;
+};
+
 struct PipelineConfig {
-    vision::DetectorConfig detector;
+    vision::DetectorConfig detector;  // the camera and the detector's knobs; a job sets its own prior and torch row
+    // The jobs the PLC may select (register 70); empty = one job from detector and min_confidence.
+    std::vector<PipelineJob> jobs;
     vision::TrackingConfig tracking;
     double min_confidence = 0.5;                   // both lines at least this for "found" (valid)
+    SpacingCheckConfig spacing_check;              // the spacing self-check (calibration warning)
     std::chrono::milliseconds stall_limit{500};    // one frame longer than this = engine stalled (fault)
     std::chrono::milliseconds stale_limit{200};    // as the Modbus server's: older results are not valid
     std::chrono::milliseconds supervisor_period{10};
@@ -84,6 +101,10 @@ struct PipelineStatus {
     std::uint64_t frames_rejected = 0;          // frames the engine refused (wrong size or type)
     std::uint64_t plc_redetects = 0;            // PLC "force re-detect" pulses applied
     double expected_spacing_mm = 0;             // the engine's spacing prior now
+    SpacingCheckState spacing;                  // the spacing self-check
+    std::uint16_t job = 0;                      // the active job (register 27 of the newest result)
+    std::string job_name;
+    bool job_mirrored = false;
     std::string fault;                          // why results are flagged as fault now ("" = none)
     vision::EngineStats engine;
     SourceStats camera;
@@ -132,6 +153,7 @@ private:
                    const vision::EngineStats& stats);  // returns the latency in s
     void notify_observer(bool valid);
     void rebuild_engine(double spacing_mm);
+    const PipelineJob& active_job() const { return cfg_.jobs[active_job_]; }
     bool result_valid(const protocol::Measurement& m, SteadyTime now) const;
     std::optional<SteadyTime> busy_since() const;
     void log_camera_change(const SourceStats& cam, bool& was_connected) const;
@@ -147,12 +169,15 @@ private:
 
     // Engine thread only.
     std::unique_ptr<vision::TrackingEngine> engine_;
+    std::size_t active_job_ = 0;
+    cv::Mat flipped_;  // the mirrored job's frame as the engine sees it
     double engine_spacing_mm_ = 0;
     std::uint32_t seen_redetect_ = 0, seen_reset_ = 0;
     std::optional<SteadyTime> prev_capture_;
     std::deque<SteadyTime> recent_captures_;  // last second, for engine_fps_
     std::uint64_t sequence_ = 0;
     vision::EngineStats stats_offset_{};  // "reset counters" subtracts this
+    SpacingCheck spacing_check_;
 
     ResultObserver observer_;
 
@@ -161,6 +186,8 @@ private:
     std::atomic<std::uint32_t> redetect_requests_{0}, reset_requests_{0};
     std::atomic<std::uint32_t> travel_speed_mm_s_{0};
     std::atomic<std::uint32_t> expected_spacing_x100_{0};
+    std::atomic<std::uint32_t> job_requested_{0};
+    std::atomic<std::uint32_t> job_now_{0};  // active_job_, for status()
 
     // Engine health.
     std::atomic<std::int64_t> busy_since_ns_{0};  // clock ns when the current frame began; 0 = idle
@@ -181,6 +208,7 @@ private:
     std::atomic<double> spacing_now_mm_{0};
     std::string fault_;  // frame fault reason of the newest frame
     vision::EngineStats engine_stats_{};
+    SpacingCheckState spacing_state_;
     SourceStats camera_stats_;
 
     std::atomic<bool> stop_{false};

@@ -82,6 +82,16 @@ nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx) {
                    {"relocks", s.engine.relocks},
                    {"plc_redetects", s.plc_redetects},
                    {"expected_spacing_mm", s.expected_spacing_mm}};
+    j["job"] = {{"number", s.job}, {"name", s.job_name}, {"mirrored", s.job_mirrored},
+                {"requested", ctx.commands.job}};
+    // The spacing self-check: a calibration warning while mismatch is true.
+    const SpacingCheckState& sc = s.spacing;
+    const bool judged = sc.ratio > 0;
+    j["spacing_check"] = {{"mismatch", sc.mismatch},
+                          {"ratio", judged ? json(round_to(sc.ratio, 1e-4)) : json(nullptr)},
+                          {"measured_mm", judged ? json(round_to(sc.measured_mm, 1e-4)) : json(nullptr)},
+                          {"expected_mm", sc.expected_mm > 0 ? json(sc.expected_mm) : json(nullptr)},
+                          {"frames", sc.frames}};
     json h = json::array();
     const SteadyTime now = ctx.now;
     for (const HistorySample& x : s.history) {

@@ -7,7 +7,7 @@
 // For tests: <body data-status="init|ok|stale|nodata">, <img id="snapshot"
 // data-loaded="1"> after the first image loaded; ids on the key numbers:
 // groove-offset, calibration-offset, groove-confidence, calibration-confidence,
-// spacing, mode, valid, age, camera-state, camera-fps, engine-fps, latency,
+// spacing, mode, valid, age, camera-state, camera-fps, engine-fps, job, spacing-check, latency,
 // plc-clients, uptime, version, banner, history.
 #include "service/http/http_server.hpp"
 
@@ -122,6 +122,8 @@ body.nodata #history,body.stale #history{opacity:.35}
 <div class="panel"><div class="label">Camera <span id="camera-kind"></span></div><div class="val data" id="camera-state">—</div></div>
 <div class="panel"><div class="label">Camera fps</div><div class="val data" id="camera-fps">—</div></div>
 <div class="panel"><div class="label">Engine fps</div><div class="val data" id="engine-fps">—</div></div>
+<div class="panel"><div class="label">Job</div><div class="val data" id="job">—</div></div>
+<div class="panel"><div class="label">Spacing check</div><div class="val data" id="spacing-check">—</div></div>
 <div class="panel"><div class="label">Latency p50 / p99</div><div class="val data" id="latency">—</div></div>
 <div class="panel"><div class="label">PLC clients</div><div class="val data" id="plc-clients">—</div></div>
 <div class="panel"><div class="label">Frames / dropped</div><div class="val data" id="frames">—</div></div>
@@ -191,6 +193,12 @@ body.nodata #history,body.stale #history{opacity:.35}
     set("camera-state", camText, "val data " + (cam === "streaming" ? "ok" : conn === false ? "bad" : "warn"));
     set("camera-fps", fix(get(s, ["fps", "camera"]), 1));
     set("engine-fps", fix(get(s, ["fps", "engine"]), 1));
+    var jn = get(s, ["job", "number"]), jname = get(s, ["job", "name"]);
+    set("job", num(jn) ? jn + " " + (typeof jname === "string" ? jname : "") +
+        (get(s, ["job", "mirrored"]) === true ? " (mirrored)" : "") : "\u2014");
+    var ratio = get(s, ["spacing_check", "ratio"]);
+    set("spacing-check", get(s, ["spacing_check", "mismatch"]) === true
+        ? "CALIBRATION? x" + fix(ratio, 3) : (num(ratio) ? "ok x" + fix(ratio, 3) : "\u2014"));
     set("latency", fix(get(s, ["latency_ms", "p50"]), 1) + " / " + fix(get(s, ["latency_ms", "p99"]), 1) + " ms");
     var plc = get(s, ["plc", "clients"]);
     set("plc-clients", get(s, ["plc", "enabled"]) === false ? "disabled" : (num(plc) ? String(plc) : "\u2014"));

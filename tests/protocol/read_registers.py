@@ -32,7 +32,7 @@ def main() -> int:
         print("write06:", "error" if wr.isError() else "ok")
         wm = client.write_registers(67, [321, 2500], slave=1)
         print("write16:", "error" if wm.isError() else "ok")
-        bad = client.read_holding_registers(70, 1, slave=1)
+        bad = client.read_holding_registers(71, 1, slave=1)  # one past the map (version 2: 0..70)
         print("exception:", getattr(bad, "exception_code", "none"))
         badv = client.write_register(64, 7, slave=1)
         print("exception_value:", getattr(badv, "exception_code", "none"))

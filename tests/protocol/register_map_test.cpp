@@ -259,6 +259,14 @@ TEST(ProtocolRegisterMap, CommandValidation) {
     EXPECT_TRUE(command_value_valid(reg::cmd_plc_heartbeat, 65535, l));
     EXPECT_FALSE(command_value_valid(reg::status, 0, l));
     EXPECT_FALSE(command_value_valid(reg::command_block_end, 0, l));
+    // Job select: 0..job_count-1 (one job by default, the top-level settings).
+    EXPECT_TRUE(command_value_valid(reg::cmd_job, 0, l));
+    EXPECT_FALSE(command_value_valid(reg::cmd_job, 1, l));
+    CommandLimits three = l;
+    three.job_count = 3;
+    EXPECT_TRUE(command_value_valid(reg::cmd_job, 2, three));
+    EXPECT_FALSE(command_value_valid(reg::cmd_job, 3, three));
+    EXPECT_FALSE(command_value_valid(reg::cmd_job, 0xFFFF, three));
 }
 
 TEST(ProtocolRegisterMap, TestMeasurementsAreSelfConsistent) {

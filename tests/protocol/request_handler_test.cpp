@@ -110,9 +110,10 @@ TEST_F(ProtocolRequestHandler, ReadInputSameImageAsHolding) {
 TEST_F(ProtocolRequestHandler, MaxReadAndExceptions) {
     EXPECT_EQ(read(0x03, 0, 0), exception(0x0102, 1, 0x03, 3));
     EXPECT_EQ(read(0x03, 0, 126), exception(0x0102, 1, 0x03, 3));
-    EXPECT_EQ(read(0x03, 0, 71), exception(0x0102, 1, 0x03, 2));
-    EXPECT_EQ(read(0x04, 69, 2), exception(0x0102, 1, 0x04, 2));
-    EXPECT_EQ(read(0x04, 70, 1), exception(0x0102, 1, 0x04, 2));
+    EXPECT_EQ(read(0x03, 0, 72), exception(0x0102, 1, 0x03, 2));
+    EXPECT_EQ(read(0x04, 70, 2), exception(0x0102, 1, 0x04, 2));
+    EXPECT_EQ(read(0x04, 71, 1), exception(0x0102, 1, 0x04, 2));
+    EXPECT_EQ(read(0x03, 70, 1).size(), 11u);  // the job register (map version 2)
     EXPECT_EQ(read(0x03, 0xFFFF, 125), exception(0x0102, 1, 0x03, 2));
     EXPECT_EQ(read(0x03, 69, 1).size(), 11u);
     // Functions that are not served
@@ -169,7 +170,8 @@ TEST_F(ProtocolRequestHandler, RefusedWritesChangeNothing) {
     const Bytes before = read(0x03, 0, reg::count);
     EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 0x00, 0x00, 0x01})), exception(1, 1, 0x06, 2));  // read-only
     EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 63, 0x00, 0x01})), exception(1, 1, 0x06, 2));
-    EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 70, 0x00, 0x01})), exception(1, 1, 0x06, 2));
+    EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 71, 0x00, 0x01})), exception(1, 1, 0x06, 2));
+    EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 70, 0x00, 0x01})), exception(1, 1, 0x06, 3));  // job 1 of 1
     EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 64, 0x00, 0x02})), exception(1, 1, 0x06, 3));
     EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 67, 0x03, 0xE9})), exception(1, 1, 0x06, 3));  // 1001
     EXPECT_EQ(run(ptest::adu(1, 1, {0x06, 0x00, 68, 0x00, 0x63})), exception(1, 1, 0x06, 3));  // 99
@@ -177,7 +179,7 @@ TEST_F(ProtocolRequestHandler, RefusedWritesChangeNothing) {
     EXPECT_EQ(run(ptest::adu(1, 1, {0x10, 0x00, 67, 0x00, 0x02, 0x04, 0x00, 0x64, 0xFF, 0xFF})),
               exception(1, 1, 0x10, 3));
     // FC16 spanning out of the command block
-    EXPECT_EQ(run(ptest::adu(1, 1, {0x10, 0x00, 69, 0x00, 0x02, 0x04, 0x00, 0x01, 0x00, 0x01})),
+    EXPECT_EQ(run(ptest::adu(1, 1, {0x10, 0x00, 70, 0x00, 0x02, 0x04, 0x00, 0x00, 0x00, 0x01})),
               exception(1, 1, 0x10, 2));
     EXPECT_EQ(run(ptest::adu(1, 1, {0x10, 0x00, 63, 0x00, 0x02, 0x04, 0x00, 0x01, 0x00, 0x01})),
               exception(1, 1, 0x10, 2));
@@ -187,7 +189,7 @@ TEST_F(ProtocolRequestHandler, RefusedWritesChangeNothing) {
     EXPECT_EQ(after[9 + 2 * reg::last_command_error + 1], 2);
     after[9 + 2 * reg::last_command_error + 1] = before[9 + 2 * reg::last_command_error + 1];
     EXPECT_EQ(before, after);
-    EXPECT_EQ(counters.snapshot().commands_rejected, 9u);
+    EXPECT_EQ(counters.snapshot().commands_rejected, 10u);
 }
 
 TEST_F(ProtocolRequestHandler, WriteMultipleWholeCommandBlock) {
@@ -252,4 +254,79 @@ TEST_F(ProtocolRequestHandler, RandomRequestsAlwaysGetWellFormedReplies) {
     EXPECT_TRUE(cs.expected_spacing_x100 == 0 ||
                 (cs.expected_spacing_x100 >= 100 && cs.expected_spacing_x100 <= 50000));
     (void)before;
+}
+
+namespace {
+
+// Three jobs configured (0, 1, 2): register 70 accepts 0..2.
+HandlerConfig three_jobs() {
+    HandlerConfig c;
+    c.encode.heartbeat_epoch = kT0;
+    c.limits.job_count = 3;
+    return c;
+}
+struct ProtocolRequestHandlerJobs : ::testing::Test {
+    Counters counters;
+    RequestHandler handler{three_jobs(), counters};
+    std::vector<Command> commands;
+    std::optional<Measurement> latest;
+    void SetUp() override {
+        handler.set_command_callback([this](const Command& c) { commands.push_back(c); });
+        Measurement m;
+        m.sequence = 1;
+        m.capture_time = kT0;
+        m.found = true;
+        m.camera_connected = true;
+        latest = m;
+    }
+    Bytes run(const Bytes& adu) {
+        Bytes out;
+        EXPECT_TRUE(handler.handle(adu, latest, kT0 + 10ms, out));
+        return out;
+    }
+    std::uint16_t reg_value(std::uint16_t addr) {
+        const Bytes r = run(ptest::adu(0x0102, 1, ptest::read_pdu(0x03, addr, 1)));
+        EXPECT_EQ(r.size(), 11u);
+        return static_cast<std::uint16_t>((r[9] << 8) | r[10]);
+    }
+};
+
+}  // namespace
+
+TEST_F(ProtocolRequestHandlerJobs, AJobWriteIsEchoedAndHandedOn) {
+    EXPECT_EQ(reg_value(reg::map_version), 2);
+    EXPECT_EQ(run(ptest::adu(5, 1, {0x06, 0x00, 70, 0x00, 0x02})),
+              (Bytes{0, 5, 0, 0, 0, 6, 1, 0x06, 0x00, 70, 0x00, 0x02}));
+    ASSERT_EQ(commands.size(), 1u);
+    EXPECT_EQ(commands[0].kind, CommandKind::kJob);
+    EXPECT_EQ(commands[0].value, 2);
+    EXPECT_EQ(handler.command_state().job, 2);
+    EXPECT_EQ(reg_value(reg::cmd_job), 2);  // what the PLC asked for
+    // Register 27 is the job the newest measurement was made with: still 0 until the
+    // engine has processed a frame with job 2.
+    EXPECT_EQ(reg_value(reg::active_job), 0);
+    latest->job = 2;
+    EXPECT_EQ(reg_value(reg::active_job), 2);
+}
+
+TEST_F(ProtocolRequestHandlerJobs, AnUnknownJobIsRefusedWithException03AndNothingChanges) {
+    ASSERT_EQ(run(ptest::adu(5, 1, {0x06, 0x00, 70, 0x00, 0x01})).size(), 12u);  // job 1
+    commands.clear();
+    const Bytes before = run(ptest::adu(0x0102, 1, ptest::read_pdu(0x03, 0, reg::count)));
+    const auto state_before = handler.command_state();
+    // 06: job 3 of 0..2, and 0xFFFF.
+    EXPECT_EQ(run(ptest::adu(6, 1, {0x06, 0x00, 70, 0x00, 0x03})), (Bytes{0, 6, 0, 0, 0, 3, 1, 0x86, 3}));
+    EXPECT_EQ(run(ptest::adu(7, 1, {0x06, 0x00, 70, 0xFF, 0xFF})), (Bytes{0, 7, 0, 0, 0, 3, 1, 0x86, 3}));
+    // 16: a good heartbeat with a bad job: nothing of the request is applied.
+    EXPECT_EQ(run(ptest::adu(8, 1, {0x10, 0x00, 69, 0x00, 0x02, 0x04, 0x12, 0x34, 0x00, 0x09})),
+              (Bytes{0, 8, 0, 0, 0, 3, 1, 0x90, 3}));
+    EXPECT_TRUE(commands.empty());
+    EXPECT_TRUE(ptest::same_commands(handler.command_state(), state_before));
+    EXPECT_EQ(handler.command_state().job, 1);
+    Bytes after = run(ptest::adu(0x0102, 1, ptest::read_pdu(0x03, 0, reg::count)));
+    // Only the last-command-error register (24) differs: 3.
+    EXPECT_EQ(after[9 + 2 * reg::last_command_error + 1], 3);
+    after[9 + 2 * reg::last_command_error + 1] = before[9 + 2 * reg::last_command_error + 1];
+    EXPECT_EQ(before, after);
+    EXPECT_EQ(reg_value(reg::cmd_job), 1);
 }

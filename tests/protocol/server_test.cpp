@@ -188,13 +188,13 @@ TEST_F(ProtocolServer, ExceptionsForBadFunctionAddressAndValue) {
     EXPECT_EQ(c.raw({1, 0x16, 0, 64, 0xFF, 0xFF, 0, 0}), MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
     EXPECT_EQ(c.raw({1, 0x2B, 0x0E, 1, 0}), MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
     // Bad addresses
-    EXPECT_EQ(c.read(70, 1, r), -1);
+    EXPECT_EQ(c.read(71, 1, r), -1);
     EXPECT_EQ(ptest::exception_of_last_error(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
-    EXPECT_EQ(c.read_input(60, 11, r), -1);
+    EXPECT_EQ(c.read_input(61, 11, r), -1);
     EXPECT_EQ(ptest::exception_of_last_error(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
     EXPECT_EQ(c.write(reg::groove_offset_um, 1), -1);  // read-only
     EXPECT_EQ(ptest::exception_of_last_error(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
-    EXPECT_EQ(c.write(70, 1), -1);
+    EXPECT_EQ(c.write(71, 1), -1);
     EXPECT_EQ(ptest::exception_of_last_error(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
     EXPECT_EQ(c.write_many(62, {0, 0, 1}), -1);
     EXPECT_EQ(ptest::exception_of_last_error(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);

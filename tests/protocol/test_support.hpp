@@ -99,6 +99,7 @@ inline ::testing::AssertionResult same_commands(const protocol::CommandState& go
     field("travel_speed_mm_s", got.travel_speed_mm_s, want.travel_speed_mm_s);
     field("expected_spacing_x100", got.expected_spacing_x100, want.expected_spacing_x100);
     field("plc_heartbeat", got.plc_heartbeat, want.plc_heartbeat);
+    field("job", got.job, want.job);
     field("redetect_requests", got.redetect_requests, want.redetect_requests);
     field("reset_requests", got.reset_requests, want.reset_requests);
     if (diff.empty()) return ::testing::AssertionSuccess();

@@ -130,6 +130,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     HandlerConfig config;
     config.encode.float_order = (flags & 2) ? WordOrder::kCdab : WordOrder::kAbcd;
     config.encode.heartbeat_epoch = kNow - std::chrono::milliseconds(flags * 977);
+    config.limits.job_count = static_cast<std::uint16_t>(1 + (flags >> 2) % 4);  // 1..4 jobs: register 70's range
     Counters counters_whole, counters_pieces;
     RequestHandler whole_handler(config, counters_whole);
     RequestHandler piece_handler(config, counters_pieces);

@@ -66,6 +66,7 @@ void check_command_state(const protocol::CommandState& s, const protocol::Comman
     FUZZ_CHECK(s.expected_spacing_x100 == 0 || (s.expected_spacing_x100 >= limits.expected_spacing_min_x100 &&
                                                 s.expected_spacing_x100 <= limits.expected_spacing_max_x100),
                "expected spacing outside the limits");
+    FUZZ_CHECK(s.job < limits.job_count, "job beyond the configured jobs");
 }
 
 }  // namespace

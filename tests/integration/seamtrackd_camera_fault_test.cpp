@@ -2,7 +2,7 @@
 // (`seamtrack simcam --fault ...`): frames of the wrong size, of the wrong
 // pixel format, incomplete frames (GVSP packets not sent), and frames whose
 // pixels are not a plate (noise, black, saturated, bottom half missing).
-// A mock PLC polls registers 0..69 every ~10 ms throughout:
+// A mock PLC polls registers 0..70 (the whole map) every ~10 ms throughout:
 //  - a read with valid = 1 always has age <= stale limit and offsets within
 //    100 um of the truth (straight still lines: calibration -17 mm, groove +18 mm);
 //  - the daemon stays alive: process running, /healthz answers, heartbeat advancing;

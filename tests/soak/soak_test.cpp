@@ -2,7 +2,7 @@
 // camera in its own process (`seamtrack simcam`) at full rate (768x576, 100
 // frames/s), under load for SEAMTRACK_SOAK_SECONDS (default 180):
 //   - 16 mock PLCs (libmodbus, each its own thread and connection) read
-//     registers 0..69 in one request at 100 Hz and check every reply;
+//     registers 0..70 (the whole map) in one request at 100 Hz and check every reply;
 //   - /metrics and /snapshot.jpg fetched every second;
 //   - the camera process is SIGKILLed every 20..30 s and restarted 1.5..3 s
 //     later, so the service loses and regains the camera again and again;

@@ -75,6 +75,7 @@ struct Metrics::Impl {
     prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
     prometheus::Gauge* reload_ok = nullptr;
     prometheus::Gauge *spacing_mismatch = nullptr, *spacing_ratio = nullptr;
+    prometheus::Gauge* job = nullptr;
 
     // The metrics by concern, registered in this order (the exposition keeps it).
     void add_engine(prometheus::Registry& r);
@@ -178,6 +179,7 @@ void Metrics::Impl::add_service(prometheus::Registry& r) {
                              "spacing prior by more than engine.spacing_warning_share (calibration warning), else 0");
     spacing_ratio = gauge(r, "seamtrack_spacing_ratio",
                           "Median measured line spacing over the spacing prior (NaN until the window is full)");
+    job = gauge(r, "seamtrack_job", "The active job's number (register 27; 0 = the default job)");
 }
 
 Metrics::Metrics(const std::string& version) : impl_(std::make_unique<Impl>()) {
@@ -262,6 +264,8 @@ void Metrics::set_spacing_check(bool mismatch, double ratio) {
     impl_->spacing_mismatch->Set(mismatch ? 1 : 0);
     impl_->spacing_ratio->Set(ratio > 0 ? ratio : NAN);
 }
+
+void Metrics::set_job(std::uint16_t job) { impl_->job->Set(job); }
 
 void Metrics::update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed,
                                std::uint64_t skipped) {

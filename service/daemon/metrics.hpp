@@ -41,6 +41,7 @@ public:
     void set_rates(double camera_hz, double engine_hz);
     // The spacing self-check (spacing_check.hpp): ratio 0 = window not full yet (NaN).
     void set_spacing_check(bool mismatch, double ratio);
+    void set_job(std::uint16_t job);  // the active job's number
     // Snapshots to disk (service/daemon/snapshot_recorder.hpp), before each exposition.
     void update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed, std::uint64_t skipped);
     // Main thread, after each configuration reload (SIGHUP): applied or refused.

@@ -365,6 +365,7 @@ void Pipeline::update_slow_views(SteadyTime now, bool stalled, const SourceStats
     metrics_.update_modbus(server_.counters(), hb_age);
     metrics_.set_rates(cam.frame_rate_hz, s.age_ms >= 0 && s.age_ms < 2000 ? s.engine_fps : 0.0);
     metrics_.set_spacing_check(s.spacing.mismatch, s.spacing.ratio);
+    metrics_.set_job(s.job);
     if (s.last && !s.valid) {
         metrics_.set_result(false, to_engine_mode(s.last->mode),
                             {s.last->confidence_calibration, s.last->confidence_groove}, {NAN, NAN});

@@ -9,6 +9,8 @@
 #include <mutex>
 #include <thread>
 
+#include <opencv2/core.hpp>
+
 #include "clock/fake_clock.hpp"
 #include "clock/steady_clock.hpp"
 #include "service/daemon/latest_frame_slot.hpp"
@@ -91,11 +93,13 @@ struct Rig {
     std::unique_ptr<Pipeline> pipeline;
     int n = 0;
 
-    explicit Rig(std::chrono::milliseconds stall_limit = 500ms, std::shared_ptr<const Clock> c = steady_clock())
+    explicit Rig(std::chrono::milliseconds stall_limit = 500ms, std::shared_ptr<const Clock> c = steady_clock(),
+                 std::vector<PipelineJob> jobs = {})
         : clock(std::move(c)) {
         PipelineConfig pc;
         pc.detector.camera = spec.camera;
         pc.detector.line_spacing_mm = spec.line_spacing_mm;
+        pc.jobs = std::move(jobs);
         pc.stall_limit = stall_limit;
         pc.stale_limit = 1000ms;
         pipeline = std::make_unique<Pipeline>(pc, source, server, metrics, clock);
@@ -106,10 +110,10 @@ struct Rig {
         pipeline->stop();
         server.stop();
     }
-    // Pushes one frame and waits until the engine published it.
-    bool step() {
+    // Pushes one frame (the next of the scene, or `image`) and waits until the engine published it.
+    bool step(const cv::Mat& image = {}) {
         const auto before = pipeline->status().frames_processed;
-        source.push(gen.render(static_cast<std::uint64_t>(n++)).image);
+        source.push(image.empty() ? gen.render(static_cast<std::uint64_t>(n++)).image : image);
         return wait([&] { return pipeline->status().frames_processed > before; }, 3s);
     }
     static bool wait(const std::function<bool()>& pred, std::chrono::milliseconds t) {
@@ -276,4 +280,69 @@ TEST(Pipeline, PlcDisableAndSpacingCommandsReachTheEngine) {
     ASSERT_TRUE(rig.step());
     EXPECT_EQ(rig.pipeline->status().plc_redetects, 1u);
     EXPECT_TRUE(rig.pipeline->status().valid) << "re-detected at once on a clean frame";
+}
+
+TEST(Pipeline, AJobChangeReDetectsWithTheJobsSettingsAndAMirroredJobFollowsMirroredFrames) {
+    PipelineJob normal;
+    normal.expected_spacing_mm = 35;
+    PipelineJob mirrored = normal;
+    mirrored.name = "mirrored";
+    mirrored.mirrored = true;
+    mirrored.min_confidence = 0.6;
+    Rig rig(500ms, steady_clock(), {normal, mirrored});
+    for (int i = 0; i < 4; ++i) ASSERT_TRUE(rig.step());
+    ASSERT_TRUE(rig.pipeline->status().valid);
+    EXPECT_EQ(rig.pipeline->status().job, 0);
+    EXPECT_EQ(rig.pipeline->status().job_name, "default");
+
+    // From another thread, as the Modbus server calls it.
+    std::thread plc([&] { rig.pipeline->on_command({protocol::CommandKind::kJob, 1}); });
+    plc.join();
+    // The scene mirrored left-right: the groove left of the calibration line.
+    const auto mirrored_frame = [&](std::uint64_t k, vision::SceneFrame& truth) {
+        truth = rig.gen.render(k);
+        cv::Mat flipped;
+        cv::flip(truth.image, flipped, 1);
+        return flipped;
+    };
+    vision::SceneFrame truth;
+    ASSERT_TRUE(rig.step(mirrored_frame(10, truth)));
+    PipelineStatus s = rig.pipeline->status();
+    EXPECT_EQ(s.job, 1);
+    EXPECT_EQ(s.job_name, "mirrored");
+    EXPECT_TRUE(s.job_mirrored);
+    EXPECT_EQ(s.engine.frames, 1u) << "a new engine: nothing of job 0's track carried over";
+    ASSERT_TRUE(s.last);
+    EXPECT_EQ(s.last->job, 1);
+    for (std::uint64_t k = 11; k < 16; ++k) {
+        ASSERT_TRUE(rig.step(mirrored_frame(k, truth)));
+        s = rig.pipeline->status();
+        ASSERT_TRUE(s.valid) << "frame " << k;
+        // cx = (width-1)/2: the mirrored plate's lateral positions are the truth negated.
+        EXPECT_NEAR(s.last->groove_offset_mm, -truth.lateral_mm[vision::kGroove], 0.1) << k;
+        EXPECT_NEAR(s.last->calibration_offset_mm, -truth.lateral_mm[vision::kCalibration], 0.1) << k;
+        EXPECT_LT(s.last->groove_offset_mm, s.last->calibration_offset_mm);
+        EXPECT_GT(s.last->spacing_mm, 0);
+    }
+    EXPECT_EQ(s.last->mode, protocol::Mode::kTracking);
+    // The snapshot is the camera's image with the lines where they are in it.
+    const auto snap = rig.pipeline->snapshot();
+    ASSERT_TRUE(snap);
+    EXPECT_LT(snap->result.model.a[vision::kGroove], snap->result.model.a[vision::kCalibration]);
+
+    // Back to job 0 on normal frames: a new engine again, and the right lines.
+    rig.pipeline->on_command({protocol::CommandKind::kJob, 0});
+    ASSERT_TRUE(rig.step());
+    EXPECT_EQ(rig.pipeline->status().engine.frames, 1u);
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(rig.step());
+    s = rig.pipeline->status();
+    ASSERT_TRUE(s.valid);
+    EXPECT_EQ(s.last->job, 0);
+    const vision::SceneFrame t = rig.gen.render(static_cast<std::uint64_t>(rig.n - 1));
+    EXPECT_NEAR(s.last->groove_offset_mm, t.lateral_mm[vision::kGroove], 0.1);
+    // A job number the pipeline does not have (the server refuses it first) changes nothing.
+    rig.pipeline->on_command({protocol::CommandKind::kJob, 7});
+    ASSERT_TRUE(rig.step());
+    EXPECT_EQ(rig.pipeline->status().job, 0);
+    EXPECT_EQ(rig.pipeline->status().engine.frames, 5u);
 }

@@ -195,7 +195,8 @@ void check_job_name(const Checker& k, const ServiceConfig& cfg, const JobConfig&
     k.require(!job.name.empty() && std::none_of(job.name.begin(), job.name.end(),
                                                 [](char ch) { return static_cast<unsigned char>(ch) < ' '; }),
               at + ".name", "must be a non-empty name without control characters", job.name);
-    if (job.name == job_zero(cfg).name) k.fail(at + ".name", "is job 0's name (the top-level settings)", quoted(job.name));
+    if (job.name == job_zero(cfg).name)
+        k.fail(at + ".name", "is job 0's name (the top-level settings)", quoted(job.name));
     for (const JobConfig& other : cfg.jobs) {
         if (&other == &job) break;
         if (other.name == job.name) k.fail(at + ".name", "names a job listed before", quoted(job.name));

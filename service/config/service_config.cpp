@@ -456,9 +456,9 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
     const bool same_geometry = ga.focal_px == gb.focal_px && ga.cx == gb.cx && ga.cy == gb.cy &&
                                ga.height_mm == gb.height_mm && ga.pitch_deg == gb.pitch_deg &&
                                ga.width == gb.width && ga.height == gb.height;
-    return same_geometry && a.config_file == b.config_file && a.camera == b.camera &&
-           a.simulation == b.simulation && a.engine == b.engine && a.modbus == b.modbus && a.http == b.http &&
-           a.recording == b.recording && a.log_level == b.log_level && a.jobs == b.jobs;
+    return same_geometry && a.config_file == b.config_file && a.camera == b.camera && a.simulation == b.simulation &&
+           a.engine == b.engine && a.modbus == b.modbus && a.http == b.http && a.recording == b.recording &&
+           a.log_level == b.log_level && a.jobs == b.jobs;
 }
 
 ListenAddress parse_listen(const std::string& text, const std::string& key) {

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <spdlog/spdlog.h>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
-#include <spdlog/spdlog.h>
 
 #include "service/daemon/mirrored_setup.hpp"
 

@@ -20,10 +20,10 @@ struct SpacingCheckConfig {
 
 struct SpacingCheckState {
     bool mismatch = false;
-    double measured_mm = 0;   // median of the window (0 until it is full)
-    double expected_mm = 0;   // the prior the window was measured against
-    double ratio = 0;         // measured / expected (0 until the window is full)
-    std::size_t frames = 0;   // samples in the window
+    double measured_mm = 0;  // median of the window (0 until it is full)
+    double expected_mm = 0;  // the prior the window was measured against
+    double ratio = 0;        // measured / expected (0 until the window is full)
+    std::size_t frames = 0;  // samples in the window
 };
 
 // Pure: no clock, no thread. The pipeline's engine thread owns one.

@@ -82,8 +82,7 @@ nlohmann::json status_json(const PipelineStatus& s, const StatusContext& ctx) {
                    {"relocks", s.engine.relocks},
                    {"plc_redetects", s.plc_redetects},
                    {"expected_spacing_mm", s.expected_spacing_mm}};
-    j["job"] = {{"number", s.job}, {"name", s.job_name}, {"mirrored", s.job_mirrored},
-                {"requested", ctx.commands.job}};
+    j["job"] = {{"number", s.job}, {"name", s.job_name}, {"mirrored", s.job_mirrored}, {"requested", ctx.commands.job}};
     // The spacing self-check: a calibration warning while mismatch is true.
     const SpacingCheckState& sc = s.spacing;
     const bool judged = sc.ratio > 0;

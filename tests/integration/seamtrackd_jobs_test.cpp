@@ -53,7 +53,7 @@ std::map<int, eval::PlateTruthRow> write_normal_then_mirrored(const std::string&
     cam.cx = 383.5;
     cam.cy = 287.5;
     cam.focal_px = 1700;
-    o.spec.heading_deg = 2;       // a heading, so its sign is checked too
+    o.spec.heading_deg = 2;  // a heading, so its sign is checked too
     o.spec.drift_mm_per_frame = 0.1;
     o.frames = kHalf;
     o.seed = 9;
@@ -133,14 +133,12 @@ TEST(SeamtrackdJobs, PlcSwitchesToAMirroredJobAndTheOffsetsFollowTheRightLines) 
         EXPECT_EQ((*r)[reg::last_command_error], 3);
     }
 
-    std::map<int, Graded> graded;  // by job
+    std::map<int, Graded> graded;          // by job
     std::map<int, bool> wrong_job_frames;  // mirrored frames seen valid under job 0
     std::vector<double> wrong_job_groove_err;
     int switches = 0;
     std::uint16_t asked = 0;
-    const auto enough = [&] {
-        return graded[0].frames.size() >= 8 && graded[1].frames.size() >= 8 && switches >= 3;
-    };
+    const auto enough = [&] { return graded[0].frames.size() >= 8 && graded[1].frames.size() >= 8 && switches >= 3; };
     const auto end = std::chrono::steady_clock::now() + (kTimingMeaningful ? 50s : 150s);
     for (int polls = 0; polls < 4000 && !enough() && std::chrono::steady_clock::now() < end; ++polls) {
         std::this_thread::sleep_for(20ms);
@@ -204,10 +202,11 @@ TEST(SeamtrackdJobs, PlcSwitchesToAMirroredJobAndTheOffsetsFollowTheRightLines) 
         EXPECT_LE(max_of(g.groove_err), 1.0);
         EXPECT_LE(max_of(g.calibration_err), 1.0);
         EXPECT_LE(median(g.heading_err), 0.3);
-        std::printf("job %d (%s): %zu frames, groove |err| p50 %.3f max %.3f mm, calibration p50 %.3f max %.3f mm, "
-                    "heading p50 %.3f deg\n",
-                    job, job ? "mirrored" : "normal", g.frames.size(), median(g.groove_err), max_of(g.groove_err),
-                    median(g.calibration_err), max_of(g.calibration_err), median(g.heading_err));
+        std::printf(
+            "job %d (%s): %zu frames, groove |err| p50 %.3f max %.3f mm, calibration p50 %.3f max %.3f mm, "
+            "heading p50 %.3f deg\n",
+            job, job ? "mirrored" : "normal", g.frames.size(), median(g.groove_err), max_of(g.groove_err),
+            median(g.calibration_err), max_of(g.calibration_err), median(g.heading_err));
     }
 }
 

@@ -35,10 +35,10 @@ eval::SynthOptions scene(double rendered_mm, double prior_mm) {
 
 struct Outcome {
     bool fired = false;
-    int frames_when_fired = -1;   // engine frames processed when /status first said mismatch
+    int frames_when_fired = -1;  // engine frames processed when /status first said mismatch
     double seconds_when_fired = -1;
     double ratio = NAN;
-    int tracked_checks = 0;       // samples in the window at the end
+    int tracked_checks = 0;  // samples in the window at the end
 };
 
 // Runs seamtrackd on the dataset until the warning fires or `frames` were processed.

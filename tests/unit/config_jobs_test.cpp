@@ -61,7 +61,7 @@ TEST(ConfigJobs, AJobLeavesOutWhatJobZeroSets) {
     EXPECT_EQ(c.jobs[0].name, "bevel 40");
     EXPECT_EQ(c.jobs[0].expected_spacing_mm, 40);
     EXPECT_EQ(c.jobs[0].groove, svc::JobGroove::kBevel);
-    EXPECT_EQ(c.jobs[0].torch_row, 400);  // job 0's
+    EXPECT_EQ(c.jobs[0].torch_row, 400);           // job 0's
     EXPECT_EQ(c.jobs[1].expected_spacing_mm, 30);  // job 0's
     EXPECT_EQ(c.jobs[1].line_order, svc::LineOrder::kGrooveLeft);
     EXPECT_EQ(c.jobs[1].torch_row, 500);

@@ -39,6 +39,9 @@ public:
     void update_camera(const SourceStats& stats);
     void update_modbus(const protocol::CountersSnapshot& c, double plc_heartbeat_age_s);
     void set_rates(double camera_hz, double engine_hz);
+    // The spacing self-check (spacing_check.hpp): ratio 0 = window not full yet (NaN).
+    void set_spacing_check(bool mismatch, double ratio);
+    void set_job(std::uint16_t job);  // the active job's number
     // Snapshots to disk (service/daemon/snapshot_recorder.hpp), before each exposition.
     void update_recording(bool enabled, bool ok, std::uint64_t written, std::uint64_t failed, std::uint64_t skipped);
     // Recordings in the dataset format (service/daemon/sequence_recorder.hpp), likewise.

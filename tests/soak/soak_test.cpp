@@ -78,12 +78,20 @@ int soak_seconds() {
     return s > 0 ? s : SEAMTRACK_SOAK_DEFAULT_SECONDS;
 }
 
-// One file for both processes: the camera takes simulation + geometry, the service camera + geometry.
-std::string config_yaml() {
+// The pre-trigger ring's bound in the soak (recording.pretrigger_mb): 2 s at 100 frames/s
+// would be ~90 MB of 768x576 frames, so the MB bound is what holds it.
+constexpr double kPretriggerMb = 8;
+
+// One file for both processes: the camera takes simulation + geometry, the service camera +
+// geometry + recording (recordings enabled, so the pre-trigger ring runs all along; nothing
+// triggers one, so nothing is written).
+std::string config_yaml(const std::string& recordings_dir) {
     return R"(
 camera: { source: 127.0.0.1 }
 simulation: { frame_rate_hz: 100, ring_frames: 16, seed: 5 }
 geometry: { focal_px: 1700, cx: 383.5, cy: 287.5, height_mm: 260, pitch_deg: 0, width: 768, height: 576 }
+recording: { sequences_dir: ")" + recordings_dir + R"(", pretrigger_s: 2, pretrigger_mb: )" +
+           std::to_string(static_cast<int>(kPretriggerMb)) + R"( }
 log_level: info
 )";
 }
@@ -679,6 +687,9 @@ private:
 struct HttpScrapes {
     std::uint64_t ok = 0, failed = 0, snapshot_stale_as_fresh = 0;
     double max_ms = 0;
+    // seamtrack_sequence_pretrigger_bytes: the largest value seen, and in how many scrapes.
+    double ring_max_bytes = 0;
+    std::uint64_t ring_samples = 0;
 
     void scrape(Daemon& d) {
         for (const char* target : {"/metrics", "/snapshot.jpg"}) {
@@ -694,6 +705,13 @@ struct HttpScrapes {
                 continue;
             }
             ++ok;
+            if (!snap) {
+                const double ring = metric(resp->body, "seamtrack_sequence_pretrigger_bytes");
+                if (std::isfinite(ring)) {
+                    ring_max_bytes = std::max(ring_max_bytes, ring);
+                    ++ring_samples;
+                }
+            }
             if (snap && resp->header("x-seamtrack-valid") == "1" &&
                 std::atol(resp->header("x-seamtrack-frame-age-ms").c_str()) > kStaleLimitMs + 5)
                 ++snapshot_stale_as_fresh;
@@ -764,7 +782,7 @@ public:
 
     // The camera process (once GVCP is free), seamtrackd, the connected clients and a first valid result.
     void start() {
-        write_file(dir_ + "/seamtrack.yaml", config_yaml());
+        write_file(dir_ + "/seamtrack.yaml", config_yaml(dir_ + "/recordings"));
         // Nobody else may serve a GigE camera on loopback meanwhile (RESOURCE_LOCK loopback_gige covers
         // one ctest run only): wait for the port to be free.
         if (foreign_gvcp_sockets(0) > 0) {
@@ -775,7 +793,7 @@ public:
         }
         ASSERT_TRUE(cam_.start()) << "seamtrack simcam did not start (port 3956 in use?)\n" << cam_.proc().log();
 
-        d_ = std::make_unique<Daemon>("soak-daemon", config_yaml());
+        d_ = std::make_unique<Daemon>("soak-daemon", config_yaml(dir_ + "/recordings"));
         ASSERT_TRUE(d_->wait_http(20s)) << d_->proc.log();
         pid_ = d_->proc.pid();
 
@@ -938,6 +956,9 @@ public:
             kRssGrowthBoundKb, total_rss_kb(pid_));
         std::printf("soak: fds first=%d last=%d max=%d base=%d end=%d fd_growth=%d\n", res_.fd_first, res_.fd_last,
                     res_.fd_max, res_.base_fd_min(), res_.end_fd_min(), fd_growth());
+        std::printf("soak: pre-trigger ring max %.2f MB (bound %.0f MB) over %llu scrapes\n",
+                    scrapes_.ring_max_bytes / (1024.0 * 1024.0), kPretriggerMb,
+                    static_cast<unsigned long long>(scrapes_.ring_samples));
         std::printf("soak: http ok=%llu failed=%llu max_ms=%.0f\n", static_cast<unsigned long long>(scrapes_.ok),
                     static_cast<unsigned long long>(scrapes_.failed), scrapes_.max_ms);
         std::printf(
@@ -972,6 +993,8 @@ public:
         EXPECT_EQ(a.reconnects, static_cast<double>(c.cycles))
             << "seamtrack_camera_reconnects_total vs the camera restarts";
         EXPECT_EQ(scrapes_.failed, 0u);
+        EXPECT_GT(scrapes_.ring_max_bytes, 0) << "the pre-trigger ring never held a frame";
+        EXPECT_LE(scrapes_.ring_max_bytes, kPretriggerMb * 1024 * 1024) << "the pre-trigger ring exceeded its bound";
         EXPECT_GE(all.valid_reads, all.reads / 2) << "mostly not valid: the soak did not exercise the valid path";
         // Accounting: every delivered frame is processed, superseded or rejected (nothing in flight now).
         EXPECT_TRUE(std::isfinite(a.processed) && std::isfinite(a.superseded)) << a.metrics;

@@ -47,21 +47,28 @@ std::string safe_file_name(const std::string& name) {
 
 // A recording of seamtrackd (results.csv beside meta.json): replayed through the engine the
 // service ran and compared with what it published; exit 1 when not reproduced.
+// Writes the predictions (unless --no-predictions) and prints the summary line with
+// their path (null when not written); shared by evaluation and recording replay.
+template <class Table>
+void print_summary(const EvalArgs& a, const std::string& name, const Table& predictions, nlohmann::json j) {
+    if (!a.no_predictions) {
+        const fs::path out =
+            a.predictions.empty() ? fs::path(safe_file_name(name) + ".predictions.csv") : fs::path(a.predictions);
+        eval::write_table(out, predictions);
+        j["predictions"] = out.string();
+    } else {
+        j["predictions"] = nullptr;
+    }
+    // replace: a folder name that is not UTF-8 must not make dump() throw.
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+}
+
 int run_recording_replay(const EvalArgs& a) {
     eval::ReplayOptions opt;
     opt.threads = a.threads > 0 ? a.threads : 1;
     opt.progress = !a.quiet && ::isatty(STDERR_FILENO) == 1;
     const eval::ReplayResult r = eval::run_replay(a.dataset, opt);
-    nlohmann::json j = eval::replay_json(r);
-    if (!a.no_predictions) {
-        const fs::path out =
-            a.predictions.empty() ? fs::path(safe_file_name(r.meta.name) + ".predictions.csv") : fs::path(a.predictions);
-        eval::write_table(out, r.predictions);
-        j["predictions"] = out.string();
-    } else {
-        j["predictions"] = nullptr;
-    }
-    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+    print_summary(a, r.meta.name, r.predictions, eval::replay_json(r));
     return r.reproduced() ? 0 : 1;
 }
 
@@ -75,17 +82,7 @@ int run_eval(const EvalArgs& a) {
     opt.progress = !a.quiet && ::isatty(STDERR_FILENO) == 1;
 
     const eval::EvalResult r = eval::run_eval(a.dataset, opt);
-    nlohmann::json j = eval::summary_json(r);
-    if (!a.no_predictions) {
-        const fs::path out =
-            a.predictions.empty() ? fs::path(safe_file_name(r.meta.name) + ".predictions.csv") : fs::path(a.predictions);
-        eval::write_table(out, r.predictions);
-        j["predictions"] = out.string();
-    } else {
-        j["predictions"] = nullptr;
-    }
-    // replace: a folder name that is not UTF-8 must not make dump() throw.
-    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+    print_summary(a, r.meta.name, r.predictions, eval::summary_json(r));
     return 0;
 }
 

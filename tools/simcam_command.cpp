@@ -1,15 +1,22 @@
-// seamtrack simcam [--config FILE] [--fps HZ] [--fault KINDS ...]: seamtrackd's
-// simulated GigE camera alone, as its own camera process, until SIGINT/SIGTERM.
+// seamtrack simcam [--config FILE] [--fps HZ] [--fault KINDS ...] [--images DIR]:
+// seamtrackd's simulated GigE camera alone, as its own camera process, until
+// SIGINT/SIGTERM; --images serves a folder's images instead of plate scenes.
 #include <pthread.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "service/config/service_config.hpp"
 #include "service/daemon/daemon.hpp"
@@ -25,6 +32,7 @@ struct SimcamArgs {
     std::string config;
     double fps = -1;
     std::string fault, fault_size;
+    std::string images;  // a folder of frames to serve instead of rendered scenes
     service::FaultInjection fi;
     int fault_start_ms = static_cast<int>(fi.start.count());
     int fault_period_ms = static_cast<int>(fi.period.count());
@@ -59,6 +67,42 @@ std::optional<service::FaultInjection> fault_injection(const SimcamArgs& a, cons
         return std::nullopt;
     }
     return fi;
+}
+
+// The images of `dir` (png, jpg, bmp, tif, pgm; sorted by name) as 8-bit grey
+// frames of cfg's geometry size; nullopt after reporting why not.
+std::optional<std::vector<cv::Mat>> load_images(const std::string& dir, const service::ServiceConfig& cfg) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        std::string ext = e.path().extension().string();
+        std::transform(ext.begin(), ext.end(), ext.begin(),
+                       [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+        if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" ||
+                                    ext == ".tif" || ext == ".tiff" || ext == ".pgm"))
+            files.push_back(e.path());
+    }
+    if (ec || files.empty()) {
+        std::cerr << "seamtrack simcam: error: --images: no images in folder " << dir
+                  << (ec ? " (" + ec.message() + ")" : std::string()) << "\n";
+        return std::nullopt;
+    }
+    std::sort(files.begin(), files.end());
+    std::vector<cv::Mat> out;
+    for (const fs::path& f : files) {
+        cv::Mat g = cv::imread(f.string(), cv::IMREAD_GRAYSCALE);
+        if (g.empty() || g.cols != cfg.geometry.width || g.rows != cfg.geometry.height) {
+            std::cerr << "seamtrack simcam: error: --images: " << f.string()
+                      << (g.empty() ? std::string(" cannot be read")
+                                    : " is " + std::to_string(g.cols) + "x" + std::to_string(g.rows))
+                      << ", the camera serves " << cfg.geometry.width << "x" << cfg.geometry.height
+                      << " (geometry.width x height)\n";
+            return std::nullopt;
+        }
+        out.push_back(std::move(g));
+    }
+    return out;
 }
 
 // Serves the camera until SIGINT or SIGTERM; the exit status.
@@ -102,6 +146,11 @@ int run_simcam(const SimcamArgs& a) {
         return kExitBadInput;
     }
     service::SimulatedCameraConfig sim_cfg = service::make_simulated_camera_config(cfg);
+    if (!a.images.empty()) {
+        std::optional<std::vector<cv::Mat>> images = load_images(a.images, cfg);
+        if (!images) return kExitBadInput;
+        sim_cfg.images = std::move(*images);
+    }
     if (!a.fault.empty()) {
         const std::optional<service::FaultInjection> fi = fault_injection(a, cfg);
         if (!fi) return kExitBadInput;
@@ -137,6 +186,9 @@ Command add_simcam_command(CLI::App& app) {
                    "incomplete: share of GVSP packets the camera does not send (default 0.05)")
         ->check(CLI::Range(0.000001, 1.0));
     sm->add_option("--fault-size", a->fault_size, "wrong-size: the ROI the camera switches to, WxH (default 512x512)");
+    sm->add_option("--images", a->images,
+                   "serve this folder's images (sorted by name, in a loop, one per frame; each of geometry's size) "
+                   "instead of plate scenes, e.g. checkerboard views for seamtrack calibrate --grab");
     return {sm, "seamtrack simcam", [a] { return run_simcam(*a); }};
 }
 

@@ -162,14 +162,28 @@ void check_config(const SimulatedCameraConfig& cfg) {
         throw std::runtime_error(std::string("simulated camera: bad camera geometry: ") + why);
     if (!(cfg.frame_rate_hz > 0 && cfg.frame_rate_hz <= 1000))
         throw std::runtime_error("simulated camera: frame rate must be in (0, 1000]");
-    if (cfg.ring_frames < 1 || cfg.ring_frames > 10000)
+    if (cfg.images.empty() && (cfg.ring_frames < 1 || cfg.ring_frames > 10000))
         throw std::runtime_error("simulated camera: ring_frames must be in [1, 10000]");
+    if (cfg.images.size() > 10000) throw std::runtime_error("simulated camera: at most 10000 images");
+    for (std::size_t i = 0; i < cfg.images.size(); ++i) {
+        const cv::Mat& m = cfg.images[i];
+        if (m.type() != CV_8UC1 || m.cols != W || m.rows != H)
+            throw std::runtime_error("simulated camera: image " + std::to_string(i + 1) + " is " +
+                                     std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                                     (m.type() == CV_8UC1 ? "" : " (not 8-bit grey)") + ", the scene is " +
+                                     std::to_string(W) + "x" + std::to_string(H) + " 8-bit grey");
+    }
     if (const std::string why = cfg.faults.invalid_reason(W, H); !why.empty())
         throw std::runtime_error("simulated camera: " + why);
 }
 
 // Renders the ring on 2 threads into `ring`; every frame must be W x H mono 8, continuous.
 void render_ring(const SimulatedCameraConfig& cfg, std::vector<vision::SceneFrame>& ring) {
+    if (!cfg.images.empty()) {  // given frames (checked by check_config), each its own continuous copy
+        ring.assign(cfg.images.size(), vision::SceneFrame{});
+        for (std::size_t i = 0; i < ring.size(); ++i) ring[i].image = cfg.images[i].clone();
+        return;
+    }
     ring.assign(static_cast<std::size_t>(cfg.ring_frames), vision::SceneFrame{});
     {
         const vision::SceneLoop loop = SimulatedCameraSource::scene_loop(cfg);
@@ -327,8 +341,8 @@ void SimulatedCameraSource::serve() {
     ArvFakeCamera* fc = arv_gv_fake_camera_get_fake_camera(gv);
     set_frame_registers(fc, W, H, cfg_.frame_rate_hz);
     arv_fake_camera_set_fill_pattern(fc, fill_pattern, fake_.get());
-    spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}", cfg_.serial, cfg_.interface_address, W, H,
-                 cfg_.frame_rate_hz, cfg_.ring_frames);
+    spdlog::info("simulated camera {} on {}: {}x{} at {} fps, ring of {}{}", cfg_.serial, cfg_.interface_address, W, H,
+                 cfg_.frame_rate_hz, ring_.size(), cfg_.images.empty() ? "" : " given images");
     if (cfg_.faults.enabled()) start_fault_injection();
 }
 

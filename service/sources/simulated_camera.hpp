@@ -13,7 +13,8 @@
 // paces frames on the realtime clock (period aligned) and bursts each frame's
 // packets.
 //
-// Ring: `ring_frames` frames are rendered at start() on 2 threads. Ring frame
+// Ring: `ring_frames` frames are rendered at start() on 2 threads (or the
+// given `images` are the ring, see SimulatedCameraConfig). Ring frame
 // i is frame i of the scene loop (sim/scene_loop.hpp: the plate texture is the
 // same in every ring frame, the lines sway by wobble_mm * sin(2 pi i / ring_frames),
 // so the loop is seamless). The k-th frame the fake camera emits
@@ -103,6 +104,11 @@ struct SimulatedCameraConfig {
     std::string serial = "SEAMTRACK-SIM";
     GigECameraConfig camera;   // address, ROI, frame rate filled in by the source when unset
     FaultInjection faults;     // none by default
+    // Given frames instead of rendered scenes (`seamtrack simcam --images`, e.g.
+    // checkerboard views for `seamtrack calibrate --grab`'s tests): when not empty
+    // the ring is these, in this order (ring_frames and wobble_mm unused), each
+    // 8-bit grey of the scene's size (scene.camera.width x height).
+    std::vector<cv::Mat> images;
 };
 
 // What the fault injector did so far (since serve()).

@@ -33,12 +33,13 @@ add_executable(seamtrackd_stall_test_bin
   ${CMAKE_CURRENT_SOURCE_DIR}/integration/stall_injection/engine_stall_hook.cpp)
 target_link_libraries(seamtrackd_stall_test_bin PRIVATE seamtrack_daemon)
 target_compile_definitions(seamtrackd_stall_test_bin PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
-# unit/calibrate_cli_test.cpp runs the seamtrack tool.
+# unit/calibrate_cli_test.cpp runs the seamtrack tool; so do the integration tests
+# (seamtrack simcam as a camera process, seamtrack calibrate --grab).
 if(TARGET unit_tests)
   add_dependencies(unit_tests seamtrack)
 endif()
 if(TARGET integration_tests)
-  add_dependencies(integration_tests seamtrackd_stall_test_bin seamtrackd)
+  add_dependencies(integration_tests seamtrackd_stall_test_bin seamtrackd seamtrack)
 endif()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/CMakeLists.txt)

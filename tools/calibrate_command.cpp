@@ -365,7 +365,9 @@ int run_calibrate(const CalibrateArgs& a) {
 Command add_calibrate_command(CLI::App& app) {
     auto a = std::make_shared<CalibrateArgs>();
     auto* c = app.add_subcommand(
-        "calibrate", "Camera intrinsics, lens distortion and pose from checkerboard views (docs/commissioning.md)");
+        "calibrate",
+        "Camera intrinsics, lens distortion and pose from checkerboard views: image files, or --grab N frames from "
+        "the configured camera (docs/commissioning.md)");
     c->add_option("IMAGES", a->inputs,
                   "image files or folders of them (sorted by name); the board at several tilts (or --grab N)");
     c->add_option("--board", a->board, "inner corners COLSxROWS, e.g. 9x6")->required();

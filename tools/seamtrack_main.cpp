@@ -4,7 +4,8 @@
 //   seamtrack synth OUTDIR --frames N --seed S [scene options]                            (synth_command.cpp)
 //   seamtrack sweep [--sequences N] [--frames F] [--seed S] [--ci] [--fit-confidence FILE] ...   (service/eval/sweep_cli.cpp)
 //   seamtrack calibrate IMAGES... --board COLSxROWS --square-mm S [--write FILE] [--report DIR] ...  (calibrate_command.cpp)
-//   seamtrack simcam [--config FILE] [--fps HZ]   the simulated GigE camera alone, until SIGINT/SIGTERM
+//   seamtrack calibrate --grab N [--config FILE] [--camera SOURCE] [--grab-interval-ms MS] ...  views from the camera
+//   seamtrack simcam [--config FILE] [--fps HZ] [--images DIR]   the simulated GigE camera alone, until SIGINT/SIGTERM
 //                    [--fault KINDS --fault-start-ms N --fault-period-ms N --fault-duration-ms N
 //                     --fault-windows N --fault-loss-ratio R --fault-size WxH]   fault injection (simcam_command.cpp)
 // Exit status: 0 ok, 2 bad input (bad dataset, bad arguments), 1 other failure.

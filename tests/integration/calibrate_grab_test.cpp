@@ -171,6 +171,17 @@ void expect_recovered(const Proc& p, const fs::path& grab_dir, const fs::path& r
     EXPECT_EQ(rep["per_view"][4]["name"].get<std::string>(), (grab_dir / "grab_05.png").string());
 }
 
+// `dir` with `n` plain grey frames of the views' size (for tests that need images, not a board).
+fs::path write_blank(const fs::path& dir, int n) {
+    fs::create_directories(dir);
+    for (int i = 0; i < n; ++i) {
+        char name[16];
+        std::snprintf(name, sizeof name, "b%d.png", i);
+        EXPECT_TRUE(cv::imwrite((dir / name).string(), cv::Mat(576, 768, CV_8UC1, cv::Scalar(90 + i))));
+    }
+    return dir;
+}
+
 std::size_t lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
 
 }  // namespace
@@ -232,7 +243,7 @@ TEST(CalibrateGrab, RefusesAnUnreachableCameraWithExitStatus2AndOneLine) {
 
 TEST(CalibrateGrab, RefusesBadArgumentsBeforeOpeningTheCamera) {
     TempDir tmp("seamtrack_calibgrab");
-    const std::string images = views().dir.path.string();
+    const std::string images = write_blank(tmp.path / "images", 5).string();
     const Proc both = calibrate("--grab 20 " + images + kBoard, tmp.path);
     EXPECT_EQ(both.status, 2);
     EXPECT_EQ(lines(both.err), 1u) << both.err;
@@ -300,18 +311,18 @@ TEST(CalibrateGrab, RefusesAFrameOfTheWrongSize) {
 
 TEST(CalibrateGrab, RefusesWhenNoFrameComesInTime) {
     TempDir tmp("seamtrack_calibgrab");
+    const std::string images = write_blank(tmp.path / "images", 5).string();
     // One frame every 2 s, a 300 ms timeout: the first frame comes at once, the second too late.
-    std::ofstream(tmp.path / "slow.yaml")
-        << "camera: {source: \"file:" << views().dir.path.string() << "\", frame_rate_hz: 0.5}\n";
+    std::ofstream(tmp.path / "slow.yaml") << "camera: {source: \"file:" << images << "\", frame_rate_hz: 0.5}\n";
     const Proc p =
         calibrate("--grab 5 --config " + (tmp.path / "slow.yaml").string() +
                       " --grab-interval-ms 0 --grab-timeout-ms 300 --grab-dir " + (tmp.path / "g").string() + kBoard,
                   tmp.path);
     EXPECT_EQ(p.status, 2);
     EXPECT_EQ(lines(p.err), 1u) << p.err;
-    EXPECT_NE(p.err.find("error: no frame from camera file:" + views().dir.path.string() +
-                         " within 300 ms (1 of 5 grabbed, state streaming"),
-              std::string::npos)
+    EXPECT_NE(
+        p.err.find("error: no frame from camera file:" + images + " within 300 ms (1 of 5 grabbed, state streaming"),
+        std::string::npos)
         << p.err;
     EXPECT_LT(p.seconds, 10);
 }

@@ -4,8 +4,8 @@
 // seamtrackd's source factory from a config file: a file: source playing a
 // dataset-format folder of them, and the simulated GigE camera in its own process
 // (`seamtrack simcam --images`, GVCP/GVSP on 127.0.0.1). Each view lasts
-// kRepeat frames of the source and the tool grabs one frame per view, so frame k
-// is view k: it must recover the camera within the calibrate tests' bounds, save
+// kRepeat frames of the source and the tool grabs one frame per view, so grabbed
+// frame k is view k: it must recover the camera within the calibrate tests' bounds, save
 // the frames it took, and refuse (exit 2, one line) what it cannot use.
 #include <gtest/gtest.h>
 
@@ -38,8 +38,8 @@ using namespace seamtrack::test;
 
 namespace {
 
-constexpr int kRepeat = 3;                          // source frames per view
-constexpr int kFps = 20;                            // the sources' rate: a view lasts 150 ms
+constexpr int kRepeat = 4;                          // source frames per view
+constexpr int kFps = 20;                            // the sources' rate: a view lasts 200 ms
 constexpr int kIntervalMs = kRepeat * 1000 / kFps;  // --grab-interval-ms: one view per grab
 const std::string kBoard = " --board 9x6 --square-mm 15";
 
@@ -87,14 +87,20 @@ const Views& views() {
     return *v;
 }
 
-// `dir`/<prefix><n>.png for n = 0 .. views * kRepeat - 1, each a link to its view's file.
+// Source frames of the views: frame n shows view (n + 1) / kRepeat (view 0 one
+// frame short), so grab k, due kRepeat frames after grab k - 1 and taking frame
+// k * kRepeat or the next, lands inside view k with a frame or two to spare
+// either way (a source a little late under load, a first frame a little slow).
+std::size_t source_frames() { return views().files.size() * kRepeat - 1; }
+
+// `dir`/<prefix><n>.png for n = 0 .. source_frames() - 1, each a link to its view's file.
 void link_repeated(const fs::path& dir, const std::string& prefix) {
     fs::create_directories(dir);
     const Views& v = views();
-    for (std::size_t n = 0; n < v.files.size() * kRepeat; ++n) {
+    for (std::size_t n = 0; n < source_frames(); ++n) {
         char name[32];
         std::snprintf(name, sizeof name, "%06zu.png", n);
-        fs::create_symlink(v.files[n / kRepeat], dir / (prefix + name));
+        fs::create_symlink(v.files[(n + 1) / kRepeat], dir / (prefix + name));
     }
 }
 
@@ -102,7 +108,7 @@ void link_repeated(const fs::path& dir, const std::string& prefix) {
 // (the frame size and a nominal camera; no truth needed to play it) and frames/.
 fs::path write_dataset(const fs::path& dir) {
     link_repeated(dir / "frames", "");
-    const std::size_t frames = views().files.size() * kRepeat;
+    const std::size_t frames = source_frames();
     std::ofstream(dir / "meta.json") << R"({"format": "seam-dataset/1", "name": "checkerboards", "width": 768,
  "height": 576, "fps": 20, "frames": )"
                                      << frames << R"(, "rows": [575], "lines": ["calibration", "groove"],

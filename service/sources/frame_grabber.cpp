@@ -59,7 +59,7 @@ void check_source(const SourceStats& s, const GrabOptions& o, std::size_t grabbe
                   bool streamed) {
     const std::string cam = "camera " + o.camera;
     if (s.rejected_frames > rejected_before)
-        throw GrabRefused(with_hint(cam + " sent a frame that cannot be used: " + s.last_error, o.size_hint));
+        throw GrabRefused(cam + " sent a frame that cannot be used: " + without_camera_prefix(s.last_error));
     if (!streamed && s.connect_failures > 0)
         throw GrabRefused(with_hint("cannot open " + cam + ": " + without_camera_prefix(s.last_error), o.open_hint));
     if (s.state == SourceState::kFinished)

@@ -34,7 +34,7 @@ struct GrabOptions {
     int width = 0, height = 0;                 // the frame size wanted; 0 x 0: any (each frame 8-bit grey)
     std::string camera;                        // names the source in refusals: "127.0.0.1", "file:shots/"
     std::string open_hint;                     // added to a refusal to open, e.g. "(is seamtrackd running?)"
-    std::string size_hint;                     // added to a wrong-size refusal, e.g. "(geometry.width x height)"
+    std::string size_hint;                     // added when a frame is not width x height, e.g. "(geometry)"
     // On the calling thread, after frame `index` (0-based) was taken and before
     // the wait for the next (the source keeps running meanwhile).
     std::function<void(std::size_t index, const Frame& frame)> on_frame;

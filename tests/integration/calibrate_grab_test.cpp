@@ -274,6 +274,35 @@ TEST(CalibrateGrab, RefusesBadArgumentsBeforeOpeningTheCamera) {
         << plate.err;
 }
 
+// A GigE camera that switches to another pixel format behind the tool's back
+// (`seamtrack simcam --fault wrong-format`: its PixelFormat register written
+// once a second from 3 s on, while the tool grabs a frame every 500 ms): the
+// GigE source drops those buffers, and the tool refuses at the first one.
+TEST(CalibrateGrab, RefusesAGigECameraSendingAnotherPixelFormat) {
+    TempDir tmp("seamtrack_calibgrab");
+    const fs::path cfg = tmp.path / "camera.yaml";
+    std::ofstream(cfg) << "camera: {source: 127.0.0.1}\nsimulation: {frame_rate_hz: " << kFps << "}\n";
+    GvcpPortLock lock;
+    ASSERT_TRUE(wait_gvcp_port_free()) << "GVCP port 3956 busy on 127.0.0.1";
+    ChildProcess camera({bin_dir() + "/seamtrack", "simcam", "--config", cfg.string(), "--images",
+                         write_blank(tmp.path / "served", 4).string(), "--fault", "wrong-format", "--fault-start-ms",
+                         "3000", "--fault-period-ms", "1000", "--fault-duration-ms", "500"},
+                        (tmp.path / "simcam.log").string());
+    ASSERT_TRUE(wait_for([&] { return camera.log().find("serving") != std::string::npos; }, 15s)) << camera.log();
+    const Proc p = calibrate("--grab 40 --config " + cfg.string() + " --grab-interval-ms 500 --grab-dir " +
+                                 (tmp.path / "g").string() + kBoard,
+                             tmp.path);
+    std::printf("[ measured ] refused after %.1f s: %s", p.seconds, p.err.c_str());
+    EXPECT_EQ(p.status, 2) << p.err;
+    EXPECT_EQ(lines(p.err), 1u) << p.err;
+    EXPECT_EQ(p.err.rfind("seamtrack calibrate: error: camera 127.0.0.1 sent a frame that cannot be used: unexpected "
+                          "frame 768x576 format 0x01080009",
+                          0),
+              0u)
+        << p.err;
+    EXPECT_LT(p.seconds, 15);
+}
+
 // The existing refusals apply to grabbed frames and name the saved file.
 TEST(CalibrateGrab, RefusesAGrabbedFrameWithoutABoardNamingTheSavedFile) {
     TempDir tmp("seamtrack_calibgrab");

@@ -211,9 +211,7 @@ TEST(FrameGrabber, RefusesAFrameTheSourceRejected) {
     StubSource s;
     s.initial = streaming();
     s.reject_after = 30ms;  // and no good frame: a camera sending the wrong size, which the source drops
-    GrabOptions o = stub_options(5);
-    o.size_hint = "(geometry)";
-    EXPECT_EQ(refusal(s, o), "camera stub sent a frame that cannot be used: bad buffer (geometry)");
+    EXPECT_EQ(refusal(s, stub_options(5)), "camera stub sent a frame that cannot be used: bad buffer");
 }
 
 TEST(FrameGrabber, RefusesAFileSourceThatEndsFirstOrCannotStart) {

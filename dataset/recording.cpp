@@ -17,7 +17,7 @@ namespace {
 
 constexpr std::size_t kFixedColumns = 17;  // before the position columns
 
-[[noreturn]] void fail(const std::string& file, const std::string& what) { throw DatasetError(file + ": " + what); }
+[[noreturn]] void recording_fail(const std::string& file, const std::string& what) { throw DatasetError(file + ": " + what); }
 
 std::vector<std::string_view> split(std::string_view line) {
     std::vector<std::string_view> out;
@@ -34,7 +34,7 @@ double to_double(std::string_view s, const std::string& file, std::size_t line) 
     double v = 0;
     const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
     if (ec != std::errc() || p != s.data() + s.size())
-        fail(file, "line " + std::to_string(line) + ": not a number '" + std::string(s) + "'");
+        recording_fail(file, "line " + std::to_string(line) + ": not a number '" + std::string(s) + "'");
     return v;
 }
 
@@ -42,7 +42,7 @@ std::uint64_t to_u64(std::string_view s, const std::string& file, std::size_t li
     std::uint64_t v = 0;
     const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
     if (s.empty() || ec != std::errc() || p != s.data() + s.size())
-        fail(file, "line " + std::to_string(line) + ": not an unsigned integer '" + std::string(s) + "'");
+        recording_fail(file, "line " + std::to_string(line) + ": not an unsigned integer '" + std::string(s) + "'");
     return v;
 }
 
@@ -59,7 +59,7 @@ std::string hex(double d) {
 std::uint64_t unhex(const std::string& s, const std::string& file) {
     std::uint64_t v = 0;
     const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v, 16);
-    if (s.size() != 16 || ec != std::errc() || p != s.data() + s.size()) fail(file, "bad hex word '" + s + "'");
+    if (s.size() != 16 || ec != std::errc() || p != s.data() + s.size()) recording_fail(file, "bad hex word '" + s + "'");
     return v;
 }
 double unhex_double(const std::string& s, const std::string& file) {
@@ -127,12 +127,12 @@ std::vector<RecordedResult> parse_results(const std::string& text, const std::st
         if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
         if (line.empty()) continue;
         if (line_no == 1) {
-            if (line.rfind("frame,sequence,", 0) != 0) fail(file, "not a results file (header)");
+            if (line.rfind("frame,sequence,", 0) != 0) recording_fail(file, "not a results file (header)");
             continue;
         }
         const auto f = split(line);
         if (f.size() != kFixedColumns + 2 * rows)
-            fail(file, "line " + std::to_string(line_no) + ": " + std::to_string(f.size()) + " fields, expected " +
+            recording_fail(file, "line " + std::to_string(line_no) + ": " + std::to_string(f.size()) + " fields, expected " +
                            std::to_string(kFixedColumns + 2 * rows));
         RecordedResult r;
         r.frame = static_cast<std::int64_t>(to_u64(f[0], file, line_no));
@@ -156,7 +156,7 @@ std::vector<RecordedResult> parse_results(const std::string& text, const std::st
                 r.x[line_i].push_back(to_double(f[kFixedColumns + line_i * rows + k], file, line_no));
         }
         if (r.frame != static_cast<std::int64_t>(out.size()))
-            fail(file, "line " + std::to_string(line_no) + ": frame " + std::to_string(r.frame) + " out of order");
+            recording_fail(file, "line " + std::to_string(line_no) + ": frame " + std::to_string(r.frame) + " out of order");
         out.push_back(std::move(r));
     }
     return out;
@@ -166,7 +166,7 @@ std::vector<RecordedResult> load_results(const fs::path& dir, const DatasetMeta&
     const fs::path p = dir / kResultsFile;
     auto rows = parse_results(read_text_file(p), p.string(), meta.rows.size());
     if (rows.size() != static_cast<std::size_t>(meta.frames))
-        fail(p.string(), std::to_string(rows.size()) + " rows, meta.json says " + std::to_string(meta.frames) +
+        recording_fail(p.string(), std::to_string(rows.size()) + " rows, meta.json says " + std::to_string(meta.frames) +
                              " frames");
     return rows;
 }
@@ -194,9 +194,9 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
     vision::EngineState s;
     try {
         const json j = json::parse(text);
-        if (j.at("format").get<std::string>() != "seamtrack-engine-state/1") fail(file, "unsupported format");
+        if (j.at("format").get<std::string>() != "seamtrack-engine-state/1") recording_fail(file, "unsupported format");
         const int mode = j.at("mode").get<int>();
-        if (mode < 0 || mode > 2) fail(file, "bad mode");
+        if (mode < 0 || mode > 2) recording_fail(file, "bad mode");
         s.mode = static_cast<vision::EngineMode>(mode);
         const auto& c = j.at("counters");
         s.poor = c.at(0).get<int>();
@@ -213,10 +213,10 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
                                 &s.stats.held,         &s.stats.rescues,          &s.stats.rescued};
         for (std::size_t i = 0; i < std::size(dst); ++i) *dst[i] = st.at(i).get<std::uint64_t>();
         const std::string t = j.at("tracker").get<std::string>();
-        if (t.size() % 16 != 0) fail(file, "tracker: length not a multiple of 16");
+        if (t.size() % 16 != 0) recording_fail(file, "tracker: length not a multiple of 16");
         for (std::size_t i = 0; i < t.size(); i += 16) s.tracker.push_back(unhex_double(t.substr(i, 16), file));
     } catch (const json::exception& e) {
-        fail(file, std::string("malformed engine state: ") + e.what());
+        recording_fail(file, std::string("malformed engine state: ") + e.what());
     }
     return s;
 }
@@ -253,7 +253,7 @@ bool load_recorded_engine(const fs::path& dir, const DatasetMeta& meta, Recorded
         out.tracking.travel_mm_per_frame = e.at("travel_mm_per_frame").get<double>();
         out.min_confidence = e.at("min_confidence").get<double>();
     } catch (const json::exception& ex) {
-        fail(p.string(), std::string("recording.engine: ") + ex.what());
+        recording_fail(p.string(), std::string("recording.engine: ") + ex.what());
     }
     return true;
 }

@@ -9,15 +9,15 @@ namespace seamtrack::vision {
 
 namespace {
 constexpr double kRadToDeg = 180.0 / std::numbers::pi;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kNoValue = std::numeric_limits<double>::quiet_NaN();
 }  // namespace
 
 PlateTruth plate_truth_at_row(const SceneSpec& spec, const SceneFrame& f, double row) {
     PlateTruth t;
     double X = 0, Z = 0;
     if (!spec.camera.image_to_plate(spec.camera.cx, row, X, Z)) {
-        t.offset_mm = {kNaN, kNaN};
-        t.spacing_mm = t.heading_deg = t.curvature_per_m = t.z_mm = kNaN;
+        t.offset_mm = {kNoValue, kNoValue};
+        t.spacing_mm = t.heading_deg = t.curvature_per_m = t.z_mm = kNoValue;
         return t;
     }
     // The frame's path about Z = 0: lateral_mm, heading_deg are the path's X and

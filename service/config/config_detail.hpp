@@ -10,7 +10,7 @@
 namespace seamtrack::service::config_detail {
 
 // A value as it appears in messages: strings quoted, numbers shortest round-trip.
-std::string quoted(std::string_view text);
+std::string quote_value(std::string_view text);
 std::string format_number(double value);
 
 bool is_ipv4_literal(std::string_view text);
@@ -33,7 +33,7 @@ public:
         if (!ok) fail(key, what, config_detail::format_number(got));
     }
     void require(bool ok, const std::string& key, const std::string& what, const std::string& got) const {
-        if (!ok) fail(key, what, config_detail::quoted(got));
+        if (!ok) fail(key, what, config_detail::quote_value(got));
     }
     void int_range(long long v, long long lo, long long hi, const std::string& key) const {
         if (v < lo || v > hi) fail(key, "must be " + std::to_string(lo) + ".." + std::to_string(hi), std::to_string(v));

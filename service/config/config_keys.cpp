@@ -16,7 +16,7 @@ namespace {
 using config_detail::Checker;
 using config_detail::is_ipv4_literal;
 using config_detail::looks_dotted_numeric;
-using config_detail::quoted;
+using config_detail::quote_value;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -185,8 +185,8 @@ bool same_socket(const ListenAddress& a, const ListenAddress& b) {
 // http as a whole: after its keys.
 void check_http_vs_modbus(const Checker& k, const ServiceConfig& cfg) {
     if (same_socket(cfg.http.listen, cfg.modbus.listen)) {
-        k.fail("http.listen", "must differ from modbus.listen = " + quoted(to_string(cfg.modbus.listen)),
-               quoted(to_string(cfg.http.listen)));
+        k.fail("http.listen", "must differ from modbus.listen = " + quote_value(to_string(cfg.modbus.listen)),
+               quote_value(to_string(cfg.http.listen)));
     }
 }
 
@@ -204,10 +204,10 @@ void check_job_name(const Checker& k, const ServiceConfig& cfg, const JobConfig&
                                                 [](char ch) { return static_cast<unsigned char>(ch) < ' '; }),
               at + ".name", "must be a non-empty name without control characters", job.name);
     if (job.name == job_zero(cfg).name)
-        k.fail(at + ".name", "is job 0's name (the top-level settings)", quoted(job.name));
+        k.fail(at + ".name", "is job 0's name (the top-level settings)", quote_value(job.name));
     for (const JobConfig& other : cfg.jobs) {
         if (&other == &job) break;
-        if (other.name == job.name) k.fail(at + ".name", "names a job listed before", quoted(job.name));
+        if (other.name == job.name) k.fail(at + ".name", "names a job listed before", quote_value(job.name));
     }
 }
 
@@ -532,14 +532,14 @@ std::string value_text(const ValueRef& ref) {
         std::string operator()(CountRef v) const { return std::to_string(*v.value); }
         std::string operator()(std::chrono::milliseconds* v) const { return std::to_string(v->count()); }
         std::string operator()(bool* v) const { return *v ? "true" : "false"; }
-        std::string operator()(std::string* v) const { return quoted(*v); }
+        std::string operator()(std::string* v) const { return quote_value(*v); }
         std::string operator()(std::vector<std::string>* v) const {
             std::string out = "[";
-            for (std::size_t i = 0; i < v->size(); ++i) out += (i ? ", " : "") + quoted((*v)[i]);
+            for (std::size_t i = 0; i < v->size(); ++i) out += (i ? ", " : "") + quote_value((*v)[i]);
             return out + "]";
         }
-        std::string operator()(ListenAddress* v) const { return quoted(to_string(*v)); }
-        std::string operator()(CameraSourceRef v) const { return quoted(v.camera->source); }
+        std::string operator()(ListenAddress* v) const { return quote_value(to_string(*v)); }
+        std::string operator()(CameraSourceRef v) const { return quote_value(v.camera->source); }
         std::string operator()(vision::GrooveStyle* v) const {
             return *v == vision::GrooveStyle::kBevel ? "bevel" : "engraved";
         }

@@ -26,7 +26,7 @@ namespace seamtrack::service {
 
 namespace config_detail {
 
-std::string quoted(std::string_view text) {
+std::string quote_value(std::string_view text) {
     std::string out = "\"";
     for (const char c : text) {
         const auto u = static_cast<unsigned char>(c);
@@ -99,7 +99,7 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 
 }  // namespace config_detail
 
-using config_detail::quoted;
+using config_detail::quote_value;
 
 namespace {
 
@@ -116,7 +116,7 @@ const char* node_kind(const YAML::Node& node) {
 
 // What was given, for "(got ...)".
 std::string given(const YAML::Node& node) {
-    if (node.IsScalar()) return quoted(node.Scalar());
+    if (node.IsScalar()) return quote_value(node.Scalar());
     return node_kind(node);
 }
 
@@ -137,7 +137,7 @@ public:
             const YAML::Node& key = entry.first;
             if (!key.IsScalar()) fail(key, where(), "keys must be plain names (got " + given(key) + ")");
             if (!seen.insert(key.Scalar()).second) {
-                fail(key, where(), "duplicate key " + quoted(key.Scalar()));
+                fail(key, where(), "duplicate key " + quote_value(key.Scalar()));
             }
         }
     }
@@ -286,7 +286,7 @@ public:
         for (const auto& entry : node_) {
             const std::string& name = entry.first.Scalar();
             if (std::find(known_.begin(), known_.end(), name) != known_.end()) continue;
-            std::string what = "unknown key " + quoted(name);
+            std::string what = "unknown key " + quote_value(name);
             std::string best;
             std::size_t best_distance = std::numeric_limits<std::size_t>::max();
             for (const auto& k : known_) {
@@ -297,7 +297,7 @@ public:
                 }
             }
             if (!best.empty() && best_distance <= std::max<std::size_t>(2, best.size() / 3)) {
-                what += " (did you mean " + quoted(best) + "?)";
+                what += " (did you mean " + quote_value(best) + "?)";
             } else {
                 std::string list;
                 for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
@@ -465,7 +465,7 @@ bool operator==(const ServiceConfig& a, const ServiceConfig& b) {
 ListenAddress parse_listen(const std::string& text, const std::string& key) {
     const auto fail = [&]() -> ListenAddress {
         throw ConfigError(key + ": expected HOST:PORT with HOST an IPv4 address or localhost and port 1..65535 "
-                                "(0 = ephemeral) (got " + quoted(text) + ")");
+                                "(0 = ephemeral) (got " + quote_value(text) + ")");
     };
     const auto colon = text.rfind(':');
     if (colon == std::string::npos || colon == 0 || colon + 1 == text.size()) return fail();

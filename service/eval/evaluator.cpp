@@ -10,6 +10,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "service/eval/thread_scope.hpp"
 #include "vision/groove_detector.hpp"
 #include "vision/measurement.hpp"
 #include "vision/tracking_engine.hpp"
@@ -17,18 +18,6 @@
 namespace seamtrack::eval {
 
 namespace {
-
-// Restores OpenCV's thread count so in-process callers (tests) are not affected.
-struct ThreadScope {
-    int saved = cv::getNumThreads();
-    explicit ThreadScope(int n) {
-        // cv::setNumThreads(0) would mean "no threading"; negative resets to all cores.
-        cv::setNumThreads(n > 0 ? n : -1);
-    }
-    ~ThreadScope() { cv::setNumThreads(saved); }
-    ThreadScope(const ThreadScope&) = delete;
-    ThreadScope& operator=(const ThreadScope&) = delete;
-};
 
 // The frames run: all, or the first --frames.
 int frames_to_run(const DatasetMeta& meta, const EvalOptions& opt) {

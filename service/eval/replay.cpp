@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "dataset/recording.hpp"
+#include "service/eval/thread_scope.hpp"
 #include "vision/tracking_engine.hpp"
 
 namespace seamtrack::eval {
@@ -34,14 +35,6 @@ double diff(double a, double b) {
     if (std::isnan(a) || std::isnan(b)) return INFINITY;
     return std::abs(a - b);
 }
-
-struct ThreadScope {
-    int saved = cv::getNumThreads();
-    explicit ThreadScope(int n) { cv::setNumThreads(n > 0 ? n : -1); }
-    ~ThreadScope() { cv::setNumThreads(saved); }
-    ThreadScope(const ThreadScope&) = delete;
-    ThreadScope& operator=(const ThreadScope&) = delete;
-};
 
 }  // namespace
 

@@ -10,14 +10,14 @@
 namespace seamtrack::eval {
 
 namespace {
-constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 }  // namespace
 
 // Non-finite -> null, as JSON has no Infinity.
 nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 double percentile(std::vector<double> v, double q) {
-    if (v.empty()) return kInf;
+    if (v.empty()) return kInfinity;
     std::sort(v.begin(), v.end());
     const auto n = v.size();
     const auto i = static_cast<std::size_t>(q * static_cast<double>(n));  // int() truncation
@@ -48,7 +48,7 @@ Score score(const SeamTable& truth, const SeamTable& pred, int width, double mm_
         bool good[2] = {false, false};
         bool wrong_any = false;
         double conf_min = 1.0;
-        std::array<double, 2> fe{kInf, kInf};
+        std::array<double, 2> fe{kInfinity, kInfinity};
         for (int line = 0; line < 2; ++line) {
             auto tit = truth.entries.find({fr, line});
             if (tit == truth.entries.end())
@@ -74,7 +74,7 @@ Score score(const SeamTable& truth, const SeamTable& pred, int width, double mm_
             }
             const double e = (nd > 0 && static_cast<double>(nd) >= 0.8 * static_cast<double>(n_vis))
                                  ? sum / static_cast<double>(nd)
-                                 : kInf;
+                                 : kInfinity;
             fe[static_cast<std::size_t>(line)] = e;
             errs[line].push_back(e);
             good[line] = e <= s.tol_px;

@@ -6,7 +6,7 @@
 //  - set_camera_source(text) (--camera, camera.source): never throws; kind,
 //    address and path follow the documented rules; validate() throws only
 //    ConfigError.
-//  - the YAML string quoting of to_yaml() (config_detail::quoted()): any text,
+//  - the YAML string quoting of to_yaml() (config_detail::quote_value()): any text,
 //    quoted, parses back to itself (this is where arbitrary bytes reach it).
 //  - interpret_command_line() with the input's lines as arguments, for inputs
 //    starting with '-' (others are refused by CLI11 right away; any --config
@@ -38,22 +38,22 @@ void check_round_trip(const ServiceConfig& cfg, std::string_view input) {
     FUZZ_CHECK(back == cfg, "to_yaml() -> parse_config_yaml() changed the configuration", input, yaml);
 }
 
-// to_yaml() writes every string setting through config_detail::quoted(): the
+// to_yaml() writes every string setting through config_detail::quote_value(): the
 // value must come back unchanged, in block and in flow context as to_yaml()
 // uses them (a small document instead of the whole configuration: fast).
 void check_quoting(const std::string& text) {
-    const std::string q = config_detail::quoted(text);
+    const std::string q = config_detail::quote_value(text);
     const std::string yaml = "camera:\n  source: " + q + "\nmodbus:\n  allowed_clients: [" + q + ", " + q + "]\n";
     ServiceConfig back;
     try {
         back = parse_config_yaml(yaml, "");
     } catch (const ConfigError& e) {
-        fuzz_finding("a quoted() string does not parse as YAML", e.what(), yaml);
+        fuzz_finding("a quote_value() string does not parse as YAML", e.what(), yaml);
     }
-    FUZZ_CHECK(back.camera.source == text, "quoted() -> YAML changed the string", text, yaml);
+    FUZZ_CHECK(back.camera.source == text, "quote_value() -> YAML changed the string", text, yaml);
     FUZZ_CHECK(back.modbus.allowed_clients.size() == 2 && back.modbus.allowed_clients[0] == text &&
                    back.modbus.allowed_clients[1] == text,
-               "quoted() -> YAML flow list changed the string", text, yaml);
+               "quote_value() -> YAML flow list changed the string", text, yaml);
 }
 
 void check_listen(const std::string& text) {

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -23,6 +24,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -249,5 +251,28 @@ inline void wait_valid_result(Daemon& d, MockPlc& plc) {
     ASSERT_TRUE(wait_for([&] { auto r = plc.read_all(); return r && bit(*r, protocol::status_bit::valid); }, 20s, 50ms))
         << d.proc.log();
 }
+
+// Removes a folder tree on every exit path.
+struct RemoveOnExit {
+    std::string dir;
+    ~RemoveOnExit() {
+        std::error_code ec;
+        if (!dir.empty()) fs::remove_all(dir, ec);
+    }
+};
+
+// `s` as one word for /bin/sh, in single quotes.
+inline std::string shell_quote(const std::string& s) {
+    std::string out = "'";
+    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return out + "'";
+}
+
+// The median (upper middle) and the largest value; NaN for none.
+inline double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? NAN : v[v.size() / 2];
+}
+inline double max_of(const std::vector<double>& v) { return v.empty() ? NAN : *std::max_element(v.begin(), v.end()); }
 
 }  // namespace seamtrack::test

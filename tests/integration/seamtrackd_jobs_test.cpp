@@ -26,14 +26,6 @@ namespace sb = protocol::status_bit;
 
 namespace {
 
-struct RemoveOnExit {
-    std::string dir;
-    ~RemoveOnExit() {
-        std::error_code ec;
-        if (!dir.empty()) fs::remove_all(dir, ec);
-    }
-};
-
 constexpr int kHalf = 16;  // frames 0..15 as rendered, 16..31 the same mirrored
 
 std::string frame_file(const std::string& ds, int n) {
@@ -94,11 +86,6 @@ struct Graded {
     std::map<int, bool> frames;  // distinct dataset frames graded
 };
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? NAN : v[v.size() / 2];
-}
-double max_of(const std::vector<double>& v) { return v.empty() ? NAN : *std::max_element(v.begin(), v.end()); }
 
 TEST(SeamtrackdJobs, PlcSwitchesToAMirroredJobAndTheOffsetsFollowTheRightLines) {
     RemoveOnExit data{temp_dir("jobs-data")};

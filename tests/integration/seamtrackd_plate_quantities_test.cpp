@@ -34,15 +34,6 @@ struct Reading {
     double groove_mm, heading_deg, curvature_per_m;
 };
 
-// Removes a folder tree on every exit path.
-struct RemoveOnExit {
-    std::string dir;
-    ~RemoveOnExit() {
-        std::error_code ec;
-        if (!dir.empty()) fs::remove_all(dir, ec);
-    }
-};
-
 eval::SynthOptions synth_options(const Case& c) {
     eval::SynthOptions o;
     auto& cam = o.spec.camera;
@@ -59,11 +50,6 @@ eval::SynthOptions synth_options(const Case& c) {
     o.row_step = 8;
     o.force = true;
     return o;  // default distractors: rust, scratches, glare, worn calibration line, noise
-}
-
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? NAN : v[v.size() / 2];
 }
 
 class SeamtrackdPlateQuantities : public ::testing::TestWithParam<Case> {};

@@ -43,12 +43,6 @@ void expect_steering_goes_on(MockPlc& plc, std::chrono::milliseconds span, const
     EXPECT_GT(last, first) << when << ": results stopped coming";
 }
 
-std::string shell_quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
-
 }  // namespace
 
 TEST(SeamtrackdReload, InvalidConfigurationIsRefusedAndTheServiceRunsOn) {

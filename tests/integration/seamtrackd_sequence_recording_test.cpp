@@ -47,12 +47,6 @@ std::string run(const std::string& cmd, int& status) {
     return out;
 }
 
-std::string shell_quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
-
 // Waits (bounded) until GET /recordings lists `name` and nothing is being recorded.
 bool wait_listed(std::uint16_t port, const std::string& name, std::chrono::milliseconds timeout) {
     return wait_for(

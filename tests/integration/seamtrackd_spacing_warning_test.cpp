@@ -14,14 +14,6 @@ using namespace seamtrack::test;
 
 namespace {
 
-struct RemoveOnExit {
-    std::string dir;
-    ~RemoveOnExit() {
-        std::error_code ec;
-        if (!dir.empty()) fs::remove_all(dir, ec);
-    }
-};
-
 eval::SynthOptions scene(double rendered_mm, double prior_mm) {
     eval::SynthOptions o;
     o.spec.line_spacing_mm = rendered_mm;

@@ -21,11 +21,11 @@
 using namespace seamtrack::test;
 namespace reg = protocol::reg;
 namespace sb = protocol::status_bit;
-using Clock = std::chrono::steady_clock;
+using SteadyClock = std::chrono::steady_clock;
 
 namespace {
 
-double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+double ms(SteadyClock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
 std::string file_bytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -57,10 +57,10 @@ public:
     bool open() const { return fd_ >= 0; }
     bool bound() const { return bound_; }
 
-    std::vector<Clock::time_point> pings;  // every WATCHDOG=1
+    std::vector<SteadyClock::time_point> pings;  // every WATCHDOG=1
     bool ready() const { return ready_; }  // READY=1 came
     // READY=1 came more than `d` ago.
-    bool ready_longer_than(Clock::duration d) const { return ready_ && Clock::now() - ready_at_ > d; }
+    bool ready_longer_than(SteadyClock::duration d) const { return ready_ && SteadyClock::now() - ready_at_ > d; }
 
     // Reads every queued datagram (the first waits up to 5 ms).
     void receive() {
@@ -87,8 +87,8 @@ public:
 
 private:
     // When the datagram of `mh` arrived, on the steady clock (now when it carries no time).
-    static Clock::time_point arrival(msghdr& mh) {
-        auto at = Clock::now();
+    static SteadyClock::time_point arrival(msghdr& mh) {
+        auto at = SteadyClock::now();
         for (cmsghdr* c = CMSG_FIRSTHDR(&mh); c != nullptr; c = CMSG_NXTHDR(&mh, c)) {
             if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
                 timespec arrived{};
@@ -97,7 +97,7 @@ private:
                 ::clock_gettime(CLOCK_REALTIME, &real_now);
                 const auto waited = std::chrono::seconds(real_now.tv_sec - arrived.tv_sec) +
                                     std::chrono::nanoseconds(real_now.tv_nsec - arrived.tv_nsec);
-                if (waited > 0s && waited < 10s) at -= std::chrono::duration_cast<Clock::duration>(waited);
+                if (waited > 0s && waited < 10s) at -= std::chrono::duration_cast<SteadyClock::duration>(waited);
             }
         }
         return at;
@@ -106,15 +106,15 @@ private:
     int fd_ = -1;
     bool bound_ = false;
     bool ready_ = false;
-    Clock::time_point ready_at_{};  // the first READY=1
+    SteadyClock::time_point ready_at_{};  // the first READY=1
 };
 
 // What the PLC (and /healthz, while the fault bit is up) showed over the run.
 struct PlcView {
     int reads = 0, valid_and_fault = 0, fault_reads = 0, valid_reads_after = 0;
-    std::optional<Clock::time_point> first_fault, healthz_503, valid_after_fault;
+    std::optional<SteadyClock::time_point> first_fault, healthz_503, valid_after_fault;
 
-    void observe(const std::vector<std::uint16_t>& r, Clock::time_point now, std::uint16_t http_port) {
+    void observe(const std::vector<std::uint16_t>& r, SteadyClock::time_point now, std::uint16_t http_port) {
         ++reads;
         const bool valid = bit(r, sb::valid), fault = bit(r, sb::fault);
         if (valid && fault) ++valid_and_fault;
@@ -138,7 +138,7 @@ struct PlcView {
 struct PingGaps {
     double max = 0, max_before = 0;
 };
-PingGaps ping_gaps(const std::vector<Clock::time_point>& pings, std::optional<Clock::time_point> first_fault) {
+PingGaps ping_gaps(const std::vector<SteadyClock::time_point>& pings, std::optional<SteadyClock::time_point> first_fault) {
     PingGaps g;
     for (std::size_t i = 1; i < pings.size(); ++i) {
         const double gap = ms(pings[i] - pings[i - 1]);
@@ -172,7 +172,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     write_file(dir + "/seamtrack.yaml", kStillSceneYaml);
     const std::uint16_t modbus_port = free_port(), http_port = free_port();
     ChildProcess proc;
-    const auto t0 = Clock::now();
+    const auto t0 = SteadyClock::now();
     proc.start({"/usr/bin/env", "NOTIFY_SOCKET=" + sock_path, "WATCHDOG_USEC=400000",
                 "SEAMTRACK_TEST_ENGINE_STALL=5000:1500", bin_dir() + "/seamtrackd_stall_test_bin", "--config",
                 dir + "/seamtrack.yaml", "--modbus-listen", "127.0.0.1:" + std::to_string(modbus_port),
@@ -182,13 +182,13 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
     MockPlc plc(modbus_port);
     bool connected = false;
     PlcView v;
-    auto next_poll = Clock::now();
+    auto next_poll = SteadyClock::now();
     // 12 s from READY=1 (a sanitizer build can take seconds to start on a busy
     // machine), at most 40 s in all.
-    while (Clock::now() - t0 < 40s && !systemd.ready_longer_than(12s) &&
-           !(v.valid_after_fault && Clock::now() - *v.valid_after_fault > 1s)) {
+    while (SteadyClock::now() - t0 < 40s && !systemd.ready_longer_than(12s) &&
+           !(v.valid_after_fault && SteadyClock::now() - *v.valid_after_fault > 1s)) {
         systemd.receive();
-        const auto now = Clock::now();
+        const auto now = SteadyClock::now();
         if (now < next_poll) continue;
         next_poll = now + 20ms;
         if (!connected) {
@@ -198,7 +198,7 @@ TEST(SeamtrackdWatchdog, AStalledEngineStopsTheWatchdogPingsAndDropsValidThenRec
         if (const auto r = plc.read_all()) v.observe(*r, now, http_port);
     }
 
-    const std::vector<Clock::time_point>& pings = systemd.pings;
+    const std::vector<SteadyClock::time_point>& pings = systemd.pings;
     const PingGaps gaps = ping_gaps(pings, v.first_fault);
     std::printf(
         "[ measured ] watchdog pings %zu, longest gap %.0f ms (before the stall %.0f ms); fault seen after %.0f ms"

@@ -53,7 +53,7 @@ using seamtrack::test::kTimingMeaningful;  // tests/sanitizer_build.hpp
 
 namespace {
 
-[[maybe_unused]] const auto* const g_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
+[[maybe_unused]] const auto* const g_fault_env = ::testing::AddGlobalTestEnvironment(new AravisEnv);
 
 struct Delivered {
     Clock::time_point at;

@@ -16,7 +16,7 @@ using namespace seamtrack::vision;
 
 namespace {
 
-CameraGeometry camera(double pitch, int w = 640, int h = 480) {
+CameraGeometry stage_camera(double pitch, int w = 640, int h = 480) {
     CameraGeometry g;
     g.focal_px = 1700.0 * w / 640; g.cx = (w - 1) / 2.0; g.cy = (h - 1) / 2.0; g.height_mm = 260;
     g.pitch_deg = pitch; g.width = w; g.height = h;
@@ -82,7 +82,7 @@ TEST(EdgeImage, BlankAndOddSizedFramesAreFine) {
 
 TEST(Arht, PairSolutionIsExactOnTheModel) {
     for (double pitch : {0.0, 12.0}) {
-        LinePairModel m = LinePairModel::for_geometry(camera(pitch), 239.5);
+        LinePairModel m = LinePairModel::for_geometry(stage_camera(pitch), 239.5);
         m.a = {210, 440};
         m.b = 0.07;
         m.k = 4e-5;
@@ -98,7 +98,7 @@ TEST(Arht, PairSolutionIsExactOnTheModel) {
 
 TEST(Arht, RecoversSharedTermsOfARenderedPair) {
     for (double pitch : {0.0, 12.0}) {
-        const CameraGeometry g = camera(pitch);
+        const CameraGeometry g = stage_camera(pitch);
         LinePairModel truth = LinePairModel::for_geometry(g, 239.5);
         truth.a = {220, 450};
         truth.b = -0.08;
@@ -171,7 +171,7 @@ TEST(MapScore, SpacingPriorIsEq10) {
 }
 
 TEST(MapScore, ProfileEqualsThePerPixelLikelihood) {
-    const CameraGeometry g = camera(12);
+    const CameraGeometry g = stage_camera(12);
     LinePairModel m = LinePairModel::for_geometry(g, 239.5);
     m.a = {220, 450};
     m.b = 0.03;

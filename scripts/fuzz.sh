@@ -11,6 +11,7 @@
 #   FUZZ_TIMEOUT=10        one input running longer is a finding (-timeout, seconds)
 #   FUZZ_RSS_MB=2048       memory cap (-rss_limit_mb)
 #   FUZZ_JOBS=2            build parallelism
+#   FUZZ_PARALLEL=nproc    targets fuzzed at once (one core each)
 #   FUZZ_BUILD_DIR=build-fuzz
 #   FUZZ_OPTIONAL=1        no clang / libFuzzer runtime: print "skipped" and exit 0
 #   FUZZ_KEEP_CORPUS=DIR   keep the grown working corpora in DIR/<target>/ (default: temp, deleted)
@@ -90,9 +91,10 @@ export ASAN_OPTIONS="detect_leaks=1:quarantine_size_mb=16:malloc_context_size=10
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:${UBSAN_OPTIONS:-}"
 if command -v llvm-symbolizer >/dev/null 2>&1; then export ASAN_SYMBOLIZER_PATH=$(command -v llvm-symbolizer); fi
 
-status=0
-summary=()
-for t in "${targets[@]}"; do
+# One target: runs libFuzzer, writes its summary line to $art/summary and
+# returns non-zero on a finding. Up to $par targets run at once (one core each).
+run_target() {
+  local t=$1 rc_target=0 line_out bin corpus work art dict log args start_ns rc wall done_line n s execs crash report note
   bin="$src/$build/bin/$t"
   corpus="$src/tests/fuzz/corpus/$t"
   work="$work_root/$t"
@@ -121,8 +123,8 @@ for t in "${targets[@]}"; do
   report=$(grep -E -m1 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|FUZZ FINDING|terminate called' \
     "$log" || true)
   if [ "$rc" -ne 0 ] || [ -n "$crash" ] || [ -n "$report" ] || [ -z "$done_line" ]; then
-    status=1
-    summary+=("$(printf '%-22s FINDING (exit %s) %s' "$t" "$rc" "${report:-see log}")")
+    rc_target=1
+    line_out="$(printf '%-22s FINDING (exit %s) %s' "$t" "$rc" "${report:-see log}")"
     echo "fuzz: $t: FINDING (libFuzzer exit $rc)" >&2
     grep -E -A30 'FUZZ FINDING|ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|terminate called' \
       "$log" | head -60 >&2 || tail -40 "$log" >&2
@@ -136,10 +138,27 @@ for t in "${targets[@]}"; do
   else
     note=""
     ((n < runs)) && note=" (stopped by the ${max_time} s cap before $runs runs)"
-    summary+=("$(printf '%-22s %9s runs in %4s s (wall %6s s) %7s exec/s  no finding%s' "$t" "$n" "$s" "$wall" \
-      "$execs" "$note")")
+    line_out="$(printf '%-22s %9s runs in %4s s (wall %6s s) %7s exec/s  no finding%s' "$t" "$n" "$s" "$wall" \
+      "$execs" "$note")"
     echo "fuzz: $t: $n runs in $s s (wall $wall s), $execs exec/s, no finding$note"
   fi
+  echo "${line_out}" >"$art/summary"
+  return "$rc_target"
+}
+
+# FUZZ_PARALLEL targets at a time (default: the number of cores), each on one core.
+par=${FUZZ_PARALLEL:-$(nproc)}
+status=0
+pids=()
+for t in "${targets[@]}"; do
+  while (($(jobs -rp | wc -l) >= par)); do wait -n || true; done
+  run_target "$t" &
+  pids+=($!)
+done
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+summary=()
+for t in "${targets[@]}"; do
+  summary+=("$(cat "$artifacts/$t/summary" 2>/dev/null || printf '%-22s FINDING (no result)' "$t")")
 done
 
 t2=$(date +%s)

@@ -1,3 +1,9 @@
+# The sanitizer presets build the product in unity mode (CMAKE_UNITY_BUILD:
+# fewer, larger translation units, about half the compile time), but not the
+# tests: test files keep file-local helpers with common names (kConfig, slurp,
+# FakeSource) that would clash in one translation unit.
+set(CMAKE_UNITY_BUILD OFF)
+
 # Header-only helpers more than one test binary uses (tests/support/).
 add_subdirectory(support)
 

@@ -264,9 +264,10 @@ void BM_Stage_SubpixelFit(benchmark::State& state) {
     }
 }
 
-// Lens distortion correction per frame, the two ways docs/performance.md compares
+// Lens distortion correction per frame, the ways docs/performance.md compares
 // (k1 = -0.25 at 768x576, the calibration tests' lens): the service's whole-frame
-// remap (maps made once: FrameUndistorter) ...
+// remap (maps and plan made once: FrameUndistorter), cv::remap with the same
+// maps (the baseline, what the service did before) ...
 CameraGeometry distorted_camera(int w, int h) {
     CameraGeometry g;
     g.width = w, g.height = h;
@@ -275,20 +276,50 @@ CameraGeometry distorted_camera(int w, int h) {
     return g;
 }
 
+using seamtrack::service::FrameUndistorter;
+
+// What the service does: the project's remap over the plan made once
+// (FrameUndistorter::apply, the fastest path this CPU runs), the new frame
+// allocated each time as in the service.
 void BM_Undistort(benchmark::State& state) {
     const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
     const Sequence& s = sequence(w, h);
-    const seamtrack::service::FrameUndistorter u(distorted_camera(w, h));
+    const FrameUndistorter u(distorted_camera(w, h));
     std::size_t i = 0;
     for (auto _ : state) {
         cv::Mat out = u.apply(s.frames[i++ % s.frames.size()].image);
         benchmark::DoNotOptimize(out.data);
     }
+    state.SetLabel(FrameUndistorter::name(FrameUndistorter::best_path()));
+    state.counters["scalar_blocks"] = u.scalar_block_fraction();
 }
 
-// The same remap with OpenCV allowed N threads (arg 2), and nearest-neighbour
-// instead of bilinear (arg 3 = 1): for the record in performance.md.
-void BM_UndistortVariants(benchmark::State& state) {
+// The same with each path forced (arg 2: 0 scalar, 1 SSSE3, 2 AVX2); skipped
+// where the CPU has no such instructions.
+void BM_UndistortPath(benchmark::State& state) {
+    const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
+    const FrameUndistorter::Path path = state.range(2) == 0   ? FrameUndistorter::Path::scalar
+                                        : state.range(2) == 1 ? FrameUndistorter::Path::ssse3
+                                                              : FrameUndistorter::Path::avx2;
+    if (!FrameUndistorter::supported(path)) {
+        state.SkipWithError("this CPU cannot run the path");
+        return;
+    }
+    const Sequence& s = sequence(w, h);
+    const FrameUndistorter u(distorted_camera(w, h));
+    std::size_t i = 0;
+    for (auto _ : state) {
+        cv::Mat out = u.apply(s.frames[i++ % s.frames.size()].image, path);
+        benchmark::DoNotOptimize(out.data);
+    }
+    state.SetLabel(FrameUndistorter::name(path));
+}
+
+// The baseline, what the service did before: cv::remap, bilinear, with the same
+// fixed-point maps made once (the same output bytes). BM_UndistortVariants: with
+// OpenCV allowed N threads (arg 2; wall time), and nearest-neighbour instead of
+// bilinear (arg 3 = 1).
+void BM_UndistortCvRemap(benchmark::State& state) {
     const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
     const int threads = static_cast<int>(state.range(2));
     const bool nearest = state.range(3) != 0;
@@ -301,12 +332,13 @@ void BM_UndistortVariants(benchmark::State& state) {
     const int before = cv::getNumThreads();
     cv::setNumThreads(threads);
     std::size_t i = 0;
-    cv::Mat out;
     for (auto _ : state) {
+        cv::Mat out;  // a new frame each time, as the service needs
         if (nearest)
-            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, cv::noArray(), cv::INTER_NEAREST);
+            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, cv::noArray(), cv::INTER_NEAREST,
+                      cv::BORDER_REPLICATE);
         else
-            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, m2, cv::INTER_LINEAR);
+            cv::remap(s.frames[i++ % s.frames.size()].image, out, m1, m2, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
         benchmark::DoNotOptimize(out.data);
     }
     cv::setNumThreads(before);
@@ -355,8 +387,15 @@ BENCHMARK(BM_Stage_Arht)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_ProfileAndTabu)->Apply(ResolutionsUs);
 BENCHMARK(BM_Stage_SubpixelFit)->Apply(ResolutionsUs);
 BENCHMARK(BM_Undistort)->Apply(ResolutionsUs);
-BENCHMARK(BM_UndistortVariants)
+BENCHMARK(BM_UndistortPath)->ArgsProduct({{768}, {576}, {0, 1, 2}})->Unit(benchmark::kMicrosecond)->MinTime(0.3);
+BENCHMARK(BM_UndistortCvRemap)
+    ->Args({640, 480, 1, 0})
     ->Args({768, 576, 1, 0})
+    ->Args({1280, 1024, 1, 0})
+    ->Unit(benchmark::kMicrosecond)
+    ->MinTime(0.3);
+BENCHMARK(BM_UndistortCvRemap)
+    ->Name("BM_UndistortVariants")
     ->Args({768, 576, 2, 0})
     ->Args({768, 576, 1, 1})
     ->Unit(benchmark::kMicrosecond)

@@ -20,7 +20,6 @@ namespace {
 
 constexpr int kBlock = 8;        // output pixels per block
 constexpr int kWindow = 16;      // source columns a block may read (one 16-byte load per row)
-constexpr int kTapBytes = 24;    // per block: 8 indices, 8 x fractions, 8 y fractions
 constexpr int kMaxSide = 16383;  // 14 bits for a block's column and row
 
 // A block's kind: its pixels' top rows are all the window's first row (two rows
@@ -35,11 +34,21 @@ int block_row(std::uint32_t b) { return static_cast<int>((b >> 14) & 0x3FFFU); }
 std::uint32_t block_kind(std::uint32_t b) { return b >> 28; }
 
 // One axis of BORDER_REPLICATE: cv::remap reads the pixels clamp(s) and
-// clamp(s + 1) with weights 32 - f and f. The same value as a pair that lies
-// inside the frame: its first pixel e in [0, n - 2] and the weight w (0..32) of
-// its second. Left of the frame both taps are pixel 0 (weight 0 on pixel 1),
-// right of it both are n - 1 (weight 32 on it, 0 on n - 2).
-void clamp_axis(int s, int f, int n, int& e, int& w) {
+// clamp(s + 1) with weights 32 - f and f. The same value from a pair e, e + 1
+// with weight w on e + 1 where e is inside the frame: left of it both taps are
+// pixel 0 (e = 0, w = 0); right of it both are n - 1: in x e = n - 1, w = 0 (the
+// pixel right of it, if read at all, is weighted 0: x needs no weight 32), in y
+// e = n - 2, w = 32 (row n does not exist).
+void clamp_x(int s, int f, int n, int& e, int& w) {
+    if (s < 0) {
+        e = 0, w = 0;
+    } else if (s > n - 2) {
+        e = n - 1, w = 0;
+    } else {
+        e = s, w = f;
+    }
+}
+void clamp_y(int s, int f, int n, int& e, int& w) {
     if (s < 0) {
         e = 0, w = 0;
     } else if (s > n - 2) {
@@ -47,6 +56,13 @@ void clamp_axis(int s, int f, int n, int& e, int& w) {
     } else {
         e = s, w = f;
     }
+}
+
+// A pixel's 16-bit tap: bits 0-4 the shuffle index c + 16 t (c the column of
+// its pair's first pixel in the block's window, 0..15, t its top row in the
+// window, 0 or 1), bits 5-10 fy (0..32), bits 11-15 fx (0..31).
+std::uint16_t pack_tap(int c, int t, int fx, int fy) {
+    return static_cast<std::uint16_t>((c + 16 * t) | fy << 5 | fx << 11);
 }
 
 struct Frame {
@@ -80,7 +96,7 @@ void scalar_pixels(const Frame& f, const cv::Mat& map1, const cv::Mat& map2, int
 
 struct Plan {
     const std::uint32_t* blocks;
-    const std::uint8_t* taps;
+    const std::uint16_t* taps;
     int per_row;
     const cv::Mat* map1;
     const cv::Mat* map2;
@@ -88,25 +104,28 @@ struct Plan {
 
 int block_x0(int b, int width) { return std::min(b * kBlock, width - kBlock); }
 
-// The 8 pixels of one block from 2 or 3 rows of 16 source bytes. The shuffle
-// index of a pixel is c + 16 t (c its pair's first column in the window, t its
-// top row); (c, c + 1) pairs are gathered per row, pixels of another row zeroed
-// (index bit 7 set) and the rows OR-ed. Horizontal weights by pmaddubsw
-// (pixel x weight, 8160 at most), vertical by pmaddwd: exact integers.
+// The 8 pixels of one block from 2 or 3 rows of 16 source bytes. The taps are
+// unpacked into the (c, c + 1) byte pairs to gather, the pairs' weights
+// (32 - fx, fx) as bytes and (32 - fy, fy) as 16-bit words. Each row's pairs are
+// gathered with pshufb, pixels whose top row is another zeroed (index bit 7 set)
+// and the rows OR-ed. Horizontal weights by pmaddubsw (pixel x weight, 8160 at
+// most), vertical by pmaddwd: exact integers, then + 512 >> 10.
 __attribute__((target("ssse3"))) inline void block_ssse3(const Frame& f, const Plan& p, int y, int b) {
-    const std::uint32_t blk = p.blocks[static_cast<std::size_t>(y) * p.per_row + b];
+    const std::size_t i = static_cast<std::size_t>(y) * p.per_row + b;
+    const std::uint32_t blk = p.blocks[i];
     const int x0 = block_x0(b, f.width);
     if (block_kind(blk) == kScalar) {
         scalar_pixels(f, *p.map1, *p.map2, y, x0, kBlock);
         return;
     }
-    const std::uint8_t* t = p.taps + (static_cast<std::size_t>(y) * p.per_row + b) * kTapBytes;
     const std::uint8_t* s = f.src + static_cast<std::size_t>(block_row(blk)) * f.sstep + block_col(blk);
-    const __m128i k32 = _mm_set1_epi8(32);
-    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t));   // indices | x fractions
-    const __m128i fy = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(t + 16));
-    const __m128i pairs = _mm_add_epi8(_mm_unpacklo_epi8(v, v), _mm_set1_epi16(0x0100));
-    const __m128i wx = _mm_unpackhi_epi8(_mm_sub_epi8(k32, v), v);
+    const __m128i taps = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p.taps + i * kBlock));
+    const __m128i idx = _mm_and_si128(taps, _mm_set1_epi16(0x1F));
+    const __m128i pairs = _mm_add_epi16(_mm_mullo_epi16(idx, _mm_set1_epi16(0x0101)), _mm_set1_epi16(0x0100));
+    const __m128i wx = _mm_add_epi16(_mm_mullo_epi16(_mm_srli_epi16(taps, 11), _mm_set1_epi16(255)),
+                                     _mm_set1_epi16(32));  // bytes 32 - fx, fx
+    const __m128i fy = _mm_and_si128(_mm_srli_epi16(taps, 5), _mm_set1_epi16(0x3F));
+    const __m128i gy = _mm_sub_epi16(_mm_set1_epi16(32), fy);
     const __m128i l0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s));
     const __m128i l1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + f.sstep));
     __m128i top, bottom;
@@ -122,13 +141,11 @@ __attribute__((target("ssse3"))) inline void block_ssse3(const Frame& f, const P
     }
     const __m128i ht = _mm_maddubs_epi16(top, wx);
     const __m128i hb = _mm_maddubs_epi16(bottom, wx);
-    const __m128i wy = _mm_unpacklo_epi8(_mm_sub_epi8(k32, fy), fy);
-    const __m128i zero = _mm_setzero_si128();
     const __m128i half = _mm_set1_epi32(512);
     const __m128i lo = _mm_srai_epi32(
-        _mm_add_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(ht, hb), _mm_unpacklo_epi8(wy, zero)), half), 10);
+        _mm_add_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(ht, hb), _mm_unpacklo_epi16(gy, fy)), half), 10);
     const __m128i hi = _mm_srai_epi32(
-        _mm_add_epi32(_mm_madd_epi16(_mm_unpackhi_epi16(ht, hb), _mm_unpackhi_epi8(wy, zero)), half), 10);
+        _mm_add_epi32(_mm_madd_epi16(_mm_unpackhi_epi16(ht, hb), _mm_unpackhi_epi16(gy, fy)), half), 10);
     const __m128i px = _mm_packs_epi32(lo, hi);
     _mm_storel_epi64(reinterpret_cast<__m128i*>(f.dst + static_cast<std::size_t>(y) * f.dstep + x0),
                      _mm_packus_epi16(px, px));
@@ -147,10 +164,10 @@ __attribute__((target("avx2"))) inline __m256i load2(const std::uint8_t* hi, con
 // Two neighbouring blocks at once, one per 128-bit lane (vpshufb and the
 // unpacks work within a lane): the same arithmetic as block_ssse3.
 __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
-    const __m256i k32 = _mm256_set1_epi8(32);
-    const __m256i one = _mm256_set1_epi16(0x0100);
+    const __m256i low5 = _mm256_set1_epi16(0x1F), low6 = _mm256_set1_epi16(0x3F);
+    const __m256i dup = _mm256_set1_epi16(0x0101), one = _mm256_set1_epi16(0x0100);
+    const __m256i k255 = _mm256_set1_epi16(255), k32 = _mm256_set1_epi16(32);
     const __m256i to_row0 = _mm256_set1_epi8(0x70), to_row1 = _mm256_set1_epi8(16);
-    const __m256i zero = _mm256_setzero_si256();
     const __m256i half = _mm256_set1_epi32(512);
     // Locals: the stores through uint8_t* would make the compiler reload fields.
     const std::uint8_t* const src = f.src;
@@ -160,10 +177,10 @@ __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
     static_assert((kScalarBit & kRows3Bit) == 0 && kRows2 == 0);
     for (int y = 0; y < f.height; ++y) {
         const std::uint32_t* br = p.blocks + static_cast<std::size_t>(y) * per_row;
-        const std::uint8_t* ta = p.taps + static_cast<std::size_t>(y) * per_row * kTapBytes;
+        const std::uint16_t* ta = p.taps + static_cast<std::size_t>(y) * per_row * kBlock;
         std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
         int b = 0;
-        for (; b + 2 <= per_row; b += 2, ta += std::size_t{2} * kTapBytes) {
+        for (; b + 2 <= per_row; b += 2, ta += std::size_t{2} * kBlock) {
             const std::uint32_t ba = br[b], bb = br[b + 1];
             if (((ba | bb) & kScalarBit) != 0) {
                 block_ssse3(f, p, y, b);
@@ -172,10 +189,11 @@ __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
             }
             const std::uint8_t* sa = src + static_cast<std::size_t>(block_row(ba)) * ss + block_col(ba);
             const std::uint8_t* sb = src + static_cast<std::size_t>(block_row(bb)) * ss + block_col(bb);
-            const __m256i v = load2(ta + kTapBytes, ta);
-            const __m256i fy = load2(ta + kTapBytes + 16, ta + 16);  // the low 8 bytes of each lane
-            const __m256i pairs = _mm256_add_epi8(_mm256_unpacklo_epi8(v, v), one);
-            const __m256i wx = _mm256_unpackhi_epi8(_mm256_sub_epi8(k32, v), v);
+            const __m256i taps = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ta));  // blocks b, b + 1
+            const __m256i pairs = _mm256_add_epi16(_mm256_mullo_epi16(_mm256_and_si256(taps, low5), dup), one);
+            const __m256i wx = _mm256_add_epi16(_mm256_mullo_epi16(_mm256_srli_epi16(taps, 11), k255), k32);
+            const __m256i fy = _mm256_and_si256(_mm256_srli_epi16(taps, 5), low6);
+            const __m256i gy = _mm256_sub_epi16(k32, fy);
             const __m256i l0 = load2(sb, sa);
             const __m256i l1 = load2(sb + ss, sa + ss);
             __m256i top, bottom;
@@ -192,18 +210,16 @@ __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
             }
             const __m256i ht = _mm256_maddubs_epi16(top, wx);
             const __m256i hb = _mm256_maddubs_epi16(bottom, wx);
-            const __m256i wy = _mm256_unpacklo_epi8(_mm256_sub_epi8(k32, fy), fy);
             const __m256i lo = _mm256_srai_epi32(
-                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpacklo_epi16(ht, hb), _mm256_unpacklo_epi8(wy, zero)),
-                                 half),
+                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpacklo_epi16(ht, hb), _mm256_unpacklo_epi16(gy, fy)), half),
                 10);
             const __m256i hi = _mm256_srai_epi32(
-                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpackhi_epi16(ht, hb), _mm256_unpackhi_epi8(wy, zero)),
-                                 half),
+                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpackhi_epi16(ht, hb), _mm256_unpackhi_epi16(gy, fy)), half),
                 10);
             const __m256i px = _mm256_packs_epi32(lo, hi);
             const __m256i out = _mm256_packus_epi16(px, px);
-            _mm_storel_epi64(reinterpret_cast<__m128i*>(d + static_cast<std::size_t>(b) * kBlock), _mm256_castsi256_si128(out));
+            _mm_storel_epi64(reinterpret_cast<__m128i*>(d + static_cast<std::size_t>(b) * kBlock),
+                             _mm256_castsi256_si128(out));
             _mm_storel_epi64(reinterpret_cast<__m128i*>(d + std::min(b * kBlock + kBlock, last_x0)),
                              _mm256_extracti128_si256(out, 1));
         }
@@ -229,24 +245,24 @@ void FrameUndistorter::build_plan() {
     blocks_per_row_ = (w + kBlock - 1) / kBlock;
     const std::size_t n = static_cast<std::size_t>(h) * blocks_per_row_;
     blocks_.resize(n);
-    taps_.assign(n * kTapBytes + 16, 0);  // + 16: the AVX2 path reads 16 bytes at a block's y fractions
+    taps_.assign(n * kBlock, 0);
     for (int y = 0; y < h; ++y) {
         const auto* xy = map1_.ptr<cv::Vec2s>(y);
         const auto* fr = map2_.ptr<std::uint16_t>(y);
         for (int b = 0; b < blocks_per_row_; ++b) {
             const int x0 = std::min(b * kBlock, w - kBlock);
-            int ex[kBlock], wx[kBlock], ey[kBlock], wy[kBlock];
+            int ex[kBlock], wx[kBlock], ey[kBlock], wy[kBlock], reach = 0;
             for (int i = 0; i < kBlock; ++i) {
                 const int x = x0 + i;
-                clamp_axis(xy[x][0], fr[x] & 31, w, ex[i], wx[i]);
-                clamp_axis(xy[x][1], (fr[x] >> 5) & 31, h, ey[i], wy[i]);
+                clamp_x(xy[x][0], fr[x] & 31, w, ex[i], wx[i]);
+                clamp_y(xy[x][1], (fr[x] >> 5) & 31, h, ey[i], wy[i]);
+                reach = std::max(reach, ex[i] + (wx[i] > 0 ? 1 : 0));  // the last column weighted
             }
-            const auto [xmin, xmax] = std::minmax_element(ex, ex + kBlock);
+            const int col = std::min(*std::min_element(ex, ex + kBlock), w - kWindow);  // 16 bytes inside the row
             const auto [ymin, ymax] = std::minmax_element(ey, ey + kBlock);
-            const int col = std::min(*xmin, w - kWindow);  // the 16 bytes stay inside the row
             int row = *ymin;
             std::uint32_t kind = *ymax == *ymin ? kRows2 : kRows3;
-            if (*xmax + 1 - col > kWindow - 1 || *ymax - *ymin > 1) kind = kScalar;
+            if (reach - col > kWindow - 1 || *ymax - *ymin > 1) kind = kScalar;
             // A two-row block on the last pair of rows starts a row higher, so that
             // its three rows (read when its AVX2 neighbour needs three) exist.
             if (kind == kRows2 && row + 2 > h - 1) --row, kind = kRows3;
@@ -256,12 +272,7 @@ void FrameUndistorter::build_plan() {
                 ++scalar_blocks_;
                 continue;
             }
-            std::uint8_t* t = taps_.data() + i * kTapBytes;
-            for (int k = 0; k < kBlock; ++k) {
-                t[k] = static_cast<std::uint8_t>(ex[k] - col + 16 * (ey[k] - row));
-                t[8 + k] = static_cast<std::uint8_t>(wx[k]);
-                t[16 + k] = static_cast<std::uint8_t>(wy[k]);
-            }
+            for (int k = 0; k < kBlock; ++k) taps_[i * kBlock + k] = pack_tap(ex[k] - col, ey[k] - row, wx[k], wy[k]);
         }
     }
 }

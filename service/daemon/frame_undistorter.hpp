@@ -15,7 +15,7 @@
 // At construction the maps are compiled into a plan of 8-pixel blocks: each
 // block's source pixels lie within 16 columns and 3 rows, so its four
 // neighbours are gathered with byte shuffles (SSSE3, or AVX2 two blocks at a
-// time, chosen at run time from the CPU) from a few 16-byte loads; 3.5 bytes of
+// time, chosen at run time from the CPU) from a few 16-byte loads; 2.5 bytes of
 // plan per pixel are streamed each frame. Blocks that do not fit (a strong lens
 // near the corners) are computed pixel by pixel from the maps, as is every
 // pixel on the scalar path, which the test forces to check that the paths give
@@ -69,9 +69,9 @@ private:
     // the row's end (it overlaps the one before when the width is not a multiple
     // of 8): the window's first column, first row and kind (block_kind in the .cpp).
     std::vector<std::uint32_t> blocks_;
-    // 24 bytes per block: 8 shuffle indices (column in the window + 16 x row),
-    // 8 x fractions, 8 y fractions (0..32 after clamping to the frame).
-    std::vector<std::uint8_t> taps_;
+    // 8 per block, one per pixel: its column and row in the block's window, its
+    // x and y fractions (pack_tap in the .cpp).
+    std::vector<std::uint16_t> taps_;
     int blocks_per_row_ = 0;
     std::size_t scalar_blocks_ = 0;
 };

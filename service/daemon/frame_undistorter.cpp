@@ -20,18 +20,12 @@ namespace {
 
 constexpr int kBlock = 8;        // output pixels per block
 constexpr int kWindow = 16;      // source columns a block may read (one 16-byte load per row)
-constexpr int kMaxSide = 16383;  // 14 bits for a block's column and row
+constexpr int kMaxSide = 16383;  // so that a window offset, row x width + column, fits 31 bits
 
-// A block's kind: its pixels' top rows are all the window's first row (two rows
-// read), or the first or second (three rows read), or it does not fit the window.
-constexpr std::uint32_t kRows2 = 0, kRows3 = 1, kScalar = 2;
-
-std::uint32_t pack_block(int col, int row, std::uint32_t kind) {
-    return static_cast<std::uint32_t>(col) | static_cast<std::uint32_t>(row) << 14 | kind << 28;
-}
-int block_col(std::uint32_t b) { return static_cast<int>(b & 0x3FFFU); }
-int block_row(std::uint32_t b) { return static_cast<int>((b >> 14) & 0x3FFFU); }
-std::uint32_t block_kind(std::uint32_t b) { return b >> 28; }
+// A block's entry in the plan: its window's offset in a continuous frame (row x
+// width + column) and whether its pixels' top rows are the window's first row
+// only (two rows read) or the first and second (three rows read).
+constexpr std::uint32_t kRows3 = 1U << 31, kOffsetMask = kRows3 - 1;
 
 // One axis of BORDER_REPLICATE: cv::remap reads the pixels clamp(s) and
 // clamp(s + 1) with weights 32 - f and f. The same value from a pair e, e + 1
@@ -98,28 +92,39 @@ struct Plan {
     const std::uint32_t* blocks;
     const std::uint16_t* taps;
     int per_row;
+    const std::vector<std::uint32_t>* scalar_blocks;
     const cv::Mat* map1;
     const cv::Mat* map2;
 };
 
-int block_x0(int b, int width) { return std::min(b * kBlock, width - kBlock); }
+// The window of a block: its offset is for a continuous frame (step = width).
+const std::uint8_t* window(const Frame& f, std::uint32_t block) {
+    const std::uint32_t off = block & kOffsetMask;
+    if (f.sstep == static_cast<std::size_t>(f.width)) return f.src + off;
+    const auto w = static_cast<std::uint32_t>(f.width);
+    return f.src + static_cast<std::size_t>(off / w) * f.sstep + off % w;
+}
 
-// The 8 pixels of one block from 2 or 3 rows of 16 source bytes. The taps are
-// unpacked into the (c, c + 1) byte pairs to gather, the pairs' weights
-// (32 - fx, fx) as bytes and (32 - fy, fy) as 16-bit words. Each row's pairs are
-// gathered with pshufb, pixels whose top row is another zeroed (index bit 7 set)
-// and the rows OR-ed. Horizontal weights by pmaddubsw (pixel x weight, 8160 at
-// most), vertical by pmaddwd: exact integers, then + 512 >> 10.
-__attribute__((target("ssse3"))) inline void block_ssse3(const Frame& f, const Plan& p, int y, int b) {
-    const std::size_t i = static_cast<std::size_t>(y) * p.per_row + b;
-    const std::uint32_t blk = p.blocks[i];
-    const int x0 = block_x0(b, f.width);
-    if (block_kind(blk) == kScalar) {
-        scalar_pixels(f, *p.map1, *p.map2, y, x0, kBlock);
-        return;
+// The blocks that do not fit a window, pixel by pixel, after the SIMD pass has
+// written something harmless there (their plan entries read the frame's corner).
+void scalar_blocks(const Frame& f, const Plan& p) {
+    for (const std::uint32_t i : *p.scalar_blocks) {
+        const int y = static_cast<int>(i / static_cast<std::uint32_t>(p.per_row));
+        const int b = static_cast<int>(i % static_cast<std::uint32_t>(p.per_row));
+        scalar_pixels(f, *p.map1, *p.map2, y, std::min(b * kBlock, f.width - kBlock), kBlock);
     }
-    const std::uint8_t* s = f.src + static_cast<std::size_t>(block_row(blk)) * f.sstep + block_col(blk);
-    const __m128i taps = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p.taps + i * kBlock));
+}
+
+// The 8 pixels of one block from 2 or 3 rows of 16 source bytes (s: the
+// window). The taps are unpacked into the (c, c + 1) byte pairs to gather, the
+// pairs' weights (32 - fx, fx) as bytes and (32 - fy, fy) as 16-bit words.
+// Each row's pairs are gathered with pshufb, pixels whose top row is another
+// zeroed (index bit 7 set) and the rows OR-ed. Horizontal weights by pmaddubsw
+// (pixel x weight, 8160 at most), vertical by pmaddwd: exact integers, then
+// + 512 >> 10.
+__attribute__((target("ssse3"))) inline void block_ssse3(const std::uint8_t* s, std::size_t ss, bool rows3,
+                                                         const std::uint16_t* tp, std::uint8_t* d) {
+    const __m128i taps = _mm_loadu_si128(reinterpret_cast<const __m128i*>(tp));
     const __m128i idx = _mm_and_si128(taps, _mm_set1_epi16(0x1F));
     const __m128i pairs = _mm_add_epi16(_mm_mullo_epi16(idx, _mm_set1_epi16(0x0101)), _mm_set1_epi16(0x0100));
     const __m128i wx = _mm_add_epi16(_mm_mullo_epi16(_mm_srli_epi16(taps, 11), _mm_set1_epi16(255)),
@@ -127,13 +132,13 @@ __attribute__((target("ssse3"))) inline void block_ssse3(const Frame& f, const P
     const __m128i fy = _mm_and_si128(_mm_srli_epi16(taps, 5), _mm_set1_epi16(0x3F));
     const __m128i gy = _mm_sub_epi16(_mm_set1_epi16(32), fy);
     const __m128i l0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s));
-    const __m128i l1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + f.sstep));
+    const __m128i l1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + ss));
     __m128i top, bottom;
-    if (block_kind(blk) == kRows2) {
+    if (!rows3) {
         top = _mm_shuffle_epi8(l0, pairs);
         bottom = _mm_shuffle_epi8(l1, pairs);
     } else {
-        const __m128i l2 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 2 * f.sstep));
+        const __m128i l2 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(s + 2 * ss));
         const __m128i row0 = _mm_add_epi8(pairs, _mm_set1_epi8(0x70));  // t = 1 -> bit 7 set
         const __m128i row1 = _mm_sub_epi8(pairs, _mm_set1_epi8(16));    // t = 0 -> negative
         top = _mm_or_si128(_mm_shuffle_epi8(l0, row0), _mm_shuffle_epi8(l1, row1));
@@ -141,19 +146,24 @@ __attribute__((target("ssse3"))) inline void block_ssse3(const Frame& f, const P
     }
     const __m128i ht = _mm_maddubs_epi16(top, wx);
     const __m128i hb = _mm_maddubs_epi16(bottom, wx);
-    const __m128i half = _mm_set1_epi32(512);
-    const __m128i lo = _mm_srai_epi32(
-        _mm_add_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(ht, hb), _mm_unpacklo_epi16(gy, fy)), half), 10);
-    const __m128i hi = _mm_srai_epi32(
-        _mm_add_epi32(_mm_madd_epi16(_mm_unpackhi_epi16(ht, hb), _mm_unpackhi_epi16(gy, fy)), half), 10);
-    const __m128i px = _mm_packs_epi32(lo, hi);
-    _mm_storel_epi64(reinterpret_cast<__m128i*>(f.dst + static_cast<std::size_t>(y) * f.dstep + x0),
-                     _mm_packus_epi16(px, px));
+    // (x + 512) >> 10 as ((x >> 9) + 1) >> 1, the last step by pavgw.
+    const __m128i lo = _mm_srai_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(ht, hb), _mm_unpacklo_epi16(gy, fy)), 9);
+    const __m128i hi = _mm_srai_epi32(_mm_madd_epi16(_mm_unpackhi_epi16(ht, hb), _mm_unpackhi_epi16(gy, fy)), 9);
+    const __m128i px = _mm_avg_epu16(_mm_packs_epi32(lo, hi), _mm_setzero_si128());
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(d), _mm_packus_epi16(px, px));
 }
 
 __attribute__((target("ssse3"))) void remap_ssse3(const Frame& f, const Plan& p) {
-    for (int y = 0; y < f.height; ++y)
-        for (int b = 0; b < p.per_row; ++b) block_ssse3(f, p, y, b);
+    for (int y = 0; y < f.height; ++y) {
+        const std::size_t i0 = static_cast<std::size_t>(y) * p.per_row;
+        std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
+        for (int b = 0; b < p.per_row; ++b) {
+            const std::uint32_t blk = p.blocks[i0 + b];
+            block_ssse3(window(f, blk), f.sstep, (blk & kRows3) != 0, p.taps + (i0 + b) * kBlock,
+                        d + std::min(b * kBlock, f.width - kBlock));
+        }
+    }
+    scalar_blocks(f, p);
 }
 
 // 16 bytes at lo into the low lane, 16 at hi into the high one.
@@ -162,69 +172,63 @@ __attribute__((target("avx2"))) inline __m256i load2(const std::uint8_t* hi, con
 }
 
 // Two neighbouring blocks at once, one per 128-bit lane (vpshufb and the
-// unpacks work within a lane): the same arithmetic as block_ssse3.
+// unpacks work within a lane): the same arithmetic as block_ssse3. A continuous
+// frame only (the plan's offsets); block_ssse3 takes the blocks left at a row's
+// end (the last one overlaps its neighbour when the width is not a multiple of 16).
 __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
+    if (f.sstep != static_cast<std::size_t>(f.width)) {
+        remap_ssse3(f, p);
+        return;
+    }
     const __m256i low5 = _mm256_set1_epi16(0x1F), low6 = _mm256_set1_epi16(0x3F);
     const __m256i dup = _mm256_set1_epi16(0x0101), one = _mm256_set1_epi16(0x0100);
     const __m256i k255 = _mm256_set1_epi16(255), k32 = _mm256_set1_epi16(32);
     const __m256i to_row0 = _mm256_set1_epi8(0x70), to_row1 = _mm256_set1_epi8(16);
-    const __m256i half = _mm256_set1_epi32(512);
+    const __m256i zero = _mm256_setzero_si256();
     // Locals: the stores through uint8_t* would make the compiler reload fields.
     const std::uint8_t* const src = f.src;
     const std::size_t ss = f.sstep;
-    const int per_row = p.per_row, last_x0 = f.width - kBlock;
-    constexpr std::uint32_t kScalarBit = kScalar << 28, kRows3Bit = kRows3 << 28;
-    static_assert((kScalarBit & kRows3Bit) == 0 && kRows2 == 0);
-    for (int y = 0; y < f.height; ++y) {
-        const std::uint32_t* br = p.blocks + static_cast<std::size_t>(y) * per_row;
-        const std::uint16_t* ta = p.taps + static_cast<std::size_t>(y) * per_row * kBlock;
+    const int per_row = p.per_row, width = f.width;
+    const auto pairs_per_row = static_cast<std::size_t>(width / (2 * kBlock));
+    const std::uint32_t* bo = p.blocks;
+    const std::uint16_t* ta = p.taps;
+    for (int y = 0; y < f.height; ++y, bo += per_row, ta += static_cast<std::size_t>(per_row) * kBlock) {
         std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
-        int b = 0;
-        for (; b + 2 <= per_row; b += 2, ta += std::size_t{2} * kBlock) {
-            const std::uint32_t ba = br[b], bb = br[b + 1];
-            if (((ba | bb) & kScalarBit) != 0) {
-                block_ssse3(f, p, y, b);
-                block_ssse3(f, p, y, b + 1);
-                continue;
-            }
-            const std::uint8_t* sa = src + static_cast<std::size_t>(block_row(ba)) * ss + block_col(ba);
-            const std::uint8_t* sb = src + static_cast<std::size_t>(block_row(bb)) * ss + block_col(bb);
-            const __m256i taps = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ta));  // blocks b, b + 1
+        for (std::size_t k = 0; k < pairs_per_row; ++k) {
+            const std::uint32_t ba = bo[2 * k], bb = bo[2 * k + 1];
+            const std::uint8_t* sa = src + (ba & kOffsetMask);
+            const std::uint8_t* sb = src + (bb & kOffsetMask);
+            const __m256i taps = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ta + 2 * k * kBlock));
             const __m256i pairs = _mm256_add_epi16(_mm256_mullo_epi16(_mm256_and_si256(taps, low5), dup), one);
             const __m256i wx = _mm256_add_epi16(_mm256_mullo_epi16(_mm256_srli_epi16(taps, 11), k255), k32);
             const __m256i fy = _mm256_and_si256(_mm256_srli_epi16(taps, 5), low6);
             const __m256i gy = _mm256_sub_epi16(k32, fy);
             const __m256i l0 = load2(sb, sa);
             const __m256i l1 = load2(sb + ss, sa + ss);
-            __m256i top, bottom;
-            if (((ba | bb) & kRows3Bit) == 0) {
-                top = _mm256_shuffle_epi8(l0, pairs);
-                bottom = _mm256_shuffle_epi8(l1, pairs);
-            } else {
-                // Three rows for both (a two-row block's plan is valid for three).
-                const __m256i l2 = load2(sb + 2 * ss, sa + 2 * ss);
-                const __m256i row0 = _mm256_add_epi8(pairs, to_row0);
-                const __m256i row1 = _mm256_sub_epi8(pairs, to_row1);
-                top = _mm256_or_si256(_mm256_shuffle_epi8(l0, row0), _mm256_shuffle_epi8(l1, row1));
-                bottom = _mm256_or_si256(_mm256_shuffle_epi8(l1, row0), _mm256_shuffle_epi8(l2, row1));
-            }
+            // Always three rows, no branch (a two-row block's plan is valid for three):
+            // a little more work per pair, no mispredictions where the kind changes.
+            const __m256i l2 = load2(sb + 2 * ss, sa + 2 * ss);
+            const __m256i row0 = _mm256_add_epi8(pairs, to_row0);
+            const __m256i row1 = _mm256_sub_epi8(pairs, to_row1);
+            const __m256i top = _mm256_or_si256(_mm256_shuffle_epi8(l0, row0), _mm256_shuffle_epi8(l1, row1));
+            const __m256i bottom = _mm256_or_si256(_mm256_shuffle_epi8(l1, row0), _mm256_shuffle_epi8(l2, row1));
             const __m256i ht = _mm256_maddubs_epi16(top, wx);
             const __m256i hb = _mm256_maddubs_epi16(bottom, wx);
-            const __m256i lo = _mm256_srai_epi32(
-                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpacklo_epi16(ht, hb), _mm256_unpacklo_epi16(gy, fy)), half),
-                10);
-            const __m256i hi = _mm256_srai_epi32(
-                _mm256_add_epi32(_mm256_madd_epi16(_mm256_unpackhi_epi16(ht, hb), _mm256_unpackhi_epi16(gy, fy)), half),
-                10);
-            const __m256i px = _mm256_packs_epi32(lo, hi);
-            const __m256i out = _mm256_packus_epi16(px, px);
-            _mm_storel_epi64(reinterpret_cast<__m128i*>(d + static_cast<std::size_t>(b) * kBlock),
+            const __m256i lo =
+                _mm256_srai_epi32(_mm256_madd_epi16(_mm256_unpacklo_epi16(ht, hb), _mm256_unpacklo_epi16(gy, fy)), 9);
+            const __m256i hi =
+                _mm256_srai_epi32(_mm256_madd_epi16(_mm256_unpackhi_epi16(ht, hb), _mm256_unpackhi_epi16(gy, fy)), 9);
+            const __m256i px = _mm256_avg_epu16(_mm256_packs_epi32(lo, hi), zero);
+            // Each lane's 8 bytes are its low quadword: quadwords 0 and 2 into one store.
+            const __m256i out = _mm256_permute4x64_epi64(_mm256_packus_epi16(px, px), 0x08);
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(d + k * 2 * kBlock),
                              _mm256_castsi256_si128(out));
-            _mm_storel_epi64(reinterpret_cast<__m128i*>(d + std::min(b * kBlock + kBlock, last_x0)),
-                             _mm256_extracti128_si256(out, 1));
         }
-        if (b < per_row) block_ssse3(f, p, y, b);
+        for (int b = 2 * static_cast<int>(pairs_per_row); b < per_row; ++b)
+            block_ssse3(src + (bo[b] & kOffsetMask), ss, (bo[b] & kRows3) != 0, ta + static_cast<std::size_t>(b) * kBlock,
+                        d + std::min(b * kBlock, width - kBlock));
     }
+    scalar_blocks(f, p);
 }
 
 #endif  // SEAMTRACK_REMAP_X86
@@ -244,7 +248,7 @@ void FrameUndistorter::build_plan() {
     if (w < kWindow || h < 3 || w > kMaxSide || h > kMaxSide) return;  // scalar only
     blocks_per_row_ = (w + kBlock - 1) / kBlock;
     const std::size_t n = static_cast<std::size_t>(h) * blocks_per_row_;
-    blocks_.resize(n);
+    blocks_.assign(n, 0);
     taps_.assign(n * kBlock, 0);
     for (int y = 0; y < h; ++y) {
         const auto* xy = map1_.ptr<cv::Vec2s>(y);
@@ -260,18 +264,17 @@ void FrameUndistorter::build_plan() {
             }
             const int col = std::min(*std::min_element(ex, ex + kBlock), w - kWindow);  // 16 bytes inside the row
             const auto [ymin, ymax] = std::minmax_element(ey, ey + kBlock);
-            int row = *ymin;
-            std::uint32_t kind = *ymax == *ymin ? kRows2 : kRows3;
-            if (reach - col > kWindow - 1 || *ymax - *ymin > 1) kind = kScalar;
-            // A two-row block on the last pair of rows starts a row higher, so that
-            // its three rows (read when its AVX2 neighbour needs three) exist.
-            if (kind == kRows2 && row + 2 > h - 1) --row, kind = kRows3;
             const std::size_t i = static_cast<std::size_t>(y) * blocks_per_row_ + b;
-            blocks_[i] = pack_block(col, row, kind);
-            if (kind == kScalar) {
-                ++scalar_blocks_;
+            if (reach - col > kWindow - 1 || *ymax - *ymin > 1) {
+                scalar_blocks_.push_back(static_cast<std::uint32_t>(i));  // entry 0, taps 0: reads pixel 0
                 continue;
             }
+            int row = *ymin;
+            bool rows3 = *ymax != *ymin;
+            // A two-row block on the last pair of rows starts a row higher, so that
+            // its three rows (the AVX2 path always reads three) exist.
+            if (!rows3 && row + 2 > h - 1) --row, rows3 = true;
+            blocks_[i] = static_cast<std::uint32_t>(row * w + col) | (rows3 ? kRows3 : 0U);
             for (int k = 0; k < kBlock; ++k) taps_[i * kBlock + k] = pack_tap(ex[k] - col, ey[k] - row, wx[k], wy[k]);
         }
     }
@@ -318,7 +321,7 @@ const char* FrameUndistorter::name(Path path) {
 double FrameUndistorter::scalar_block_fraction() const {
     if (!active()) return 0.0;
     if (blocks_.empty()) return 1.0;
-    return static_cast<double>(scalar_blocks_) / static_cast<double>(blocks_.size());
+    return static_cast<double>(scalar_blocks_.size()) / static_cast<double>(blocks_.size());
 }
 
 void FrameUndistorter::remap_scalar(const cv::Mat& raw, cv::Mat& out) const {
@@ -342,7 +345,7 @@ cv::Mat FrameUndistorter::apply(const cv::Mat& raw, Path path) const {
     }
 #if SEAMTRACK_REMAP_X86
     const Frame f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
-    const Plan p{blocks_.data(), taps_.data(), blocks_per_row_, &map1_, &map2_};
+    const Plan p{blocks_.data(), taps_.data(), blocks_per_row_, &scalar_blocks_, &map1_, &map2_};
     if (path == Path::avx2)
         remap_avx2(f, p);
     else

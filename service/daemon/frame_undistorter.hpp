@@ -67,13 +67,14 @@ private:
     cv::Mat map1_, map2_;  // CV_16SC2 source pixel, CV_16UC1 fraction index (fy * 32 + fx)
     // One entry per 8-pixel block, row by row, the last block of a row ending at
     // the row's end (it overlaps the one before when the width is not a multiple
-    // of 8): the window's first column, first row and kind (block_kind in the .cpp).
+    // of 8): the offset of its window (first row x width + first column) and
+    // whether it reads 2 or 3 rows (kRows3 in the .cpp).
     std::vector<std::uint32_t> blocks_;
     // 8 per block, one per pixel: its column and row in the block's window, its
     // x and y fractions (pack_tap in the .cpp).
     std::vector<std::uint16_t> taps_;
     int blocks_per_row_ = 0;
-    std::size_t scalar_blocks_ = 0;
+    std::vector<std::uint32_t> scalar_blocks_;  // indices of the blocks computed pixel by pixel
 };
 
 }  // namespace seamtrack::service

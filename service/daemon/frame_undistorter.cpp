@@ -95,6 +95,32 @@ struct Plan {
     const std::vector<std::uint32_t>* scalar_blocks;
     const cv::Mat* map1;
     const cv::Mat* map2;
+    const int* last_row;  // per output row: the last source row it or a row above it reads
+    int first_row;        // the first source row any block reads
+};
+
+// The source rows a block reads are scattered along the lens's curves, and the
+// hardware prefetcher does not follow them: a frame that is not in the cache
+// (the next camera frame) cost about 100 us more at 768x576 without this.
+// Before each output row, every source row that output rows up to kAhead
+// further down will read is prefetched once, top to bottom.
+constexpr int kAhead = 8;
+
+class RowPrefetch {
+public:
+    RowPrefetch(const Frame& f, const Plan& p) : f_(f), last_row_(p.last_row), next_(p.first_row) {}
+    void before_row(int y) {
+        const int to = last_row_[std::min(y + kAhead, f_.height - 1)];
+        for (; next_ <= to; ++next_) {
+            const std::uint8_t* r = f_.src + static_cast<std::size_t>(next_) * f_.sstep;
+            for (int x = 0; x < f_.width; x += 64) _mm_prefetch(reinterpret_cast<const char*>(r + x), _MM_HINT_T0);
+        }
+    }
+
+private:
+    const Frame& f_;
+    const int* last_row_;
+    int next_;
 };
 
 // The window of a block: its offset is for a continuous frame (step = width).
@@ -154,7 +180,9 @@ __attribute__((target("ssse3"))) inline void block_ssse3(const std::uint8_t* s, 
 }
 
 __attribute__((target("ssse3"))) void remap_ssse3(const Frame& f, const Plan& p) {
+    RowPrefetch prefetch(f, p);
     for (int y = 0; y < f.height; ++y) {
+        prefetch.before_row(y);
         const std::size_t i0 = static_cast<std::size_t>(y) * p.per_row;
         std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
         for (int b = 0; b < p.per_row; ++b) {
@@ -192,7 +220,9 @@ __attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
     const auto pairs_per_row = static_cast<std::size_t>(width / (2 * kBlock));
     const std::uint32_t* bo = p.blocks;
     const std::uint16_t* ta = p.taps;
+    RowPrefetch prefetch(f, p);
     for (int y = 0; y < f.height; ++y, bo += per_row, ta += static_cast<std::size_t>(per_row) * kBlock) {
+        prefetch.before_row(y);
         std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
         for (std::size_t k = 0; k < pairs_per_row; ++k) {
             const std::uint32_t ba = bo[2 * k], bb = bo[2 * k + 1];
@@ -250,6 +280,9 @@ void FrameUndistorter::build_plan() {
     const std::size_t n = static_cast<std::size_t>(h) * blocks_per_row_;
     blocks_.assign(n, 0);
     taps_.assign(n * kBlock, 0);
+    last_row_.assign(static_cast<std::size_t>(h), 2);  // scalar blocks' entries read rows 0..2
+    first_row_ = 0;
+    int first = h, last = 2;
     for (int y = 0; y < h; ++y) {
         const auto* xy = map1_.ptr<cv::Vec2s>(y);
         const auto* fr = map2_.ptr<std::uint16_t>(y);
@@ -276,8 +309,12 @@ void FrameUndistorter::build_plan() {
             if (!rows3 && row + 2 > h - 1) --row, rows3 = true;
             blocks_[i] = static_cast<std::uint32_t>(row * w + col) | (rows3 ? kRows3 : 0U);
             for (int k = 0; k < kBlock; ++k) taps_[i * kBlock + k] = pack_tap(ex[k] - col, ey[k] - row, wx[k], wy[k]);
+            first = std::min(first, row);
+            last = std::max(last, row + 2);
         }
+        last_row_[static_cast<std::size_t>(y)] = last;
     }
+    first_row_ = scalar_blocks_.empty() ? first : 0;
 }
 
 bool FrameUndistorter::supported(Path path) {
@@ -345,7 +382,8 @@ cv::Mat FrameUndistorter::apply(const cv::Mat& raw, Path path) const {
     }
 #if SEAMTRACK_REMAP_X86
     const Frame f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
-    const Plan p{blocks_.data(), taps_.data(), blocks_per_row_, &scalar_blocks_, &map1_, &map2_};
+    const Plan p{blocks_.data(), taps_.data(), blocks_per_row_, &scalar_blocks_, &map1_, &map2_, last_row_.data(),
+                 first_row_};
     if (path == Path::avx2)
         remap_avx2(f, p);
     else

@@ -75,6 +75,10 @@ private:
     std::vector<std::uint16_t> taps_;
     int blocks_per_row_ = 0;
     std::vector<std::uint32_t> scalar_blocks_;  // indices of the blocks computed pixel by pixel
+    // Per output row, the last source row that it or any row above it reads; the
+    // first source row any block reads (for the prefetch).
+    std::vector<int> last_row_;
+    int first_row_ = 0;
 };
 
 }  // namespace seamtrack::service

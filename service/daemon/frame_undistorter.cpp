@@ -324,8 +324,10 @@ bool FrameUndistorter::supported(Path path) {
         return true;
 #if SEAMTRACK_REMAP_X86
     case Path::ssse3:
+        __builtin_cpu_init();  // in case this runs before the static constructors that would call it
         return __builtin_cpu_supports("ssse3") != 0;
     case Path::avx2:
+        __builtin_cpu_init();
         return __builtin_cpu_supports("avx2") != 0;
 #else
     case Path::ssse3:

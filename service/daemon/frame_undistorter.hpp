@@ -6,20 +6,24 @@
 // CV_16SC2 fixed-point form: source pixel and a 1/32-pixel fraction in x and y).
 //
 // Each frame is then resampled bilinearly by this class's own remap, not
-// cv::remap (Debian's OpenCV 4.6 takes 1.45 ms of CPU per 768x576 frame for it).
+// cv::remap (Debian's OpenCV 4.6 took 1.45-1.6 ms of CPU per 768x576 frame).
 // Per output pixel: out = (sum of the 4 source pixels times (32-fx or fx) times
-// (32-fy or fy) + 512) >> 10, every coordinate clamped into the frame
+// (32-fy or fy) + 512) >> 10, every tap's coordinates clamped into the frame
 // (BORDER_REPLICATE). That is the integer arithmetic of cv::remap INTER_LINEAR
-// with these maps (its 15-bit weights are exactly 32x these 10-bit ones), and
-// the output is byte-identical to it (tests/unit/frame_undistorter_test.cpp).
+// with these maps (its 15-bit weights are exactly 32x these 10-bit ones, same
+// rounding), and the output is byte-identical to it
+// (tests/unit/frame_undistorter_test.cpp).
 // At construction the maps are compiled into a plan of 8-pixel blocks: each
 // block's source pixels lie within 16 columns and 3 rows, so its four
 // neighbours are gathered with byte shuffles (SSSE3, or AVX2 two blocks at a
-// time, chosen at run time from the CPU) from a few 16-byte loads; 2.5 bytes of
-// plan per pixel are streamed each frame. Blocks that do not fit (a strong lens
-// near the corners) are computed pixel by pixel from the maps, as is every
-// pixel on the scalar path, which the test forces to check that the paths give
-// the same bytes (seam_bench BM_Undistort times it, docs/performance.md).
+// time, chosen at run time from the CPU) from 16-byte row loads; 2.5 bytes of
+// plan per pixel are streamed each frame and the source rows are prefetched
+// ahead. Blocks that do not fit (a strong lens near the corners) are computed
+// pixel by pixel from the maps, as is every pixel on the scalar path, which the
+// test forces to check that the paths give the same bytes. About 0.14 ms of CPU
+// per 768x576 frame on the reference machine with AVX2, 0.28 ms with SSSE3 only,
+// against 1.6 ms for cv::remap in the same run (seam_bench BM_Undistort,
+// docs/performance.md). No threads; no allocation but the returned frame.
 //
 // With every coefficient 0 there are no maps and apply() is never called: the
 // frames reach the engine untouched, bit for bit.

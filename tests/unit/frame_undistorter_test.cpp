@@ -5,6 +5,7 @@
 // block plan, lenses whose corners read outside the frame or do not fit a block).
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
@@ -182,6 +183,21 @@ TEST(FrameUndistorter, TakesAFrameWithPaddedRowsAndKeepsEveryResult) {
     // Each call returns its own buffer: the caller may keep a frame.
     EXPECT_NE(a.data, b.data);
     EXPECT_TRUE(a.isContinuous());
+}
+
+TEST(FrameUndistorter, ReadsNothingOutsideAFrameOfExactlyItsSize) {
+    // cv::Mat's own buffers are padded; this one ends at the last pixel, so the
+    // asan preset sees any 16-byte load past it (the wide pincushion reads the
+    // last rows and columns, the scalar blocks' placeholders the first).
+    for (const Lens& lens : {kLenses[1], kLenses[3]})
+        for (const cv::Size s : {cv::Size(768, 576), cv::Size(701, 533), cv::Size(17, 5)}) {
+            const CameraGeometry g = camera(s.width, s.height, lens);
+            const FrameUndistorter u(g);
+            const cv::Mat ref = test_frame(s.width, s.height, 21);
+            std::vector<std::uint8_t> exact(ref.datastart, ref.dataend);
+            const cv::Mat raw(s, CV_8UC1, exact.data());
+            for (Path p : simd_paths()) EXPECT_TRUE(same_bytes(u.apply(raw, p), u.apply(ref, Path::scalar)));
+        }
 }
 
 TEST(FrameUndistorter, AFrameOfAnotherSizeOrTypeGoesThroughCvRemap) {

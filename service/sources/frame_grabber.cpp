@@ -9,11 +9,11 @@
 
 #include <opencv2/core.hpp>
 
+#include "clock/steady_clock.hpp"
+
 namespace seamtrack::service {
 
 namespace {
-
-using std::chrono::steady_clock;
 
 // What the sink (on the source's thread) and the grabbing thread share.
 struct Slot {
@@ -87,6 +87,8 @@ std::vector<Frame> grab_frames(FrameSource& source, const GrabOptions& o) {
     if (o.count == 0) throw std::invalid_argument("grab_frames: count must be >= 1");
     if (o.interval.count() < 0 || o.timeout.count() <= 0)
         throw std::invalid_argument("grab_frames: interval must be >= 0 and timeout > 0");
+    // The clock the sources stamp capture_time with (clock/steady_clock.hpp).
+    const std::shared_ptr<const Clock> clock = steady_clock();
     auto slot = std::make_shared<Slot>();
     FrameSource::Sink sink = [slot](Frame&& f) {
         std::lock_guard lk(slot->mu);
@@ -106,7 +108,7 @@ std::vector<Frame> grab_frames(FrameSource& source, const GrabOptions& o) {
     SteadyTime first{};
     std::vector<Frame> frames;
     frames.reserve(o.count);
-    SteadyTime give_up = steady_clock::now() + o.timeout;
+    SteadyTime give_up = clock->now() + o.timeout;
     while (frames.size() < o.count) {
         std::optional<Frame> got;
         for (;;) {
@@ -122,7 +124,7 @@ std::vector<Frame> grab_frames(FrameSource& source, const GrabOptions& o) {
                 }
             }
             check_source(s, o, frames.size(), rejected_before, streamed);
-            const SteadyTime now = steady_clock::now();
+            const SteadyTime now = clock->now();
             if (now >= give_up)
                 throw GrabRefused("no frame from camera " + o.camera + " within " + std::to_string(o.timeout.count()) +
                                   " ms (" + std::to_string(frames.size()) + " of " + std::to_string(o.count) +
@@ -134,7 +136,7 @@ std::vector<Frame> grab_frames(FrameSource& source, const GrabOptions& o) {
         }
         streamed = true;
         check_frame(*got, o, frames.size());
-        if (frames.empty()) first = got->capture_time == SteadyTime{} ? steady_clock::now() : got->capture_time;
+        if (frames.empty()) first = got->capture_time == SteadyTime{} ? clock->now() : got->capture_time;
         const SteadyTime due = first + o.interval * static_cast<std::int64_t>(frames.size() + 1);
         if (frames.size() + 1 < o.count) {
             std::lock_guard lk(slot->mu);
@@ -143,7 +145,7 @@ std::vector<Frame> grab_frames(FrameSource& source, const GrabOptions& o) {
         }
         frames.push_back(std::move(*got));
         if (o.on_frame) o.on_frame(frames.size() - 1, frames.back());
-        give_up = std::max(due, steady_clock::now()) + o.timeout;
+        give_up = std::max(due, clock->now()) + o.timeout;
     }
     return frames;
 }

@@ -59,7 +59,7 @@ std::uint16_t pack_tap(int c, int t, int fx, int fy) {
     return static_cast<std::uint16_t>((c + 16 * t) | fy << 5 | fx << 11);
 }
 
-struct Frame {
+struct RemapBuffers {
     const std::uint8_t* src;
     std::size_t sstep;
     std::uint8_t* dst;
@@ -69,7 +69,7 @@ struct Frame {
 
 // The definition (and the scalar path): each tap's coordinates clamped, then
 // (sum of pixel x (32 - fx or fx) x (32 - fy or fy) + 512) >> 10.
-void scalar_pixels(const Frame& f, const cv::Mat& map1, const cv::Mat& map2, int y, int x0, int n) {
+void scalar_pixels(const RemapBuffers& f, const cv::Mat& map1, const cv::Mat& map2, int y, int x0, int n) {
     const auto* xy = map1.ptr<cv::Vec2s>(y);
     const auto* fr = map2.ptr<std::uint16_t>(y);
     std::uint8_t* d = f.dst + static_cast<std::size_t>(y) * f.dstep;
@@ -108,7 +108,7 @@ constexpr int kAhead = 8;
 
 class RowPrefetch {
 public:
-    RowPrefetch(const Frame& f, const Plan& p) : f_(f), last_row_(p.last_row), next_(p.first_row) {}
+    RowPrefetch(const RemapBuffers& f, const Plan& p) : f_(f), last_row_(p.last_row), next_(p.first_row) {}
     void before_row(int y) {
         const int to = last_row_[std::min(y + kAhead, f_.height - 1)];
         for (; next_ <= to; ++next_) {
@@ -118,13 +118,13 @@ public:
     }
 
 private:
-    const Frame& f_;
+    const RemapBuffers& f_;
     const int* last_row_;
     int next_;
 };
 
 // The window of a block: its offset is for a continuous frame (step = width).
-const std::uint8_t* window(const Frame& f, std::uint32_t block) {
+const std::uint8_t* window(const RemapBuffers& f, std::uint32_t block) {
     const std::uint32_t off = block & kOffsetMask;
     if (f.sstep == static_cast<std::size_t>(f.width)) return f.src + off;
     const auto w = static_cast<std::uint32_t>(f.width);
@@ -133,7 +133,7 @@ const std::uint8_t* window(const Frame& f, std::uint32_t block) {
 
 // The blocks that do not fit a window, pixel by pixel, after the SIMD pass has
 // written something harmless there (their plan entries read the frame's corner).
-void scalar_blocks(const Frame& f, const Plan& p) {
+void scalar_blocks(const RemapBuffers& f, const Plan& p) {
     for (const std::uint32_t i : *p.scalar_blocks) {
         const int y = static_cast<int>(i / static_cast<std::uint32_t>(p.per_row));
         const int b = static_cast<int>(i % static_cast<std::uint32_t>(p.per_row));
@@ -179,7 +179,7 @@ __attribute__((target("ssse3"))) inline void block_ssse3(const std::uint8_t* s, 
     _mm_storel_epi64(reinterpret_cast<__m128i*>(d), _mm_packus_epi16(px, px));
 }
 
-__attribute__((target("ssse3"))) void remap_ssse3(const Frame& f, const Plan& p) {
+__attribute__((target("ssse3"))) void remap_ssse3(const RemapBuffers& f, const Plan& p) {
     RowPrefetch prefetch(f, p);
     for (int y = 0; y < f.height; ++y) {
         prefetch.before_row(y);
@@ -203,7 +203,7 @@ __attribute__((target("avx2"))) inline __m256i load2(const std::uint8_t* hi, con
 // unpacks work within a lane): the same arithmetic as block_ssse3. A continuous
 // frame only (the plan's offsets); block_ssse3 takes the blocks left at a row's
 // end (the last one overlaps its neighbour when the width is not a multiple of 16).
-__attribute__((target("avx2"))) void remap_avx2(const Frame& f, const Plan& p) {
+__attribute__((target("avx2"))) void remap_avx2(const RemapBuffers& f, const Plan& p) {
     if (f.sstep != static_cast<std::size_t>(f.width)) {
         remap_ssse3(f, p);
         return;
@@ -364,7 +364,7 @@ double FrameUndistorter::scalar_block_fraction() const {
 }
 
 void FrameUndistorter::remap_scalar(const cv::Mat& raw, cv::Mat& out) const {
-    const Frame f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
+    const RemapBuffers f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
     for (int y = 0; y < raw.rows; ++y) scalar_pixels(f, map1_, map2_, y, 0, raw.cols);
 }
 
@@ -383,7 +383,7 @@ cv::Mat FrameUndistorter::apply(const cv::Mat& raw, Path path) const {
         return out;
     }
 #if SEAMTRACK_REMAP_X86
-    const Frame f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
+    const RemapBuffers f{raw.data, raw.step, out.data, out.step, raw.cols, raw.rows};
     const Plan p{blocks_.data(), taps_.data(), blocks_per_row_, &scalar_blocks_, &map1_, &map2_, last_row_.data(),
                  first_row_};
     if (path == Path::avx2)

@@ -59,16 +59,22 @@ TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<
         const double tr2 = opt.tabu_radius * opt.tabu_radius * step * step / (opt.step0 * opt.step0);
         for (int n = 0; n < opt.neighbours; ++n) {
             std::array<double, 2> c = clampv({cur[0] + rng.uniform(-step, step), cur[1] + rng.uniform(-step, step)});
-            bool is_tabu = false;
-            for (const auto& t : tabu) {
-                const double d0 = c[0] - t[0], d1 = c[1] - t[1];
-                if (d0 * d0 + d1 * d1 < tr2) { is_tabu = true; break; }
-            }
             const double v = f(c);
             ++r.evaluations;
+            // Only a candidate that would be taken needs the tabu test (the same choice as
+            // testing every candidate first).
+            if (!(v > nb_v)) continue;
             // Aspiration: a tabu point is still taken when it beats the best so far.
-            if (is_tabu && v <= r.best_value) continue;
-            if (v > nb_v) { nb_v = v; nb_best = c; }
+            if (v <= r.best_value) {
+                bool is_tabu = false;
+                for (const auto& t : tabu) {
+                    const double d0 = c[0] - t[0], d1 = c[1] - t[1];
+                    if (d0 * d0 + d1 * d1 < tr2) { is_tabu = true; break; }
+                }
+                if (is_tabu) continue;
+            }
+            nb_v = v;
+            nb_best = c;
         }
         if (nb_v == -INFINITY) { step *= opt.shrink; continue; }
         cur = nb_best;

@@ -20,6 +20,14 @@ inline double s_of_d(double D) {
     const double f = a - i;
     return kSofD.t[i] * (1 - f) + kSofD.t[i + 1] * f;
 }
+// static_cast<int>(std::lround(x)) without the library call: x - trunc(x) is exact (the
+// fractional part), so the half-away-from-zero test on it is lround's own.
+inline int round_half_away(double x) {
+    if (!(std::abs(x) < 1e9)) return static_cast<int>(std::lround(x));
+    const int t = static_cast<int>(x);
+    const double r = x - static_cast<double>(t);
+    return t + (r >= 0.5 ? 1 : 0) - (r <= -0.5 ? 1 : 0);
+}
 }  // namespace
 
 float edge_weight(const EdgePixel& p, double s, float amp_cap) {
@@ -32,6 +40,9 @@ float edge_weight(const EdgePixel& p, double s, float amp_cap) {
 
 void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
     bin_ = 1.0 / edges.scale();
+    int e = 0;
+    inv_exact_ = std::frexp(bin_, &e) == 0.5;  // a power of two: 1/bin is exact
+    inv_bin_ = 1.0 / bin_;
     a_min_ = a_min;
     const int n = std::max(1, static_cast<int>(std::ceil((a_max - a_min) / bin_)) + 1);
     v_.assign(static_cast<size_t>(n), 0.0);
@@ -39,8 +50,8 @@ void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
 
 inline void OffsetProfile::add(double a, float w, int R, double R_level) {
     const int n = static_cast<int>(v_.size());
-    const double fb = (a - a_min_) / bin_;
-    const int c = static_cast<int>(std::lround(fb));
+    const double fb = bin_pos(a);
+    const int c = round_half_away(fb);
     if (c + R < 0 || c - R >= n) return;
     for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
         const double D = j - fb;
@@ -84,15 +95,6 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
     }
     p[0].finish();
     p[1].finish();
-}
-
-double OffsetProfile::at(double a) const {
-    const double fb = (a - a_min_) / bin_;
-    if (fb <= 0) return v_.front();
-    const size_t i = static_cast<size_t>(fb);
-    if (i + 1 >= v_.size()) return v_.back();
-    const double f = fb - static_cast<double>(i);
-    return v_[i] * (1 - f) + v_[i + 1] * f;
 }
 
 double line_likelihood(const EdgeImage& edges, const LinePairModel& m, int line, double R_level, float amp_cap) {

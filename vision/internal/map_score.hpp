@@ -36,20 +36,32 @@ public:
     static void build_pair(const EdgeImage& edges, const LinePairModel& shape, const std::array<double, 2>& a_min,
                            const std::array<double, 2>& a_max, double R_level, float amp_cap,
                            std::array<OffsetProfile, 2>& p);
-    double at(double a) const;          // linear interpolation, full-resolution offset
+    // Linear interpolation, full-resolution offset (inline: the Tabu objective's inner call).
+    double at(double a) const {
+        const double fb = bin_pos(a);
+        if (fb <= 0) return v_.front();
+        const size_t i = static_cast<size_t>(fb);
+        if (i + 1 >= v_.size()) return v_.back();
+        const double f = fb - static_cast<double>(i);
+        return v_[i] * (1 - f) + v_[i + 1] * f;
+    }
     double bin_width() const { return bin_; }
     double a_min() const { return a_min_; }
     const std::vector<double>& values() const { return v_; }
     double noise_floor() const { return floor_; }  // median bin value
 
 private:
+    // (a - a_min) / bin: a multiplication when bin is a power of two (the pyramid levels'
+    // 2 and 4), which gives the same double as the division.
+    double bin_pos(double a) const { return inv_exact_ ? (a - a_min_) * inv_bin_ : (a - a_min_) / bin_; }
     void reset(const EdgeImage& edges, double a_min, double a_max);
     void add(double a, float w, int R, double R_level);
     void finish();
 
     std::vector<double> v_;
     std::vector<double> tmp_;
-    double a_min_ = 0, bin_ = 1;
+    double a_min_ = 0, bin_ = 1, inv_bin_ = 1;
+    bool inv_exact_ = true;
     double floor_ = 0;
 };
 

@@ -163,6 +163,22 @@ inline float kth_smallest(float* a, int n, int k) {
 }
 
 constexpr int kMaxHalf = 16;  // most half_window and max_shift the per-row match's stack buffers hold
+constexpr int kShiftBlock = 8;  // shifts whose dot products are summed together, in registers
+// prof_ holds this many floats past its last row: a block of shifts may read up to
+// kShiftBlock - 1 samples past a row's end (results that are not used).
+constexpr size_t kProfileSlack = kShiftBlock;
+
+// dots[i] = sum over j = 0..N-1, in that order, of P0[j + i] * tc[j], for the
+// kShiftBlock shifts i: the block's sums stay in registers (one pass over the template).
+inline void dot_block(const float* P0, const double* tc, int N, double* dots) {
+    double acc[kShiftBlock] = {};
+    for (int j = 0; j < N; ++j) {
+        const double t = tc[j];
+        const float* Pj = P0 + j;
+        for (int i = 0; i < kShiftBlock; ++i) acc[i] += Pj[i] * t;
+    }
+    for (int i = 0; i < kShiftBlock; ++i) dots[i] = acc[i];
+}
 
 // NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
 // template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
@@ -179,18 +195,14 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const do
         c1[j + 1] = c1[j] + P[j];
         c2[j + 1] = c2[j] + static_cast<double>(P[j]) * P[j];
     }
-    // The dot products of all shifts at once, the shift innermost (it vectorises); each
-    // shift's sum still adds its terms in the order j = 0..N-1, so the values are the same
-    // as one dot product after the other.
+    // The dot products of all shifts at once, kShiftBlock shifts per pass over the
+    // template (the shift innermost: it vectorises); each shift's sum still adds its
+    // terms in the order j = 0..N-1, so the values are the same as one dot product
+    // after the other.
     const int ns = 2 * max_shift + 1;
     const float* P0 = P + (S - W - max_shift);
-    double dots[2 * kMaxHalf + 1];
-    for (int i = 0; i < ns; ++i) dots[i] = 0;
-    for (int j = 0; j < N; ++j) {
-        const double t = tc[j];
-        const float* Pj = P0 + j;
-        for (int i = 0; i < ns; ++i) dots[i] += Pj[i] * t;
-    }
+    double dots[2 * kMaxHalf + kShiftBlock];
+    for (int i = 0; i < ns; i += kShiftBlock) dot_block(P0 + i, tc, N, dots + i);
     int best = -1;
     for (int s = -max_shift; s <= max_shift; ++s) {
         const int b = S - W + s;
@@ -227,7 +239,8 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
     const int cols = gray.cols;
     // Written in place (no push_back): at most one profile per visited row.
     const int max_rows = (gray.rows + opt.row_step - 1) / opt.row_step;
-    if (prof_.size() < static_cast<size_t>(max_rows) * n) prof_.resize(static_cast<size_t>(max_rows) * n);
+    if (prof_.size() < static_cast<size_t>(max_rows) * n + kProfileSlack)
+        prof_.resize(static_cast<size_t>(max_rows) * n + kProfileSlack);
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);

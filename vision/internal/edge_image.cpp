@@ -5,7 +5,37 @@
 
 #include <opencv2/imgproc.hpp>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace seamtrack::vision {
+
+namespace {
+
+constexpr int kBins = 4096;  // |gx| histogram, raw units
+
+#if defined(__SSE2__)
+// |v| of eight int16 (the Sobel responses of an 8-bit level are far from -32768).
+inline __m128i abs16(const short* p) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    return _mm_max_epi16(v, _mm_sub_epi16(_mm_setzero_si128(), v));
+}
+// Bit i set where pixel i of px[0, 16) passes the gx tests of EdgeImage::compute:
+// |gx| >= ithr, |gx| >= its left neighbour's, |gx| > its right neighbour's (reads px[-1, 17)).
+inline unsigned nms_bits16(const short* px, short ithr_minus_1) {
+    const __m128i thr = _mm_set1_epi16(ithr_minus_1);
+    __m128i m[2];
+    for (int h = 0; h < 2; ++h) {
+        const short* p = px + 8 * h;
+        const __m128i a = abs16(p), l = abs16(p - 1), r = abs16(p + 1);
+        m[h] = _mm_andnot_si128(_mm_cmpgt_epi16(l, a), _mm_and_si128(_mm_cmpgt_epi16(a, thr), _mm_cmpgt_epi16(a, r)));
+    }
+    return static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(m[0], m[1])));
+}
+#endif
+
+}  // namespace
 
 float EdgeImage::direction(const EdgePixel& p) { return std::atan2(p.gy, p.gx); }
 
@@ -72,7 +102,6 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // (Every other row, or every fourth while tracking: the quantile of ~25-50k samples
     // is as good as of 100k.)
     // Histogram in raw units (a quarter grey level per bin for 3x3).
-    constexpr int kBins = 4096;
     hist_.assign(kBins, 0);
     std::uint64_t total = 0;
     for (int y = 1; y < rows - 1; y += hist_step) {
@@ -111,30 +140,45 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
         for (const auto& [bx0, bx1] : bands) {
             const int xa = std::max(1, bx0), xb = std::min(cols - 1, bx1);
             if (xa >= xb) continue;
-            // The gx tests (threshold, non-maximum suppression across the line) for the
-            // whole band first, branch-free (it vectorises); then only the candidates.
-            std::uint8_t* mk = mask_.data();
-            if (opt.horizontal_nms) {
-                for (int x = xa; x < xb; ++x) {
-                    const int a = std::abs(static_cast<int>(px[x]));
-                    const int l = std::abs(static_cast<int>(px[x - 1]));
-                    const int r = std::abs(static_cast<int>(px[x + 1]));
-                    mk[x] = static_cast<std::uint8_t>((a >= ithr) & (a >= l) & (a > r));
-                }
-            } else {
-                for (int x = xa; x < xb; ++x)
-                    mk[x] = static_cast<std::uint8_t>(std::abs(static_cast<int>(px[x])) >= ithr);
-            }
-            for (int x = xa; x < xb; ++x) {
-                if (!mk[x]) continue;
+            // A pixel that passed the gx tests (threshold, non-maximum suppression across
+            // the line): its gy, the direction gate, the edge pixel.
+            auto candidate = [&](int x) {
                 const float ax = std::abs(static_cast<float>(px[x]));
                 const int gyi = sobel3 ? (g2[x - 1] + 2 * g2[x] + g2[x + 1]) - (g0[x - 1] + 2 * g0[x] + g0[x + 1])
                                        : static_cast<int>(py[x]);
                 const float ay = std::abs(static_cast<float>(gyi));
-                if (ay > opt.max_abs_tan * ax) continue;
+                if (ay > opt.max_abs_tan * ax) return;
                 const float gxv = px[x] * 0.25f, gyv = static_cast<float>(gyi) * 0.25f;
                 pixels_.push_back(EdgePixel{x * inv + off, y * inv + off, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)});
+            };
+            int x = xa;
+#if defined(__SSE2__)
+            // 16 pixels' gx tests at once into a bit mask, then only its set bits, in
+            // order (most pixels fail: a branch per pixel mispredicts on texture).
+            // (3x3 and 5x5 only: their |gx| on 8-bit levels is at most 1020, so int16 |v| is exact.)
+            if (opt.horizontal_nms && (opt.ksize == 3 || opt.ksize == 5) && ithr > -32768 && ithr <= 32767) {
+                const auto t1 = static_cast<short>(ithr - 1);
+                for (; x + 16 <= xb; x += 16)
+                    for (unsigned bits = nms_bits16(px + x, t1); bits != 0; bits &= bits - 1)
+                        candidate(x + __builtin_ctz(bits));
             }
+#endif
+            // The gx tests for the rest of the band, branch-free (it vectorises); then
+            // only the candidates.
+            std::uint8_t* mk = mask_.data();
+            if (opt.horizontal_nms) {
+                for (int xi = x; xi < xb; ++xi) {
+                    const int a = std::abs(static_cast<int>(px[xi]));
+                    const int l = std::abs(static_cast<int>(px[xi - 1]));
+                    const int r = std::abs(static_cast<int>(px[xi + 1]));
+                    mk[xi] = static_cast<std::uint8_t>((a >= ithr) & (a >= l) & (a > r));
+                }
+            } else {
+                for (int xi = x; xi < xb; ++xi)
+                    mk[xi] = static_cast<std::uint8_t>(std::abs(static_cast<int>(px[xi])) >= ithr);
+            }
+            for (; x < xb; ++x)
+                if (mk[x]) candidate(x);
         }
     }
     row_start_[rows] = static_cast<std::uint32_t>(pixels_.size());

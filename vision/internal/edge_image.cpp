@@ -14,6 +14,7 @@ namespace seamtrack::vision {
 namespace {
 
 constexpr int kBins = 4096;  // |gx| histogram, raw units
+constexpr int kSubHists = 4;  // interleaved: consecutive pixels count into different words
 
 #if defined(__SSE2__)
 // |v| of eight int16 (the Sobel responses of an 8-bit level are far from -32768).
@@ -102,11 +103,19 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // (Every other row, or every fourth while tracking: the quantile of ~25-50k samples
     // is as good as of 100k.)
     // Histogram in raw units (a quarter grey level per bin for 3x3).
-    hist_.assign(kBins, 0);
+    // Counted in kSubHists interleaved histograms (bin b of sub-histogram s at b * kSubHists + s),
+    // so that a run of equal values does not wait on its own increments; a bin's count is
+    // the sum of its kSubHists words.
+    hist_.assign(static_cast<size_t>(kBins) * kSubHists, 0);
     std::uint64_t total = 0;
+    auto bin = [](short v) { return std::min(kBins - 1, std::abs(static_cast<int>(v))) * kSubHists; };
     for (int y = 1; y < rows - 1; y += hist_step) {
         const short* px = gx_.ptr<short>(y);
-        for (int x = 1; x < cols - 1; ++x) ++hist_[std::min(kBins - 1, std::abs(static_cast<int>(px[x])))];
+        std::uint32_t* h = hist_.data();
+        int x = 1;
+        for (; x + kSubHists <= cols - 1; x += kSubHists)
+            for (int s = 0; s < kSubHists; ++s) ++h[bin(px[x + s]) + s];
+        for (; x < cols - 1; ++x) ++h[bin(px[x])];
         total += static_cast<std::uint64_t>(cols - 2);
     }
     total = std::max<std::uint64_t>(total, 1);
@@ -114,7 +123,8 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
         std::uint64_t acc = 0;
         int q = 0;
         for (; q < kBins - 1; ++q) {
-            acc += hist_[q];
+            const std::uint32_t* h = &hist_[static_cast<size_t>(q) * kSubHists];
+            acc += (h[0] + h[1]) + (h[2] + h[3]);
             if (acc >= share * total) break;
         }
         return q * 0.25f;  // the bin's lower edge: a pixel at the quantile passes

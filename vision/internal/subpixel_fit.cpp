@@ -5,6 +5,10 @@
 
 #include <Eigen/Dense>
 
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
+
 namespace seamtrack::vision {
 
 namespace {
@@ -127,12 +131,80 @@ bool groove_feature(const std::vector<float>& g, float gmax, int W, int thin_max
     return true;
 }
 
+// Compare-exchange: x = min, y = max (branch-free).
+inline void compare_swap(float& x, float& y) {
+    const float lo = std::min(x, y), hi = std::max(x, y);
+    x = lo;
+    y = hi;
+}
+
+// Sorts s[0, 8) (a sorting network: 19 compare-exchanges, no branches).
+inline void sort8(float* s) {
+    compare_swap(s[0], s[2]); compare_swap(s[1], s[3]); compare_swap(s[4], s[6]); compare_swap(s[5], s[7]);
+    compare_swap(s[0], s[4]); compare_swap(s[1], s[5]); compare_swap(s[2], s[6]); compare_swap(s[3], s[7]);
+    compare_swap(s[0], s[1]); compare_swap(s[2], s[3]); compare_swap(s[4], s[5]); compare_swap(s[6], s[7]);
+    compare_swap(s[2], s[4]); compare_swap(s[3], s[5]);
+    compare_swap(s[1], s[4]); compare_swap(s[3], s[6]);
+    compare_swap(s[1], s[2]); compare_swap(s[3], s[4]); compare_swap(s[5], s[6]);
+}
+
+// Moves the v of a[0, n) with lo <= v < hi to the front (in order); returns how many.
+inline int keep_in_range(float* a, int n, float lo, float hi) {
+    int j = 0, i = 0;
+#if defined(__SSE2__)
+    // The tests four at a time, the moves still one by one (branch-free).
+    const __m128 l = _mm_set1_ps(lo), h = _mm_set1_ps(hi);
+    for (; i + 4 <= n; i += 4) {
+        const __m128 v = _mm_loadu_ps(a + i);
+        const auto m = static_cast<unsigned>(_mm_movemask_ps(_mm_and_ps(_mm_cmpge_ps(v, l), _mm_cmplt_ps(v, h))));
+        const float v0 = a[i], v1 = a[i + 1], v2 = a[i + 2], v3 = a[i + 3];
+        a[j] = v0; j += static_cast<int>(m & 1u);
+        a[j] = v1; j += static_cast<int>((m >> 1) & 1u);
+        a[j] = v2; j += static_cast<int>((m >> 2) & 1u);
+        a[j] = v3; j += static_cast<int>(m >> 3);
+    }
+#endif
+    for (; i < n; ++i) {
+        const float v = a[i];
+        a[j] = v;
+        j += (v >= lo && v < hi) ? 1 : 0;
+    }
+    return j;
+}
+
 // The k-th smallest of a[0, n) (a is reordered): the same value std::nth_element puts
-// at a[k], selected without data-dependent branches (median-of-three pivot, counted,
-// then the side holding the k-th compacted in place), which on these noisy profiles
-// costs a fraction of nth_element's mispredicted comparisons. No NaNs.
+// at a[k] (the k-th smallest is one value, whatever selects it), selected without
+// data-dependent branches, which on these noisy profiles costs a fraction of
+// nth_element's mispredicted comparisons. No NaNs or infinities.
+// A long array is first narrowed in one counting pass: four pivots from a sorted sample
+// of eight, the interval between two of them (or beyond the outer ones) that holds the
+// k-th, and only that interval's values kept. Then: median-of-three pivot, counted, and
+// the side holding the k-th compacted in place.
 inline float kth_smallest(float* a, int n, int k) {
     int lo = 0, hi = n;  // the k-th of the whole is in a[lo, hi)
+    if (n >= 64) {
+        float s[8];
+        for (int i = 0; i < 8; ++i) s[i] = a[(2 * i + 1) * n / 16];
+        sort8(s);
+        const float p0 = s[2], p1 = s[3], p2 = s[4], p3 = s[5];
+        int c0 = 0, c1 = 0, c2 = 0, c3 = 0;  // values below each pivot
+        for (int i = 0; i < n; ++i) {
+            const float v = a[i];
+            c0 += v < p0 ? 1 : 0;
+            c1 += v < p1 ? 1 : 0;
+            c2 += v < p2 ? 1 : 0;
+            c3 += v < p3 ? 1 : 0;
+        }
+        float pl = -INFINITY, ph = INFINITY;
+        int below = 0;  // values below pl
+        if (k < c0) { ph = p0; }
+        else if (k < c1) { pl = p0; ph = p1; below = c0; }
+        else if (k < c2) { pl = p1; ph = p2; below = c1; }
+        else if (k < c3) { pl = p2; ph = p3; below = c2; }
+        else { pl = p3; below = c3; }
+        hi = keep_in_range(a, n, pl, ph);
+        k -= below;
+    }
     while (hi - lo > 16) {
         const float x0 = a[lo], x1 = a[lo + (hi - lo) / 2], x2 = a[hi - 1];
         const float p = std::max(std::min(x0, x1), std::min(std::max(x0, x1), x2));
@@ -143,14 +215,21 @@ inline float kth_smallest(float* a, int n, int k) {
         }
         const int kk = k - lo;
         if (kk >= nl && kk < nl + ne) return p;
-        const bool below = kk < nl;
         int j = lo;
-        for (int i = lo; i < hi; ++i) {
-            const float v = a[i];
-            a[j] = v;
-            j += (below ? v < p : v > p) ? 1 : 0;
+        if (kk < nl) {
+            for (int i = lo; i < hi; ++i) {
+                const float v = a[i];
+                a[j] = v;
+                j += v < p ? 1 : 0;
+            }
+        } else {
+            for (int i = lo; i < hi; ++i) {
+                const float v = a[i];
+                a[j] = v;
+                j += v > p ? 1 : 0;
+            }
+            k = lo + (kk - nl - ne);
         }
-        if (!below) k = lo + (kk - nl - ne);
         hi = j;
     }
     for (int i = lo + 1; i < hi; ++i) {  // insertion sort of the last few

@@ -26,13 +26,11 @@ inline __m128i abs16(const short* p) {
 // |gx| >= ithr, |gx| >= its left neighbour's, |gx| > its right neighbour's (reads px[-1, 17)).
 inline unsigned nms_bits16(const short* px, short ithr_minus_1) {
     const __m128i thr = _mm_set1_epi16(ithr_minus_1);
-    __m128i m[2];
-    for (int h = 0; h < 2; ++h) {
-        const short* p = px + 8 * h;
+    auto tests8 = [&](const short* p) {  // the tests of p[0, 8) as 16-bit masks
         const __m128i a = abs16(p), l = abs16(p - 1), r = abs16(p + 1);
-        m[h] = _mm_andnot_si128(_mm_cmpgt_epi16(l, a), _mm_and_si128(_mm_cmpgt_epi16(a, thr), _mm_cmpgt_epi16(a, r)));
-    }
-    return static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(m[0], m[1])));
+        return _mm_andnot_si128(_mm_cmpgt_epi16(l, a), _mm_and_si128(_mm_cmpgt_epi16(a, thr), _mm_cmpgt_epi16(a, r)));
+    };
+    return static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(tests8(px), tests8(px + 8))));
 }
 #endif
 

@@ -11,14 +11,11 @@
 
 namespace seamtrack::service {
 
-namespace {
-
-using prometheus::BuildCounter;
-using prometheus::BuildGauge;
-using prometheus::BuildHistogram;
-
-// A counter that follows a monotonic count kept elsewhere (source, engine, Modbus server).
-struct Mirrored {
+// A counter that follows a monotonic count kept elsewhere (source, engine, Modbus
+// server). Not in the anonymous namespace: Metrics::Impl (external linkage) holds
+// them, which GCC warns about (-Wsubobject-linkage) when this file is part of a
+// unity build.
+struct MirroredCounter {
     prometheus::Counter* counter = nullptr;
     std::uint64_t last = 0;
     void follow(std::uint64_t now) {
@@ -26,6 +23,12 @@ struct Mirrored {
         last = now;  // a count that restarted (new source) is followed from its new value
     }
 };
+
+namespace {
+
+using prometheus::BuildCounter;
+using prometheus::BuildGauge;
+using prometheus::BuildHistogram;
 
 // Around the frame budget: 0.5 ms .. 250 ms.
 prometheus::Histogram::BucketBoundaries time_buckets() {
@@ -54,7 +57,7 @@ struct Metrics::Impl {
     std::shared_ptr<prometheus::Registry> registry = std::make_shared<prometheus::Registry>();
     prometheus::Gauge* uptime = nullptr;
     prometheus::Counter* frames = nullptr;
-    Mirrored dropped_superseded, dropped_camera;
+    MirroredCounter dropped_superseded, dropped_camera;
     prometheus::Gauge *rate_camera = nullptr, *rate_engine = nullptr;
     prometheus::Histogram* stage_total = nullptr;
     std::array<prometheus::Histogram*, vision::kStageCount> stage{};
@@ -62,18 +65,18 @@ struct Metrics::Impl {
     std::array<prometheus::Gauge*, 2> confidence{}, offset{};  // index vision::LineId
     prometheus::Gauge* valid = nullptr;
     std::array<prometheus::Gauge*, 3> mode{};
-    Mirrored redetections, relocks;
+    MirroredCounter redetections, relocks;
     prometheus::Gauge* stalled = nullptr;
     prometheus::Gauge* camera_connected = nullptr;
-    Mirrored reconnects, err_timeout, err_stream, err_rejected, err_underrun, err_connect, err_missing;
+    MirroredCounter reconnects, err_timeout, err_stream, err_rejected, err_underrun, err_connect, err_missing;
     prometheus::Gauge* modbus_clients = nullptr;
-    Mirrored modbus_requests, modbus_exceptions, modbus_accepted, modbus_refused;
+    MirroredCounter modbus_requests, modbus_exceptions, modbus_accepted, modbus_refused;
     prometheus::Gauge* plc_heartbeat_age = nullptr;
     prometheus::Counter* http_requests = nullptr;
     prometheus::Gauge *recording_enabled = nullptr, *recording_ok = nullptr;
-    Mirrored rec_written, rec_failed, rec_skipped;
+    MirroredCounter rec_written, rec_failed, rec_skipped;
     prometheus::Gauge *seq_enabled = nullptr, *seq_ok = nullptr, *seq_active = nullptr, *seq_ring = nullptr;
-    Mirrored seq_written, seq_failed, seq_refused;
+    MirroredCounter seq_written, seq_failed, seq_refused;
     prometheus::Counter *reload_applied = nullptr, *reload_refused = nullptr;
     prometheus::Gauge* reload_ok = nullptr;
     prometheus::Gauge *spacing_mismatch = nullptr, *spacing_ratio = nullptr;

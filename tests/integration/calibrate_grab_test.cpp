@@ -347,17 +347,24 @@ TEST(CalibrateGrab, RefusesAFrameOfTheWrongSize) {
 TEST(CalibrateGrab, RefusesWhenNoFrameComesInTime) {
     TempDir tmp("seamtrack_calibgrab");
     const std::string images = write_blank(tmp.path / "images", 5).string();
-    // One frame every 2 s, a 300 ms timeout: the first frame comes at once, the second too late.
-    std::ofstream(tmp.path / "slow.yaml") << "camera: {source: \"file:" << images << "\", frame_rate_hz: 0.5}\n";
+    // One frame every 10 s, a 1.5 s timeout: the first frame comes at once, the second too late.
+    std::ofstream(tmp.path / "slow.yaml") << "camera: {source: \"file:" << images << "\", frame_rate_hz: 0.1}\n";
     const Proc p =
         calibrate("--grab 5 --config " + (tmp.path / "slow.yaml").string() +
-                      " --grab-interval-ms 0 --grab-timeout-ms 300 --grab-dir " + (tmp.path / "g").string() + kBoard,
+                      " --grab-interval-ms 0 --grab-timeout-ms 1500 --grab-dir " + (tmp.path / "g").string() + kBoard,
                   tmp.path);
     EXPECT_EQ(p.status, 2);
     EXPECT_EQ(lines(p.err), 1u) << p.err;
-    EXPECT_NE(
-        p.err.find("error: no frame from camera file:" + images + " within 300 ms (1 of 5 grabbed, state streaming"),
-        std::string::npos)
-        << p.err;
+    const std::string refusal = "error: no frame from camera file:" + images + " within 1500 ms (";
+    EXPECT_NE(p.err.find(refusal), std::string::npos) << p.err;
+    // Under a sanitizer, starting the tool and decoding the first PNG can take the
+    // whole timeout (seen under TSan: "0 of 5"); the refusal is what is tested.
+    if (kTimingMeaningful) {
+        EXPECT_NE(p.err.find(refusal + "1 of 5 grabbed, state streaming"), std::string::npos) << p.err;
+    } else {
+        EXPECT_TRUE(p.err.find(refusal + "1 of 5 grabbed") != std::string::npos ||
+                    p.err.find(refusal + "0 of 5 grabbed") != std::string::npos)
+            << p.err;
+    }
     EXPECT_LT(p.seconds, 10);
 }

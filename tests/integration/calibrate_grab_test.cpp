@@ -43,12 +43,7 @@ constexpr int kFps = 20;                            // the sources' rate: a view
 constexpr int kIntervalMs = kRepeat * 1000 / kFps;  // --grab-interval-ms: one view per grab
 const std::string kBoard = " --board 9x6 --square-mm 15";
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+using seamtrack::test::slurp;
 
 struct Proc {
     int status = -1;

@@ -44,12 +44,7 @@ struct TempDir : seamtrack::test::TempDir {
     TempDir() : seamtrack::test::TempDir("seamtrack_evalcli") {}
 };
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+using seamtrack::test::slurp;
 
 void spit(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary | std::ios::trunc) << s; }
 

@@ -4,6 +4,7 @@
 // ${SEAMTRACK_BIN_DIR}/../test-artifacts/. Fails when /usr/bin/chromium is missing
 // (Debian chromium, installed by scripts/setup.sh).
 #include "service/http/http_server.hpp"
+#include "tests/support/temp_dir.hpp"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -125,12 +126,7 @@ fs::path artifacts_dir() {
     return fs::weakly_canonical(d);
 }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
+using seamtrack::test::slurp;
 
 // Runs the browser check; returns its exit code (or -1).
 int run_check(const std::string& url, const fs::path& png, const std::string& env = "", bool expect_fail = false) {

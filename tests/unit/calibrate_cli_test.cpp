@@ -27,12 +27,7 @@ namespace {
 
 const std::string kTool = std::string(SEAMTRACK_BIN_DIR) + "/seamtrack";
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+using seamtrack::test::slurp;
 
 struct Proc {
     int status = -1;

@@ -314,6 +314,29 @@ DatasetMeta parse_meta(const std::string& text, const std::string& file) {
     return m;
 }
 
+json meta_json(const DatasetMeta& m) {
+    json j;
+    j["format"] = "seam-dataset/1";
+    j["name"] = m.name;
+    j["width"] = m.width;
+    j["height"] = m.height;
+    if (m.fps > 0) j["fps"] = m.fps;
+    j["frames"] = m.frames;
+    j["rows"] = m.rows;
+    j["lines"] = kLineNames;
+    j["camera"] = {{"focal_px", m.camera.focal_px},
+                   {"cx", m.camera.cx},
+                   {"cy", m.camera.cy},
+                   {"height_mm", m.camera.height_mm},
+                   {"pitch_deg", m.camera.pitch_deg}};
+    j["travel_mm_per_frame"] = m.travel_mm_per_frame;
+    j["line_spacing_mm"] = m.line_spacing_mm;
+    j["ref_row"] = m.ref_row;
+    j["mm_per_px_at_ref"] = m.mm_per_px_at_ref;
+    if (!m.plate_truth.empty()) j["plate_truth"] = m.plate_truth;
+    return j;
+}
+
 DatasetMeta load_meta(const fs::path& dir) {
     std::error_code ec;
     if (!fs::exists(dir, ec)) fail(dir.string(), "no such dataset directory");

@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
 #include <opencv2/core/mat.hpp>
 
 #include "vision/camera_geometry.hpp"
@@ -53,6 +54,11 @@ struct DatasetMeta {
 DatasetMeta parse_meta(const std::string& text, const std::string& file);
 // Reads DIR/meta.json (DIR must exist).
 DatasetMeta load_meta(const std::filesystem::path& dir);
+// The meta.json object for `m`, what parse_meta reads back: format, name, size, frames,
+// rows, lines, camera, travel, spacing, ref_row, mm_per_px_at_ref; fps only when > 0 and
+// plate_truth only when set. The one writer of the format's keys: a writer adds its own
+// keys to it (synth its "generator", a recording its "recording").
+nlohmann::json meta_json(const DatasetMeta& m);
 
 // One (frame, line) entry of a truth or prediction table.
 struct SeamEntry {

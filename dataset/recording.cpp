@@ -71,6 +71,15 @@ double unhex_double(const std::string& s, const std::string& file) {
 
 }  // namespace
 
+const char* mode_name(vision::EngineMode m) {
+    switch (m) {
+        case vision::EngineMode::kDetecting: return "detecting";
+        case vision::EngineMode::kTracking: return "tracking";
+        case vision::EngineMode::kLost: return "lost";
+    }
+    return "detecting";
+}
+
 std::string results_header(const std::vector<int>& rows) {
     std::string h =
         "frame,sequence,camera_frame_id,engine_frame_id,capture_time_s,travel_mm,engine_reset,mode,"

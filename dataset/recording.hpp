@@ -42,6 +42,10 @@ struct RecordedResult {
     std::array<std::vector<double>, 2> x;    // per line, x at meta.rows (NaN: none)
 };
 
+// results.csv's mode column for an engine mode: "detecting", "tracking" or "lost" (what the
+// service writes and a replay compares).
+const char* mode_name(vision::EngineMode m);
+
 // Header of results.csv for these rows.
 std::string results_header(const std::vector<int>& rows);
 // One line of results.csv (no newline); numbers as shortest round-trip text.

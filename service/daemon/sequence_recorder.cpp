@@ -65,15 +65,6 @@ std::string write_text(const fs::path& path, const std::string& text) {
     return write_file(path.string(), text.data(), text.size());
 }
 
-const char* mode_name(vision::EngineMode m) {
-    switch (m) {
-        case vision::EngineMode::kDetecting: return "detecting";
-        case vision::EngineMode::kTracking: return "tracking";
-        case vision::EngineMode::kLost: return "lost";
-    }
-    return "detecting";
-}
-
 double seconds_of(SteadyTime t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
 
 bool safe_name(const std::string& n) {
@@ -319,7 +310,7 @@ std::string SequenceRecorder::write_frame(const fs::path& tmp, std::size_t i, co
     r.capture_time_s = seconds_of(s.published.capture_time);
     r.travel_mm = s.travel_mm;
     r.engine_reset = s.engine_reset;
-    r.mode = mode_name(s.result.mode);
+    r.mode = eval::mode_name(s.result.mode);
     r.offset_mm = s.result.offset_mm;
     r.spacing_mm = s.result.spacing_mm;
     r.heading_deg = s.result.heading_deg;
@@ -376,29 +367,23 @@ std::string SequenceRecorder::finish(const fs::path& tmp, const fs::path& final_
     const int ref_row = static_cast<int>(std::lround(torch));
     vision::DetectorConfig det = ctx_.detector;
     det.line_spacing_mm = s0.engine_spacing_mm > 0 ? s0.engine_spacing_mm : det.line_spacing_mm;
-    json meta;
-    meta["format"] = "seam-dataset/1";
-    meta["name"] = job.name;
-    meta["width"] = width;
-    meta["height"] = height;
+    eval::DatasetMeta m;
+    m.name = job.name;
+    m.width = width;
+    m.height = height;
     // The rate the frames came at (meta.json's fps must be > 0 when given).
-    double fps = ctx_.fps;
+    m.fps = ctx_.fps;
     if (frames >= 2 && last_capture > s0.published.capture_time)
-        fps = static_cast<double>(frames - 1) /
-              std::chrono::duration<double>(last_capture - s0.published.capture_time).count();
-    if (fps > 0) meta["fps"] = fps;
-    meta["frames"] = frames;
-    meta["rows"] = rows;
-    meta["lines"] = {"calibration", "groove"};
-    meta["camera"] = {{"focal_px", cam.focal_px},
-                      {"cx", cam.cx},
-                      {"cy", cam.cy},
-                      {"height_mm", cam.height_mm},
-                      {"pitch_deg", cam.pitch_deg}};
-    meta["travel_mm_per_frame"] = ctx_.tracking.travel_mm_per_frame;
-    meta["line_spacing_mm"] = det.line_spacing_mm;
-    meta["ref_row"] = ref_row;
-    meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
+        m.fps = static_cast<double>(frames - 1) /
+                std::chrono::duration<double>(last_capture - s0.published.capture_time).count();
+    m.frames = static_cast<int>(frames);
+    m.rows = rows;
+    m.camera = cam;
+    m.travel_mm_per_frame = ctx_.tracking.travel_mm_per_frame;
+    m.line_spacing_mm = det.line_spacing_mm;
+    m.ref_row = ref_row;
+    m.mm_per_px_at_ref = cam.mm_per_px(ref_row);
+    json meta = eval::meta_json(m);
     json cfg = json::object();
     for (const auto& [k, v] : ctx_.config) cfg[k] = v;
     meta["recording"] = {

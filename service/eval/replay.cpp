@@ -20,15 +20,6 @@ namespace {
 
 constexpr double kOffsetToleranceMm = 1e-3;  // 1 µm
 
-const char* mode_name(vision::EngineMode m) {
-    switch (m) {
-        case vision::EngineMode::kDetecting: return "detecting";
-        case vision::EngineMode::kTracking: return "tracking";
-        case vision::EngineMode::kLost: return "lost";
-    }
-    return "detecting";
-}
-
 // |a - b|, 0 when both are NaN, infinite when only one is.
 double diff(double a, double b) {
     if (std::isnan(a) && std::isnan(b)) return 0;

@@ -115,30 +115,25 @@ nlohmann::json generator_json(const SynthOptions& opt) {
     };
 }
 
-nlohmann::json meta_json(const fs::path& outdir, const SynthOptions& opt, const std::vector<int>& rows, int ref_row) {
+nlohmann::json synth_meta(const fs::path& outdir, const SynthOptions& opt, const std::vector<int>& rows, int ref_row) {
     const vision::SceneSpec& spec = opt.spec;
     const auto& cam = spec.camera;
     fs::path norm = outdir.lexically_normal();
     if (norm.filename().empty()) norm = norm.parent_path();
-    nlohmann::json meta;
-    meta["format"] = "seam-dataset/1";
-    meta["name"] = opt.name.empty() ? norm.filename().string() : opt.name;
-    meta["width"] = cam.width;
-    meta["height"] = cam.height;
-    meta["fps"] = opt.fps;
-    meta["frames"] = opt.frames;
-    meta["rows"] = rows;
-    meta["lines"] = {"calibration", "groove"};
-    meta["camera"] = {{"focal_px", cam.focal_px},
-                      {"cx", cam.cx},
-                      {"cy", cam.cy},
-                      {"height_mm", cam.height_mm},
-                      {"pitch_deg", cam.pitch_deg}};
-    meta["travel_mm_per_frame"] = spec.travel_mm_per_frame;
-    meta["line_spacing_mm"] = opt.prior_spacing_mm > 0 ? opt.prior_spacing_mm : spec.line_spacing_mm;
-    meta["ref_row"] = ref_row;
-    meta["mm_per_px_at_ref"] = cam.mm_per_px(ref_row);
-    meta["plate_truth"] = kPlateTruthFile;  // plate-frame truth at ref_row (dataset.hpp, PlateTruthTable)
+    DatasetMeta m;
+    m.name = opt.name.empty() ? norm.filename().string() : opt.name;
+    m.width = cam.width;
+    m.height = cam.height;
+    m.fps = opt.fps;
+    m.frames = opt.frames;
+    m.rows = rows;
+    m.camera = cam;
+    m.travel_mm_per_frame = spec.travel_mm_per_frame;
+    m.line_spacing_mm = opt.prior_spacing_mm > 0 ? opt.prior_spacing_mm : spec.line_spacing_mm;
+    m.ref_row = ref_row;
+    m.mm_per_px_at_ref = cam.mm_per_px(ref_row);
+    m.plate_truth = kPlateTruthFile;  // plate-frame truth at ref_row (dataset.hpp, PlateTruthTable)
+    nlohmann::json meta = meta_json(m);
     if (!opt.description.empty()) meta["description"] = opt.description;
     meta["generator"] = generator_json(opt);
     return meta;
@@ -162,7 +157,7 @@ void write_synth_dataset(const fs::path& outdir, const SynthOptions& opt) {
     write_frames(outdir, opt, rows, truth, plate);
     write_table(outdir / "truth.csv", truth, 3);
     write_plate_truth(outdir / kPlateTruthFile, plate);
-    write_text_file(outdir / "meta.json", meta_json(outdir, opt, rows, ref_row).dump(1) + "\n");
+    write_text_file(outdir / "meta.json", synth_meta(outdir, opt, rows, ref_row).dump(1) + "\n");
 }
 
 }  // namespace seamtrack::eval

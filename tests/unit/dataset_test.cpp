@@ -9,6 +9,8 @@
 #include <random>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "dataset/dataset.hpp"
 #include "tests/support/temp_dir.hpp"
 #include "tests/unit/expect_dataset_error.hpp"
@@ -70,6 +72,42 @@ TEST(DatasetMeta, ParsesAllKeysAndIgnoresUnknown) {
     EXPECT_DOUBLE_EQ(m.line_spacing_mm, 35);
     EXPECT_EQ(m.ref_row, 479);
     EXPECT_DOUBLE_EQ(m.mm_per_px_at_ref, 0.15);
+}
+
+// meta_json is what synth and a recording write: parse_meta reads every field back
+// bit for bit, and the optional keys are left out when unset.
+TEST(DatasetMeta, WrittenMetaReadsBackExactly) {
+    DatasetMeta m = parse_meta(kSampleMeta, "meta.json");
+    m.camera.focal_px = 1700.0 / 3;  // no short decimal form
+    m.mm_per_px_at_ref = 0.1 + 0.2;
+    m.plate_truth = "plate_truth.csv";
+    const nlohmann::json j = meta_json(m);
+    const DatasetMeta back = parse_meta(j.dump(1), "written.json");
+    EXPECT_EQ(back.name, m.name);
+    EXPECT_EQ(back.width, m.width);
+    EXPECT_EQ(back.height, m.height);
+    EXPECT_EQ(back.frames, m.frames);
+    EXPECT_TRUE(same(back.fps, m.fps));
+    EXPECT_EQ(back.rows, m.rows);
+    EXPECT_TRUE(same(back.camera.focal_px, m.camera.focal_px));
+    EXPECT_TRUE(same(back.camera.cx, m.camera.cx));
+    EXPECT_TRUE(same(back.camera.cy, m.camera.cy));
+    EXPECT_TRUE(same(back.camera.height_mm, m.camera.height_mm));
+    EXPECT_TRUE(same(back.camera.pitch_deg, m.camera.pitch_deg));
+    EXPECT_TRUE(same(back.travel_mm_per_frame, m.travel_mm_per_frame));
+    EXPECT_TRUE(same(back.line_spacing_mm, m.line_spacing_mm));
+    EXPECT_EQ(back.ref_row, m.ref_row);
+    EXPECT_TRUE(same(back.mm_per_px_at_ref, m.mm_per_px_at_ref));
+    EXPECT_EQ(back.plate_truth, m.plate_truth);
+    EXPECT_EQ(j.at("format"), "seam-dataset/1");
+    EXPECT_EQ(j.at("lines"), nlohmann::json::array({"calibration", "groove"}));
+
+    m.fps = 0;
+    m.plate_truth.clear();
+    const nlohmann::json bare = meta_json(m);
+    EXPECT_FALSE(bare.contains("fps"));
+    EXPECT_FALSE(bare.contains("plate_truth"));
+    EXPECT_EQ(parse_meta(bare.dump(), "bare.json").fps, 0);
 }
 
 TEST(DatasetMeta, MissingRequiredKeyNamesFileAndKey) {

@@ -31,6 +31,7 @@
 #include "daemon_test_support.hpp"
 #include "tests/support/calibration_scenes.hpp"
 #include "tests/support/gvcp_port.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace seamtrack;
@@ -45,22 +46,12 @@ const std::string kBoard = " --board 9x6 --square-mm 15";
 
 using seamtrack::test::slurp;
 
-struct Proc {
-    int status = -1;
-    std::string out, err;
-    double seconds = 0;
-};
+using Proc = seamtrack::test::CommandResult;
 
 // `seamtrack calibrate ARGS` with stdout and stderr apart (stderr not a terminal:
 // no progress), killed after 120 s.
 Proc calibrate(const std::string& args, const fs::path& dir) {
-    const fs::path o = dir / "stdout", e = dir / "stderr";
-    const std::string cmd = "timeout -k 5 120 " + bin_dir() + "/seamtrack calibrate " + args + " >" + o.string() +
-                            " 2>" + e.string() + " </dev/null";
-    const auto t0 = std::chrono::steady_clock::now();
-    const int rc = std::system(cmd.c_str());
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return {(rc != -1 && WIFEXITED(rc)) ? WEXITSTATUS(rc) : -1, slurp(o), slurp(e), s};
+    return seamtrack::test::run_command("timeout -k 5 120 " + bin_dir() + "/seamtrack calibrate " + args, dir);
 }
 
 // The calibration tests' 20 views (no roll, no yaw), rendered and written once.

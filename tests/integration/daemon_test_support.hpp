@@ -35,6 +35,7 @@
 #include "../unit/http_test_client.hpp"
 #include "tests/support/loopback.hpp"
 #include "tests/support/modbus_client.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/wait_until.hpp"
 
 namespace seamtrack::test {
@@ -260,13 +261,6 @@ struct RemoveOnExit {
         if (!dir.empty()) fs::remove_all(dir, ec);
     }
 };
-
-// `s` as one word for /bin/sh, in single quotes.
-inline std::string shell_quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
 
 // The median (upper middle) and the largest value; NaN for none.
 inline double median(std::vector<double> v) {

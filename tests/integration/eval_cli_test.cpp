@@ -20,6 +20,7 @@
 
 #include "dataset/dataset.hpp"
 #include "service/eval/scorer.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
@@ -33,11 +34,7 @@ const std::string kTool = std::string(SEAMTRACK_BIN_DIR) + "/seamtrack";
 const char* kPython = "/usr/bin/python3";
 const char* kSamples[] = {"d1_straight_rust", "d2_curve_glare", "d3_flame", "d4_lowlight_blur", "d5_fast_curve"};
 
-std::string quote(const std::string& s) {
-    std::string out = "'";
-    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
+using seamtrack::test::shell_quote;
 
 // This file's folders: seamtrack_evalcli_PID_N.
 struct TempDir : seamtrack::test::TempDir {
@@ -48,21 +45,11 @@ using seamtrack::test::slurp;
 
 void spit(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary | std::ios::trunc) << s; }
 
-struct Proc {
-    int status = -1;
-    std::string out, err;
-};
+using Proc = seamtrack::test::CommandResult;
 
 Proc run(const std::string& cmd) {
     TempDir io;
-    const fs::path o = io.path / "out", e = io.path / "err";
-    const std::string full = cmd + " >" + quote(o.string()) + " 2>" + quote(e.string()) + " </dev/null";
-    const int rc = std::system(full.c_str());
-    Proc p;
-    p.status = (rc != -1 && WIFEXITED(rc)) ? WEXITSTATUS(rc) : -1;
-    p.out = slurp(o);
-    p.err = slurp(e);
-    return p;
+    return seamtrack::test::run_command(cmd, io.path);
 }
 
 json last_json_line(const std::string& out) {
@@ -101,8 +88,8 @@ void expect_agree(const json& py, const json& ours, const std::string& what) {
 }
 
 json score_py(const fs::path& dataset, const fs::path& pred, const std::string& extra = "") {
-    const Proc p = run(std::string(kPython) + " " + quote((kDatasets / "score.py").string()) + " " +
-                       quote(dataset.string()) + " " + quote(pred.string()) + extra);
+    const Proc p = run(std::string(kPython) + " " + shell_quote((kDatasets / "score.py").string()) + " " +
+                       shell_quote(dataset.string()) + " " + shell_quote(pred.string()) + extra);
     EXPECT_EQ(p.status, 0) << p.err;
     return last_json_line(p.out);
 }
@@ -149,7 +136,7 @@ struct SmallCopy {
 };
 
 void expect_bad_input(const std::string& args, const std::string& needle) {
-    const Proc p = run(quote(kTool) + " eval " + args + " --no-predictions");
+    const Proc p = run(shell_quote(kTool) + " eval " + args + " --no-predictions");
     EXPECT_EQ(p.status, 2) << args << "\nstdout: " << p.out << "\nstderr: " << p.err;
     EXPECT_EQ(line_count(p.err), 1) << "stderr must be one line: " << p.err;
     EXPECT_NE(p.err.find(needle), std::string::npos) << "stderr should name " << needle << ": " << p.err;
@@ -164,7 +151,7 @@ TEST(EvalCli, AgreesWithScorePyOnSamples) {
     for (const char* name : kSamples) {
         const fs::path ds = kDatasets / name;
         const fs::path pred = tmp.path / (std::string(name) + ".csv");
-        const Proc p = run(quote(kTool) + " eval " + quote(ds.string()) + " --predictions " + quote(pred.string()));
+        const Proc p = run(shell_quote(kTool) + " eval " + shell_quote(ds.string()) + " --predictions " + shell_quote(pred.string()));
         ASSERT_EQ(p.status, 0) << p.err;
         EXPECT_TRUE(p.err.empty()) << "no progress/notes when stderr is not a terminal: " << p.err;
         const json ours = last_json_line(p.out);
@@ -233,7 +220,7 @@ TEST(EvalCli, ScorerAgreesWithScorePyOnMixedPredictions) {
 
         // C++ scorer via the CLI and in process, plain and with --tol/--conf.
         for (const std::string extra : {"", " --tol 1.0 --conf 0.8"}) {
-            const Proc p = run(quote(kTool) + " score " + quote(ds.string()) + " " + quote(pred.string()) + extra);
+            const Proc p = run(shell_quote(kTool) + " score " + shell_quote(ds.string()) + " " + shell_quote(pred.string()) + extra);
             ASSERT_EQ(p.status, 0) << p.err;
             const json ours = last_json_line(p.out);
             const json py = score_py(ds, pred, extra);
@@ -254,8 +241,8 @@ TEST(EvalCli, FramesLimitScoresOnlyEvaluatedFrames) {
     REQUIRE_SAMPLES();
     TempDir tmp;
     const fs::path pred = tmp.path / "p.csv";
-    const Proc p = run(quote(kTool) + " eval " + quote((kDatasets / kSamples[1]).string()) + " --frames 4 --threads 1 --predictions " +
-                       quote(pred.string()));
+    const Proc p = run(shell_quote(kTool) + " eval " + shell_quote((kDatasets / kSamples[1]).string()) + " --frames 4 --threads 1 --predictions " +
+                       shell_quote(pred.string()));
     ASSERT_EQ(p.status, 0) << p.err;
     const json j = last_json_line(p.out);
     EXPECT_EQ(j.value("frames", 0), 4);
@@ -266,7 +253,7 @@ TEST(EvalCli, FramesLimitScoresOnlyEvaluatedFrames) {
 
 TEST(EvalCli, TrackModeRunsTheTrackerAndReportsModes) {
     REQUIRE_SAMPLES();
-    const Proc p = run(quote(kTool) + " eval " + quote((kDatasets / kSamples[0]).string()) +
+    const Proc p = run(shell_quote(kTool) + " eval " + shell_quote((kDatasets / kSamples[0]).string()) +
                        " --mode track --frames 10 --no-predictions");
     ASSERT_EQ(p.status, 0) << p.err;
     const json j = last_json_line(p.out);
@@ -281,7 +268,7 @@ TEST(EvalCli, SmallCopyEvaluates) {
     REQUIRE_SAMPLES();
     SmallCopy c;
     const fs::path pred = c.tmp.path / "p.csv";
-    const Proc p = run(quote(kTool) + " eval " + quote(c.dir.string()) + " --predictions " + quote(pred.string()));
+    const Proc p = run(shell_quote(kTool) + " eval " + shell_quote(c.dir.string()) + " --predictions " + shell_quote(pred.string()));
     ASSERT_EQ(p.status, 0) << p.err;
     expect_agree(score_py(c.dir, pred), last_json_line(p.out), "small copy");
 }
@@ -293,9 +280,9 @@ TEST(EvalCli, MalformedMetaJson) {
     SmallCopy c;
     const std::string m = slurp(c.dir / "meta.json");
     spit(c.dir / "meta.json", m.substr(0, m.size() / 2));
-    expect_bad_input(quote(c.dir.string()), "meta.json");
+    expect_bad_input(shell_quote(c.dir.string()), "meta.json");
     spit(c.dir / "meta.json", "\x01\x02garbage");
-    expect_bad_input(quote(c.dir.string()), "meta.json");
+    expect_bad_input(shell_quote(c.dir.string()), "meta.json");
 }
 
 TEST(EvalCli, MetaMissingOrWrongKey) {
@@ -304,10 +291,10 @@ TEST(EvalCli, MetaMissingOrWrongKey) {
     json m = json::parse(slurp(c.dir / "meta.json"));
     m.erase("ref_row");
     spit(c.dir / "meta.json", m.dump());
-    expect_bad_input(quote(c.dir.string()), "ref_row");
+    expect_bad_input(shell_quote(c.dir.string()), "ref_row");
     m["ref_row"] = "bottom";
     spit(c.dir / "meta.json", m.dump());
-    expect_bad_input(quote(c.dir.string()), "ref_row");
+    expect_bad_input(shell_quote(c.dir.string()), "ref_row");
 }
 
 TEST(EvalCli, TruncatedTruthCsv) {
@@ -315,18 +302,18 @@ TEST(EvalCli, TruncatedTruthCsv) {
     SmallCopy c;
     const std::string t = slurp(c.dir / "truth.csv");
     spit(c.dir / "truth.csv", t.substr(0, t.size() - 300));  // cut mid-row
-    expect_bad_input(quote(c.dir.string()), "truth.csv");
+    expect_bad_input(shell_quote(c.dir.string()), "truth.csv");
     spit(c.dir / "truth.csv", t.substr(0, t.rfind('\n', t.size() - 2) + 1));  // last row dropped
-    expect_bad_input(quote(c.dir.string()), "truth.csv");
+    expect_bad_input(shell_quote(c.dir.string()), "truth.csv");
 }
 
 TEST(EvalCli, GarbageTruthCsv) {
     REQUIRE_SAMPLES();
     SmallCopy c;
     spit(c.dir / "truth.csv", "this is,not\na,truth,file\n\"");
-    expect_bad_input(quote(c.dir.string()), "truth.csv");
+    expect_bad_input(shell_quote(c.dir.string()), "truth.csv");
     fs::remove(c.dir / "truth.csv");
-    expect_bad_input(quote(c.dir.string()), "truth.csv");
+    expect_bad_input(shell_quote(c.dir.string()), "truth.csv");
 }
 
 TEST(EvalCli, CorruptPng) {
@@ -335,13 +322,13 @@ TEST(EvalCli, CorruptPng) {
     const fs::path f = frame_path(c.dir, 2);
     const std::string png = slurp(f);
     spit(f, png.substr(0, png.size() / 3));  // truncated
-    expect_bad_input(quote(c.dir.string()), "000002.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000002.png");
     std::string flipped = png;
     flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x5A);  // damaged data
     spit(f, flipped);
-    expect_bad_input(quote(c.dir.string()), "000002.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000002.png");
     spit(f, "not a png at all");
-    expect_bad_input(quote(c.dir.string()), "000002.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000002.png");
 }
 
 TEST(EvalCli, WrongSizeOrTypePng) {
@@ -349,35 +336,35 @@ TEST(EvalCli, WrongSizeOrTypePng) {
     SmallCopy c;
     const fs::path f = frame_path(c.dir, 1);
     ASSERT_TRUE(cv::imwrite(f.string(), cv::Mat(240, 320, CV_8UC1, cv::Scalar(100))));
-    expect_bad_input(quote(c.dir.string()), "000001.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000001.png");
     ASSERT_TRUE(cv::imwrite(f.string(), cv::Mat(480, 640, CV_8UC3, cv::Scalar(100, 100, 100))));
-    expect_bad_input(quote(c.dir.string()), "000001.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000001.png");
     ASSERT_TRUE(cv::imwrite(f.string(), cv::Mat(480, 640, CV_16UC1, cv::Scalar(1000))));
-    expect_bad_input(quote(c.dir.string()), "000001.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000001.png");
 }
 
 TEST(EvalCli, MissingOrExtraFrame) {
     REQUIRE_SAMPLES();
     SmallCopy c;
     fs::rename(frame_path(c.dir, 4), frame_path(c.dir, 5));
-    expect_bad_input(quote(c.dir.string()), "000004.png");
+    expect_bad_input(shell_quote(c.dir.string()), "000004.png");
     fs::rename(frame_path(c.dir, 5), frame_path(c.dir, 4));
     fs::copy_file(frame_path(c.dir, 0), frame_path(c.dir, 7));
-    expect_bad_input(quote(c.dir.string()), "frames");
+    expect_bad_input(shell_quote(c.dir.string()), "frames");
 }
 
 TEST(EvalCli, BadArgumentsExit2) {
     for (const std::string args : {"", "--bogus", "x --mode foo", "x --threads -1", "x --frames 0"}) {
-        const Proc p = run(quote(kTool) + " eval " + args);
+        const Proc p = run(shell_quote(kTool) + " eval " + args);
         EXPECT_EQ(p.status, 2) << args << ": " << p.err;
     }
-    EXPECT_EQ(run(quote(kTool)).status, 2);  // no subcommand
-    EXPECT_EQ(run(quote(kTool) + " eval --help").status, 0);
+    EXPECT_EQ(run(shell_quote(kTool)).status, 2);  // no subcommand
+    EXPECT_EQ(run(shell_quote(kTool) + " eval --help").status, 0);
 }
 
 TEST(EvalCli, UnwritablePredictionsExit1) {
     REQUIRE_SAMPLES();
-    const Proc p = run(quote(kTool) + " eval " + quote((kDatasets / kSamples[0]).string()) +
+    const Proc p = run(shell_quote(kTool) + " eval " + shell_quote((kDatasets / kSamples[0]).string()) +
                        " --frames 1 --predictions /nonexistent/dir/p.csv");
     EXPECT_EQ(p.status, 1) << p.err;
     EXPECT_EQ(line_count(p.err), 1) << p.err;
@@ -388,7 +375,7 @@ TEST(EvalCli, SynthThenEvalAgrees) {
     REQUIRE_SCORE_PY();
     TempDir tmp;
     const fs::path ds = tmp.path / "synth_small";
-    Proc p = run(quote(kTool) + " synth " + quote(ds.string()) +
+    Proc p = run(shell_quote(kTool) + " synth " + shell_quote(ds.string()) +
                  " --frames 4 --seed 3 --width 320 --height 240 --pitch 8 --curvature 2 --groove bevel --flame 0.3");
     ASSERT_EQ(p.status, 0) << p.err;
     const DatasetMeta meta = load_meta(ds);
@@ -398,13 +385,13 @@ TEST(EvalCli, SynthThenEvalAgrees) {
     EXPECT_EQ(meta.rows.size(), 60u);
     EXPECT_NEAR(meta.mm_per_px_at_ref, meta.camera.mm_per_px(239), 1e-12);
     const fs::path pred = tmp.path / "p.csv";
-    p = run(quote(kTool) + " eval " + quote(ds.string()) + " --predictions " + quote(pred.string()));
+    p = run(shell_quote(kTool) + " eval " + shell_quote(ds.string()) + " --predictions " + shell_quote(pred.string()));
     ASSERT_EQ(p.status, 0) << p.err;
     expect_agree(score_py(ds, pred), last_json_line(p.out), "synth");
     // Refuses to write into a non-empty folder unless --force.
-    p = run(quote(kTool) + " synth " + quote(ds.string()) + " --frames 2");
+    p = run(shell_quote(kTool) + " synth " + shell_quote(ds.string()) + " --frames 2");
     EXPECT_EQ(p.status, 2) << p.err;
-    p = run(quote(kTool) + " synth " + quote(ds.string()) + " --frames 2 --width 320 --height 240 --force");
+    p = run(shell_quote(kTool) + " synth " + shell_quote(ds.string()) + " --frames 2 --width 320 --height 240 --force");
     EXPECT_EQ(p.status, 0) << p.err;
     EXPECT_EQ(load_meta(ds).frames, 2);
     check_frame_files(ds, load_meta(ds));

@@ -19,6 +19,7 @@
 
 #include "service/config/service_config.hpp"
 #include "tests/support/calibration_scenes.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;
@@ -29,16 +30,10 @@ const std::string kTool = std::string(SEAMTRACK_BIN_DIR) + "/seamtrack";
 
 using seamtrack::test::slurp;
 
-struct Proc {
-    int status = -1;
-    std::string out, err;
-};
+using Proc = seamtrack::test::CommandResult;
 
 Proc run(const std::string& args, const fs::path& dir) {
-    const fs::path o = dir / "stdout", e = dir / "stderr";
-    const std::string cmd = kTool + " calibrate " + args + " >" + o.string() + " 2>" + e.string() + " </dev/null";
-    const int rc = std::system(cmd.c_str());
-    return {(rc != -1 && WIFEXITED(rc)) ? WEXITSTATUS(rc) : -1, slurp(o), slurp(e)};
+    return seamtrack::test::run_command(kTool + " calibrate " + args, dir);
 }
 
 void write_views(const fs::path& dir) {

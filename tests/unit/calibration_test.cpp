@@ -16,6 +16,7 @@
 #include "service/config/service_config.hpp"
 #include "service/daemon/frame_undistorter.hpp"
 #include "tests/support/calibration_scenes.hpp"
+#include "tests/support/one_line_refusal.hpp"
 #include "vision/camera_pose.hpp"
 #include "vision/lens_distortion.hpp"
 
@@ -116,16 +117,7 @@ TEST(Calibration, RecoversIntrinsicsDistortionAndPoseFromRenderedBoards) {
 }
 
 std::string refusal(const std::vector<service::CalibrationView>& views, const service::CalibrationOptions& o) {
-    try {
-        service::calibrate(views, o);
-    } catch (const service::CalibrationRefused& e) {
-        const std::string m = e.what();
-        EXPECT_EQ(m.find('\n'), std::string::npos) << "one line: " << m;
-        std::printf("refused: %s\n", m.c_str());
-        return m;
-    }
-    ADD_FAILURE() << "not refused";
-    return "";
+    return test::one_line_refusal<service::CalibrationRefused>([&] { service::calibrate(views, o); });
 }
 
 TEST(Calibration, RefusesAViewWithoutABoardNamingIt) {

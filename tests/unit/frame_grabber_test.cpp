@@ -18,6 +18,7 @@
 
 #include "service/sources/file_source.hpp"
 #include "service/sources/frame_grabber.hpp"
+#include "tests/support/one_line_refusal.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace seamtrack::service;
@@ -97,16 +98,7 @@ GrabOptions stub_options(std::size_t count) {
 
 // The refusal's message; a test failure when grab_frames does not refuse.
 std::string refusal(FrameSource& source, const GrabOptions& o) {
-    try {
-        grab_frames(source, o);
-    } catch (const GrabRefused& e) {
-        const std::string m = e.what();
-        EXPECT_EQ(m.find('\n'), std::string::npos) << "one line: " << m;
-        std::printf("refused: %s\n", m.c_str());
-        return m;
-    }
-    ADD_FAILURE() << "not refused";
-    return "";
+    return seamtrack::test::one_line_refusal<GrabRefused>([&] { grab_frames(source, o); });
 }
 
 }  // namespace

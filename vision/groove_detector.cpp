@@ -110,9 +110,14 @@ struct GrooveDetector::Impl {
     }
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
-    // The stages of detect() without a prior, in its order. The shared terms (b, k) of `m`
-    // from the ARHT on the 1/4-level edges; false when there is no coherent line evidence.
-    bool vote_shared_terms(LinePairModel& m);
+    // The stages of detect() without a prior, in its order. The 1/4 level and its edges (e4).
+    void quarter_edges();
+    // The shared terms (b, k) of `m` from the ARHT on the 1/4-level edges (half_level: the
+    // 1/2-level edges); false when there is no coherent line evidence.
+    bool vote_shared_terms(LinePairModel& m, bool half_level);
+    // From the shared terms of `m`: the offset profile, its peaks, the Tabu searches and the
+    // verification of the hypotheses; `out` when nothing is found.
+    Measurement search_and_verify(const cv::Mat& gray, const LinePairModel& m, const Measurement& out);
     // peaks: the strongest peaks of the offset profile above `fl`; false when there are none.
     bool find_profile_peaks(double fl);
     // hypotheses: MAP Tabu searches over the two offsets from the peaks (mu: prior spacing).
@@ -159,9 +164,48 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     LinePairModel m = LinePairModel::for_geometry(cam, y0);
     if (prior) return finish(gray, prior->model, {0.0, 0.0}, prior, out);
 
-    const double W = cam.width;
     // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
-    if (!vote_shared_terms(m)) return out;  // no coherent line evidence at all
+    // A thin or faint line can vanish at 1/4 (sub-pixel there, its edges averaged into the
+    // texture), and the vote then finds no coherent evidence or the wrong bend. So when the
+    // 1/4-level vote leads to no asserted pair, the shared terms are voted again on the
+    // 1/2-level edges (4-5x the pixels, only on such frames) and the better pair is kept.
+    quarter_edges();
+    Measurement best = out;
+    double best_score = -1;
+    for (const bool half_level : {false, true}) {
+        LinePairModel mv = m;
+        if (!vote_shared_terms(mv, half_level)) continue;
+        const Measurement r = search_and_verify(gray, mv, out);
+        const double score = r.found ? std::min(r.confidence[0], r.confidence[1]) : -0.5;
+        if (score > best_score) {
+            best = r;
+            best_score = score;
+        }
+        if (best_score >= 0.5) break;
+    }
+    return best;
+}
+
+void GrooveDetector::Impl::quarter_edges() {
+    cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    EdgeOptions eo4;
+    eo4.ksize = 5;
+    e4.compute(quarter, 0.25, eo4);
+}
+
+bool GrooveDetector::Impl::vote_shared_terms(LinePairModel& m, bool half_level) {
+    const CameraGeometry& cam = cfg.camera;
+    const ArhtResult ar = half_level ? arht.run(e2.pixels(), m, cam.height, half.rows, rng, ArhtOptions{})
+                                     : arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
+    if (!ar.ok) return false;
+    m.b = ar.b;
+    m.k = ar.k;
+    return true;
+}
+
+Measurement GrooveDetector::Impl::search_and_verify(const cv::Mat& gray, const LinePairModel& m,
+                                                    const Measurement& out) {
+    const double W = cfg.camera.width;
     const float cap = 1.5f * e4.threshold();
     // The offset profile from the 1/2-level edges: a thin scribed line is sub-pixel at 1/4,
     // where its two edges blur into texture; at 1/2 it still stands out (same cost: one
@@ -172,19 +216,6 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     search_offsets(spacing_for(m), fl);
     keep_distinct_hypotheses();
     return verify_hypotheses(gray, m, cap, fl, out);
-}
-
-bool GrooveDetector::Impl::vote_shared_terms(LinePairModel& m) {
-    const CameraGeometry& cam = cfg.camera;
-    cv::resize(half, quarter, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    EdgeOptions eo4;
-    eo4.ksize = 5;
-    e4.compute(quarter, 0.25, eo4);
-    const ArhtResult ar = arht.run(e4.pixels(), m, cam.height, quarter.rows, rng, ArhtOptions{});
-    if (!ar.ok) return false;
-    m.b = ar.b;
-    m.k = ar.k;
-    return true;
 }
 
 bool GrooveDetector::Impl::find_profile_peaks(double fl) {

@@ -223,13 +223,17 @@ Measurement TrackingEngine::rescue(const cv::Mat& gray, std::uint64_t frame_id, 
     // on the frame before) must repeat on consecutive frames before it is believed
     // (TrackingConfig::spacing_jump_px): until then the changed result is no candidate, so
     // neither its position nor its confidence reaches the output or the track. Over a poor
-    // track there is no spacing to defend, and a sure detection wins at once.
+    // track there is no spacing to defend, and a sure detection wins at once; this frame's
+    // own measurement that slid must still repeat (a fresh track does not know the lateral
+    // speed yet and lags a fast groove; its narrowed search then lands on the structure's
+    // other edge where a spacing prior 10% off puts it, and asserts it).
     const bool d_jumps = seen(d) && m.found && spacing_jumps(d.model, predicted);
     const bool change = (slid && seen(m)) || d_jumps;
     bool confirmed = false;
     if (change) {
         if (spacing_disagree_ == 0) change_over_healthy_ = poor_ == 0;
-        confirmed = !change_over_healthy_ || ++spacing_disagree_ >= cfg_.disagree_to_switch;
+        const bool must_repeat = change_over_healthy_ || !d_jumps;
+        confirmed = !must_repeat || ++spacing_disagree_ >= cfg_.disagree_to_switch;
     }
     if (!change || confirmed) spacing_disagree_ = 0;
     if (d_jumps && !confirmed) d = Measurement{};

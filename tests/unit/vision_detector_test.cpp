@@ -211,3 +211,57 @@ TEST(GrooveDetector, AWideLinesOtherEdgeIsNotARival) {
     }
     EXPECT_EQ(checked, 3);
 }
+
+// Lines 0.23 and 0.25 mm wide (about 1.3 px) under 4.5 px of motion blur, sensor noise 6.4
+// and a flame (sweep sequence 201): at the 1/4 level the lines are sub-pixel and their
+// edges drown in the rust and the flame, so the shared terms voted there are missing or
+// wrong; voted again on the 1/2-level edges (docs/algorithm.md section 4) they are found.
+// With the 1/4-level vote alone, detection placed both lines on 8 of these 30 frames.
+TEST(GrooveDetector, ThinLinesUnderMotionBlurAreFoundFromTheHalfLevelVote) {
+    SceneSpec s;
+    s.camera.width = 768;
+    s.camera.height = 576;
+    s.camera.focal_px = 2034.03;
+    s.camera.cx = 383.5;
+    s.camera.cy = 287.5;
+    s.camera.height_mm = 250.69;
+    s.camera.pitch_deg = 5.18;
+    s.line_spacing_mm = 32.26;
+    s.calibration_x_mm = -21.16;
+    s.drift_mm_per_frame = -0.0038;
+    s.travel_mm_per_frame = 0.87;
+    s.groove = GrooveStyle::kEngraved;
+    s.calibration_wear = 0.32;
+    s.rust = 0.59;
+    s.scratches = 0.21;
+    s.glare = 0.54;
+    s.flame = 0.96;
+    s.noise_sigma = 6.37;
+    s.texture = 0.95;
+    s.nicks = 0.24;
+    s.blur_px = 0.81;
+    s.plate_level = 93.37;
+    s.calibration_width_mm = 0.233;
+    s.calibration_contrast = 58.95;
+    s.groove_width_mm = 0.249;
+    s.groove_contrast = 44.72;
+    s.exposure_gain = 1.194;
+    s.motion_blur_px = 4.53;
+    SceneGenerator gen(s, 16909409861588674062ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 33.49;  // the prior, 4% off the plate's spacing
+    GrooveDetector det(cfg);
+    int right = 0, asserted = 0;
+    for (std::uint64_t n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, n);
+        const bool ok = mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        right += ok;
+        asserted += ok && sure;
+    }
+    std::printf("both lines right on %d of 30 frames, asserted on %d\n", right, asserted);
+    EXPECT_GE(right, 24);
+    EXPECT_GE(asserted, 18);
+}

@@ -48,6 +48,11 @@ void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
     v_.assign(static_cast<size_t>(n), 0.0);
 }
 
+inline bool OffsetProfile::reaches(double a, int R) const {
+    const int c = round_half_away(bin_pos(a));
+    return !(c + R < 0 || c - R >= static_cast<int>(v_.size()));
+}
+
 inline void OffsetProfile::add(double a, float w, int R, double R_level) {
     const int n = static_cast<int>(v_.size());
     const double fb = bin_pos(a);
@@ -66,13 +71,34 @@ void OffsetProfile::finish() {
     floor_ = tmp_[tmp_.size() / 2];
 }
 
+namespace {
+// The per-row terms of LinePairModel::offset_through() and slope(0, y): every pixel of a
+// level row has the same y. offset(x) evaluates ((x - p) - q) / d, the expression
+// offset_through() evaluates, with its row terms p, q and d computed once per row.
+struct RowTerms {
+    double y = NAN, p = 0, q = 0, d = 1, s0 = 0;
+    void update(const LinePairModel& m, double py) {
+        if (py == y) return;
+        y = py;
+        const double t = py - m.y0;
+        d = 1.0 + m.eps * t;
+        p = (m.b - m.eps * m.xc) * t;
+        q = m.k * t * t / d;
+        s0 = m.slope(0, py);
+    }
+    double offset(double x) const { return (x - p - q) / d; }
+};
+}  // namespace
+
 void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max,
                           double R_level, float amp_cap) {
     reset(edges, a_min, a_max);
     const int R = static_cast<int>(std::ceil(R_level));
+    RowTerms row;
     for (const EdgePixel& p : edges.pixels()) {
-        const double a = shape.offset_through(p.x, p.y);
-        const double s = shape.slope(0, p.y) + shape.eps * (a - shape.a[0]);  // slope of the line through p
+        row.update(shape, p.y);
+        const double a = row.offset(p.x);
+        const double s = row.s0 + shape.eps * (a - shape.a[0]);  // slope of the line through p
         const float w = edge_weight(p, s, amp_cap);
         if (w > 0) add(a, w, R, R_level);
     }
@@ -85,13 +111,19 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
     p[0].reset(edges, a_min[0], a_max[0]);
     p[1].reset(edges, a_min[1], a_max[1]);
     const int R = static_cast<int>(std::ceil(R_level));
+    RowTerms row;
     for (const EdgePixel& px : edges.pixels()) {
-        const double a = shape.offset_through(px.x, px.y);
-        const double s = shape.slope(0, px.y) + shape.eps * (a - shape.a[0]);
+        row.update(shape, px.y);
+        const double a = row.offset(px.x);
+        // Most pixels are outside both (narrow) profiles, where add() does nothing: skip
+        // their weight.
+        const bool in0 = p[0].reaches(a, R), in1 = p[1].reaches(a, R);
+        if (!in0 && !in1) continue;
+        const double s = row.s0 + shape.eps * (a - shape.a[0]);
         const float w = edge_weight(px, s, amp_cap);
         if (w <= 0) continue;
-        p[0].add(a, w, R, R_level);
-        p[1].add(a, w, R, R_level);
+        if (in0) p[0].add(a, w, R, R_level);
+        if (in1) p[1].add(a, w, R, R_level);
     }
     p[0].finish();
     p[1].finish();

@@ -56,6 +56,8 @@ private:
     double bin_pos(double a) const { return inv_exact_ ? (a - a_min_) * inv_bin_ : (a - a_min_) / bin_; }
     void reset(const EdgeImage& edges, double a_min, double a_max);
     void add(double a, float w, int R, double R_level);
+    // Whether add(a, ...) with this R changes any bin.
+    bool reaches(double a, int R) const;
     void finish();
 
     std::vector<double> v_;

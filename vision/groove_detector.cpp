@@ -130,12 +130,12 @@ struct GrooveDetector::Impl {
     // The stages of finish(), in its order.
     void half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior);
     void recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                        const SubpixelOptions& so, int row_base);
+                        const SubpixelOptions& so, int median_step);
     bool refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                      SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev);
     void assess_lines(const cv::Mat& gray, const LinePairModel& m, const std::array<LineEvidence, 2>& ev,
                       const std::array<double, 2>& ambiguity, const std::optional<SearchPrior>& prior, int half_window,
-                      int row_base, Measurement& out);
+                      int median_step, Measurement& out);
     void set_plate_quantities(const LinePairModel& m, Measurement& out) const;
 
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
@@ -329,19 +329,22 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     // Tracking reads every other row of what a detection reads: the prediction is close,
     // and the fit and the medians still see well over a hundred rows.
-    const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0))) *
-                         (prior && prior->single_pass ? kTrackRowSparsity : 1);
+    const int row_unit = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
+    const int row_base = row_unit * (prior && prior->single_pass ? kTrackRowSparsity : 1);
+    // The line-aligned medians (facing edge, ridge centre, close rivals) read every 4th row
+    // at 480-576 rows, detecting as tracking: 120-144 rows, plenty for a median across rows.
+    const int median_step = 2 * kTrackRowSparsity * row_unit;
     std::array<LineEvidence, 2> ev;
     if (hold) {
         so.row_step = row_base;
         so.fit = false;
         if (!fitter.refine(gray, m, so, ev)) return out;
     } else {
-        recentre_lines(gray, m, prior, so, row_base);
+        recentre_lines(gray, m, prior, so, median_step);
         if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
     }
 
-    assess_lines(gray, m, ev, ambiguity, prior, so.half_window, row_base, out);
+    assess_lines(gray, m, ev, ambiguity, prior, so.half_window, median_step, out);
     set_plate_quantities(m, out);
     return out;
 }
@@ -381,7 +384,7 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
 // Full resolution, before the fit: move each line onto its truth where the coarse levels
 // see only edges (the bevel's facing edge, a wide line's centre).
 void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                                          const SubpixelOptions& so, int row_base) {
+                                          const SubpixelOptions& so, int median_step) {
     const CameraGeometry& cam = cfg.camera;
     if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
@@ -391,7 +394,7 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
         const int left = std::max(
             0, static_cast<int>(std::min(cfg.max_bevel_width_mm / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
         const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
-                                                       so.max_line_px, 2 * row_base);
+                                                       so.max_line_px, median_step);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
         if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
@@ -400,7 +403,7 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
     // coarse levels, which see edges, may sit on one of its edges; its centre is the
     // truth. (Detecting, the groove was placed by its facing edge above.)
     for (int line = prior ? 1 : 0; line >= 0; --line) {
-        const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, 2 * row_base);
+        const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, median_step);
         const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
         if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
     }
@@ -435,7 +438,7 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
 // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
 void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel& m,
                                         const std::array<LineEvidence, 2>& ev, const std::array<double, 2>& ambiguity,
-                                        const std::optional<SearchPrior>& prior, int half_window, int row_base,
+                                        const std::optional<SearchPrior>& prior, int half_window, int median_step,
                                         Measurement& out) {
     const CameraGeometry& cam = cfg.camera;
     // A long parallel structure close to a line (within ~3 mm) is a rival the coarse
@@ -444,7 +447,7 @@ void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel
     // told from one frame, so any rival well above the texture lowers the confidence.
     std::array<double, 2> close{0, 0};
     const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), half_window + 4, 48);
-    for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base);
+    for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, median_step);
 
     out.found = true;
     out.model = m;

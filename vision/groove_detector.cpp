@@ -200,10 +200,12 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
 
 void GrooveDetector::Impl::search_offsets(double mu, double fl) {
     const double W = cfg.camera.width;
+    // log1p(profile / fl) from a per-bin table, interpolated between bins (the profile's
+    // own bins: no resolution is lost, and no log1p per evaluation).
+    profile.log_table(fl);
     auto E = [&](const std::array<double, 2>& o) {
         if (o[1] - o[0] < 0.4 * mu) return -1e9;
-        return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
-               spacing_log_prior(o[0], o[1], mu, sigma_px);
+        return profile.log_at(o[0]) + profile.log_at(o[1]) + spacing_log_prior(o[0], o[1], mu, sigma_px);
     };
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
@@ -359,9 +361,10 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
     // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
     OffsetProfile::build_pair(e2, m, {m.a[0] - range - 8, m.a[1] - range - 8}, {m.a[0] + range + 8, m.a[1] + range + 8},
                               R2, cap, prof2);
+    prof2[0].log_table(1.0);
+    prof2[1].log_table(1.0);
     auto E = [&](const std::array<double, 2>& o) {
-        return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
-               spacing_log_prior(o[0], o[1], mu, sigma_px);
+        return prof2[0].log_at(o[0]) + prof2[1].log_at(o[1]) + spacing_log_prior(o[0], o[1], mu, sigma_px);
     };
     TabuOptions to;
     to.step0 = 0.5 * range;

@@ -65,6 +65,11 @@ inline void OffsetProfile::add(double a, float w, int R, double R_level) {
     }
 }
 
+void OffsetProfile::log_table(double scale) {
+    lv_.resize(v_.size());
+    for (size_t i = 0; i < v_.size(); ++i) lv_[i] = std::log1p(v_[i] / scale);
+}
+
 void OffsetProfile::finish() {
     tmp_ = v_;
     std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());

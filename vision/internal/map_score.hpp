@@ -45,6 +45,17 @@ public:
         const double f = fb - static_cast<double>(i);
         return v_[i] * (1 - f) + v_[i + 1] * f;
     }
+    // log1p(value / scale) per bin (log_table), interpolated as at() interpolates the values:
+    // the Tabu objectives' log-likelihood, one log1p per bin instead of two per evaluation.
+    void log_table(double scale);
+    double log_at(double a) const {
+        const double fb = bin_pos(a);
+        if (fb <= 0) return lv_.front();
+        const size_t i = static_cast<size_t>(fb);
+        if (i + 1 >= lv_.size()) return lv_.back();
+        const double f = fb - static_cast<double>(i);
+        return lv_[i] * (1 - f) + lv_[i + 1] * f;
+    }
     double bin_width() const { return bin_; }
     double a_min() const { return a_min_; }
     const std::vector<double>& values() const { return v_; }
@@ -62,6 +73,7 @@ private:
 
     std::vector<double> v_;
     std::vector<double> tmp_;
+    std::vector<double> lv_;
     double a_min_ = 0, bin_ = 1, inv_bin_ = 1;
     bool inv_exact_ = true;
     double floor_ = 0;

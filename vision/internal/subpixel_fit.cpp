@@ -249,10 +249,12 @@ constexpr size_t kProfileSlack = kShiftBlock;
 
 // dots[i] = sum over j = 0..N-1, in that order, of P0[j + i] * tc[j], for the
 // kShiftBlock shifts i: the block's sums stay in registers (one pass over the template).
-inline void dot_block(const float* P0, const double* tc, int N, double* dots) {
-    double acc[kShiftBlock] = {};
+// In float (four lanes to a register, no conversions): at most 33 products of values
+// within +-255, whose sum float holds to about 1e-7 of its size.
+inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
+    float acc[kShiftBlock] = {};
     for (int j = 0; j < N; ++j) {
-        const double t = tc[j];
+        const float t = tc[j];
         const float* Pj = P0 + j;
         for (int i = 0; i < kShiftBlock; ++i) acc[i] += Pj[i] * t;
     }
@@ -265,7 +267,7 @@ inline void dot_block(const float* P0, const double* tc, int N, double* dots) {
 // The window's mean and spread come from running sums of the row, and the
 // correlation uses the zero-mean template, so each shift costs one dot product:
 // sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
-inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const double* tc, double tc_sum, double tn,
+inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const float* tc, double tc_sum, double tn,
                            float* ncc) {
     const int n = 2 * S + 1, N = 2 * W + 1;
     double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
@@ -527,8 +529,13 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
     const int rows = prof_rows_;
     const int N = 2 * W + 1;
-    double tc[2 * kMaxHalf + 1], tc_sum = 0;
-    for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;
+    float tc[2 * kMaxHalf + 1];
+    double tc_sum = 0;
+    for (int j = 0; j < N; ++j) {
+        const double t = T[static_cast<size_t>(j)] - tm;
+        tc[j] = static_cast<float>(t);
+        tc_sum += tc[j];
+    }
     int r = 0;
     auto& noise = noise_;
     noise.clear();

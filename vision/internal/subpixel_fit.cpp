@@ -241,6 +241,7 @@ inline float kth_smallest(float* a, int n, int k) {
     return a[k];
 }
 
+constexpr int kTemplateRows = 288;  // most profiles a template's column medians read
 constexpr int kMaxHalf = 16;  // most half_window and max_shift the per-row match's stack buffers hold
 constexpr int kShiftBlock = 8;  // shifts whose dot products are summed together, in registers
 // prof_ holds this many floats past its last row: a block of shifts may read up to
@@ -342,10 +343,14 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
 }
 
 void SubpixelFitter::column_medians(int rows, int n, int first, int count, float* out) {
-    col_.resize(rows);
+    // A template is the median of at most kTemplateRows rows: every 2nd profile of a
+    // precise pass over 576 rows (each row is still matched to it).
+    const int stride = (rows + kTemplateRows - 1) / kTemplateRows;
+    const int used = (rows + stride - 1) / stride;
+    col_.resize(used);
     for (int j = 0; j < count; ++j) {
-        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (first + j)];
-        out[j] = kth_smallest(col_.data(), rows, rows / 2);
+        for (int r = 0, i = 0; r < rows; r += stride, ++i) col_[i] = prof_[static_cast<size_t>(r) * n + (first + j)];
+        out[j] = kth_smallest(col_.data(), used, used / 2);
     }
 }
 

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace seamtrack::vision {
 
 namespace {
@@ -20,6 +24,36 @@ inline double s_of_d(double D) {
     const double f = a - i;
     return kSofD.t[i] * (1 - f) + kSofD.t[i + 1] * f;
 }
+#if defined(__SSE2__)
+// v[j] += w * s_of_d(j - fb) for j in [j0, j1] with |j - fb| <= R_level, two bins at a
+// time: each lane does s_of_d's operations in its order (|D| by clearing the sign bit,
+// min, truncation, the two table values as doubles), so each sum is the same double.
+// A bin beyond R_level gets + 0.0, which leaves it as it is (bins are never -0.0).
+inline void add_span(double* v, int j0, int j1, double fb, double w, double R_level) {
+    const __m128d vfb = _mm_set1_pd(fb), vw = _mm_set1_pd(w), vR = _mm_set1_pd(R_level);
+    const __m128d k64 = _mm_set1_pd(64.0), kmax = _mm_set1_pd(8.0 * 64.0), one = _mm_set1_pd(1.0);
+    const __m128d sign = _mm_set1_pd(-0.0);
+    int j = j0;
+    for (; j + 1 <= j1; j += 2) {
+        const __m128d D = _mm_sub_pd(_mm_set_pd(j + 1, j), vfb);
+        const __m128d ad = _mm_andnot_pd(sign, D);
+        const __m128d keep = _mm_cmple_pd(ad, vR);
+        const __m128d A = _mm_min_pd(_mm_mul_pd(ad, k64), kmax);
+        const __m128i I = _mm_cvttpd_epi32(A);
+        const __m128d f = _mm_sub_pd(A, _mm_cvtepi32_pd(I));
+        const int i0 = _mm_cvtsi128_si32(I), i1 = _mm_cvtsi128_si32(_mm_shuffle_epi32(I, 1));
+        const __m128d t0 = _mm_set_pd(kSofD.t[i1], kSofD.t[i0]);
+        const __m128d t1 = _mm_set_pd(kSofD.t[i1 + 1], kSofD.t[i0 + 1]);
+        const __m128d sd = _mm_add_pd(_mm_mul_pd(t0, _mm_sub_pd(one, f)), _mm_mul_pd(t1, f));
+        const __m128d add = _mm_and_pd(keep, _mm_mul_pd(vw, sd));
+        _mm_storeu_pd(v + j, _mm_add_pd(_mm_loadu_pd(v + j), add));
+    }
+    if (j == j1) {
+        const double D = j - fb;
+        if (!(std::abs(D) > R_level)) v[j] += w * s_of_d(D);
+    }
+}
+#endif
 // static_cast<int>(std::lround(x)) without the library call: x - trunc(x) is exact (the
 // fractional part), so the half-away-from-zero test on it is lround's own.
 inline int round_half_away(double x) {
@@ -58,11 +92,15 @@ inline void OffsetProfile::add(double a, float w, int R, double R_level) {
     const double fb = bin_pos(a);
     const int c = round_half_away(fb);
     if (c + R < 0 || c - R >= n) return;
+#if defined(__SSE2__)
+    add_span(v_.data(), std::max(0, c - R), std::min(n - 1, c + R), fb, w, R_level);
+#else
     for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
         const double D = j - fb;
         if (std::abs(D) > R_level) continue;
         v_[j] += w * s_of_d(D);  // S(D), eq 12
     }
+#endif
 }
 
 void OffsetProfile::log_table(double scale) {

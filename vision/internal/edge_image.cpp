@@ -13,7 +13,10 @@ namespace seamtrack::vision {
 
 namespace {
 
-constexpr int kBins = 4096;  // |gx| histogram, raw units
+// |gx| histogram, raw units. The 3x3 and 5x5 responses of an 8-bit level are at most
+// 4 x 255 = 1020 (5x5: 48 x 255 / 16), so no count ever falls in the last bin and the
+// quantiles are those of any longer histogram.
+constexpr int kBins = 1024;
 constexpr int kSubHists = 4;  // interleaved: consecutive pixels count into different words
 
 #if defined(__SSE2__)
@@ -111,6 +114,19 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
         const short* px = gx_.ptr<short>(y);
         std::uint32_t* h = hist_.data();
         int x = 1;
+#if defined(__SSE2__)
+        // Eight at a time: |gx| clamped to the last bin (an unsigned min: |-32768| is
+        // 0x8000), times kSubHists, then one increment each.
+        static_assert(kSubHists == 4, "the shift by 2 below is the multiplication by kSubHists");
+        const __m128i last = _mm_set1_epi16(kBins - 1);
+        alignas(16) std::uint16_t b8[8];
+        for (; x + 8 <= cols - 1; x += 8) {
+            const __m128i a = abs16(px + x);
+            const __m128i c = _mm_sub_epi16(a, _mm_subs_epu16(a, last));
+            _mm_store_si128(reinterpret_cast<__m128i*>(b8), _mm_slli_epi16(c, 2));
+            for (int s = 0; s < 8; ++s) ++h[b8[s] + (s & (kSubHists - 1))];
+        }
+#endif
         for (; x + kSubHists <= cols - 1; x += kSubHists)
             for (int s = 0; s < kSubHists; ++s) ++h[bin(px[x + s]) + s];
         for (; x < cols - 1; ++x) ++h[bin(px[x])];

@@ -36,8 +36,14 @@ template <class Objective>
 TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<double, 2> lo,
                          std::array<double, 2> hi, const TabuOptions& opt, Rng& rng,
                          std::vector<std::array<double, 2>>& tabu /* scratch, reused */) {
+    // std::fmin(hi, std::fmax(lo, p)) without the two library calls per coordinate: the
+    // same value for every non-NaN p (the points here never are), but for zeros of the
+    // other sign than a bound at exactly 0.
     auto clampv = [&](std::array<double, 2> p) {
-        for (int i = 0; i < 2; ++i) p[i] = std::fmin(hi[i], std::fmax(lo[i], p[i]));
+        for (int i = 0; i < 2; ++i) {
+            const double m = p[i] < lo[i] ? lo[i] : p[i];
+            p[i] = hi[i] < m ? hi[i] : m;
+        }
         return p;
     };
     TabuResult r;

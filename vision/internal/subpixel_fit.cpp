@@ -253,12 +253,28 @@ constexpr size_t kProfileSlack = kShiftBlock;
 // In float (four lanes to a register, no conversions): at most 33 products of values
 // within +-255, whose sum float holds to about 1e-7 of its size.
 inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
+#if defined(__SSE2__)
+    // The eight shifts' sums in two registers, each lane adding its products in the
+    // order j = 0..N-1 as the loop below does (GCC vectorises that loop across j with
+    // a transpose per step instead).
+    static_assert(kShiftBlock == 8, "two registers of four shifts");
+    __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps();
+    for (int j = 0; j < N; ++j) {
+        const __m128 t = _mm_set1_ps(tc[j]);
+        a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_loadu_ps(P0 + j), t));
+        a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(P0 + j + 4), t));
+    }
+    alignas(16) float acc[kShiftBlock];
+    _mm_store_ps(acc, a0);
+    _mm_store_ps(acc + 4, a1);
+#else
     float acc[kShiftBlock] = {};
     for (int j = 0; j < N; ++j) {
         const float t = tc[j];
         const float* Pj = P0 + j;
         for (int i = 0; i < kShiftBlock; ++i) acc[i] += Pj[i] * t;
     }
+#endif
     for (int i = 0; i < kShiftBlock; ++i) dots[i] = acc[i];
 }
 

@@ -284,8 +284,9 @@ inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
 // The window's mean and spread come from running sums of the row, and the
 // correlation uses the zero-mean template, so each shift costs one dot product:
 // sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
+// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
 inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const float* tc, double tc_sum, double tn,
-                           float* ncc) {
+                           float* ncc, double* pnv, double* numv) {
     const int n = 2 * S + 1, N = 2 * W + 1;
     double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
     c1[0] = c2[0] = 0;
@@ -309,6 +310,8 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
         const double pn = sum2 - sum1 * pm;
         const double num = dots[s + max_shift] - pm * tc_sum;
         const int i = s + max_shift;
+        pnv[i] = pn;
+        numv[i] = num;
         // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
         ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
         if (best < 0 || ncc[i] > ncc[best]) best = i;
@@ -316,17 +319,11 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
     return best;
 }
 
-// Noise: rms of the row profile P against the template T (mean tm) at the matched shift s.
-inline double match_noise(const float* P, const std::vector<float>& T, double tm, int S, int W, int s) {
-    double pm = 0;
-    for (int d = -W; d <= W; ++d) pm += P[S + d + s];
-    pm /= (2 * W + 1);
-    double e2 = 0;
-    for (int d = -W; d <= W; ++d) {
-        const double e = (P[S + d + s] - pm) - (T[d + W] - tm);
-        e2 += e * e;
-    }
-    return std::sqrt(e2 / (2 * W + 1));
+// Noise: rms of the row profile P (window mean pm) against the zero-mean template tc at
+// the matched shift, from the sums the NCC already has: sum ((P - pm) - tc)^2 =
+// sum (P - pm)^2 - 2 sum (P - pm) tc + sum tc^2.
+inline double match_noise(double pn, double num, double tn, int W) {
+    return std::sqrt(std::max(0.0, pn - 2.0 * num + tn) / (2 * W + 1));
 }
 
 }  // namespace
@@ -561,16 +558,17 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     auto& noise = noise_;
     noise.clear();
     float ncc[2 * kMaxHalf + 1];
+    double pnv[2 * kMaxHalf + 1], numv[2 * kMaxHalf + 1];
     for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
         const double xl = m.x(line, y);
         if (xl - S < 0 || xl + S > gray.cols - 1) continue;
         const float* P = &prof_[static_cast<size_t>(r) * n];
         ++r;
-        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc);
+        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc, pnv, numv);
         const int ns = 2 * opt.max_shift + 1;
         if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
         const double shift = parabolic(ncc, best) - opt.max_shift;
-        noise.push_back(match_noise(P, T, tm, S, W, best - opt.max_shift));
+        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
         ++ev.rows_matched;
         obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
     }

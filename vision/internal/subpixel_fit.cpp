@@ -586,13 +586,17 @@ bool SubpixelFitter::fit_jointly(double h2, LinePairModel& m, const SubpixelOpti
     res_.resize(obs_.size());
     double wsum = 0;
     for (const Obs& o : obs_) wsum += o.w;
+    // Each observation's design row once (m does not move during the iterations).
+    design_.resize(obs_.size());
+    if (opt.fit)
+        for (size_t i = 0; i < obs_.size(); ++i) design_[i] = m.design_row(obs_[i].line, obs_[i].t, h2 * h2);
     for (int it = 0; it < (opt.fit ? 4 : 0); ++it) {
         Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
         Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
         const double c = it == 0 ? opt.tukey0 : std::max(2.0, 0.5 * opt.tukey0 / it);  // Tukey scale, px
         for (size_t i = 0; i < obs_.size(); ++i) {
             const Obs& o = obs_[i];
-            const Eigen::Vector4d J(m.design_row(o.line, o.t, h2 * h2).data());
+            const Eigen::Vector4d J(design_[i].data());
             const double r = o.x - J.dot(p);
             res_[i] = r;
             const double u = r / c;

@@ -103,6 +103,7 @@ private:
     struct Obs { double t, x, w; int line; };
     std::vector<Obs> obs_;
     std::vector<double> res_;
+    std::vector<std::array<double, 4>> design_;  // fit_jointly: each observation's design row
     std::vector<double> noise_;
     std::vector<float> wide_, grad_;
 };

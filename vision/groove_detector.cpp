@@ -85,10 +85,11 @@ struct GrooveDetector::Impl {
                 const double xl = m.x(line, y), s = m.slope(line, y);
                 auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
+                // The design row depends on the line and the row only.
+                const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                 for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
                     const double w = edge_weight(*it, s, cap);
                     if (w <= 0) continue;
-                    const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                     A += w * J * J.transpose();
                     rhs += w * J * it->x;
                     wsum += w;

@@ -85,10 +85,11 @@ struct GrooveDetector::Impl {
                 const double xl = m.x(line, y), s = m.slope(line, y);
                 auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
+                // The design row depends on the line and the row only.
+                const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                 for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
                     const double w = edge_weight(*it, s, cap);
                     if (w <= 0) continue;
-                    const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                     A += w * J * J.transpose();
                     rhs += w * J * it->x;
                     wsum += w;
@@ -135,12 +136,12 @@ struct GrooveDetector::Impl {
     // The stages of finish(), in its order.
     void half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior);
     void recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                        const SubpixelOptions& so, int row_base);
+                        const SubpixelOptions& so, int median_step);
     bool refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                      SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev);
     void assess_lines(const cv::Mat& gray, const LinePairModel& m, const std::array<LineEvidence, 2>& ev,
                       const std::array<double, 2>& ambiguity, const std::optional<SearchPrior>& prior, int half_window,
-                      int row_base, Measurement& out);
+                      int median_step, Measurement& out);
     void set_plate_quantities(const LinePairModel& m, Measurement& out) const;
 
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
@@ -231,10 +232,12 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
 
 void GrooveDetector::Impl::search_offsets(double mu, double fl) {
     const double W = cfg.camera.width;
+    // log1p(profile / fl) from a per-bin table, interpolated between bins (the profile's
+    // own bins: no resolution is lost, and no log1p per evaluation).
+    profile.log_table(fl);
     auto E = [&](const std::array<double, 2>& o) {
         if (o[1] - o[0] < 0.4 * mu) return -1e9;
-        return std::log1p(profile.at(o[0]) / fl) + std::log1p(profile.at(o[1]) / fl) +
-               spacing_log_prior(o[0], o[1], mu, sigma_px);
+        return profile.log_at(o[0]) + profile.log_at(o[1]) + spacing_log_prior(o[0], o[1], mu, sigma_px);
     };
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
@@ -360,19 +363,22 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     // Tracking reads every other row of what a detection reads: the prediction is close,
     // and the fit and the medians still see well over a hundred rows.
-    const int row_base = std::max(1, static_cast<int>(std::lround(cam.height / 480.0))) *
-                         (prior && prior->single_pass ? kTrackRowSparsity : 1);
+    const int row_unit = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
+    const int row_base = row_unit * (prior && prior->single_pass ? kTrackRowSparsity : 1);
+    // The line-aligned medians (facing edge, ridge centre, close rivals) read every 4th row
+    // at 480-576 rows, detecting as tracking: 120-144 rows, plenty for a median across rows.
+    const int median_step = 2 * kTrackRowSparsity * row_unit;
     std::array<LineEvidence, 2> ev;
     if (hold) {
         so.row_step = row_base;
         so.fit = false;
         if (!fitter.refine(gray, m, so, ev)) return out;
     } else {
-        recentre_lines(gray, m, prior, so, row_base);
+        recentre_lines(gray, m, prior, so, median_step);
         if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
     }
 
-    assess_lines(gray, m, ev, ambiguity, prior, so.half_window, row_base, out);
+    assess_lines(gray, m, ev, ambiguity, prior, so.half_window, median_step, out);
     set_plate_quantities(m, out);
     return out;
 }
@@ -387,9 +393,10 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
     // range (exactly the per-pixel sum of line_likelihood, binned at one level pixel).
     OffsetProfile::build_pair(e2, m, {m.a[0] - range - 8, m.a[1] - range - 8}, {m.a[0] + range + 8, m.a[1] + range + 8},
                               R2, cap, prof2);
+    prof2[0].log_table(1.0);
+    prof2[1].log_table(1.0);
     auto E = [&](const std::array<double, 2>& o) {
-        return std::log1p(prof2[0].at(o[0])) + std::log1p(prof2[1].at(o[1])) +
-               spacing_log_prior(o[0], o[1], mu, sigma_px);
+        return prof2[0].log_at(o[0]) + prof2[1].log_at(o[1]) + spacing_log_prior(o[0], o[1], mu, sigma_px);
     };
     TabuOptions to;
     to.step0 = 0.5 * range;
@@ -412,7 +419,7 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
 // Full resolution, before the fit: move each line onto its truth where the coarse levels
 // see only edges (the bevel's facing edge, a wide line's centre).
 void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                                          const SubpixelOptions& so, int row_base) {
+                                          const SubpixelOptions& so, int median_step) {
     const CameraGeometry& cam = cfg.camera;
     if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
@@ -422,7 +429,7 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
         const int left = std::max(
             0, static_cast<int>(std::min(cfg.max_bevel_width_mm / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
         const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
-                                                       so.max_line_px, 2 * row_base);
+                                                       so.max_line_px, median_step);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
         if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
             m.a[1] += shift;
@@ -431,7 +438,7 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
     // coarse levels, which see edges, may sit on one of its edges; its centre is the
     // truth. (Detecting, the groove was placed by its facing edge above.)
     for (int line = prior ? 1 : 0; line >= 0; --line) {
-        const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, 2 * row_base);
+        const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, median_step);
         const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
         if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
     }
@@ -450,8 +457,9 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
     } else {
         // The first pass may correct a shape the coarse levels got wrong by several pixels
         // at the image ends (a bend pulled by flame or glare): a wider per-row search and a
-        // wider robust scale; the second pass is the precise one.
-        so.row_step = 2 * row_base;
+        // wider robust scale; the second pass is the precise one. The first reads every 4th
+        // row (120-144 rows at 480-576): it only re-centres the model for the second.
+        so.row_step = 4 * row_base;
         so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
         so.tukey0 = so.max_shift + 2.0;
         if (!fitter.refine(gray, m, so, ev)) return false;
@@ -466,7 +474,7 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
 // ---- Confidence per line: coverage, contrast over noise, fit, ambiguity, spacing. ----
 void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel& m,
                                         const std::array<LineEvidence, 2>& ev, const std::array<double, 2>& ambiguity,
-                                        const std::optional<SearchPrior>& prior, int half_window, int row_base,
+                                        const std::optional<SearchPrior>& prior, int half_window, int median_step,
                                         Measurement& out) {
     const CameraGeometry& cam = cfg.camera;
     // A long parallel structure close to a line (within ~3 mm) is a rival the coarse
@@ -475,7 +483,7 @@ void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel
     // told from one frame, so any rival well above the texture lowers the confidence.
     std::array<double, 2> close{0, 0};
     const int reach = std::clamp(static_cast<int>(std::lround(3.0 / cam.mm_per_px(y0))), half_window + 4, 48);
-    for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, 2 * row_base);
+    for (int line = 0; line < 2; ++line) close[line] = fitter.close_rival(gray, m, line, ev[line], reach, median_step);
 
     out.found = true;
     out.model = m;

@@ -241,6 +241,7 @@ inline float kth_smallest(float* a, int n, int k) {
     return a[k];
 }
 
+constexpr int kTemplateRows = 288;  // most profiles a template's column medians read
 constexpr int kMaxHalf = 16;  // most half_window and max_shift the per-row match's stack buffers hold
 constexpr int kShiftBlock = 8;  // shifts whose dot products are summed together, in registers
 // prof_ holds this many floats past its last row: a block of shifts may read up to
@@ -249,13 +250,31 @@ constexpr size_t kProfileSlack = kShiftBlock;
 
 // dots[i] = sum over j = 0..N-1, in that order, of P0[j + i] * tc[j], for the
 // kShiftBlock shifts i: the block's sums stay in registers (one pass over the template).
-inline void dot_block(const float* P0, const double* tc, int N, double* dots) {
-    double acc[kShiftBlock] = {};
+// In float (four lanes to a register, no conversions): at most 33 products of values
+// within +-255, whose sum float holds to about 1e-7 of its size.
+inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
+#if defined(__SSE2__)
+    // The eight shifts' sums in two registers, each lane adding its products in the
+    // order j = 0..N-1 as the loop below does (GCC vectorises that loop across j with
+    // a transpose per step instead).
+    static_assert(kShiftBlock == 8, "two registers of four shifts");
+    __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps();
     for (int j = 0; j < N; ++j) {
-        const double t = tc[j];
+        const __m128 t = _mm_set1_ps(tc[j]);
+        a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_loadu_ps(P0 + j), t));
+        a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(P0 + j + 4), t));
+    }
+    alignas(16) float acc[kShiftBlock];
+    _mm_store_ps(acc, a0);
+    _mm_store_ps(acc + 4, a1);
+#else
+    float acc[kShiftBlock] = {};
+    for (int j = 0; j < N; ++j) {
+        const float t = tc[j];
         const float* Pj = P0 + j;
         for (int i = 0; i < kShiftBlock; ++i) acc[i] += Pj[i] * t;
     }
+#endif
     for (int i = 0; i < kShiftBlock; ++i) dots[i] = acc[i];
 }
 
@@ -265,8 +284,9 @@ inline void dot_block(const float* P0, const double* tc, int N, double* dots) {
 // The window's mean and spread come from running sums of the row, and the
 // correlation uses the zero-mean template, so each shift costs one dot product:
 // sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
-inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const double* tc, double tc_sum, double tn,
-                           float* ncc) {
+// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
+inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const float* tc, double tc_sum, double tn,
+                           float* ncc, double* pnv, double* numv) {
     const int n = 2 * S + 1, N = 2 * W + 1;
     double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
     c1[0] = c2[0] = 0;
@@ -290,6 +310,8 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const do
         const double pn = sum2 - sum1 * pm;
         const double num = dots[s + max_shift] - pm * tc_sum;
         const int i = s + max_shift;
+        pnv[i] = pn;
+        numv[i] = num;
         // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
         ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
         if (best < 0 || ncc[i] > ncc[best]) best = i;
@@ -297,17 +319,11 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const do
     return best;
 }
 
-// Noise: rms of the row profile P against the template T (mean tm) at the matched shift s.
-inline double match_noise(const float* P, const std::vector<float>& T, double tm, int S, int W, int s) {
-    double pm = 0;
-    for (int d = -W; d <= W; ++d) pm += P[S + d + s];
-    pm /= (2 * W + 1);
-    double e2 = 0;
-    for (int d = -W; d <= W; ++d) {
-        const double e = (P[S + d + s] - pm) - (T[d + W] - tm);
-        e2 += e * e;
-    }
-    return std::sqrt(e2 / (2 * W + 1));
+// Noise: rms of the row profile P (window mean pm) against the zero-mean template tc at
+// the matched shift, from the sums the NCC already has: sum ((P - pm) - tc)^2 =
+// sum (P - pm)^2 - 2 sum (P - pm) tc + sum tc^2.
+inline double match_noise(double pn, double num, double tn, int W) {
+    return std::sqrt(std::max(0.0, pn - 2.0 * num + tn) / (2 * W + 1));
 }
 
 }  // namespace
@@ -340,10 +356,14 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
 }
 
 void SubpixelFitter::column_medians(int rows, int n, int first, int count, float* out) {
-    col_.resize(rows);
+    // A template is the median of at most kTemplateRows rows: every 2nd profile of a
+    // precise pass over 576 rows (each row is still matched to it).
+    const int stride = (rows + kTemplateRows - 1) / kTemplateRows;
+    const int used = (rows + stride - 1) / stride;
+    col_.resize(used);
     for (int j = 0; j < count; ++j) {
-        for (int r = 0; r < rows; ++r) col_[r] = prof_[static_cast<size_t>(r) * n + (first + j)];
-        out[j] = kth_smallest(col_.data(), rows, rows / 2);
+        for (int r = 0, i = 0; r < rows; r += stride, ++i) col_[i] = prof_[static_cast<size_t>(r) * n + (first + j)];
+        out[j] = kth_smallest(col_.data(), used, used / 2);
     }
 }
 
@@ -527,22 +547,28 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     // Per-row match: NCC against the template over shifts, parabolic sub-pixel peak.
     const int rows = prof_rows_;
     const int N = 2 * W + 1;
-    double tc[2 * kMaxHalf + 1], tc_sum = 0;
-    for (int j = 0; j < N; ++j) tc_sum += tc[j] = T[static_cast<size_t>(j)] - tm;
+    float tc[2 * kMaxHalf + 1];
+    double tc_sum = 0;
+    for (int j = 0; j < N; ++j) {
+        const double t = T[static_cast<size_t>(j)] - tm;
+        tc[j] = static_cast<float>(t);
+        tc_sum += tc[j];
+    }
     int r = 0;
     auto& noise = noise_;
     noise.clear();
     float ncc[2 * kMaxHalf + 1];
+    double pnv[2 * kMaxHalf + 1], numv[2 * kMaxHalf + 1];
     for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
         const double xl = m.x(line, y);
         if (xl - S < 0 || xl + S > gray.cols - 1) continue;
         const float* P = &prof_[static_cast<size_t>(r) * n];
         ++r;
-        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc);
+        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc, pnv, numv);
         const int ns = 2 * opt.max_shift + 1;
         if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
         const double shift = parabolic(ncc, best) - opt.max_shift;
-        noise.push_back(match_noise(P, T, tm, S, W, best - opt.max_shift));
+        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
         ++ev.rows_matched;
         obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
     }
@@ -560,13 +586,17 @@ bool SubpixelFitter::fit_jointly(double h2, LinePairModel& m, const SubpixelOpti
     res_.resize(obs_.size());
     double wsum = 0;
     for (const Obs& o : obs_) wsum += o.w;
+    // Each observation's design row once (m does not move during the iterations).
+    design_.resize(obs_.size());
+    if (opt.fit)
+        for (size_t i = 0; i < obs_.size(); ++i) design_[i] = m.design_row(obs_[i].line, obs_[i].t, h2 * h2);
     for (int it = 0; it < (opt.fit ? 4 : 0); ++it) {
         Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
         Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
         const double c = it == 0 ? opt.tukey0 : std::max(2.0, 0.5 * opt.tukey0 / it);  // Tukey scale, px
         for (size_t i = 0; i < obs_.size(); ++i) {
             const Obs& o = obs_[i];
-            const Eigen::Vector4d J(m.design_row(o.line, o.t, h2 * h2).data());
+            const Eigen::Vector4d J(design_[i].data());
             const double r = o.x - J.dot(p);
             res_[i] = r;
             const double u = r / c;

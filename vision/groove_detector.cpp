@@ -166,25 +166,12 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     if (prior) return finish(gray, prior->model, {0.0, 0.0}, prior, out);
 
     // ---- Level 1/4: ARHT for the shared terms, then MAP Tabu over the offsets. ----
-    // A thin or faint line can vanish at 1/4 (sub-pixel there, its edges averaged into the
-    // texture), and the vote then finds no coherent evidence or the wrong bend. So when the
-    // 1/4-level vote leads to no asserted pair, the shared terms are voted again on the
-    // 1/2-level edges (4-5x the pixels, only on such frames) and the better pair is kept.
+    // A line about a pixel wide is sub-pixel at 1/4, and under motion blur, rust or a flame
+    // its edges drown in the texture there: the vote finds no cluster. Then the shared terms
+    // are voted on the 1/2-level edges (4-5x the pixels, only on such frames).
     quarter_edges();
-    Measurement best = out;
-    double best_score = -1;
-    for (const bool half_level : {false, true}) {
-        LinePairModel mv = m;
-        if (!vote_shared_terms(mv, half_level)) continue;
-        const Measurement r = search_and_verify(gray, mv, out);
-        const double score = r.found ? std::min(r.confidence[0], r.confidence[1]) : -0.5;
-        if (score > best_score) {
-            best = r;
-            best_score = score;
-        }
-        if (best_score >= 0.5) break;
-    }
-    return best;
+    if (!vote_shared_terms(m, false) && !vote_shared_terms(m, true)) return out;  // no coherent line evidence
+    return search_and_verify(gray, m, out);
 }
 
 void GrooveDetector::Impl::quarter_edges() {

@@ -12,10 +12,15 @@ case "$preset" in asan|tsan) ;; *) echo "sanitize: unknown preset $preset" >&2; 
 start=$(date +%s)
 cmake --preset "$preset" >/dev/null
 # Only what the unit and integration tests run: no benchmarks, no accuracy suite.
+# The tsan build does not define unit_single_thread_tests (tests/CMakeLists.txt:
+# the unit tests in which nothing starts a thread; TSan has nothing to find there).
 targets=(unit_tests integration_tests protocol_unit_tests protocol_integration_tests seamtrackd seamtrack)
-if grep -q '^fuzz_replay_tests:' <(ninja -C "build-$preset" -t targets all 2>/dev/null); then
-  targets+=(fuzz_replay_tests)
-fi
+defined=$(ninja -C "build-$preset" -t targets all 2>/dev/null)
+for optional in fuzz_replay_tests unit_single_thread_tests; do
+  if grep -q "^$optional:" <<<"$defined"; then
+    targets+=("$optional")
+  fi
+done
 cmake --build --preset "$preset" -j"$(nproc)" --target "${targets[@]}"
 built=$(date +%s)
 

@@ -7,14 +7,24 @@ set(CMAKE_UNITY_BUILD OFF)
 # Header-only helpers more than one test binary uses (tests/support/).
 add_subdirectory(support)
 
-# One GoogleTest binary per label; each TEST becomes its own CTest entry.
+# One GoogleTest binary per label (unit: two, see below); each TEST becomes its
+# own CTest entry. Sources: every LABEL/*_test.cpp, less those listed after
+# EXCLUDE, or only those listed after ONLY; the rest of ARGN: libraries.
 function(seamtrack_test_binary name label)
-  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${label}/*_test.cpp)
+  cmake_parse_arguments(PARSE_ARGV 2 arg "" "" "EXCLUDE;ONLY")
+  if(arg_ONLY)
+    list(TRANSFORM arg_ONLY PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/${label}/ OUTPUT_VARIABLE srcs)
+  else()
+    file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${label}/*_test.cpp)
+    foreach(f IN LISTS arg_EXCLUDE)
+      list(REMOVE_ITEM srcs ${CMAKE_CURRENT_SOURCE_DIR}/${label}/${f})
+    endforeach()
+  endif()
   if(NOT srcs)
     return()
   endif()
   add_executable(${name} ${srcs})
-  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_dataset seamtrack_sim seamtrack_vision seamtrack_test_support GTest::gtest_main GTest::gmock ${ARGN})
+  target_link_libraries(${name} PRIVATE seamtrack_eval seamtrack_dataset seamtrack_sim seamtrack_vision seamtrack_test_support GTest::gtest_main GTest::gmock ${arg_UNPARSED_ARGUMENTS})
   target_compile_definitions(${name} PRIVATE
     SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SEAMTRACK_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
@@ -27,7 +37,49 @@ function(seamtrack_test_binary name label)
   endif()
 endfunction()
 
-seamtrack_test_binary(unit_tests unit seamtrack_daemon seamtrack_calibration seamtrack_hough_baseline)
+# The unit test files in which no code runs on a second thread: neither the test
+# nor anything it calls starts one (no std::thread/jthread/async, no ThreadScope,
+# no component that owns a thread: pipeline, recorders, HTTP/Modbus servers,
+# camera sources, the evaluator's and sweep's worker pools; OpenCV's own
+# parallel_for_ workers do not count, they run no seamtrack code and TSan cannot
+# see inside them). They build as unit_single_thread_tests (label unit, run in
+# the release and ASan+UBSan stages like every unit test) and are left out of the
+# TSan build: ThreadSanitizer reports races between threads, and with one thread
+# there is nothing for it to find (docs/contributing.md, "CI stages").
+# The rule for a new file: list it here only if nothing it runs starts a thread;
+# when in doubt, leave it out (it then runs under TSan too, which is always safe).
+# A guard below refuses a listed file that uses a thread primitive or includes a
+# project header whose header or .cpp does.
+set(SEAMTRACK_SINGLE_THREAD_UNIT_TESTS
+  calibration_test.cpp
+  config_deploy_test.cpp
+  config_jobs_test.cpp
+  config_keys_test.cpp
+  config_test.cpp
+  dataset_test.cpp
+  frame_undistorter_test.cpp
+  hough_baseline_test.cpp
+  mirrored_setup_test.cpp
+  plate_quantities_test.cpp
+  plate_truth_dataset_test.cpp
+  scene_generator_test.cpp
+  scorer_test.cpp
+  sources_logic_test.cpp
+  spacing_check_test.cpp
+  supervisor_policy_test.cpp
+  vision_detector_test.cpp
+  vision_geometry_test.cpp
+  vision_stages_test.cpp
+  vision_tracker_test.cpp)
+include(${CMAKE_CURRENT_SOURCE_DIR}/single_thread_guard.cmake)
+seamtrack_single_thread_guard(${CMAKE_CURRENT_SOURCE_DIR}/unit ${SEAMTRACK_SINGLE_THREAD_UNIT_TESTS})
+
+seamtrack_test_binary(unit_tests unit seamtrack_daemon seamtrack_calibration
+  EXCLUDE ${SEAMTRACK_SINGLE_THREAD_UNIT_TESTS})
+if(NOT SEAMTRACK_SANITIZE STREQUAL "thread")
+  seamtrack_test_binary(unit_single_thread_tests unit seamtrack_daemon seamtrack_calibration seamtrack_hough_baseline
+    ONLY ${SEAMTRACK_SINGLE_THREAD_UNIT_TESTS})
+endif()
 seamtrack_test_binary(accuracy_tests accuracy seamtrack_daemon seamtrack_calibration)
 seamtrack_test_binary(integration_tests integration seamtrack_daemon)
 

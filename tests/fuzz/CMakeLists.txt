@@ -37,7 +37,17 @@ function(_fuzz_area name out)
   endif()
 endfunction()
 
-# --- every build: the replay test ---------------------------------------------
+# --- every build but tsan: the replay test ------------------------------------
+# Not in the TSan build: the readers it drives run on the test's one thread
+# (tests/CMakeLists.txt, the single-thread rule; the guard checks these files).
+if(SEAMTRACK_SANITIZE STREQUAL "thread")
+  set(_replay_skip TRUE)
+else()
+  set(_replay_skip FALSE)
+  file(GLOB _replay_guard_files RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} CONFIGURE_DEPENDS
+       ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/*.hpp)
+  seamtrack_single_thread_guard(${CMAKE_CURRENT_SOURCE_DIR} ${_replay_guard_files})
+endif()
 set(_replay_lib_config seamtrack_config)
 set(_replay_lib_dataset seamtrack_dataset)
 set(_replay_lib_protocol seamtrack_protocol)
@@ -45,6 +55,9 @@ set(_replay_objects)
 set(_replay_libs)
 set(_replay_names)
 foreach(_name IN LISTS _fuzz_names)
+  if(_replay_skip)
+    break()
+  endif()
   _fuzz_area(${_name} _area)
   if(NOT TARGET ${_replay_lib_${_area}})
     message(STATUS "tests/fuzz: ${_name} left out (no ${_replay_lib_${_area}} target)")

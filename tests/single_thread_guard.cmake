@@ -5,6 +5,9 @@
 # A net, not a proof: it reads one level of includes, and the list's rule
 # (nothing the file runs starts a thread) still has to be checked by whoever
 # adds a file. A file the guard refuses belongs in unit_tests (TSan runs it).
+# An edit of a listed test file re-runs the configure (and so the guard); an
+# edit of the product code it includes does not (that would reconfigure on
+# most edits of vision/): CI configures from scratch, so the guard runs there.
 function(seamtrack_single_thread_guard dir)
   # std::thread / std::jthread / std::async, <thread> / <future>, pthread_create,
   # the eval tools' thread-count scope (service/eval/thread_scope.hpp).
@@ -27,7 +30,6 @@ function(seamtrack_single_thread_guard dir)
       foreach(candidate IN ITEMS ${header} ${source})
         set(cpath ${PROJECT_SOURCE_DIR}/${candidate})
         if(EXISTS ${cpath})
-          set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${cpath})
           file(STRINGS ${cpath} hits REGEX "${thread_re}")
           if(hits)
             message(FATAL_ERROR "tests: ${f} is in the single-thread list (left out of TSan) but includes "

@@ -37,25 +37,11 @@ public:
                            const std::array<double, 2>& a_max, double R_level, float amp_cap,
                            std::array<OffsetProfile, 2>& p);
     // Linear interpolation, full-resolution offset (inline: the Tabu objective's inner call).
-    double at(double a) const {
-        const double fb = bin_pos(a);
-        if (fb <= 0) return v_.front();
-        const size_t i = static_cast<size_t>(fb);
-        if (i + 1 >= v_.size()) return v_.back();
-        const double f = fb - static_cast<double>(i);
-        return v_[i] * (1 - f) + v_[i + 1] * f;
-    }
+    double at(double a) const { return interpolate(v_, a); }
     // log1p(value / scale) per bin (log_table), interpolated as at() interpolates the values:
     // the Tabu objectives' log-likelihood, one log1p per bin instead of two per evaluation.
     void log_table(double scale);
-    double log_at(double a) const {
-        const double fb = bin_pos(a);
-        if (fb <= 0) return lv_.front();
-        const size_t i = static_cast<size_t>(fb);
-        if (i + 1 >= lv_.size()) return lv_.back();
-        const double f = fb - static_cast<double>(i);
-        return lv_[i] * (1 - f) + lv_[i + 1] * f;
-    }
+    double log_at(double a) const { return interpolate(lv_, a); }
     double bin_width() const { return bin_; }
     double a_min() const { return a_min_; }
     const std::vector<double>& values() const { return v_; }
@@ -65,6 +51,15 @@ private:
     // (a - a_min) / bin: a multiplication when bin is a power of two (the pyramid levels'
     // 2 and 4), which gives the same double as the division.
     double bin_pos(double a) const { return inv_exact_ ? (a - a_min_) * inv_bin_ : (a - a_min_) / bin_; }
+    // Per-bin values `t` (v_ or lv_) at offset a: linear between bins, the end bins beyond.
+    double interpolate(const std::vector<double>& t, double a) const {
+        const double fb = bin_pos(a);
+        if (fb <= 0) return t.front();
+        const size_t i = static_cast<size_t>(fb);
+        if (i + 1 >= t.size()) return t.back();
+        const double f = fb - static_cast<double>(i);
+        return t[i] * (1 - f) + t[i + 1] * f;
+    }
     void reset(const EdgeImage& edges, double a_min, double a_max);
     void add(double a, float w, int R, double R_level);
     // Whether add(a, ...) with this R changes any bin.

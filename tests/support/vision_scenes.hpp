@@ -4,6 +4,8 @@
 // scene. Each test keeps its own parameters and seeds; only the building is here.
 #pragma once
 
+#include <cstdint>
+
 #include "vision/camera_geometry.hpp"
 #include "vision/groove_detector.hpp"
 #include "sim/scene_generator.hpp"
@@ -57,6 +59,56 @@ inline vision::DetectorConfig detector_config_for(const vision::SceneSpec& s) {
     vision::DetectorConfig c;
     c.camera = s.camera;
     c.line_spacing_mm = s.line_spacing_mm;
+    return c;
+}
+
+// The scene of the sweep's sequence 83 (`seamtrack sweep`, seed 1): a bright bevel that
+// over-exposure and a glare wash out on about half its rows, with the spacing prior 15%
+// off. Used by the detector's and the tracker's tests of that case.
+inline vision::SceneSpec washed_out_bright_bevel() {
+    using vision::GrooveStyle;
+    vision::SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1867.417436;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 234.0648037;
+    s.camera.pitch_deg = 0;
+    s.line_spacing_mm = 29.11000143;
+    s.calibration_x_mm = -8.68598203;
+    s.heading_deg = 3.288876493;
+    s.curvature_per_m = -4.932769618;
+    s.drift_mm_per_frame = -0.03692350239;
+    s.travel_mm_per_frame = 0.803421517;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_wear = 0.09651501226;
+    s.rust = 0.07467386429;
+    s.scratches = 0.8374757837;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.7924773551;
+    s.flame = 0.5076807987;
+    s.noise_sigma = 2.301853582;
+    s.texture = 0.8855061206;
+    s.nicks = 0.05472751006;
+    s.blur_px = 0.5128011831;
+    s.plate_level = 82.15293907;
+    s.calibration_width_mm = 1.443169383;
+    s.calibration_contrast = 21.9274793;
+    s.groove_width_mm = 0.2133693962;
+    s.groove_contrast = 46.06752532;
+    s.bevel_width_mm = 3.150375604;
+    s.gap_width_mm = 4.154857882;
+    s.bevel_contrast = 35.28812542;
+    s.bevel_sign = 1;
+    s.exposure_gain = 1.76653576;
+    return s;
+}
+inline constexpr std::uint64_t kWashedOutBrightBevelSeed = 12696618686639373050ULL;
+// Its detector: the spacing prior 15% above the plate's, as in the sweep.
+inline vision::DetectorConfig washed_out_bright_bevel_config() {
+    vision::DetectorConfig c = detector_config_for(washed_out_bright_bevel());
+    c.line_spacing_mm = 33.42428549;
     return c;
 }
 

@@ -265,3 +265,30 @@ TEST(GrooveDetector, ThinLinesUnderMotionBlurAreFoundFromTheHalfLevelVote) {
     EXPECT_GE(right, 18);
     EXPECT_GE(asserted, 14);
 }
+
+// A bright bevel under an over-exposure (gain 1.77) and a strong glare (sweep sequence 83):
+// on about half the rows the plate and the bevel are both clipped at 255, so the groove's
+// truth (the bevel's edge facing the calibration line) cannot be seen there, while the
+// bevel's far edge (bright bevel to the darker kerf) is sharp on every row, 25 px
+// (3.2 mm) further out, where the spacing prior (13% above the plate's) also puts it.
+// When the facing-edge search counted the clipped rows, their flat profiles outvoted the
+// rows that show the facing edge, and detection asserted the far edge on 23 of 30 frames
+// (right on 5); it now leaves those rows out (docs/algorithm.md section 7).
+TEST(GrooveDetector, ABevelWashedOutOnMostRowsIsNotTakenAtItsFarEdge) {
+    const SceneSpec s = seamtrack::test::washed_out_bright_bevel();
+    SceneGenerator gen(s, seamtrack::test::kWashedOutBrightBevelSeed);
+    GrooveDetector det(seamtrack::test::washed_out_bright_bevel_config());
+    int right = 0, far_edge = 0;
+    for (std::uint64_t n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, n);
+        const double eg = mean_error(m, f, kGroove);
+        const bool ok = mean_error(m, f, kCalibration) <= 2.0 && eg <= 2.0;
+        const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair (groove " << eg << " px off)";
+        right += ok;
+        far_edge += std::abs(eg - 25.0) < 3.0;
+    }
+    std::printf("both lines right on %d of 30 frames; groove on the bevel's far edge on %d\n", right, far_edge);
+    EXPECT_GE(right, 25);
+}

@@ -13,6 +13,10 @@ namespace seamtrack::vision {
 
 namespace {
 
+// The 8-bit sensor's ceiling: a sample within a grey level and a half of 255 is clipped (what
+// lay there is unknown). A property of the pixel format, not a contrast threshold.
+constexpr float kClippedGrey = 253.5f;
+
 inline float sample_row(const std::uint8_t* row, int cols, double x) {
     if (x <= 0) return row[0];
     if (x >= cols - 1) return row[cols - 1];
@@ -387,7 +391,7 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
 }
 
 int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,
-                                   int row_step, std::vector<float>& out) {
+                                   int row_step, std::vector<float>& out, int clipped_skip) {
     const int n = d_hi - d_lo + 1, cols = gray.cols;
     if (n < 8) {  // too narrow to say anything (e.g. a pair whose lines have crossed)
         out.assign(static_cast<size_t>(std::max(n, 0)), 0.0f);
@@ -410,6 +414,13 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
         if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         sample_span(row, cols, [xl, d_lo](int j) { return xl + d_lo + j; }, n, rowbuf);
+        if (clipped_skip > 0) {
+            // A row whose first `clipped_skip` samples are (nearly) all clipped says nothing
+            // about what lies there: skip it rather than let it flatten the median.
+            int clipped = 0;
+            for (int j = 0; j < clipped_skip; ++j) clipped += rowbuf[j] >= kClippedGrey ? 1 : 0;
+            if (10 * clipped >= 9 * clipped_skip) continue;
+        }
         double mean = 0;
         for (int j = 0; j < n; ++j) mean += rowbuf[j];
         mean /= n;
@@ -439,7 +450,11 @@ float SubpixelFitter::smoothed_gradient() {
 
 double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
                                           int thin_px, int row_step) {
-    if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_) < 8) return 0.0;
+    // Rows whose facing side is all clipped (a glare or an over-exposure that saturates
+    // both the plate and a bright bevel) are left out: they cannot show a facing edge, and
+    // where they are many, the rows that can would be outvoted by flat ones, and the bevel's
+    // far edge (bright bevel to dark gap) would be taken for the groove.
+    if (median_profile(gray, m, kGroove, -left_px, right_px, row_step, wide_, std::max(0, left_px - 3)) < 8) return 0.0;
     const int n = static_cast<int>(wide_.size());
     const float gmax = smoothed_gradient();
     // The current position must sit on the structure: one of its strong edges within a

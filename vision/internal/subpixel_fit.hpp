@@ -70,8 +70,9 @@ public:
 
 private:
     // Line-aligned median profile over d in [d_lo, d_hi]; returns the number of rows used.
+    // Rows whose first `clipped_skip` samples are 90% or more clipped (kClippedGrey) are left out.
     int median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi, int row_step,
-                       std::vector<float>& out);
+                       std::vector<float>& out, int clipped_skip = 0);
     // Median of columns [first, first + count) of prof_ (rows x n samples) into out.
     void column_medians(int rows, int n, int first, int count, float* out);
     // prof_ = the rows' profiles across the line (the template's window plus the shifts,

@@ -571,3 +571,64 @@ TEST(TrackingEngine, ABevelWashedOutOnMostRowsIsNotTrackedAtItsFarEdge) {
     std::printf("both lines right on %d of 30 frames\n", right);
     EXPECT_GE(right, 26);
 }
+
+// An engraved groove 1.5 mm wide and a thin scribed line under an over-exposure (gain 1.8)
+// and a glare that washes the line out in places (sweep sequence 91): no frame's pair is
+// sure, so the engine stays acquiring, and each frame's detection alone lands a few pixels
+// off the groove's centre on about a third of the frames. The last frame's unsure pair,
+// searched again near where it was, is kept when it is more likely (acquire()): without it
+// 18 of 30 frames were right, with it 26.
+TEST(TrackingEngine, AnUnsurePairIsSearchedAgainOnTheNextFrame) {
+    SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1887.461169;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 235.8495495;
+    s.camera.pitch_deg = 16.85323857;
+    s.line_spacing_mm = 31.80257778;
+    s.calibration_x_mm = -17.64257625;
+    s.heading_deg = -8.298504389;
+    s.drift_mm_per_frame = 0.5854818093;
+    s.travel_mm_per_frame = 3.878819068;
+    s.groove = GrooveStyle::kEngraved;
+    s.calibration_wear = 0.2722654964;
+    s.rust = 0.02604769798;
+    s.scratches = 0.1460053945;
+    s.glare = 0.6351995626;
+    s.flame = 0;
+    s.noise_sigma = 7.355764523;
+    s.texture = 0.921418203;
+    s.nicks = 0.05650150825;
+    s.blur_px = 0.741793491;
+    s.plate_level = 84.65305488;
+    s.calibration_width_mm = 0.2109452162;
+    s.calibration_contrast = 50.59718059;
+    s.groove_width_mm = 1.486710338;
+    s.groove_contrast = 57.13040948;
+    s.bevel_width_mm = 7.45784016;
+    s.gap_width_mm = 4.343840446;
+    s.bevel_contrast = 27.79722763;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.8;
+    SceneGenerator gen(s, 15145564300737877135ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 31.33821815;  // the prior, 1.5% off
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    int right = 0, unsure = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        right += ok;
+        unsure += !sure;
+    }
+    std::printf("both lines right on %d of 30 frames, %d unsure\n", right, unsure);
+    EXPECT_GE(unsure, 20) << "the scene no longer keeps the engine acquiring: the test checks nothing";
+    EXPECT_GE(right, 24);
+}

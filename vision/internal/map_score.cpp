@@ -64,14 +64,6 @@ inline int round_half_away(double x) {
 }
 }  // namespace
 
-float edge_weight(const EdgePixel& p, double s, float amp_cap) {
-    // Line normal for x - s y = const is (1, -s)/sqrt(1 + s^2).
-    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * std::sqrt(1.0 + s * s) + 1e-9);
-    const double c2 = c * c;
-    if (c2 < 0.75) return 0.0f;  // more than 30 degrees off the line direction
-    return static_cast<float>(std::min(p.amp, amp_cap) * c2);
-}
-
 void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
     bin_ = 1.0 / edges.scale();
     int e = 0;
@@ -131,20 +123,69 @@ struct RowTerms {
     }
     double offset(double x) const { return (x - p - q) / d; }
 };
+
+#if defined(__SSE2__)
+// edge_weight() of two pixels at once, given the slopes s of the lines through them:
+// each lane does edge_weight's operations in its order (no FMA in SSE2), so each
+// weight is the same float; below the 30-degree gate, 0.
+inline void edge_weight2(const EdgePixel& p0, const EdgePixel& p1, __m128d s, float amp_cap, float* w) {
+    const __m128d gx = _mm_set_pd(p1.gx, p0.gx), gy = _mm_set_pd(p1.gy, p0.gy), amp = _mm_set_pd(p1.amp, p0.amp);
+    const __m128d den = _mm_add_pd(_mm_mul_pd(amp, _mm_sqrt_pd(_mm_add_pd(_mm_set1_pd(1.0), _mm_mul_pd(s, s)))),
+                                   _mm_set1_pd(1e-9));
+    const __m128d c = _mm_div_pd(_mm_sub_pd(gx, _mm_mul_pd(s, gy)), den);
+    const __m128d c2 = _mm_mul_pd(c, c);
+    // std::min(p.amp, amp_cap) in float: amp_cap when it is smaller, else p.amp.
+    const __m128 a = _mm_set_ps(0.0f, 0.0f, p1.amp, p0.amp), cap = _mm_set1_ps(amp_cap);
+    const __m128 ac = _mm_or_ps(_mm_and_ps(_mm_cmplt_ps(cap, a), cap), _mm_andnot_ps(_mm_cmplt_ps(cap, a), a));
+    const __m128d wd = _mm_and_pd(_mm_cmpge_pd(c2, _mm_set1_pd(0.75)), _mm_mul_pd(_mm_cvtps_pd(ac), c2));
+    const __m128 wf = _mm_cvtpd_ps(wd);
+    w[0] = _mm_cvtss_f32(wf);
+    w[1] = _mm_cvtss_f32(_mm_shuffle_ps(wf, wf, 1));
+}
+#endif
 }  // namespace
 
 void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, double a_min, double a_max,
                           double R_level, float amp_cap) {
     reset(edges, a_min, a_max);
     const int R = static_cast<int>(std::ceil(R_level));
+    // Two passes: each pixel's offset and weight (no branch on the weight's gate, which
+    // mispredicts on texture and holds up the divisions behind it), then the votes of
+    // the pixels with a weight. The same offsets, weights and sums in the same order.
+    const auto& px = edges.pixels();
+    const auto& rs = edges.row_start();
+    aw_.resize(px.size());
+    size_t na = 0;
     RowTerms row;
-    for (const EdgePixel& p : edges.pixels()) {
-        row.update(shape, p.y);
-        const double a = row.offset(p.x);
-        const double s = row.s0 + shape.eps * (a - shape.a[0]);  // slope of the line through p
-        const float w = edge_weight(p, s, amp_cap);
-        if (w > 0) add(a, w, R, R_level);
+    for (size_t r = 0; r + 1 < rs.size(); ++r) {
+        const std::uint32_t b = rs[r], e = rs[r + 1];
+        if (b == e) continue;
+        row.update(shape, px[b].y);
+        std::uint32_t i = b;
+#if defined(__SSE2__)
+        const __m128d vp = _mm_set1_pd(row.p), vq = _mm_set1_pd(row.q), vd = _mm_set1_pd(row.d);
+        const __m128d vs0 = _mm_set1_pd(row.s0), veps = _mm_set1_pd(shape.eps), va0 = _mm_set1_pd(shape.a[0]);
+        for (; i + 2 <= e; i += 2) {
+            const __m128d x = _mm_set_pd(px[i + 1].x, px[i].x);
+            const __m128d a = _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, vp), vq), vd);
+            const __m128d s = _mm_add_pd(vs0, _mm_mul_pd(veps, _mm_sub_pd(a, va0)));
+            float w[2];
+            edge_weight2(px[i], px[i + 1], s, amp_cap, w);
+            aw_[na] = {_mm_cvtsd_f64(a), w[0]};
+            na += w[0] > 0 ? 1 : 0;
+            aw_[na] = {_mm_cvtsd_f64(_mm_unpackhi_pd(a, a)), w[1]};
+            na += w[1] > 0 ? 1 : 0;
+        }
+#endif
+        for (; i < e; ++i) {
+            const double a = row.offset(px[i].x);
+            const double s = row.s0 + shape.eps * (a - shape.a[0]);  // slope of the line through p
+            const float w = edge_weight(px[i], s, amp_cap);
+            aw_[na] = {a, w};
+            na += w > 0 ? 1 : 0;
+        }
     }
+    for (size_t i = 0; i < na; ++i) add(aw_[i].a, aw_[i].w, R, R_level);
     finish();
 }
 
@@ -154,19 +195,57 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
     p[0].reset(edges, a_min[0], a_max[0]);
     p[1].reset(edges, a_min[1], a_max[1]);
     const int R = static_cast<int>(std::ceil(R_level));
+    // Two passes, as in build(): each pixel's offset, and the few whose offset reaches
+    // either (narrow) profile kept; then their weights (two at a time) and votes, in the
+    // pixels' order. Most pixels are outside both profiles: they need no weight.
+    const auto& px = edges.pixels();
+    const auto& rs = edges.row_start();
+    auto& cand = p[0].cand_;
+    cand.resize(px.size() + 1);
+    size_t nc = 0;
     RowTerms row;
-    for (const EdgePixel& px : edges.pixels()) {
-        row.update(shape, px.y);
-        const double a = row.offset(px.x);
-        // Most pixels are outside both (narrow) profiles, where add() does nothing: skip
-        // their weight.
+    auto keep = [&](double a, std::uint32_t i) {
         const bool in0 = p[0].reaches(a, R), in1 = p[1].reaches(a, R);
-        if (!in0 && !in1) continue;
-        const double s = row.s0 + shape.eps * (a - shape.a[0]);
-        const float w = edge_weight(px, s, amp_cap);
-        if (w <= 0) continue;
-        if (in0) p[0].add(a, w, R, R_level);
-        if (in1) p[1].add(a, w, R, R_level);
+        cand[nc] = {a, row.s0, i, static_cast<std::uint32_t>(in0) | (static_cast<std::uint32_t>(in1) << 1)};
+        nc += (in0 || in1) ? 1 : 0;
+    };
+    for (size_t r = 0; r + 1 < rs.size(); ++r) {
+        const std::uint32_t b = rs[r], e = rs[r + 1];
+        if (b == e) continue;
+        row.update(shape, px[b].y);
+        std::uint32_t i = b;
+#if defined(__SSE2__)
+        const __m128d vp = _mm_set1_pd(row.p), vq = _mm_set1_pd(row.q), vd = _mm_set1_pd(row.d);
+        for (; i + 2 <= e; i += 2) {
+            const __m128d x = _mm_set_pd(px[i + 1].x, px[i].x);
+            const __m128d a = _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, vp), vq), vd);
+            keep(_mm_cvtsd_f64(a), i);
+            keep(_mm_cvtsd_f64(_mm_unpackhi_pd(a, a)), i + 1);
+        }
+#endif
+        for (; i < e; ++i) keep(row.offset(px[i].x), i);
+    }
+    auto vote = [&](const Candidate& c, float w) {
+        if (w <= 0) return;
+        if (c.in & 1u) p[0].add(c.a, w, R, R_level);
+        if (c.in & 2u) p[1].add(c.a, w, R, R_level);
+    };
+    size_t k = 0;
+#if defined(__SSE2__)
+    const __m128d veps = _mm_set1_pd(shape.eps), va0 = _mm_set1_pd(shape.a[0]);
+    for (; k + 2 <= nc; k += 2) {
+        const Candidate& c0 = cand[k];
+        const Candidate& c1 = cand[k + 1];
+        const __m128d s = _mm_add_pd(_mm_set_pd(c1.s0, c0.s0), _mm_mul_pd(veps, _mm_sub_pd(_mm_set_pd(c1.a, c0.a), va0)));
+        float w[2];
+        edge_weight2(px[c0.i], px[c1.i], s, amp_cap, w);
+        vote(c0, w[0]);
+        vote(c1, w[1]);
+    }
+#endif
+    for (; k < nc; ++k) {
+        const Candidate& c = cand[k];
+        vote(c, edge_weight(px[c.i], c.s0 + shape.eps * (c.a - shape.a[0]), amp_cap));
     }
     p[0].finish();
     p[1].finish();

@@ -6,7 +6,9 @@
 // angle between its gradient and the line normal.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include "vision/internal/edge_image.hpp"
@@ -21,7 +23,14 @@ inline double spacing_log_prior(double o1, double o2, double mu, double sigma) {
 
 // Weight of one edge pixel against a line of slope `s` (dx/dy) at its row: |cos theta|^2,
 // gated at 30 degrees, with the amplitude clipped so saturated glare does not dominate.
-float edge_weight(const EdgePixel& p, double s, float amp_cap);
+// (Inline: the refits and the profiles call it per pixel.)
+inline float edge_weight(const EdgePixel& p, double s, float amp_cap) {
+    // Line normal for x - s y = const is (1, -s)/sqrt(1 + s^2).
+    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * std::sqrt(1.0 + s * s) + 1e-9);
+    const double c2 = c * c;
+    if (c2 < 0.75) return 0.0f;  // more than 30 degrees off the line direction
+    return static_cast<float>(std::min(p.amp, amp_cap) * c2);
+}
 
 // Likelihood of every offset a at once for fixed shared terms (b, k): each edge
 // pixel votes at the offset its line would have, spread by S(D). Level pixels
@@ -69,6 +78,11 @@ private:
     std::vector<double> v_;
     std::vector<double> tmp_;
     std::vector<double> lv_;
+    struct OffsetWeight { double a; float w; };
+    std::vector<OffsetWeight> aw_;  // build(): the pixels' offsets and weights
+    // build_pair(): a pixel whose offset reaches a profile (in: bit 0 the first, bit 1 the second).
+    struct Candidate { double a, s0; std::uint32_t i, in; };
+    std::vector<Candidate> cand_;
     double a_min_ = 0, bin_ = 1, inv_bin_ = 1;
     bool inv_exact_ = true;
     double floor_ = 0;

@@ -5,6 +5,7 @@
 // the search stops on an iteration cap or when the step has converged.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <vector>
@@ -46,6 +47,7 @@ TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<
         }
         return p;
     };
+    constexpr int kBatch = 16;
     TabuResult r;
     std::array<double, 2> cur = clampv(start);
     double cur_v = f(cur);
@@ -63,24 +65,38 @@ TabuResult tabu_maximize(Objective&& f, std::array<double, 2> start, std::array<
         std::array<double, 2> nb_best = cur;
         double nb_v = -INFINITY;
         const double tr2 = opt.tabu_radius * opt.tabu_radius * step * step / (opt.step0 * opt.step0);
-        for (int n = 0; n < opt.neighbours; ++n) {
-            std::array<double, 2> c = clampv({cur[0] + rng.uniform(-step, step), cur[1] + rng.uniform(-step, step)});
-            const double v = f(c);
-            ++r.evaluations;
-            // Only a candidate that would be taken needs the tabu test (the same choice as
-            // testing every candidate first).
-            if (!(v > nb_v)) continue;
-            // Aspiration: a tabu point is still taken when it beats the best so far.
-            if (v <= r.best_value) {
-                bool is_tabu = false;
-                for (const auto& t : tabu) {
-                    const double d0 = c[0] - t[0], d1 = c[1] - t[1];
-                    if (d0 * d0 + d1 * d1 < tr2) { is_tabu = true; break; }
-                }
-                if (is_tabu) continue;
+        // The neighbourhood in batches: draw and evaluate a batch (independent evaluations,
+        // no branch on their values between them), then choose from it in draw order. The
+        // same draws, values and choice as choosing after each evaluation (f is pure).
+        for (int n0 = 0; n0 < opt.neighbours; n0 += kBatch) {
+            const int nb = std::min(kBatch, opt.neighbours - n0);
+            std::array<double, 2> cs[kBatch];
+            double vs[kBatch];
+            for (int n = 0; n < nb; ++n) {
+                const double d0 = rng.uniform(-step, step);
+                const double d1 = rng.uniform(-step, step);
+                cs[n] = clampv({cur[0] + d0, cur[1] + d1});
             }
-            nb_v = v;
-            nb_best = c;
+            for (int n = 0; n < nb; ++n) vs[n] = f(cs[n]);
+            r.evaluations += nb;
+            for (int n = 0; n < nb; ++n) {
+                const std::array<double, 2>& c = cs[n];
+                const double v = vs[n];
+                // Only a candidate that would be taken needs the tabu test (the same choice as
+                // testing every candidate first).
+                if (!(v > nb_v)) continue;
+                // Aspiration: a tabu point is still taken when it beats the best so far.
+                if (v <= r.best_value) {
+                    bool is_tabu = false;
+                    for (const auto& t : tabu) {
+                        const double e0 = c[0] - t[0], e1 = c[1] - t[1];
+                        if (e0 * e0 + e1 * e1 < tr2) { is_tabu = true; break; }
+                    }
+                    if (is_tabu) continue;
+                }
+                nb_v = v;
+                nb_best = c;
+            }
         }
         if (nb_v == -INFINITY) { step *= opt.shrink; continue; }
         cur = nb_best;

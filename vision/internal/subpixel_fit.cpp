@@ -6,7 +6,7 @@
 #include <Eigen/Dense>
 
 #if defined(__SSE2__)
-#include <xmmintrin.h>
+#include <emmintrin.h>
 #endif
 
 namespace seamtrack::vision {
@@ -302,8 +302,32 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
     const float* P0 = P + (S - W - max_shift);
     double dots[2 * kMaxHalf + kShiftBlock];
     for (int i = 0; i < ns; i += kShiftBlock) dot_block(P0 + i, tc, N, dots + i);
-    int best = -1;
-    for (int s = -max_shift; s <= max_shift; ++s) {
+    int s = -max_shift;
+#if defined(__SSE2__)
+    // Two shifts at a time: each lane does the loop's operations below in its order, so
+    // each value is the same double (and float); the flat-window test is a select.
+    const __m128d vN = _mm_set1_pd(N), vtc = _mm_set1_pd(tc_sum), vtn = _mm_set1_pd(tn);
+    const __m128d eps9 = _mm_set1_pd(1e-9), eps12 = _mm_set1_pd(1e-12);
+    for (; s + 1 <= max_shift; s += 2) {
+        const int b = S - W + s, i = s + max_shift;
+        const __m128d sum1 = _mm_sub_pd(_mm_loadu_pd(c1 + b + N), _mm_loadu_pd(c1 + b));
+        const __m128d sum2 = _mm_sub_pd(_mm_loadu_pd(c2 + b + N), _mm_loadu_pd(c2 + b));
+        const __m128d pm = _mm_div_pd(sum1, vN);
+        const __m128d pn = _mm_sub_pd(sum2, _mm_mul_pd(sum1, pm));
+        const __m128d num = _mm_sub_pd(_mm_loadu_pd(dots + i), _mm_mul_pd(pm, vtc));
+        _mm_storeu_pd(pnv + i, pn);
+        _mm_storeu_pd(numv + i, num);
+        // std::max(1e-9, 1e-12 * sum2): 1e-12 * sum2 when 1e-9 < it.
+        const __m128d t = _mm_mul_pd(eps12, sum2);
+        const __m128d lim = _mm_or_pd(_mm_and_pd(_mm_cmplt_pd(eps9, t), t), _mm_andnot_pd(_mm_cmplt_pd(eps9, t), eps9));
+        const __m128d flat = _mm_cmpgt_pd(pn, lim);
+        const __m128 q = _mm_cvtpd_ps(_mm_div_pd(num, _mm_sqrt_pd(_mm_mul_pd(pn, vtn))));
+        const __m128 fl = _mm_castsi128_ps(_mm_shuffle_epi32(_mm_castpd_si128(flat), 0x08));  // the lanes' low words
+        const __m128 r = _mm_or_ps(_mm_and_ps(fl, q), _mm_andnot_ps(fl, _mm_set1_ps(-1.0f)));
+        _mm_storel_pi(reinterpret_cast<__m64*>(ncc + i), r);
+    }
+#endif
+    for (; s <= max_shift; ++s) {
         const int b = S - W + s;
         const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
         const double pm = sum1 / N;
@@ -314,8 +338,9 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
         numv[i] = num;
         // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
         ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
-        if (best < 0 || ncc[i] > ncc[best]) best = i;
     }
+    int best = 0;  // the first of the largest
+    for (int i = 1; i < ns; ++i) best = ncc[i] > ncc[best] ? i : best;
     return best;
 }
 

@@ -154,6 +154,7 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
     // |gx| >= thr4 as an integer test: |gx| is an integer, exact in float.
     const int ithr = static_cast<int>(std::ceil(thr4));
     mask_.resize(static_cast<size_t>(cols));
+    row_px_.resize(static_cast<size_t>(cols));  // at most one candidate per column of a band
     for (int y = 0; y < rows; ++y) {
         row_start_[y] = static_cast<std::uint32_t>(pixels_.size());
         if (y == 0 || y == rows - 1) continue;
@@ -166,14 +167,19 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
             if (xa >= xb) continue;
             // A pixel that passed the gx tests (threshold, non-maximum suppression across
             // the line): its gy, the direction gate, the edge pixel.
+            // Written to the row buffer unconditionally, kept when it passes the gate (a
+            // branch on the gate mispredicts on texture); appended to pixels_ per band.
+            EdgePixel* rp = row_px_.data();
+            int nr = 0;
+            const float yf = y * inv + off;
             auto candidate = [&](int x) {
                 const float ax = std::abs(static_cast<float>(px[x]));
                 const int gyi = sobel3 ? (g2[x - 1] + 2 * g2[x] + g2[x + 1]) - (g0[x - 1] + 2 * g0[x] + g0[x + 1])
                                        : static_cast<int>(py[x]);
                 const float ay = std::abs(static_cast<float>(gyi));
-                if (ay > opt.max_abs_tan * ax) return;
                 const float gxv = px[x] * 0.25f, gyv = static_cast<float>(gyi) * 0.25f;
-                pixels_.push_back(EdgePixel{x * inv + off, y * inv + off, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)});
+                rp[nr] = EdgePixel{x * inv + off, yf, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)};
+                nr += ay > opt.max_abs_tan * ax ? 0 : 1;
             };
             int x = xa;
 #if defined(__SSE2__)
@@ -203,6 +209,7 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
             }
             for (; x < xb; ++x)
                 if (mk[x]) candidate(x);
+            pixels_.insert(pixels_.end(), rp, rp + nr);
         }
     }
     row_start_[rows] = static_cast<std::uint32_t>(pixels_.size());

@@ -60,6 +60,7 @@ private:
     cv::Mat gx_, gy_;
     std::vector<std::uint8_t> mask_;
     std::vector<EdgePixel> pixels_;
+    std::vector<EdgePixel> row_px_;  // compute(): one band row's candidates
     std::vector<std::uint32_t> row_start_;
     std::vector<std::uint32_t> hist_;
     std::vector<std::pair<int, int>> full_band_;

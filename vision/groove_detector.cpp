@@ -82,13 +82,13 @@ struct GrooveDetector::Impl {
                 if (rs[r] == rs[r + 1]) continue;
                 const double y = px[rs[r]].y;
                 if (std::abs(y - m.y0) > half_span) continue;
-                const double xl = m.x(line, y), s = m.slope(line, y);
+                const double xl = m.x(line, y), s = m.slope(line, y), norm = std::sqrt(1.0 + s * s);
                 auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
                 // The design row depends on the line and the row only.
                 const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
                 for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
-                    const double w = edge_weight(*it, s, cap);
+                    const double w = edge_weight_norm(*it, s, norm, cap);
                     if (w <= 0) continue;
                     A += w * J * J.transpose();
                     rhs += w * J * it->x;

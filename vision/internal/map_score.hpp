@@ -23,13 +23,17 @@ inline double spacing_log_prior(double o1, double o2, double mu, double sigma) {
 
 // Weight of one edge pixel against a line of slope `s` (dx/dy) at its row: |cos theta|^2,
 // gated at 30 degrees, with the amplitude clipped so saturated glare does not dominate.
-// (Inline: the refits and the profiles call it per pixel.)
-inline float edge_weight(const EdgePixel& p, double s, float amp_cap) {
+// (Inline: the refits and the profiles call it per pixel.) edge_weight_norm: the same with
+// sqrt(1 + s^2) given (`norm`), for a caller whose s is the same for many pixels.
+inline float edge_weight_norm(const EdgePixel& p, double s, double norm, float amp_cap) {
     // Line normal for x - s y = const is (1, -s)/sqrt(1 + s^2).
-    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * std::sqrt(1.0 + s * s) + 1e-9);
+    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * norm + 1e-9);
     const double c2 = c * c;
     if (c2 < 0.75) return 0.0f;  // more than 30 degrees off the line direction
     return static_cast<float>(std::min(p.amp, amp_cap) * c2);
+}
+inline float edge_weight(const EdgePixel& p, double s, float amp_cap) {
+    return edge_weight_norm(p, s, std::sqrt(1.0 + s * s), amp_cap);
 }
 
 // Likelihood of every offset a at once for fixed shared terms (b, k): each edge

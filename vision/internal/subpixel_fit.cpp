@@ -179,7 +179,7 @@ inline int keep_in_range(float* a, int n, float lo, float hi) {
 // A long array is first narrowed in one counting pass: four pivots from a sorted sample
 // of eight, the interval between two of them (or beyond the outer ones) that holds the
 // k-th, and only that interval's values kept. Then: median-of-three pivot, counted, and
-// the side holding the k-th compacted in place.
+// the side holding the k-th compacted in place, down to at most 8, which are sorted.
 inline float kth_smallest(float* a, int n, int k) {
     int lo = 0, hi = n;  // the k-th of the whole is in a[lo, hi)
     if (n >= 64) {
@@ -205,7 +205,7 @@ inline float kth_smallest(float* a, int n, int k) {
         hi = keep_in_range(a, n, pl, ph);
         k -= below;
     }
-    while (hi - lo > 16) {
+    while (hi - lo > 8) {
         const float x0 = a[lo], x1 = a[lo + (hi - lo) / 2], x2 = a[hi - 1];
         const float p = std::max(std::min(x0, x1), std::min(std::max(x0, x1), x2));
         int nl = 0, ne = 0;
@@ -232,13 +232,12 @@ inline float kth_smallest(float* a, int n, int k) {
         }
         hi = j;
     }
-    for (int i = lo + 1; i < hi; ++i) {  // insertion sort of the last few
-        const float v = a[i];
-        int j = i;
-        for (; j > lo && a[j - 1] > v; --j) a[j] = a[j - 1];
-        a[j] = v;
-    }
-    return a[k];
+    // The last few (at most 8) through the sorting network, padded above with +inf (an
+    // insertion sort's comparisons mispredict).
+    float s[8];
+    for (int i = 0; i < 8; ++i) s[i] = lo + i < hi ? a[lo + i] : INFINITY;
+    sort8(s);
+    return s[k - lo];
 }
 
 constexpr int kTemplateRows = 288;  // most profiles a template's column medians read

@@ -353,8 +353,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     const int row_unit = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     const int row_base = row_unit * (prior && prior->single_pass ? kTrackRowSparsity : 1);
     // The line-aligned medians (facing edge, ridge centre, close rivals) read every 4th row
-    // at 480-576 rows, detecting as tracking: 120-144 rows, plenty for a median across rows.
-    const int median_step = 2 * kTrackRowSparsity * row_unit;
+    // at 480-576 rows while tracking (120-144 rows) and every 8th when detecting (60-72
+    // rows, still plenty for a median across rows: the CI sweep moved by at most 0.002,
+    // docs/performance.md).
+    const int median_step = (prior ? 2 : 4) * kTrackRowSparsity * row_unit;
     std::array<LineEvidence, 2> ev;
     if (hold) {
         so.row_step = row_base;

@@ -446,9 +446,9 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
     } else {
         // The first pass may correct a shape the coarse levels got wrong by several pixels
         // at the image ends (a bend pulled by flame or glare): a wider per-row search and a
-        // wider robust scale; the second pass is the precise one. The first reads every 4th
-        // row (120-144 rows at 480-576): it only re-centres the model for the second.
-        so.row_step = 4 * row_base;
+        // wider robust scale; the second pass is the precise one. The first reads every 8th
+        // row (60-72 rows at 480-576): it only re-centres the model for the second.
+        so.row_step = 8 * row_base;
         so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
         so.tukey0 = so.max_shift + 2.0;
         if (!fitter.refine(gray, m, so, ev)) return false;

@@ -20,8 +20,9 @@ namespace seamtrack::vision {
 
 namespace {
 
-// Tracking (a prediction within a pixel or two) reads fewer rows than a detection:
-// the 1/2-level amplitude histogram every 4th row (not every 2nd), and the sub-pixel
+// Tracking (a prediction within a pixel or two) reads fewer rows than a detection did:
+// the 1/2-level amplitude histogram every 4th row (not every 2nd; detection too since
+// issue 13's fifth step), and the sub-pixel
 // fit, ridge and close-rival medians every 4th full-resolution row at 768x576 (not
 // every 2nd), still over a hundred rows each. The CI sweep's tracking figures moved
 // by at most 0.001 (docs/performance.md).
@@ -545,7 +546,11 @@ bool GrooveDetector::Impl::prepare(const cv::Mat& gray, std::uint64_t frame_id, 
         eo.hist_row_step = kTrackHistRowStep;
         e2.compute(half, 0.5, eo, bands);
     } else {
-        e2.compute(half, 0.5, EdgeOptions{});
+        // The amplitude histogram every 4th row, as tracking: its quantiles from ~27k
+        // samples at 768x576.
+        EdgeOptions eo;
+        eo.hist_row_step = kTrackHistRowStep;
+        e2.compute(half, 0.5, eo);
     }
     prepared = true;
     prepared_frame = frame_id;

@@ -8,11 +8,6 @@ namespace seamtrack::vision {
 
 namespace {
 
-std::uint32_t sample_cdf(const std::vector<double>& cdf, Rng& rng) {
-    const double r = rng.uniform() * cdf.back();
-    auto it = std::upper_bound(cdf.begin(), cdf.end(), r);
-    return static_cast<std::uint32_t>(std::min<std::ptrdiff_t>(it - cdf.begin(), static_cast<std::ptrdiff_t>(cdf.size()) - 1));
-}
 
 constexpr int kGridCells = 128;  // vote grid is kGridCells x kGridCells cells of the circle radius
 
@@ -87,18 +82,60 @@ void Arht::index_edges(const std::vector<EdgePixel>& edges) {
     // Rows of the level that hold edge pixels (pixels() is row-major, sorted by x in a row).
     row_y_.clear();
     row_start_.clear();
+    pixel_row_.resize(edges.size());
     for (std::uint32_t i = 0; i < edges.size(); ++i) {
         if (i == 0 || edges[i].y != edges[i - 1].y) { row_y_.push_back(edges[i].y); row_start_.push_back(i); }
+        pixel_row_[i] = static_cast<std::uint32_t>(row_y_.size() - 1);
     }
     row_start_.push_back(static_cast<std::uint32_t>(edges.size()));
+    index_cdf();
 }
 
-const EdgePixel* Arht::find_partner(const std::vector<EdgePixel>& edges, const EdgePixel& p, double s1, double min_dy,
+void Arht::index_cdf() {
+    // Guide table: thr_[b] = b * (total / G) for b in [0, G), guide_[b] = the first index
+    // whose cdf exceeds thr_[b] (a merge pass), guide_[G] = n.
+    const size_t n = cdf_.size();
+    const double total = n ? cdf_.back() : 0.0;
+    const size_t G = std::max<size_t>(16, n / 2);
+    guide_.resize(G + 1);
+    thr_.resize(G);
+    guide_scale_ = total > 0 ? static_cast<double>(G) / total : 0.0;
+    const double step = total / static_cast<double>(G);
+    size_t j = 0;
+    for (size_t b = 0; b < G; ++b) {
+        thr_[b] = static_cast<double>(b) * step;
+        while (j < n && cdf_[j] <= thr_[b]) ++j;
+        guide_[b] = static_cast<std::uint32_t>(j);
+    }
+    guide_[G] = static_cast<std::uint32_t>(n);
+}
+
+std::uint32_t Arht::sample_cdf(Rng& rng) const {
+    const double r = rng.uniform() * cdf_.back();
+    // std::upper_bound(cdf_, r), found from the guide table: with thr_[b] <= r < thr_[b + 1]
+    // (or b the last bucket), the first cdf above r lies in [guide_[b], guide_[b + 1]], and
+    // it is guide_[b] plus the count of that range's values <= r (cdf_ is non-decreasing).
+    size_t idx = 0;
+    if (guide_scale_ > 0 && r >= 0) {
+        const size_t G = thr_.size();
+        size_t b = static_cast<size_t>(std::min(r * guide_scale_, static_cast<double>(G - 1)));
+        while (b > 0 && thr_[b] > r) --b;
+        while (b + 1 < G && thr_[b + 1] <= r) ++b;
+        idx = guide_[b];
+        for (std::uint32_t e = guide_[b + 1], i = guide_[b]; i < e; ++i) idx += cdf_[i] <= r ? 1 : 0;
+    } else {
+        idx = static_cast<size_t>(std::upper_bound(cdf_.begin(), cdf_.end(), r) - cdf_.begin());
+    }
+    return static_cast<std::uint32_t>(std::min(idx, cdf_.size() - 1));
+}
+
+const EdgePixel* Arht::find_partner(const std::vector<EdgePixel>& edges, const EdgePixel& p, double s1,
                                     double pix, Rng& rng, const ArhtOptions& opt) const {
     const int nrows = static_cast<int>(row_y_.size());
-    // Rows at least min_dy away: sample in the union of the two allowed bands.
-    const auto split = std::lower_bound(row_y_.begin(), row_y_.end(), static_cast<float>(p.y - min_dy)) - row_y_.begin();
-    const auto split2 = std::lower_bound(row_y_.begin(), row_y_.end(), static_cast<float>(p.y + min_dy)) - row_y_.begin();
+    // Rows at least min_dy away: sample in the union of the two allowed bands (their
+    // bounds per row of p, from run()).
+    const std::uint32_t pr = pixel_row_[static_cast<size_t>(&p - edges.data())];
+    const std::ptrdiff_t split = band_lo_[pr], split2 = band_hi_[pr];
     const std::uint32_t n_lo = static_cast<std::uint32_t>(split), n_hi = static_cast<std::uint32_t>(nrows - split2);
     if (n_lo + n_hi == 0) return nullptr;
     const std::uint32_t pick = rng.below(n_lo + n_hi);
@@ -144,6 +181,17 @@ ArhtResult Arht::run(const std::vector<EdgePixel>& edges, const LinePairModel& b
     const double pix = image_height / std::max(1.0, static_cast<double>(level_rows));
     votes_.clear();
     const double min_dy = opt.min_dy_frac * image_height;
+    // find_partner's two bounds of the rows at least min_dy away, once per row of the
+    // level instead of twice per pair (they depend on the row's y only).
+    band_lo_.resize(row_y_.size());
+    band_hi_.resize(row_y_.size());
+    for (size_t r = 0; r < row_y_.size(); ++r) {
+        const float y = row_y_[r];
+        band_lo_[r] = static_cast<std::uint32_t>(
+            std::lower_bound(row_y_.begin(), row_y_.end(), static_cast<float>(y - min_dy)) - row_y_.begin());
+        band_hi_[r] = static_cast<std::uint32_t>(
+            std::lower_bound(row_y_.begin(), row_y_.end(), static_cast<float>(y + min_dy)) - row_y_.begin());
+    }
     const double cell = opt.radius_px;  // grid cell = circle radius
     grid_.assign(static_cast<size_t>(kGridCells) * kGridCells, 0);
 
@@ -152,12 +200,12 @@ ArhtResult Arht::run(const std::vector<EdgePixel>& edges, const LinePairModel& b
     while (res.pairs_sampled < opt.max_pairs) {
         for (int n = 0; n < opt.batch; ++n) {
             ++res.pairs_sampled;
-            const EdgePixel& p = edges[sample_cdf(cdf_, rng)];
+            const EdgePixel& p = edges[sample_cdf(rng)];
             if (p.gx == 0) continue;
             // Adaptive pairing: the partner is drawn from a row far enough away, near where
             // p's own tangent says the same line passes (most pairs then share a line).
             const double s1 = -p.gy / p.gx;
-            const EdgePixel* q = find_partner(edges, p, s1, min_dy, pix, rng, opt);
+            const EdgePixel* q = find_partner(edges, p, s1, pix, rng, opt);
             float u, v;
             if (!q || !pair_vote(base, p, s1, *q, h2, opt, u, v)) continue;
             votes_.push_back({u, v});

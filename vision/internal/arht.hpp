@@ -53,16 +53,27 @@ private:
 
     // Fills cdf_ (cumulative gradient amplitude, for weighted sampling) and the row index.
     void index_edges(const std::vector<EdgePixel>& edges);
-    // p's partner: a pixel of a random row at least min_dy away, near where p's tangent
-    // (slope s1) crosses that row, with the gradient direction closest to p's; or nullptr.
-    const EdgePixel* find_partner(const std::vector<EdgePixel>& edges, const EdgePixel& p, double s1, double min_dy,
+    // The partner of p (an element of edges): a pixel of a random row at least min_dy away
+    // (the bounds run() keeps per row), near where p's tangent (slope s1) crosses that row,
+    // with the gradient direction closest to p's; or nullptr.
+    const EdgePixel* find_partner(const std::vector<EdgePixel>& edges, const EdgePixel& p, double s1,
                                   double pix, Rng& rng, const ArhtOptions& opt) const;
+    // The guide table of cdf_ (index_edges calls it).
+    void index_cdf();
+    // An edge index drawn with probability proportional to its amplitude: the index
+    // std::upper_bound(cdf_, u * total) gives (clamped to the last), found in a bucket.
+    std::uint32_t sample_cdf(Rng& rng) const;
     // Mean shift of (cu, cv) over the votes within `cell` of it; returns the votes inside.
     int mean_shift(double cell, double& cu, double& cv) const;
 
     std::vector<double> cdf_;
+    std::vector<double> thr_;            // guide table: bucket lower bounds of the cdf's values
+    std::vector<std::uint32_t> guide_;   // first index above each bound (and the size)
+    double guide_scale_ = 0;             // buckets per unit of cdf
     std::vector<float> row_y_;
     std::vector<std::uint32_t> row_start_;
+    std::vector<std::uint32_t> pixel_row_;         // index into row_y_ of each pixel's row
+    std::vector<std::uint32_t> band_lo_, band_hi_;  // per row: the partner rows' bounds (run())
     std::vector<Vote> votes_;
     std::vector<std::uint32_t> grid_;
 };

@@ -13,8 +13,11 @@ namespace {
 // S(D) = exp(-D^2/10) from a table (1/64 px steps up to |D| = 8): the profile's inner loop.
 struct SofD {
     float t[8 * 64 + 2];
+    // t[i] and t[i + 1] as doubles (exact), side by side: one load per bin in add_span.
+    alignas(16) double t2[8 * 64 + 1][2];
     SofD() {
         for (int i = 0; i < 8 * 64 + 2; ++i) t[i] = static_cast<float>(std::exp(-(i / 64.0) * (i / 64.0) / 10.0));
+        for (int i = 0; i < 8 * 64 + 1; ++i) { t2[i][0] = t[i]; t2[i][1] = t[i + 1]; }
     }
 };
 const SofD kSofD;
@@ -34,16 +37,18 @@ inline void add_span(double* v, int j0, int j1, double fb, double w, double R_le
     const __m128d k64 = _mm_set1_pd(64.0), kmax = _mm_set1_pd(8.0 * 64.0), one = _mm_set1_pd(1.0);
     const __m128d sign = _mm_set1_pd(-0.0);
     int j = j0;
-    for (; j + 1 <= j1; j += 2) {
-        const __m128d D = _mm_sub_pd(_mm_set_pd(j + 1, j), vfb);
+    __m128d jv = _mm_set_pd(j0 + 1, j0);  // (j, j + 1), exact integers
+    for (; j + 1 <= j1; j += 2, jv = _mm_add_pd(jv, _mm_set1_pd(2.0))) {
+        const __m128d D = _mm_sub_pd(jv, vfb);
         const __m128d ad = _mm_andnot_pd(sign, D);
         const __m128d keep = _mm_cmple_pd(ad, vR);
         const __m128d A = _mm_min_pd(_mm_mul_pd(ad, k64), kmax);
         const __m128i I = _mm_cvttpd_epi32(A);
         const __m128d f = _mm_sub_pd(A, _mm_cvtepi32_pd(I));
         const int i0 = _mm_cvtsi128_si32(I), i1 = _mm_cvtsi128_si32(_mm_shuffle_epi32(I, 1));
-        const __m128d t0 = _mm_set_pd(kSofD.t[i1], kSofD.t[i0]);
-        const __m128d t1 = _mm_set_pd(kSofD.t[i1 + 1], kSofD.t[i0 + 1]);
+        const __m128d p0 = _mm_load_pd(kSofD.t2[i0]), p1 = _mm_load_pd(kSofD.t2[i1]);
+        const __m128d t0 = _mm_unpacklo_pd(p0, p1);  // (t[i0], t[i1])
+        const __m128d t1 = _mm_unpackhi_pd(p0, p1);  // (t[i0 + 1], t[i1 + 1])
         const __m128d sd = _mm_add_pd(_mm_mul_pd(t0, _mm_sub_pd(one, f)), _mm_mul_pd(t1, f));
         const __m128d add = _mm_and_pd(keep, _mm_mul_pd(vw, sd));
         _mm_storeu_pd(v + j, _mm_add_pd(_mm_loadu_pd(v + j), add));
@@ -73,6 +78,18 @@ void OffsetProfile::reset(const EdgeImage& edges, double a_min, double a_max) {
     const int n = std::max(1, static_cast<int>(std::ceil((a_max - a_min) / bin_)) + 1);
     v_.assign(static_cast<size_t>(n), 0.0);
 }
+
+#if defined(__SSE2__)
+// reaches() of two offsets, as bits 0 and 1. With c = round_half_away(fb), c + R >= 0 is
+// fb > -R - 0.5 and c - R < n is fb < n + R - 0.5 (round half away from zero: -R - 0.5
+// rounds to -R - 1, n + R - 0.5 to n + R); both bounds are exact doubles.
+inline int OffsetProfile::reach_mask(__m128d a, int R) const {
+    const __m128d d = _mm_sub_pd(a, _mm_set1_pd(a_min_));
+    const __m128d fb = inv_exact_ ? _mm_mul_pd(d, _mm_set1_pd(inv_bin_)) : _mm_div_pd(d, _mm_set1_pd(bin_));
+    const __m128d lo = _mm_set1_pd(-R - 0.5), hi = _mm_set1_pd(static_cast<double>(v_.size()) + R - 0.5);
+    return _mm_movemask_pd(_mm_and_pd(_mm_cmpgt_pd(fb, lo), _mm_cmplt_pd(fb, hi)));
+}
+#endif
 
 inline bool OffsetProfile::reaches(double a, int R) const {
     const int c = round_half_away(bin_pos(a));
@@ -204,10 +221,12 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
     cand.resize(px.size() + 1);
     size_t nc = 0;
     RowTerms row;
-    auto keep = [&](double a, std::uint32_t i) {
-        const bool in0 = p[0].reaches(a, R), in1 = p[1].reaches(a, R);
-        cand[nc] = {a, row.s0, i, static_cast<std::uint32_t>(in0) | (static_cast<std::uint32_t>(in1) << 1)};
-        nc += (in0 || in1) ? 1 : 0;
+    auto keep = [&](double a, std::uint32_t i, std::uint32_t in) {
+        cand[nc] = {a, row.s0, i, in};
+        nc += in != 0 ? 1 : 0;
+    };
+    auto reach_bits = [&](double a) {
+        return static_cast<std::uint32_t>(p[0].reaches(a, R)) | (static_cast<std::uint32_t>(p[1].reaches(a, R)) << 1);
     };
     for (size_t r = 0; r + 1 < rs.size(); ++r) {
         const std::uint32_t b = rs[r], e = rs[r + 1];
@@ -219,11 +238,15 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
         for (; i + 2 <= e; i += 2) {
             const __m128d x = _mm_set_pd(px[i + 1].x, px[i].x);
             const __m128d a = _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, vp), vq), vd);
-            keep(_mm_cvtsd_f64(a), i);
-            keep(_mm_cvtsd_f64(_mm_unpackhi_pd(a, a)), i + 1);
+            const int m0 = p[0].reach_mask(a, R), m1 = p[1].reach_mask(a, R);
+            keep(_mm_cvtsd_f64(a), i, static_cast<std::uint32_t>((m0 & 1) | ((m1 & 1) << 1)));
+            keep(_mm_cvtsd_f64(_mm_unpackhi_pd(a, a)), i + 1, static_cast<std::uint32_t>((m0 >> 1) | (m1 & 2)));
         }
 #endif
-        for (; i < e; ++i) keep(row.offset(px[i].x), i);
+        for (; i < e; ++i) {
+            const double a = row.offset(px[i].x);
+            keep(a, i, reach_bits(a));
+        }
     }
     auto vote = [&](const Candidate& c, float w) {
         if (w <= 0) return;

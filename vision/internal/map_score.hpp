@@ -11,6 +11,10 @@
 #include <cmath>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
 
@@ -77,6 +81,9 @@ private:
     void add(double a, float w, int R, double R_level);
     // Whether add(a, ...) with this R changes any bin.
     bool reaches(double a, int R) const;
+#if defined(__SSE2__)
+    int reach_mask(__m128d a, int R) const;  // reaches() of both lanes, bits 0 and 1
+#endif
     void finish();
 
     std::vector<double> v_;

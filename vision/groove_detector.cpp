@@ -78,17 +78,30 @@ struct GrooveDetector::Impl {
         double wsum = 0;
         const auto& px = e.pixels();
         const auto& rs = e.row_start();
+        // The rows' terms of LinePairModel::x(), slope() and design_row() that do not depend
+        // on the line (the same expressions, so the same doubles), once per row for both lines.
+        refit_rows.clear();
+        const double bend_scale = h2 * h2;
+        for (size_t r = 0; r + 1 < rs.size(); ++r) {
+            if (rs[r] == rs[r + 1]) continue;
+            const double y = px[rs[r]].y;
+            if (std::abs(y - m.y0) > half_span) continue;
+            const double t = y - m.y0, d = 1.0 + m.eps * t;
+            refit_rows.push_back({rs[r], rs[r + 1], t, m.k * t * t / (1.0 + m.eps * t),
+                                  m.k * t * (2.0 + m.eps * t) / (d * d), d, t * t / d / bend_scale});
+        }
         for (int line = 0; line < 2; ++line) {
-            for (size_t r = 0; r + 1 < rs.size(); ++r) {
-                if (rs[r] == rs[r + 1]) continue;
-                const double y = px[rs[r]].y;
-                if (std::abs(y - m.y0) > half_span) continue;
-                const double xl = m.x(line, y), s = m.slope(line, y), norm = std::sqrt(1.0 + s * s);
-                auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
+            const double a = m.a[line], bl = m.b + m.eps * (a - m.xc);
+            for (const RefitRow& rr : refit_rows) {
+                const double xl = a + bl * rr.t + rr.bend;  // m.x(line, y)
+                const auto end = px.begin() + rr.end;
+                auto first = std::lower_bound(px.begin() + rr.begin, end, xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
-                // The design row depends on the line and the row only.
-                const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
-                for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
+                if (first == end || first->x > xl + R_full) continue;  // no pixel near the line
+                // The slope and the design row depend on the line and the row only.
+                const double s = bl + rr.slope_bend, norm = std::sqrt(1.0 + s * s);  // m.slope(line, y)
+                const Eigen::Vector4d J(line == 0 ? rr.d : 0.0, line == 1 ? rr.d : 0.0, rr.t, rr.design_bend);
+                for (auto it = first; it != end && it->x <= xl + R_full; ++it) {
                     const double w = edge_weight_norm(*it, s, norm, cap);
                     if (w <= 0) continue;
                     A += w * J * J.transpose();
@@ -110,6 +123,13 @@ struct GrooveDetector::Impl {
         m.b = p(2) + m.eps * m.xc;
         m.k = p(3) / (h2 * h2);
     }
+
+    // refit_from_edges(): per row with pixels, its pixels and the model's line-independent terms.
+    struct RefitRow {
+        std::uint32_t begin, end;
+        double t, bend, slope_bend, d, design_bend;
+    };
+    mutable std::vector<RefitRow> refit_rows;
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
     // The stages of detect() without a prior, in its order. The 1/4 level and its edges (e4).

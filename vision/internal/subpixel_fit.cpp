@@ -38,6 +38,40 @@ inline void sample_span(const std::uint8_t* row, int cols, X x, int n, float* ou
     if (n > 0) out[n - 1] = sample_row(row, cols, x(n - 1));
 }
 
+// sum of v[0, n) in double, added left to right, for n <= 128 values within +-256 (samples
+// of an 8-bit row): when every value is 0 or at least 2^-15 in size, each is a multiple of
+// 2^-38 and every partial sum (below 2^15) is a multiple of 2^-38 that double holds exactly,
+// so the sum is exact in any order: four running sums with SSE2. Otherwise left to right.
+inline double sum_in_order(const float* v, int n) {
+#if defined(__SSE2__)
+    if (n <= 128) {
+        const __m128 tiny = _mm_set1_ps(0x1p-15f), zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 bad = _mm_setzero_ps();
+        __m128d s0 = _mm_setzero_pd(), s1 = _mm_setzero_pd();
+        int j = 0;
+        for (; j + 4 <= n; j += 4) {
+            const __m128 x = _mm_loadu_ps(v + j);
+            bad = _mm_or_ps(bad, _mm_and_ps(_mm_cmplt_ps(_mm_and_ps(x, absm), tiny), _mm_cmpneq_ps(x, zero)));
+            s0 = _mm_add_pd(s0, _mm_cvtps_pd(x));
+            s1 = _mm_add_pd(s1, _mm_cvtps_pd(_mm_movehl_ps(x, x)));
+        }
+        double tail = 0;
+        bool bad_tail = false;
+        for (; j < n; ++j) {
+            tail += v[j];
+            bad_tail = bad_tail || (v[j] != 0 && std::abs(v[j]) < 0x1p-15f);
+        }
+        if (_mm_movemask_ps(bad) == 0 && !bad_tail) {
+            const __m128d s = _mm_add_pd(s0, s1);
+            return (_mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s))) + tail;
+        }
+    }
+#endif
+    double sum = 0;
+    for (int j = 0; j < n; ++j) sum += v[j];
+    return sum;
+}
+
 // Sub-pixel position of an extremum at index i of v (parabola through i-1, i, i+1).
 inline double parabolic(const float* v, int i) {
     const double l = v[i - 1], c = v[i], r = v[i + 1];
@@ -368,8 +402,7 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         float* out = &prof_[static_cast<size_t>(rows) * n];
         sample_span(row, cols, [xl, S](int j) { return xl + (j - S); }, n, out);
-        double mean = 0;
-        for (int j = S - W; j <= S + W; ++j) mean += out[j];
+        double mean = sum_in_order(out + (S - W), 2 * W + 1);
         mean /= (2 * W + 1);
         const float fm = static_cast<float>(mean);
         for (int j = 0; j < n; ++j) out[j] -= fm;
@@ -434,8 +467,7 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
         if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         sample_span(row, cols, [xl, d_lo](int j) { return xl + d_lo + j; }, n, rowbuf);
-        double mean = 0;
-        for (int j = 0; j < n; ++j) mean += rowbuf[j];
+        double mean = sum_in_order(rowbuf, n);
         mean /= n;
         const float fm = static_cast<float>(mean);
         for (int j = 0; j < n; ++j) cm[static_cast<size_t>(j) * max_rows + rows] = rowbuf[j] - fm;

@@ -178,7 +178,7 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
                                        : static_cast<int>(py[x]);
                 const float ay = std::abs(static_cast<float>(gyi));
                 const float gxv = px[x] * 0.25f, gyv = static_cast<float>(gyi) * 0.25f;
-                rp[nr] = EdgePixel{x * inv + off, yf, gxv, gyv, std::sqrt(gxv * gxv + gyv * gyv)};
+                rp[nr] = EdgePixel{x * inv + off, yf, gxv, gyv, 0.0f};
                 nr += ay > opt.max_abs_tan * ax ? 0 : 1;
             };
             int x = xa;
@@ -209,6 +209,7 @@ void EdgeImage::compute(const cv::Mat& gray, double scale, const EdgeOptions& op
             }
             for (; x < xb; ++x)
                 if (mk[x]) candidate(x);
+            for (int k = 0; k < nr; ++k) rp[k].amp = std::sqrt(rp[k].gx * rp[k].gx + rp[k].gy * rp[k].gy);  // kept ones only
             pixels_.insert(pixels_.end(), rp, rp + nr);
         }
     }

@@ -249,7 +249,9 @@ void GrooveDetector::Impl::search_offsets(double mu, double fl) {
     };
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
-    to.min_step = 0.5 * profile.bin_width();
+    // Converged at a step of one bin (2 px of the 1/2-level edges' profile): the 1/2-level
+    // search that follows refines each offset within +-8 px.
+    to.min_step = profile.bin_width();
     to.tabu_radius = profile.bin_width();
     hypotheses.clear();
     auto search_from = [&](const std::array<double, 2>& st) {

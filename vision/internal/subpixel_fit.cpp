@@ -311,17 +311,38 @@ inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
     for (int i = 0; i < kShiftBlock; ++i) dots[i] = acc[i];
 }
 
-// NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
-// template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
-// max_shift] into ncc (index shift + max_shift); returns the index of the best.
-// The window's mean and spread come from running sums of the row, and the
-// correlation uses the zero-mean template, so each shift costs one dot product:
-// sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
-// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
-inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const float* tc, double tc_sum, double tn,
-                           float* ncc, double* pnv, double* numv) {
-    const int n = 2 * S + 1, N = 2 * W + 1;
-    double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
+// dot_block for two rows (Pa, Pb) at once: each row's sums as dot_block adds them.
+inline void dot_block2(const float* Pa, const float* Pb, const float* tc, int N, double* dotsa, double* dotsb) {
+#if defined(__SSE2__)
+    __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps(), b0 = _mm_setzero_ps(), b1 = _mm_setzero_ps();
+    for (int j = 0; j < N; ++j) {
+        const __m128 t = _mm_set1_ps(tc[j]);
+        a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_loadu_ps(Pa + j), t));
+        a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(Pa + j + 4), t));
+        b0 = _mm_add_ps(b0, _mm_mul_ps(_mm_loadu_ps(Pb + j), t));
+        b1 = _mm_add_ps(b1, _mm_mul_ps(_mm_loadu_ps(Pb + j + 4), t));
+    }
+    alignas(16) float acc[2 * kShiftBlock];
+    _mm_store_ps(acc, a0);
+    _mm_store_ps(acc + 4, a1);
+    _mm_store_ps(acc + 8, b0);
+    _mm_store_ps(acc + 12, b1);
+    for (int i = 0; i < kShiftBlock; ++i) {
+        dotsa[i] = acc[i];
+        dotsb[i] = acc[kShiftBlock + i];
+    }
+#else
+    dot_block(Pa, tc, N, dotsa);
+    dot_block(Pb, tc, N, dotsb);
+#endif
+}
+
+// The running sums of a row profile P (n samples; c1 of P, c2 of P^2, in double) and the
+// dot products of its ns shifts with tc (N samples) into dots: the sums ncc_over_shifts()
+// works from. ncc_sums2: the same for two rows at once (each row's sums in its own
+// order, interleaved: two rows' dependent additions overlap).
+inline void ncc_sums(const float* P, int n, const float* P0, const float* tc, int N, int ns, double* c1, double* c2,
+                     double* dots) {
     c1[0] = c2[0] = 0;
     for (int j = 0; j < n; ++j) {
         c1[j + 1] = c1[j] + P[j];
@@ -331,10 +352,32 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
     // template (the shift innermost: it vectorises); each shift's sum still adds its
     // terms in the order j = 0..N-1, so the values are the same as one dot product
     // after the other.
-    const int ns = 2 * max_shift + 1;
-    const float* P0 = P + (S - W - max_shift);
-    double dots[2 * kMaxHalf + kShiftBlock];
     for (int i = 0; i < ns; i += kShiftBlock) dot_block(P0 + i, tc, N, dots + i);
+}
+
+inline void ncc_sums2(const float* Pa, const float* Pb, int n, int off, const float* tc, int N, int ns, double* c1a,
+                      double* c2a, double* c1b, double* c2b, double* dotsa, double* dotsb) {
+    c1a[0] = c2a[0] = c1b[0] = c2b[0] = 0;
+    for (int j = 0; j < n; ++j) {
+        c1a[j + 1] = c1a[j] + Pa[j];
+        c2a[j + 1] = c2a[j] + static_cast<double>(Pa[j]) * Pa[j];
+        c1b[j + 1] = c1b[j] + Pb[j];
+        c2b[j + 1] = c2b[j] + static_cast<double>(Pb[j]) * Pb[j];
+    }
+    for (int i = 0; i < ns; i += kShiftBlock) dot_block2(Pa + off + i, Pb + off + i, tc, N, dotsa + i, dotsb + i);
+}
+
+// NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
+// template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
+// max_shift] into ncc (index shift + max_shift), from the row's sums (ncc_sums); returns
+// the index of the best.
+// The window's mean and spread come from running sums of the row, and the
+// correlation uses the zero-mean template, so each shift costs one dot product:
+// sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
+// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
+inline int ncc_over_shifts(const double* c1, const double* c2, const double* dots, int S, int W, int max_shift,
+                           double tc_sum, double tn, float* ncc, double* pnv, double* numv) {
+    const int N = 2 * W + 1, ns = 2 * max_shift + 1;
     int s = -max_shift;
 #if defined(__SSE2__)
     // Two shifts at a time: each lane does the loop's operations below in its order, so
@@ -613,20 +656,43 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     int r = 0;
     auto& noise = noise_;
     noise.clear();
+    const int ns = 2 * opt.max_shift + 1, off = S - W - opt.max_shift;
+    constexpr int kSums = 2 * (kMaxHalf + kMaxHalf) + 2;
+    double c1[2][kSums], c2[2][kSums], dots[2][2 * kMaxHalf + kShiftBlock];
     float ncc[2 * kMaxHalf + 1];
     double pnv[2 * kMaxHalf + 1], numv[2 * kMaxHalf + 1];
+    // One matched row (k: its sums' slot): its best shift, sub-pixel peak, noise, observation.
+    auto finish_row = [&](int k, int y, double xl) {
+        const int best = ncc_over_shifts(c1[k], c2[k], dots[k], S, W, opt.max_shift, tc_sum, tn, ncc, pnv, numv);
+        if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) return;
+        const double shift = parabolic(ncc, best) - opt.max_shift;
+        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
+        ++ev.rows_matched;
+        obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
+    };
+    // Rows in pairs (their sums together), finished in order.
+    int pend_y = -1;
+    double pend_xl = 0;
+    const float* pend_P = nullptr;
     for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
         const double xl = m.x(line, y);
         if (xl - S < 0 || xl + S > gray.cols - 1) continue;
         const float* P = &prof_[static_cast<size_t>(r) * n];
         ++r;
-        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc, pnv, numv);
-        const int ns = 2 * opt.max_shift + 1;
-        if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
-        const double shift = parabolic(ncc, best) - opt.max_shift;
-        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
-        ++ev.rows_matched;
-        obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
+        if (pend_P == nullptr) {
+            pend_y = y;
+            pend_xl = xl;
+            pend_P = P;
+            continue;
+        }
+        ncc_sums2(pend_P, P, n, off, tc, N, ns, c1[0], c2[0], c1[1], c2[1], dots[0], dots[1]);
+        finish_row(0, pend_y, pend_xl);
+        finish_row(1, y, xl);
+        pend_P = nullptr;
+    }
+    if (pend_P != nullptr) {
+        ncc_sums(pend_P, n, pend_P + off, tc, N, ns, c1[0], c2[0], dots[0]);
+        finish_row(0, pend_y, pend_xl);
     }
     if (!noise.empty()) {
         std::nth_element(noise.begin(), noise.begin() + noise.size() / 2, noise.end());

@@ -102,7 +102,11 @@ inline void OffsetProfile::add(double a, float w, int R, double R_level) {
     const int c = round_half_away(fb);
     if (c + R < 0 || c - R >= n) return;
 #if defined(__SSE2__)
-    add_span(v_.data(), std::max(0, c - R), std::min(n - 1, c + R), fb, w, R_level);
+    // Inside the profile, one bin more (c + R + 1, at least R + 1/2 >= R_level from fb: it
+    // gets + 0.0) makes the span a whole number of pairs: no scalar last bin, whose
+    // |D| <= R_level test goes either way.
+    if (c - R >= 0 && c + R + 1 <= n - 1) add_span(v_.data(), c - R, c + R + 1, fb, w, R_level);
+    else add_span(v_.data(), std::max(0, c - R), std::min(n - 1, c + R), fb, w, R_level);
 #else
     for (int j = std::max(0, c - R); j <= std::min(n - 1, c + R); ++j) {
         const double D = j - fb;

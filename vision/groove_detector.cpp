@@ -20,12 +20,11 @@ namespace seamtrack::vision {
 
 namespace {
 
-// Tracking (a prediction within a pixel or two) reads fewer rows than a detection did:
-// the 1/2-level amplitude histogram every 4th row (not every 2nd; detection too since
-// issue 13's fifth step), and the sub-pixel
-// fit, ridge and close-rival medians every 4th full-resolution row at 768x576 (not
-// every 2nd), still over a hundred rows each. The CI sweep's tracking figures moved
-// by at most 0.001 (docs/performance.md).
+// Tracking (a prediction within a pixel or two) reads the 1/2-level amplitude histogram
+// every 4th row (detection too, since issue 13's fifth step), and its sub-pixel fit and
+// line-aligned medians every 4th full-resolution row at 768x576 (detection: the precise
+// pass every row, the medians every 8th), still over a hundred rows for the fit. The CI
+// sweep's tracking figures moved by at most 0.001 (docs/performance.md).
 constexpr int kTrackHistRowStep = 4;
 constexpr int kTrackRowSparsity = 2;
 

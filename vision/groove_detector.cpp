@@ -20,11 +20,11 @@ namespace seamtrack::vision {
 
 namespace {
 
-// Tracking (a prediction within a pixel or two) reads fewer rows than a detection:
-// the 1/2-level amplitude histogram every 4th row (not every 2nd), and the sub-pixel
-// fit, ridge and close-rival medians every 4th full-resolution row at 768x576 (not
-// every 2nd), still over a hundred rows each. The CI sweep's tracking figures moved
-// by at most 0.001 (docs/performance.md).
+// Tracking (a prediction within a pixel or two) reads the 1/2-level amplitude histogram
+// every 4th row (detection too, since issue 13's fifth step), and its sub-pixel fit and
+// line-aligned medians every 4th full-resolution row at 768x576 (detection: the precise
+// pass every row, the medians every 8th), still over a hundred rows for the fit. The CI
+// sweep's tracking figures moved by at most 0.001 (docs/performance.md).
 constexpr int kTrackHistRowStep = 4;
 constexpr int kTrackRowSparsity = 2;
 
@@ -77,18 +77,31 @@ struct GrooveDetector::Impl {
         double wsum = 0;
         const auto& px = e.pixels();
         const auto& rs = e.row_start();
+        // The rows' terms of LinePairModel::x(), slope() and design_row() that do not depend
+        // on the line (the same expressions, so the same doubles), once per row for both lines.
+        refit_rows.clear();
+        const double bend_scale = h2 * h2;
+        for (size_t r = 0; r + 1 < rs.size(); ++r) {
+            if (rs[r] == rs[r + 1]) continue;
+            const double y = px[rs[r]].y;
+            if (std::abs(y - m.y0) > half_span) continue;
+            const double t = y - m.y0, d = 1.0 + m.eps * t;
+            refit_rows.push_back({rs[r], rs[r + 1], t, m.k * t * t / (1.0 + m.eps * t),
+                                  m.k * t * (2.0 + m.eps * t) / (d * d), d, t * t / d / bend_scale});
+        }
         for (int line = 0; line < 2; ++line) {
-            for (size_t r = 0; r + 1 < rs.size(); ++r) {
-                if (rs[r] == rs[r + 1]) continue;
-                const double y = px[rs[r]].y;
-                if (std::abs(y - m.y0) > half_span) continue;
-                const double xl = m.x(line, y), s = m.slope(line, y);
-                auto first = std::lower_bound(px.begin() + rs[r], px.begin() + rs[r + 1], xl - R_full,
+            const double a = m.a[line], bl = m.b + m.eps * (a - m.xc);
+            for (const RefitRow& rr : refit_rows) {
+                const double xl = a + bl * rr.t + rr.bend;  // m.x(line, y)
+                const auto end = px.begin() + rr.end;
+                auto first = std::lower_bound(px.begin() + rr.begin, end, xl - R_full,
                                               [](const EdgePixel& p, double v) { return p.x < v; });
-                // The design row depends on the line and the row only.
-                const Eigen::Vector4d J(m.design_row(line, y - m.y0, h2 * h2).data());
-                for (auto it = first; it != px.begin() + rs[r + 1] && it->x <= xl + R_full; ++it) {
-                    const double w = edge_weight(*it, s, cap);
+                if (first == end || first->x > xl + R_full) continue;  // no pixel near the line
+                // The slope and the design row depend on the line and the row only.
+                const double s = bl + rr.slope_bend, norm = std::sqrt(1.0 + s * s);  // m.slope(line, y)
+                const Eigen::Vector4d J(line == 0 ? rr.d : 0.0, line == 1 ? rr.d : 0.0, rr.t, rr.design_bend);
+                for (auto it = first; it != end && it->x <= xl + R_full; ++it) {
+                    const double w = edge_weight_norm(*it, s, norm, cap);
                     if (w <= 0) continue;
                     A += w * J * J.transpose();
                     rhs += w * J * it->x;
@@ -109,6 +122,13 @@ struct GrooveDetector::Impl {
         m.b = p(2) + m.eps * m.xc;
         m.k = p(3) / (h2 * h2);
     }
+
+    // refit_from_edges(): per row with pixels, its pixels and the model's line-independent terms.
+    struct RefitRow {
+        std::uint32_t begin, end;
+        double t, bend, slope_bend, d, design_bend;
+    };
+    mutable std::vector<RefitRow> refit_rows;
 
     Measurement detect(const cv::Mat& gray, std::uint64_t frame_id, const std::optional<SearchPrior>& prior);
     // The stages of detect() without a prior, in its order. The 1/4 level and its edges (e4).
@@ -228,7 +248,9 @@ void GrooveDetector::Impl::search_offsets(double mu, double fl) {
     };
     TabuOptions to;
     to.step0 = 0.5 * sigma_px;
-    to.min_step = 0.5 * profile.bin_width();
+    // Converged at a step of one bin (2 px of the 1/2-level edges' profile): the 1/2-level
+    // search that follows refines each offset within +-8 px.
+    to.min_step = profile.bin_width();
     to.tabu_radius = profile.bin_width();
     hypotheses.clear();
     auto search_from = [&](const std::array<double, 2>& st) {
@@ -353,8 +375,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
     const int row_unit = std::max(1, static_cast<int>(std::lround(cam.height / 480.0)));
     const int row_base = row_unit * (prior && prior->single_pass ? kTrackRowSparsity : 1);
     // The line-aligned medians (facing edge, ridge centre, close rivals) read every 4th row
-    // at 480-576 rows, detecting as tracking: 120-144 rows, plenty for a median across rows.
-    const int median_step = 2 * kTrackRowSparsity * row_unit;
+    // at 480-576 rows while tracking (120-144 rows) and every 8th when detecting (60-72
+    // rows, still plenty for a median across rows: the CI sweep moved by at most 0.002,
+    // docs/performance.md).
+    const int median_step = (prior ? 2 : 4) * kTrackRowSparsity * row_unit;
     std::array<LineEvidence, 2> ev;
     if (hold) {
         so.row_step = row_base;
@@ -444,9 +468,9 @@ bool GrooveDetector::Impl::refine_full(const cv::Mat& gray, LinePairModel& m, co
     } else {
         // The first pass may correct a shape the coarse levels got wrong by several pixels
         // at the image ends (a bend pulled by flame or glare): a wider per-row search and a
-        // wider robust scale; the second pass is the precise one. The first reads every 4th
-        // row (120-144 rows at 480-576): it only re-centres the model for the second.
-        so.row_step = 4 * row_base;
+        // wider robust scale; the second pass is the precise one. The first reads every 8th
+        // row (60-72 rows at 480-576): it only re-centres the model for the second.
+        so.row_step = 8 * row_base;
         so.max_shift = std::clamp(static_cast<int>(std::lround(6.0 * cam.height / 480.0)), 5, 16);
         so.tukey0 = so.max_shift + 2.0;
         if (!fitter.refine(gray, m, so, ev)) return false;
@@ -543,7 +567,11 @@ bool GrooveDetector::Impl::prepare(const cv::Mat& gray, std::uint64_t frame_id, 
         eo.hist_row_step = kTrackHistRowStep;
         e2.compute(half, 0.5, eo, bands);
     } else {
-        e2.compute(half, 0.5, EdgeOptions{});
+        // The amplitude histogram every 4th row, as tracking: its quantiles from ~27k
+        // samples at 768x576.
+        EdgeOptions eo;
+        eo.hist_row_step = kTrackHistRowStep;
+        e2.compute(half, 0.5, eo);
     }
     prepared = true;
     prepared_frame = frame_id;

@@ -6,8 +6,14 @@
 // angle between its gradient and the line normal.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <vector>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "vision/internal/edge_image.hpp"
 #include "vision/line_model.hpp"
@@ -21,7 +27,18 @@ inline double spacing_log_prior(double o1, double o2, double mu, double sigma) {
 
 // Weight of one edge pixel against a line of slope `s` (dx/dy) at its row: |cos theta|^2,
 // gated at 30 degrees, with the amplitude clipped so saturated glare does not dominate.
-float edge_weight(const EdgePixel& p, double s, float amp_cap);
+// (Inline: the refits and the profiles call it per pixel.) edge_weight_norm: the same with
+// sqrt(1 + s^2) given (`norm`), for a caller whose s is the same for many pixels.
+inline float edge_weight_norm(const EdgePixel& p, double s, double norm, float amp_cap) {
+    // Line normal for x - s y = const is (1, -s)/sqrt(1 + s^2).
+    const double c = (p.gx - s * p.gy) / (static_cast<double>(p.amp) * norm + 1e-9);
+    const double c2 = c * c;
+    if (c2 < 0.75) return 0.0f;  // more than 30 degrees off the line direction
+    return static_cast<float>(std::min(p.amp, amp_cap) * c2);
+}
+inline float edge_weight(const EdgePixel& p, double s, float amp_cap) {
+    return edge_weight_norm(p, s, std::sqrt(1.0 + s * s), amp_cap);
+}
 
 // Likelihood of every offset a at once for fixed shared terms (b, k): each edge
 // pixel votes at the offset its line would have, spread by S(D). Level pixels
@@ -64,11 +81,19 @@ private:
     void add(double a, float w, int R, double R_level);
     // Whether add(a, ...) with this R changes any bin.
     bool reaches(double a, int R) const;
+#if defined(__SSE2__)
+    int reach_mask(__m128d a, int R) const;  // reaches() of both lanes, bits 0 and 1
+#endif
     void finish();
 
     std::vector<double> v_;
     std::vector<double> tmp_;
     std::vector<double> lv_;
+    struct OffsetWeight { double a; float w; };
+    std::vector<OffsetWeight> aw_;  // build(): the pixels' offsets and weights
+    // build_pair(): a pixel whose offset reaches a profile (in: bit 0 the first, bit 1 the second).
+    struct Candidate { double a, s0; std::uint32_t i, in; };
+    std::vector<Candidate> cand_;
     double a_min_ = 0, bin_ = 1, inv_bin_ = 1;
     bool inv_exact_ = true;
     double floor_ = 0;

@@ -6,7 +6,7 @@
 #include <Eigen/Dense>
 
 #if defined(__SSE2__)
-#include <xmmintrin.h>
+#include <emmintrin.h>
 #endif
 
 namespace seamtrack::vision {
@@ -40,6 +40,40 @@ inline void sample_span(const std::uint8_t* row, int cols, X x, int n, float* ou
         out[j] = row[i0 + j] * (1.0f - f) + row[i0 + j + 1] * f;
     }
     if (n > 0) out[n - 1] = sample_row(row, cols, x(n - 1));
+}
+
+// sum of v[0, n) in double, added left to right, for n <= 128 values within +-256 (samples
+// of an 8-bit row): when every value is 0 or at least 2^-15 in size, each is a multiple of
+// 2^-38 and every partial sum (below 2^15) is a multiple of 2^-38 that double holds exactly,
+// so the sum is exact in any order: four running sums with SSE2. Otherwise left to right.
+inline double sum_in_order(const float* v, int n) {
+#if defined(__SSE2__)
+    if (n <= 128) {
+        const __m128 tiny = _mm_set1_ps(0x1p-15f), zero = _mm_setzero_ps(), absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 bad = _mm_setzero_ps();
+        __m128d s0 = _mm_setzero_pd(), s1 = _mm_setzero_pd();
+        int j = 0;
+        for (; j + 4 <= n; j += 4) {
+            const __m128 x = _mm_loadu_ps(v + j);
+            bad = _mm_or_ps(bad, _mm_and_ps(_mm_cmplt_ps(_mm_and_ps(x, absm), tiny), _mm_cmpneq_ps(x, zero)));
+            s0 = _mm_add_pd(s0, _mm_cvtps_pd(x));
+            s1 = _mm_add_pd(s1, _mm_cvtps_pd(_mm_movehl_ps(x, x)));
+        }
+        double tail = 0;
+        bool bad_tail = false;
+        for (; j < n; ++j) {
+            tail += v[j];
+            bad_tail = bad_tail || (v[j] != 0 && std::abs(v[j]) < 0x1p-15f);
+        }
+        if (_mm_movemask_ps(bad) == 0 && !bad_tail) {
+            const __m128d s = _mm_add_pd(s0, s1);
+            return (_mm_cvtsd_f64(s) + _mm_cvtsd_f64(_mm_unpackhi_pd(s, s))) + tail;
+        }
+    }
+#endif
+    double sum = 0;
+    for (int j = 0; j < n; ++j) sum += v[j];
+    return sum;
 }
 
 // Sub-pixel position of an extremum at index i of v (parabola through i-1, i, i+1).
@@ -183,7 +217,7 @@ inline int keep_in_range(float* a, int n, float lo, float hi) {
 // A long array is first narrowed in one counting pass: four pivots from a sorted sample
 // of eight, the interval between two of them (or beyond the outer ones) that holds the
 // k-th, and only that interval's values kept. Then: median-of-three pivot, counted, and
-// the side holding the k-th compacted in place.
+// the side holding the k-th compacted in place, down to at most 8, which are sorted.
 inline float kth_smallest(float* a, int n, int k) {
     int lo = 0, hi = n;  // the k-th of the whole is in a[lo, hi)
     if (n >= 64) {
@@ -209,7 +243,7 @@ inline float kth_smallest(float* a, int n, int k) {
         hi = keep_in_range(a, n, pl, ph);
         k -= below;
     }
-    while (hi - lo > 16) {
+    while (hi - lo > 8) {
         const float x0 = a[lo], x1 = a[lo + (hi - lo) / 2], x2 = a[hi - 1];
         const float p = std::max(std::min(x0, x1), std::min(std::max(x0, x1), x2));
         int nl = 0, ne = 0;
@@ -236,13 +270,12 @@ inline float kth_smallest(float* a, int n, int k) {
         }
         hi = j;
     }
-    for (int i = lo + 1; i < hi; ++i) {  // insertion sort of the last few
-        const float v = a[i];
-        int j = i;
-        for (; j > lo && a[j - 1] > v; --j) a[j] = a[j - 1];
-        a[j] = v;
-    }
-    return a[k];
+    // The last few (at most 8) through the sorting network, padded above with +inf (an
+    // insertion sort's comparisons mispredict).
+    float s[8];
+    for (int i = 0; i < 8; ++i) s[i] = lo + i < hi ? a[lo + i] : INFINITY;
+    sort8(s);
+    return s[k - lo];
 }
 
 constexpr int kTemplateRows = 288;  // most profiles a template's column medians read
@@ -282,17 +315,38 @@ inline void dot_block(const float* P0, const float* tc, int N, double* dots) {
     for (int i = 0; i < kShiftBlock; ++i) dots[i] = acc[i];
 }
 
-// NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
-// template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
-// max_shift] into ncc (index shift + max_shift); returns the index of the best.
-// The window's mean and spread come from running sums of the row, and the
-// correlation uses the zero-mean template, so each shift costs one dot product:
-// sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
-// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
-inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const float* tc, double tc_sum, double tn,
-                           float* ncc, double* pnv, double* numv) {
-    const int n = 2 * S + 1, N = 2 * W + 1;
-    double c1[2 * (kMaxHalf + kMaxHalf) + 2], c2[2 * (kMaxHalf + kMaxHalf) + 2];
+// dot_block for two rows (Pa, Pb) at once: each row's sums as dot_block adds them.
+inline void dot_block2(const float* Pa, const float* Pb, const float* tc, int N, double* dotsa, double* dotsb) {
+#if defined(__SSE2__)
+    __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps(), b0 = _mm_setzero_ps(), b1 = _mm_setzero_ps();
+    for (int j = 0; j < N; ++j) {
+        const __m128 t = _mm_set1_ps(tc[j]);
+        a0 = _mm_add_ps(a0, _mm_mul_ps(_mm_loadu_ps(Pa + j), t));
+        a1 = _mm_add_ps(a1, _mm_mul_ps(_mm_loadu_ps(Pa + j + 4), t));
+        b0 = _mm_add_ps(b0, _mm_mul_ps(_mm_loadu_ps(Pb + j), t));
+        b1 = _mm_add_ps(b1, _mm_mul_ps(_mm_loadu_ps(Pb + j + 4), t));
+    }
+    alignas(16) float acc[2 * kShiftBlock];
+    _mm_store_ps(acc, a0);
+    _mm_store_ps(acc + 4, a1);
+    _mm_store_ps(acc + 8, b0);
+    _mm_store_ps(acc + 12, b1);
+    for (int i = 0; i < kShiftBlock; ++i) {
+        dotsa[i] = acc[i];
+        dotsb[i] = acc[kShiftBlock + i];
+    }
+#else
+    dot_block(Pa, tc, N, dotsa);
+    dot_block(Pb, tc, N, dotsb);
+#endif
+}
+
+// The running sums of a row profile P (n samples; c1 of P, c2 of P^2, in double) and the
+// dot products of its ns shifts with tc (N samples) into dots: the sums ncc_over_shifts()
+// works from. ncc_sums2: the same for two rows at once (each row's sums in its own
+// order, interleaved: two rows' dependent additions overlap).
+inline void ncc_sums(const float* P, int n, const float* P0, const float* tc, int N, int ns, double* c1, double* c2,
+                     double* dots) {
     c1[0] = c2[0] = 0;
     for (int j = 0; j < n; ++j) {
         c1[j + 1] = c1[j] + P[j];
@@ -302,12 +356,58 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
     // template (the shift innermost: it vectorises); each shift's sum still adds its
     // terms in the order j = 0..N-1, so the values are the same as one dot product
     // after the other.
-    const int ns = 2 * max_shift + 1;
-    const float* P0 = P + (S - W - max_shift);
-    double dots[2 * kMaxHalf + kShiftBlock];
     for (int i = 0; i < ns; i += kShiftBlock) dot_block(P0 + i, tc, N, dots + i);
-    int best = -1;
-    for (int s = -max_shift; s <= max_shift; ++s) {
+}
+
+inline void ncc_sums2(const float* Pa, const float* Pb, int n, int off, const float* tc, int N, int ns, double* c1a,
+                      double* c2a, double* c1b, double* c2b, double* dotsa, double* dotsb) {
+    c1a[0] = c2a[0] = c1b[0] = c2b[0] = 0;
+    for (int j = 0; j < n; ++j) {
+        c1a[j + 1] = c1a[j] + Pa[j];
+        c2a[j + 1] = c2a[j] + static_cast<double>(Pa[j]) * Pa[j];
+        c1b[j + 1] = c1b[j] + Pb[j];
+        c2b[j + 1] = c2b[j] + static_cast<double>(Pb[j]) * Pb[j];
+    }
+    for (int i = 0; i < ns; i += kShiftBlock) dot_block2(Pa + off + i, Pb + off + i, tc, N, dotsa + i, dotsb + i);
+}
+
+// NCC of the row profile P (2S+1 samples, the template's centre at S) against the zero-mean
+// template tc (2W+1 samples; sum tc_sum, sum of squares tn) at each shift in [-max_shift,
+// max_shift] into ncc (index shift + max_shift), from the row's sums (ncc_sums); returns
+// the index of the best.
+// The window's mean and spread come from running sums of the row, and the
+// correlation uses the zero-mean template, so each shift costs one dot product:
+// sum (P - pm)(T - tm) = sum P (T - tm) - pm sum (T - tm).
+// Also each shift's sum (P - pm)^2 into pnv and sum (P - pm) tc into numv.
+inline int ncc_over_shifts(const double* c1, const double* c2, const double* dots, int S, int W, int max_shift,
+                           double tc_sum, double tn, float* ncc, double* pnv, double* numv) {
+    const int N = 2 * W + 1, ns = 2 * max_shift + 1;
+    int s = -max_shift;
+#if defined(__SSE2__)
+    // Two shifts at a time: each lane does the loop's operations below in its order, so
+    // each value is the same double (and float); the flat-window test is a select.
+    const __m128d vN = _mm_set1_pd(N), vtc = _mm_set1_pd(tc_sum), vtn = _mm_set1_pd(tn);
+    const __m128d eps9 = _mm_set1_pd(1e-9), eps12 = _mm_set1_pd(1e-12);
+    for (; s + 1 <= max_shift; s += 2) {
+        const int b = S - W + s, i = s + max_shift;
+        const __m128d sum1 = _mm_sub_pd(_mm_loadu_pd(c1 + b + N), _mm_loadu_pd(c1 + b));
+        const __m128d sum2 = _mm_sub_pd(_mm_loadu_pd(c2 + b + N), _mm_loadu_pd(c2 + b));
+        const __m128d pm = _mm_div_pd(sum1, vN);
+        const __m128d pn = _mm_sub_pd(sum2, _mm_mul_pd(sum1, pm));
+        const __m128d num = _mm_sub_pd(_mm_loadu_pd(dots + i), _mm_mul_pd(pm, vtc));
+        _mm_storeu_pd(pnv + i, pn);
+        _mm_storeu_pd(numv + i, num);
+        // std::max(1e-9, 1e-12 * sum2): 1e-12 * sum2 when 1e-9 < it.
+        const __m128d t = _mm_mul_pd(eps12, sum2);
+        const __m128d lim = _mm_or_pd(_mm_and_pd(_mm_cmplt_pd(eps9, t), t), _mm_andnot_pd(_mm_cmplt_pd(eps9, t), eps9));
+        const __m128d flat = _mm_cmpgt_pd(pn, lim);
+        const __m128 q = _mm_cvtpd_ps(_mm_div_pd(num, _mm_sqrt_pd(_mm_mul_pd(pn, vtn))));
+        const __m128 fl = _mm_castsi128_ps(_mm_shuffle_epi32(_mm_castpd_si128(flat), 0x08));  // the lanes' low words
+        const __m128 r = _mm_or_ps(_mm_and_ps(fl, q), _mm_andnot_ps(fl, _mm_set1_ps(-1.0f)));
+        _mm_storel_pi(reinterpret_cast<__m64*>(ncc + i), r);
+    }
+#endif
+    for (; s <= max_shift; ++s) {
         const int b = S - W + s;
         const double sum1 = c1[b + N] - c1[b], sum2 = c2[b + N] - c2[b];
         const double pm = sum1 / N;
@@ -318,8 +418,9 @@ inline int ncc_over_shifts(const float* P, int S, int W, int max_shift, const fl
         numv[i] = num;
         // (A flat window: the running sums leave rounding of the order 1e-16 x sum2.)
         ncc[i] = pn > std::max(1e-9, 1e-12 * sum2) ? static_cast<float>(num / std::sqrt(pn * tn)) : -1.0f;
-        if (best < 0 || ncc[i] > ncc[best]) best = i;
     }
+    int best = 0;  // the first of the largest
+    for (int i = 1; i < ns; ++i) best = ncc[i] > ncc[best] ? i : best;
     return best;
 }
 
@@ -348,8 +449,7 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         float* out = &prof_[static_cast<size_t>(rows) * n];
         sample_span(row, cols, [xl, S](int j) { return xl + (j - S); }, n, out);
-        double mean = 0;
-        for (int j = S - W; j <= S + W; ++j) mean += out[j];
+        double mean = sum_in_order(out + (S - W), 2 * W + 1);
         mean /= (2 * W + 1);
         const float fm = static_cast<float>(mean);
         for (int j = 0; j < n; ++j) out[j] -= fm;
@@ -421,8 +521,7 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
             for (int j = 0; j < clipped_skip; ++j) clipped += rowbuf[j] >= kClippedGrey ? 1 : 0;
             if (10 * clipped >= 9 * clipped_skip) continue;
         }
-        double mean = 0;
-        for (int j = 0; j < n; ++j) mean += rowbuf[j];
+        double mean = sum_in_order(rowbuf, n);
         mean /= n;
         const float fm = static_cast<float>(mean);
         for (int j = 0; j < n; ++j) cm[static_cast<size_t>(j) * max_rows + rows] = rowbuf[j] - fm;
@@ -572,20 +671,43 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     int r = 0;
     auto& noise = noise_;
     noise.clear();
+    const int ns = 2 * opt.max_shift + 1, off = S - W - opt.max_shift;
+    constexpr int kSums = 2 * (kMaxHalf + kMaxHalf) + 2;
+    double c1[2][kSums], c2[2][kSums], dots[2][2 * kMaxHalf + kShiftBlock];
     float ncc[2 * kMaxHalf + 1];
     double pnv[2 * kMaxHalf + 1], numv[2 * kMaxHalf + 1];
+    // One matched row (k: its sums' slot): its best shift, sub-pixel peak, noise, observation.
+    auto finish_row = [&](int k, int y, double xl) {
+        const int best = ncc_over_shifts(c1[k], c2[k], dots[k], S, W, opt.max_shift, tc_sum, tn, ncc, pnv, numv);
+        if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) return;
+        const double shift = parabolic(ncc, best) - opt.max_shift;
+        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
+        ++ev.rows_matched;
+        obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
+    };
+    // Rows in pairs (their sums together), finished in order.
+    int pend_y = -1;
+    double pend_xl = 0;
+    const float* pend_P = nullptr;
     for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
         const double xl = m.x(line, y);
         if (xl - S < 0 || xl + S > gray.cols - 1) continue;
         const float* P = &prof_[static_cast<size_t>(r) * n];
         ++r;
-        const int best = ncc_over_shifts(P, S, W, opt.max_shift, tc, tc_sum, tn, ncc, pnv, numv);
-        const int ns = 2 * opt.max_shift + 1;
-        if (best <= 0 || best >= ns - 1 || ncc[best] < opt.min_ncc) continue;
-        const double shift = parabolic(ncc, best) - opt.max_shift;
-        noise.push_back(match_noise(pnv[best], numv[best], tn, W));
-        ++ev.rows_matched;
-        obs_.push_back({y - m.y0, xl + shift + ev.feature_d, static_cast<double>(ncc[best]), line});
+        if (pend_P == nullptr) {
+            pend_y = y;
+            pend_xl = xl;
+            pend_P = P;
+            continue;
+        }
+        ncc_sums2(pend_P, P, n, off, tc, N, ns, c1[0], c2[0], c1[1], c2[1], dots[0], dots[1]);
+        finish_row(0, pend_y, pend_xl);
+        finish_row(1, y, xl);
+        pend_P = nullptr;
+    }
+    if (pend_P != nullptr) {
+        ncc_sums(pend_P, n, pend_P + off, tc, N, ns, c1[0], c2[0], dots[0]);
+        finish_row(0, pend_y, pend_xl);
     }
     if (!noise.empty()) {
         std::nth_element(noise.begin(), noise.begin() + noise.size() / 2, noise.end());

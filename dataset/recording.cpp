@@ -196,10 +196,6 @@ std::string format_engine_state(const vision::EngineState& s) {
     t.reserve(16 * s.tracker.size());
     for (double d : s.tracker) t += hex(d);
     j["tracker"] = t;
-    if (s.has_tentative) {
-        const vision::LinePairModel& m = s.tentative;
-        j["tentative"] = {hex(m.y0), hex(m.xc), hex(m.eps), hex(m.a[0]), hex(m.a[1]), hex(m.b), hex(m.k)};
-    }
     return j.dump() + "\n";
 }
 
@@ -228,14 +224,6 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
         const std::string t = j.at("tracker").get<std::string>();
         if (t.size() % 16 != 0) recording_fail(file, "tracker: length not a multiple of 16");
         for (std::size_t i = 0; i < t.size(); i += 16) s.tracker.push_back(unhex_double(t.substr(i, 16), file));
-        // Optional (absent before 2026-12-24, and whenever the engine holds no unsure pair).
-        if (const auto it = j.find("tentative"); it != j.end()) {
-            vision::LinePairModel& m = s.tentative;
-            double* dst_m[] = {&m.y0, &m.xc, &m.eps, &m.a[0], &m.a[1], &m.b, &m.k};
-            if (it->size() != std::size(dst_m)) recording_fail(file, "tentative: 7 values expected");
-            for (std::size_t i = 0; i < std::size(dst_m); ++i) *dst_m[i] = unhex_double(it->at(i).get<std::string>(), file);
-            s.has_tentative = true;
-        }
     } catch (const json::exception& e) {
         recording_fail(file, std::string("malformed engine state: ") + e.what());
     }

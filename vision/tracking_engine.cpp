@@ -48,7 +48,6 @@ void TrackingEngine::reset() {
     *tracker_ = ParticleTracker(cfg_.particles);
     poor_ = since_redetect_ = disagree_ = spacing_disagree_ = 0;
     lik_ref_valid_ = false;
-    has_tentative_ = false;
 }
 
 EngineState TrackingEngine::save_state() const {
@@ -64,8 +63,6 @@ EngineState TrackingEngine::save_state() const {
     s.lik_ref_valid = lik_ref_valid_;
     s.rng = rng_.state();
     s.tracker = tracker_->save();
-    s.has_tentative = has_tentative_;
-    s.tentative = tentative_;
     return s;
 }
 
@@ -82,8 +79,6 @@ bool TrackingEngine::restore_state(const EngineState& s) {
     change_over_healthy_ = s.change_over_healthy;
     lik_ref_ = s.lik_ref;
     lik_ref_valid_ = s.lik_ref_valid;
-    has_tentative_ = s.has_tentative;
-    tentative_ = s.tentative;
     rng_.set_state(s.rng);
     return true;
 }
@@ -370,21 +365,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         StageSpan span(clock_, times, Stage::kDetect);
         if (mode_ == EngineMode::kLost) ++stats_.redetections;
         out = detector_.detect(gray, frame_id);
-        if (!seen(out) && has_tentative_) {
-            // Nothing sure yet: the pair the last frame reported (unasserted) is searched again
-            // near where it was. Between two unsure candidates the one that continues the
-            // last frame's stays, unless the fresh detection is more likely by a margin (a
-            // parallel streak beside a worn line wins one frame's detection, not the next).
-            // It never asserts by itself: a narrowed search sees no rivals beyond ~3 mm.
-            SearchPrior p;
-            p.model = tentative_;
-            p.offset_range_px = cfg_.max_search_px * px_scale_;
-            const Measurement n = detector_.detect(gray, frame_id, p);
-            if (n.found && !seen(n) && more_likely(n, out, cfg_.prefer_margin)) out = n;
-        }
     }
-    has_tentative_ = out.found && !seen(out);
-    if (has_tentative_) tentative_ = out.model;
     if (seen(out)) {
         start_track(out.model);
         mode_ = EngineMode::kTracking;

@@ -81,8 +81,6 @@ struct EngineState {
     bool lik_ref_valid = false;
     std::array<std::uint64_t, 4> rng{};
     std::vector<double> tracker;  // the particle filter, flattened (its own layout)
-    bool has_tentative = false;   // acquiring: the last frame's unasserted pair (acquire())
-    LinePairModel tentative;
 };
 
 // What the checks saw on the last tracked frame (tests and diagnostics).
@@ -169,9 +167,6 @@ private:
     bool change_over_healthy_ = false;  // the spacing change being counted began over a healthy track
     double lik_ref_ = 0;
     bool lik_ref_valid_ = false;
-    // Acquiring: the last frame's unasserted pair, searched again on the next (acquire()).
-    LinePairModel tentative_;
-    bool has_tentative_ = false;
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null
 };

@@ -277,21 +277,6 @@ TEST(RecordingFormat, ResultsAndEngineStateReadBackExactly) {
     EXPECT_TRUE(std::signbit(t.tracker[2]));
     EXPECT_TRUE(std::isinf(t.tracker[3]));
     EXPECT_TRUE(std::isnan(t.tracker[4]));
-    EXPECT_FALSE(t.has_tentative);
-    // The acquiring engine's unsure pair travels with the state, bit for bit.
-    s.has_tentative = true;
-    s.tentative.y0 = 239.5;
-    s.tentative.a = {101.0 / 3.0, 402.25};
-    s.tentative.b = -0.01;
-    s.tentative.k = 1e-7;
-    s.tentative.eps = 1.0 / 7.0;
-    const auto u = seamtrack::eval::parse_engine_state(seamtrack::eval::format_engine_state(s), "s.json");
-    ASSERT_TRUE(u.has_tentative);
-    EXPECT_EQ(u.tentative.a, s.tentative.a);
-    EXPECT_EQ(u.tentative.y0, s.tentative.y0);
-    EXPECT_EQ(u.tentative.b, s.tentative.b);
-    EXPECT_EQ(u.tentative.k, s.tentative.k);
-    EXPECT_EQ(u.tentative.eps, s.tentative.eps);
 }
 
 TEST(TarArchive, TarListsAndExtractsTheFolder) {

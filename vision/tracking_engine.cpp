@@ -266,7 +266,9 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
         out = m;  // e.g. the groove under the flame, carried by the calibration line
         source = Source::kMeasured;
     }
-    if (d.found && more_likely(d, out, cfg_.prefer_margin)) {
+    // An unsure detection at another spacing is no candidate: a sure one must repeat before it
+    // is believed (rescue()), and this one would carry the cloud onto the other edge unchecked.
+    if (d.found && !spacing_jumps(d.model, predicted) && more_likely(d, out, cfg_.prefer_margin)) {
         out = d;
         source = Source::kDetected;
     }

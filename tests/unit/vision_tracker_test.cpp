@@ -571,3 +571,71 @@ TEST(TrackingEngine, ABevelWashedOutOnMostRowsIsNotTrackedAtItsFarEdge) {
     std::printf("both lines right on %d of 30 frames\n", right);
     EXPECT_GE(right, 22);
 }
+
+// A bright bevel 3.6 mm wide only 6-8 grey above the plate, on a path curving at 4.3 /m,
+// pitch 17 degrees, under a flame (sweep sequence 206): from frame 22 the track is
+// poor and the re-detections land on the bevel's far edge, 25 px out, unsure. When the
+// most likely of the unsure candidates could be such a detection at another spacing, the
+// track coasted there and stayed on the far edge (here frames 24-28, 26 px off; in the
+// sweep its narrowed search also asserted it at 1.00 on two frames, then slid 42 px onto
+// the kerf's far side). An unsure detection that changes the spacing now moves neither
+// the output nor the track, just as a sure one must repeat first.
+TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
+    SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1742.965388;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 274.9808515;
+    s.camera.pitch_deg = 17.37035453;
+    s.line_spacing_mm = 29.25751474;
+    s.calibration_x_mm = -14.62839387;
+    s.heading_deg = -0.4870593545;
+    s.curvature_per_m = 4.290658587;
+    s.drift_mm_per_frame = -0.1215562977;
+    s.travel_mm_per_frame = 3.208306417;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_bright = false;
+    s.calibration_wear = 0.1966633685;
+    s.rust = 0.212086935;
+    s.scratches = 0.6908569858;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.309535212;
+    s.flame = 0.847480113;
+    s.noise_sigma = 2.553955163;
+    s.texture = 0.7584197334;
+    s.nicks = 0.3481975548;
+    s.blur_px = 1.082451725;
+    s.plate_level = 123.9956311;
+    s.calibration_width_mm = 0.7629854954;
+    s.calibration_contrast = 57.63392638;
+    s.groove_width_mm = 0.3779580633;
+    s.groove_contrast = 45.44080737;
+    s.bevel_width_mm = 3.602296949;
+    s.gap_width_mm = 2.684921727;
+    s.bevel_contrast = 26.20735125;
+    s.bevel_sign = 1;
+    s.exposure_gain = 0.4942215054;
+    s.motion_blur_px = 1.448984627;
+    s.lateral_osc_mm = 0.3938681838;
+    s.lateral_osc_period_frames = 19.09352567;
+    s.lateral_osc_phase_deg = 258.2202219;
+    SceneGenerator gen(s, 8853123928752299769ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 30.18013917;  // the prior, 3% off
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    int far = 0;
+    for (int n = 0; n < 29; ++n) {  // on frame 29 the groove leaves the image
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        const double eg = mean_error(m.model, f, kGroove);
+        EXPECT_LT(eg, 5.0) << "frame " << n << ": the groove is " << eg << " px off";
+        far += eg >= 5.0;
+    }
+    std::printf("groove 5 px or more off on %d of 29 frames; %llu same-frame re-detections\n", far,
+                static_cast<unsigned long long>(eng.stats().rescues));
+    EXPECT_GT(eng.stats().rescues, 0u) << "the track never failed its checks: the case did not occur";
+}

@@ -143,6 +143,13 @@ struct RowTerms {
         s0 = m.slope(0, py);
     }
     double offset(double x) const { return (x - p - q) / d; }
+#if defined(__SSE2__)
+    // offset() of two pixels at once: the same operations in the same order in each lane.
+    __m128d offset2(double x0, double x1) const {
+        const __m128d x = _mm_set_pd(x1, x0);
+        return _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, _mm_set1_pd(p)), _mm_set1_pd(q)), _mm_set1_pd(d));
+    }
+#endif
 };
 
 #if defined(__SSE2__)
@@ -184,11 +191,9 @@ void OffsetProfile::build(const EdgeImage& edges, const LinePairModel& shape, do
         row.update(shape, px[b].y);
         std::uint32_t i = b;
 #if defined(__SSE2__)
-        const __m128d vp = _mm_set1_pd(row.p), vq = _mm_set1_pd(row.q), vd = _mm_set1_pd(row.d);
         const __m128d vs0 = _mm_set1_pd(row.s0), veps = _mm_set1_pd(shape.eps), va0 = _mm_set1_pd(shape.a[0]);
         for (; i + 2 <= e; i += 2) {
-            const __m128d x = _mm_set_pd(px[i + 1].x, px[i].x);
-            const __m128d a = _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, vp), vq), vd);
+            const __m128d a = row.offset2(px[i].x, px[i + 1].x);
             const __m128d s = _mm_add_pd(vs0, _mm_mul_pd(veps, _mm_sub_pd(a, va0)));
             float w[2];
             edge_weight2(px[i], px[i + 1], s, amp_cap, w);
@@ -238,10 +243,8 @@ void OffsetProfile::build_pair(const EdgeImage& edges, const LinePairModel& shap
         row.update(shape, px[b].y);
         std::uint32_t i = b;
 #if defined(__SSE2__)
-        const __m128d vp = _mm_set1_pd(row.p), vq = _mm_set1_pd(row.q), vd = _mm_set1_pd(row.d);
         for (; i + 2 <= e; i += 2) {
-            const __m128d x = _mm_set_pd(px[i + 1].x, px[i].x);
-            const __m128d a = _mm_div_pd(_mm_sub_pd(_mm_sub_pd(x, vp), vq), vd);
+            const __m128d a = row.offset2(px[i].x, px[i + 1].x);
             const int m0 = p[0].reach_mask(a, R), m1 = p[1].reach_mask(a, R);
             keep(_mm_cvtsd_f64(a), i, static_cast<std::uint32_t>((m0 & 1) | ((m1 & 1) << 1)));
             keep(_mm_cvtsd_f64(_mm_unpackhi_pd(a, a)), i + 1, static_cast<std::uint32_t>((m0 >> 1) | (m1 & 2)));

@@ -51,6 +51,8 @@ struct GrooveDetector::Impl {
     // The widest line, edge to edge, in pixels where the plate is nearest (widest in the
     // image), plus one for the edges' sub-pixel placement (DetectorConfig::max_line_width_mm).
     int max_line_px = 0;
+    // The offset profile's noise floor of this frame's detection (search_and_verify).
+    double profile_fl = 0;
 
     explicit Impl(const DetectorConfig& c) : cfg(c) {
         y0 = 0.5 * (cfg.camera.height - 1);
@@ -150,12 +152,16 @@ struct GrooveDetector::Impl {
                                   const Measurement& out);
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
     void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const;
+    // near_peak: the line's own value is the profile's highest within two bins of it (a
+    // position from the full-resolution step, not from a search of the profile).
+    double line_ambiguity(const LinePairModel& m, int line, double fl, bool near_peak = false) const;
     // hold: assess the given model as it is (no search, no refit).
-    Measurement finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
+    Measurement finish(const cv::Mat& gray, LinePairModel m, std::array<double, 2> ambiguity,
                        const std::optional<SearchPrior>& prior, Measurement out, bool hold = false);
     // The stages of finish(), in its order.
     void half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior);
-    void recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+    // Returns how far the groove was moved onto its facing edge (0: not moved there).
+    double recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                         const SubpixelOptions& so, int median_step);
     bool refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                      SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev);
@@ -220,6 +226,7 @@ Measurement GrooveDetector::Impl::search_and_verify(const cv::Mat& gray, const L
     // pass over the edge list).
     profile.build(e2, m, -0.25 * W, 1.25 * W, kR4, 1.5f * e2.threshold());
     const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
+    profile_fl = fl;
     if (!find_profile_peaks(fl)) return out;
     search_offsets(spacing_for(m), fl);
     keep_distinct_hypotheses();
@@ -313,7 +320,6 @@ Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const L
 void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const {
     const CameraGeometry& cam = cfg.camera;
     const double R4 = kR4;
-    const double mu = spacing_for(m);
     // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
     // Grown from the centre rows outwards, so a bend that the ARHT got wrong (flame, sparks,
     // glare edges) is corrected where the offsets are right before the ends are used.
@@ -341,26 +347,36 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
             break;
         }
     }
-    // Ambiguity: the best rival peak where the prior would also accept a line,
-    // excluding the line's own other edge (a wide line has two peaks, one per edge,
-    // either side of where the coarse level sits) and the groove's own structure to its right.
-    const double own_reach = std::max(2 * R4 * bin, static_cast<double>(max_line_px));
-    for (int line = 0; line < 2; ++line) {
-        const double own = profile.at(m.a[line]) - fl;
-        double rival = 0;
-        for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
-            const double d = a - m.a[line];
-            if (std::abs(d) <= own_reach) continue;
-            if (line == kGroove && d > 0 && d <= complex_px + 2 * R4 * bin) continue;
-            if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
-            rival = std::max(rival, profile.at(a) - fl);
-        }
-        ambiguity[line] = own > 0 ? rival / own : 1.0;
+    for (int line = 0; line < 2; ++line) ambiguity[line] = line_ambiguity(m, line, fl);
+}
+
+// Ambiguity of one line on the offset profile: the best rival peak where the prior would
+// also accept the line, over the line's own peak, excluding the line's own other edge (a
+// wide line has two peaks, one per edge, either side of where the coarse level sits) and
+// the groove's own band to its right (a bevel's far edge, bright bevel to dark kerf, is no
+// rival of its facing edge).
+double GrooveDetector::Impl::line_ambiguity(const LinePairModel& m, int line, double fl, bool near_peak) const {
+    const CameraGeometry& cam = cfg.camera;
+    const double bin = profile.bin_width();
+    const double mu = spacing_for(m);
+    const double own_reach = std::max(2 * kR4 * bin, static_cast<double>(max_line_px));
+    const double own_band_px = std::min(std::max(10.0, cfg.max_bevel_width_mm) / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
+    double own = profile.at(m.a[line]) - fl;
+    if (near_peak)
+        for (double a = m.a[line] - 2 * bin; a <= m.a[line] + 2 * bin; a += bin) own = std::max(own, profile.at(a) - fl);
+    double rival = 0;
+    for (double a = m.a[line] - 2.5 * sigma_px; a <= m.a[line] + 2.5 * sigma_px; a += bin) {
+        const double d = a - m.a[line];
+        if (std::abs(d) <= own_reach) continue;
+        if (line == kGroove && d > 0 && d <= own_band_px + 2 * kR4 * bin) continue;
+        if (line == kCalibration && std::abs(a - (m.a[1] - mu)) > 2.5 * sigma_px) continue;
+        rival = std::max(rival, profile.at(a) - fl);
     }
+    return own > 0 ? rival / own : 1.0;
 }
 
 // Levels 1/2 and full for one hypothesis, then confidence and plate quantities.
-Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, const std::array<double, 2>& ambiguity,
+Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, std::array<double, 2> ambiguity,
                                          const std::optional<SearchPrior>& prior, Measurement out, bool hold) {
     const CameraGeometry& cam = cfg.camera;
     if (!hold) half_level_search(m, prior);
@@ -385,7 +401,10 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, c
         so.fit = false;
         if (!fitter.refine(gray, m, so, ev)) return out;
     } else {
-        recentre_lines(gray, m, prior, so, median_step);
+        // The groove moved left onto its bevel's facing edge: its ambiguity is that of the
+        // edge where it is now (the profile's peak there), not of the far edge it left.
+        if (recentre_lines(gray, m, prior, so, median_step) < 0)
+            ambiguity[kGroove] = line_ambiguity(m, kGroove, profile_fl, true);
         if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
     }
 
@@ -429,9 +448,10 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
 
 // Full resolution, before the fit: move each line onto its truth where the coarse levels
 // see only edges (the bevel's facing edge, a wide line's centre).
-void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                                           const SubpixelOptions& so, int median_step) {
     const CameraGeometry& cam = cfg.camera;
+    double facing_shift = 0;
     if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
@@ -442,8 +462,10 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
         const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
                                                        so.max_line_px, median_step);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
-        if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px)
+        if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px) {
             m.a[1] += shift;
+            facing_shift = shift;
+        }
     }
     // A line wider than the template (an engraved groove, a wide scribed line): the
     // coarse levels, which see edges, may sit on one of its edges; its centre is the
@@ -453,6 +475,7 @@ void GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
         const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
         if (shift != 0 && std::abs(sp - spacing_for(m)) <= 2.0 * sigma_px) m.a[line] += shift;
     }
+    return facing_shift;
 }
 
 // Full resolution: the sub-pixel fit passes (one while tracking, two when detecting).

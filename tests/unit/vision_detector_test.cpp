@@ -293,3 +293,43 @@ TEST(GrooveDetector, ABevelWashedOutOnMostRowsIsNotTakenAtItsFarEdge) {
     std::printf("both lines right on %d of 30 frames; groove on the bevel's far edge on %d\n", right, far_edge);
     EXPECT_GE(right, 22);
 }
+
+// A bright bevel band 11 mm wide (sweep sequence 198: a wide bevel, the plate's spacing 14%
+// below the prior). The coarse levels sit on the band's far edge (bright bevel to dark kerf,
+// its strongest edge, as near the prior as the facing edge); the full-resolution step moves
+// the groove onto the facing edge, the truth. The far edge is the groove's own structure,
+// not a rival: the groove is asserted there. Before the ambiguity was taken where the
+// groove ends up (and the groove's own band reached max_bevel_width_mm), the far edge
+// counted as a rival stronger than the line, and the groove was withheld on every frame.
+TEST(GrooveDetector, AWideBevelsFarEdgeIsNotARivalOfItsFacingEdge) {
+    int right = 0, asserted = 0, checked = 0;
+    for (std::uint64_t seed : {5u, 6u, 7u}) {
+        SceneSpec s;
+        s.camera = centred_camera(1024, 768, 0, 260);
+        seamtrack::test::remove_distractors(s);
+        s.groove = GrooveStyle::kBevel;
+        s.bevel_width_mm = 11.0;
+        s.gap_width_mm = 2.7;
+        s.bevel_contrast = 40;
+        s.bevel_sign = 1;
+        s.line_spacing_mm = 36.0;
+        s.noise_sigma = 4;
+        SceneGenerator gen(s, seed);
+        DetectorConfig cfg = detector_config_for(s);
+        cfg.line_spacing_mm = 41.6;  // the prior, 14% above the plate's spacing
+        GrooveDetector det(cfg);
+        for (std::uint64_t n = 0; n < 4; ++n) {
+            const SceneFrame f = gen.render(n);
+            const Measurement m = det.detect(f.image, n);
+            const bool ok = mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+            const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
+            EXPECT_TRUE(ok || !sure) << "seed " << seed << " frame " << n << ": a wrong pair asserted";
+            right += ok;
+            asserted += ok && sure;
+            ++checked;
+        }
+    }
+    ASSERT_EQ(checked, 12);
+    EXPECT_GE(right, 11);
+    EXPECT_GE(asserted, 10);
+}

@@ -580,6 +580,10 @@ TEST(TrackingEngine, ABevelWashedOutOnMostRowsIsNotTrackedAtItsFarEdge) {
 // sweep its narrowed search also asserted it at 1.00 on two frames, then slid 42 px onto
 // the kerf's far side). An unsure detection that changes the spacing now moves neither
 // the output nor the track, just as a sure one must repeat first.
+// The bound is 12 px, half way to the far edge: since the groove's ambiguity is taken
+// on the facing edge the detector moved it to (2026-12-24), frame 0 is asserted and the
+// track starts a frame earlier; from frame 17 it is held, unasserted, on its motion model
+// and drifts to 8.7 px (5 px or less before). Whatever is asserted stays within 3 px.
 TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
     SceneSpec s;
     s.camera.width = 640;
@@ -632,10 +636,13 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
         const SceneFrame f = gen.render(n);
         const Measurement m = eng.process(f.image, n);
         const double eg = mean_error(m.model, f, kGroove);
-        EXPECT_LT(eg, 5.0) << "frame " << n << ": the groove is " << eg << " px off";
-        far += eg >= 5.0;
+        EXPECT_LT(eg, 12.0) << "frame " << n << ": the groove is " << eg << " px off";
+        if (std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5) {
+            EXPECT_LT(std::max(eg, mean_error(m.model, f, kCalibration)), 3.0) << "frame " << n << ": asserted off";
+        }
+        far += eg >= 12.0;
     }
-    std::printf("groove 5 px or more off on %d of 29 frames; %llu same-frame re-detections\n", far,
+    std::printf("groove 12 px or more off on %d of 29 frames; %llu same-frame re-detections\n", far,
                 static_cast<unsigned long long>(eng.stats().rescues));
     EXPECT_GT(eng.stats().rescues, 0u) << "the track never failed its checks: the case did not occur";
 }

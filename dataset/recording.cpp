@@ -188,6 +188,10 @@ std::string format_engine_state(const vision::EngineState& s) {
     j["change_over_healthy"] = s.change_over_healthy;
     j["lik_ref"] = hex(s.lik_ref);
     j["lik_ref_valid"] = s.lik_ref_valid;
+    if (s.pending_valid) {
+        const auto& m = s.pending;
+        j["pending"] = {hex(m.y0), hex(m.xc), hex(m.eps), hex(m.a[0]), hex(m.a[1]), hex(m.b), hex(m.k)};
+    }
     j["rng"] = {hex(s.rng[0]), hex(s.rng[1]), hex(s.rng[2]), hex(s.rng[3])};
     const auto& st = s.stats;
     j["stats"] = {st.frames, st.frames_detecting, st.frames_tracking, st.frames_lost, st.redetections,
@@ -215,6 +219,14 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
         s.change_over_healthy = j.at("change_over_healthy").get<bool>();
         s.lik_ref = unhex_double(j.at("lik_ref").get<std::string>(), file);
         s.lik_ref_valid = j.at("lik_ref_valid").get<bool>();
+        // Absent in states written before the acquiring engine kept an unsure pair.
+        if (j.contains("pending")) {
+            const auto& p = j.at("pending");
+            double* dst[] = {&s.pending.y0, &s.pending.xc, &s.pending.eps, &s.pending.a[0],
+                             &s.pending.a[1], &s.pending.b,  &s.pending.k};
+            for (std::size_t i = 0; i < std::size(dst); ++i) *dst[i] = unhex_double(p.at(i).get<std::string>(), file);
+            s.pending_valid = true;
+        }
         for (std::size_t i = 0; i < 4; ++i) s.rng[i] = unhex(j.at("rng").at(i).get<std::string>(), file);
         const auto& st = j.at("stats");
         std::uint64_t* dst[] = {&s.stats.frames,       &s.stats.frames_detecting, &s.stats.frames_tracking,

@@ -48,6 +48,7 @@ void TrackingEngine::reset() {
     *tracker_ = ParticleTracker(cfg_.particles);
     poor_ = since_redetect_ = disagree_ = spacing_disagree_ = 0;
     lik_ref_valid_ = false;
+    pending_valid_ = false;
 }
 
 EngineState TrackingEngine::save_state() const {
@@ -61,6 +62,8 @@ EngineState TrackingEngine::save_state() const {
     s.change_over_healthy = change_over_healthy_;
     s.lik_ref = lik_ref_;
     s.lik_ref_valid = lik_ref_valid_;
+    s.pending_valid = pending_valid_;
+    s.pending = pending_;
     s.rng = rng_.state();
     s.tracker = tracker_->save();
     return s;
@@ -79,6 +82,8 @@ bool TrackingEngine::restore_state(const EngineState& s) {
     change_over_healthy_ = s.change_over_healthy;
     lik_ref_ = s.lik_ref;
     lik_ref_valid_ = s.lik_ref_valid;
+    pending_valid_ = s.pending_valid;
+    pending_ = s.pending;
     rng_.set_state(s.rng);
     return true;
 }
@@ -368,10 +373,19 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         if (mode_ == EngineMode::kLost) ++stats_.redetections;
         out = detector_.detect(gray, frame_id);
     }
-    if (seen(out)) {
+    // A pair that is well seen but unsure (ambiguous, or off the spacing prior) on two frames
+    // in a row, in the same place, starts the track too; what it outputs keeps its own
+    // confidence. Detection alone would output the same on this frame.
+    const bool repeated = out.found && pending_valid_ && min_support(out) >= cfg_.accept_conf &&
+                          agrees(out.model, pending_, cfg_.agree_px);
+    if (seen(out) || repeated) {
         start_track(out.model);
         mode_ = EngineMode::kTracking;
         poor_ = since_redetect_ = disagree_ = 0;
+        pending_valid_ = false;
+    } else {
+        pending_valid_ = out.found && min_support(out) >= cfg_.accept_conf;
+        pending_ = out.model;
     }
     return out;
 }

@@ -79,6 +79,8 @@ struct EngineState {
     bool change_over_healthy = false;
     double lik_ref = 0;
     bool lik_ref_valid = false;
+    bool pending_valid = false;   // an unsure detection waiting for its repeat (acquire())
+    LinePairModel pending;
     std::array<std::uint64_t, 4> rng{};
     std::vector<double> tracker;  // the particle filter, flattened (its own layout)
 };
@@ -167,6 +169,10 @@ private:
     bool change_over_healthy_ = false;  // the spacing change being counted began over a healthy track
     double lik_ref_ = 0;
     bool lik_ref_valid_ = false;
+    // Acquiring: the last frame's detection, well supported but unsure, that a detection of
+    // the same pair on this frame confirms (acquire()).
+    bool pending_valid_ = false;
+    LinePairModel pending_;
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null
 };

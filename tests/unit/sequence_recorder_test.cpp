@@ -277,6 +277,22 @@ TEST(RecordingFormat, ResultsAndEngineStateReadBackExactly) {
     EXPECT_TRUE(std::signbit(t.tracker[2]));
     EXPECT_TRUE(std::isinf(t.tracker[3]));
     EXPECT_TRUE(std::isnan(t.tracker[4]));
+    EXPECT_FALSE(t.pending_valid);  // none written, none read
+
+    // An acquiring engine's unsure pair, waiting for its repeat, travels bit for bit.
+    s.mode = seamtrack::vision::EngineMode::kDetecting;
+    s.pending_valid = true;
+    s.pending.y0 = 287.5;
+    s.pending.eps = 1.0 / 3.0;
+    s.pending.a = {101.25, -0.0};
+    s.pending.k = -1e-7;
+    const auto u = seamtrack::eval::parse_engine_state(seamtrack::eval::format_engine_state(s), "s.json");
+    ASSERT_TRUE(u.pending_valid);
+    EXPECT_EQ(u.pending.y0, 287.5);
+    EXPECT_EQ(u.pending.eps, 1.0 / 3.0);
+    EXPECT_EQ(u.pending.a[0], 101.25);
+    EXPECT_TRUE(std::signbit(u.pending.a[1]));
+    EXPECT_EQ(u.pending.k, -1e-7);
 }
 
 TEST(TarArchive, TarListsAndExtractsTheFolder) {

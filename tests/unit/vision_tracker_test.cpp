@@ -646,3 +646,86 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
                 static_cast<unsigned long long>(eng.stats().rescues));
     EXPECT_GT(eng.stats().rescues, 0u) << "the track never failed its checks: the case did not occur";
 }
+
+// A bright bevel under grinding streaks, glare and vignetting, pitch 19.5 degrees (sweep
+// sequence 241): both lines are well seen on every frame, but a grinding streak 25 px from
+// the calibration line keeps it unsure (0.49) on frames 0-15, and detection alone takes the
+// streak on 6 of them. A detection that is well seen but unsure on two frames in a row, in
+// the same place, now starts the track (docs/algorithm.md section 9), which then follows the
+// calibration line; before, the engine kept detecting and reported the streak with it.
+TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
+    SceneSpec s;
+    s.camera.width = 768;
+    s.camera.height = 576;
+    s.camera.focal_px = 2138.683316;
+    s.camera.cx = 383.5;
+    s.camera.cy = 287.5;
+    s.camera.height_mm = 246.1620684;
+    s.camera.pitch_deg = 19.52673475;
+    s.line_spacing_mm = 36.66500616;
+    s.calibration_x_mm = -15.17705994;
+    s.drift_mm_per_frame = 0.02802145358;
+    s.travel_mm_per_frame = 4.991793025;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_wear = 0.1796290688;
+    s.rust = 0.354042208;
+    s.scratches = 0.22783556;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.5321227916;
+    s.noise_sigma = 2.82373184;
+    s.texture = 0.9488719946;
+    s.nicks = 0.3121105337;
+    s.blur_px = 0.581313093;
+    s.plate_level = 107.3404656;
+    s.calibration_width_mm = 0.9349348679;
+    s.calibration_contrast = 29.6976464;
+    s.groove_width_mm = 0.4726197604;
+    s.groove_contrast = 61.35044256;
+    s.bevel_width_mm = 5.242328409;
+    s.gap_width_mm = 0.785666782;
+    s.bevel_contrast = 48.29636329;
+    s.bevel_sign = 1;
+    s.exposure_gain = 1.099933157;
+    s.vignetting = 0.5312104747;
+    s.grinding = 0.963484147;
+    SceneGenerator gen(s, 379121168485962268ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 37.3880862;  // the prior, 2% off
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    GrooveDetector det(cfg);
+    int det_right = 0, det_unsure_right = 0, trk_right = 0, tracking_by_frame_2 = 0;
+    EngineState at1;
+    Measurement live1;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement d = det.detect(f.image, n);
+        if (n == 1) at1 = eng.save_state();
+        const Measurement m = eng.process(f.image, n);
+        if (n == 1) live1 = m;
+        const bool d_ok = mean_error(d.model, f, kCalibration) <= 2.0 && mean_error(d.model, f, kGroove) <= 2.0;
+        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        det_right += d_ok;
+        det_unsure_right += d_ok && std::min(d.confidence[kCalibration], d.confidence[kGroove]) < 0.5;
+        trk_right += ok;
+        if (n == 2) tracking_by_frame_2 = m.mode == EngineMode::kTracking;
+    }
+    std::printf("detection alone right on %d of 30 frames (%d of them unsure), tracking on %d\n", det_right,
+                det_unsure_right, trk_right);
+    ASSERT_LE(det_right, 27) << "precondition: detection alone takes the streak on some frames";
+    ASSERT_GE(det_unsure_right, 5) << "precondition: detection alone is right but unsure on early frames";
+    EXPECT_TRUE(tracking_by_frame_2);
+    EXPECT_GE(trk_right, 29);
+    // The unsure pair waiting for its repeat is engine state: a recording that starts on
+    // frame 1 replays the lock as the live engine made it.
+    ASSERT_TRUE(at1.pending_valid);
+    TrackingEngine replay(cfg, tc);
+    ASSERT_TRUE(replay.restore_state(at1));
+    const Measurement r1 = replay.process(gen.render(1).image, 1);
+    EXPECT_EQ(r1.mode, live1.mode);
+    EXPECT_EQ(r1.offset_mm[0], live1.offset_mm[0]);
+    EXPECT_EQ(r1.offset_mm[1], live1.offset_mm[1]);
+}

@@ -191,6 +191,8 @@ std::string format_engine_state(const vision::EngineState& s) {
     if (s.pending_valid) {
         const auto& m = s.pending;
         j["pending"] = {hex(m.y0), hex(m.xc), hex(m.eps), hex(m.a[0]), hex(m.a[1]), hex(m.b), hex(m.k)};
+        j["pending_supported"] = s.pending_supported;
+        j["pending_run"] = s.pending_run;
     }
     j["rng"] = {hex(s.rng[0]), hex(s.rng[1]), hex(s.rng[2]), hex(s.rng[3])};
     const auto& st = s.stats;
@@ -226,6 +228,9 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
                              &s.pending.a[1], &s.pending.b,  &s.pending.k};
             for (std::size_t i = 0; i < std::size(dst); ++i) *dst[i] = unhex_double(p.at(i).get<std::string>(), file);
             s.pending_valid = true;
+            s.pending_supported = j.at("pending_supported").get<bool>();
+            s.pending_run = j.at("pending_run").get<int>();
+            if (s.pending_run < 0) recording_fail(file, "bad pending_run");
         }
         for (std::size_t i = 0; i < 4; ++i) s.rng[i] = unhex(j.at("rng").at(i).get<std::string>(), file);
         const auto& st = j.at("stats");

@@ -49,6 +49,7 @@ void TrackingEngine::reset() {
     poor_ = since_redetect_ = disagree_ = spacing_disagree_ = 0;
     lik_ref_valid_ = false;
     pending_valid_ = false;
+    pending_run_ = 0;
 }
 
 EngineState TrackingEngine::save_state() const {
@@ -63,6 +64,8 @@ EngineState TrackingEngine::save_state() const {
     s.lik_ref = lik_ref_;
     s.lik_ref_valid = lik_ref_valid_;
     s.pending_valid = pending_valid_;
+    s.pending_supported = pending_supported_;
+    s.pending_run = pending_run_;
     s.pending = pending_;
     s.rng = rng_.state();
     s.tracker = tracker_->save();
@@ -83,6 +86,8 @@ bool TrackingEngine::restore_state(const EngineState& s) {
     lik_ref_ = s.lik_ref;
     lik_ref_valid_ = s.lik_ref_valid;
     pending_valid_ = s.pending_valid;
+    pending_supported_ = s.pending_supported;
+    pending_run_ = s.pending_run;
     pending_ = s.pending;
     rng_.set_state(s.rng);
     return true;
@@ -373,18 +378,25 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         if (mode_ == EngineMode::kLost) ++stats_.redetections;
         out = detector_.detect(gray, frame_id);
     }
-    // A pair that is well seen but unsure (ambiguous, or off the spacing prior) on two frames
-    // in a row, in the same place, starts the track too; what it outputs keeps its own
-    // confidence. Detection alone would output the same on this frame.
-    const bool repeated = out.found && pending_valid_ && min_support(out) >= cfg_.accept_conf &&
-                          agrees(out.model, pending_, cfg_.agree_px);
+    // A pair that repeats in place while unsure starts the track too: well seen (both lines
+    // supported: ambiguous, or off the spacing prior) on two frames in a row, or with one line
+    // sure on three. Each frame agrees with the one before within agree_px. What it outputs
+    // keeps its own confidence; detection alone would output the same on this frame.
+    const bool supported = out.found && min_support(out) >= cfg_.accept_conf;
+    const bool one_sure = out.found && std::max(out.confidence[0], out.confidence[1]) >= cfg_.accept_conf;
+    const bool same = out.found && pending_valid_ && agrees(out.model, pending_, cfg_.agree_px);
+    const int run = same ? pending_run_ + 1 : 0;  // earlier frames of this pair, in a row
+    const bool repeated = same && ((supported && pending_supported_) || (one_sure && run >= 2));
     if (seen(out) || repeated) {
         start_track(out.model);
         mode_ = EngineMode::kTracking;
         poor_ = since_redetect_ = disagree_ = 0;
         pending_valid_ = false;
+        pending_run_ = 0;
     } else {
-        pending_valid_ = out.found && min_support(out) >= cfg_.accept_conf;
+        pending_valid_ = supported || one_sure;
+        pending_supported_ = supported;
+        pending_run_ = pending_valid_ ? run : 0;
         pending_ = out.model;
     }
     return out;

@@ -80,6 +80,8 @@ struct EngineState {
     double lik_ref = 0;
     bool lik_ref_valid = false;
     bool pending_valid = false;   // an unsure detection waiting for its repeat (acquire())
+    bool pending_supported = false;
+    int pending_run = 0;
     LinePairModel pending;
     std::array<std::uint64_t, 4> rng{};
     std::vector<double> tracker;  // the particle filter, flattened (its own layout)
@@ -169,9 +171,11 @@ private:
     bool change_over_healthy_ = false;  // the spacing change being counted began over a healthy track
     double lik_ref_ = 0;
     bool lik_ref_valid_ = false;
-    // Acquiring: the last frame's detection, well supported but unsure, that a detection of
-    // the same pair on this frame confirms (acquire()).
-    bool pending_valid_ = false;
+    // Acquiring: the last frame's unsure detection (both lines supported, or one sure) that
+    // a repeat of the same pair confirms (acquire()); whether both were supported, and how
+    // many frames before it the pair repeated in a row.
+    bool pending_valid_ = false, pending_supported_ = false;
+    int pending_run_ = 0;
     LinePairModel pending_;
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null

@@ -286,6 +286,8 @@ TEST(RecordingFormat, ResultsAndEngineStateReadBackExactly) {
     s.pending.eps = 1.0 / 3.0;
     s.pending.a = {101.25, -0.0};
     s.pending.k = -1e-7;
+    s.pending_supported = true;
+    s.pending_run = 1;
     const auto u = seamtrack::eval::parse_engine_state(seamtrack::eval::format_engine_state(s), "s.json");
     ASSERT_TRUE(u.pending_valid);
     EXPECT_EQ(u.pending.y0, 287.5);
@@ -293,6 +295,8 @@ TEST(RecordingFormat, ResultsAndEngineStateReadBackExactly) {
     EXPECT_EQ(u.pending.a[0], 101.25);
     EXPECT_TRUE(std::signbit(u.pending.a[1]));
     EXPECT_EQ(u.pending.k, -1e-7);
+    EXPECT_TRUE(u.pending_supported);
+    EXPECT_EQ(u.pending_run, 1);
 }
 
 TEST(TarArchive, TarListsAndExtractsTheFolder) {

@@ -729,3 +729,75 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     EXPECT_EQ(r1.offset_mm[0], live1.offset_mm[0]);
     EXPECT_EQ(r1.offset_mm[1], live1.offset_mm[1]);
 }
+
+// A glare that washes out the calibration line on about half its rows, under grinding
+// streaks, pitch 18 degrees, 1280x1024 (sweep sequence 181): the groove is sure on every
+// frame, the calibration line is right but withheld (0.49; too few rows to support it), and
+// detection alone jumps a whole spacing or onto a streak on 5 of 30 frames. A pair that
+// repeats in place on three frames with one line sure now starts the track, which carries
+// the calibration line through those frames (still unsure) with the groove.
+TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
+    SceneSpec s;
+    s.camera.width = 1280;
+    s.camera.height = 1024;
+    s.camera.focal_px = 3151.588688;
+    s.camera.cx = 639.5;
+    s.camera.cy = 511.5;
+    s.camera.height_mm = 238.9157999;
+    s.camera.pitch_deg = 18.29213493;
+    s.line_spacing_mm = 29.60349901;
+    s.calibration_x_mm = -11.04331133;
+    s.heading_deg = 2.930496846;
+    s.drift_mm_per_frame = -0.03268924065;
+    s.travel_mm_per_frame = 0.5834284892;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_wear = 0.4231566416;
+    s.rust = 0.5899829281;
+    s.scratches = 0.1003132929;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.9565495417;
+    s.noise_sigma = 5.05923579;
+    s.texture = 0.8620453497;
+    s.nicks = 0.2736698753;
+    s.blur_px = 0.9202674394;
+    s.plate_level = 156.419623;
+    s.calibration_width_mm = 0.8323691167;
+    s.calibration_contrast = 38.78610369;
+    s.groove_width_mm = 0.4682111068;
+    s.groove_contrast = 76.95102827;
+    s.bevel_width_mm = 3.434033306;
+    s.gap_width_mm = 2.256046145;
+    s.bevel_contrast = 35.88377816;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.165509945;
+    s.grinding = 0.9172016338;
+    SceneGenerator gen(s, 13506523677711185817ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 30.33669118;  // the prior, 2% off
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    GrooveDetector det(cfg);
+    const double tol = 2.0 * 1280 / 768;  // the scorer's tolerance at this width
+    int det_right = 0, one_sure = 0, trk_right = 0, tracking_by_frame_3 = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement d = det.detect(f.image, n);
+        const Measurement m = eng.process(f.image, n);
+        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
+        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        det_right += d_ok;
+        one_sure += d_ok && std::max(d.confidence[kCalibration], d.confidence[kGroove]) >= 0.5 &&
+                    std::min(d.confidence[kCalibration], d.confidence[kGroove]) < 0.5;
+        trk_right += ok;
+        if (n == 3) tracking_by_frame_3 = m.mode == EngineMode::kTracking;
+    }
+    std::printf("detection alone right on %d of 30 frames (%d with one line sure), tracking on %d\n", det_right,
+                one_sure, trk_right);
+    ASSERT_LE(det_right, 22) << "precondition: detection alone jumps on some frames";
+    ASSERT_GE(one_sure, 10) << "precondition: detection alone is right with one line sure";
+    EXPECT_TRUE(tracking_by_frame_3);
+    EXPECT_GE(trk_right, det_right + 4);
+}

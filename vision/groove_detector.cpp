@@ -240,7 +240,17 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
         if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
     std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
-    if (peaks.size() > 6) peaks.resize(6);
+    // Distinct places: a peak within a tenth of the spacing of a stronger one is the same
+    // structure (a band of grinding streaks or parallel scratches has many peaks, and
+    // would take every starting point).
+    const double sep_bins = std::max(3.0, 0.06 * mu_px / profile.bin_width());
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < peaks.size() && kept < 6; ++i) {
+        bool near = false;
+        for (std::size_t j = 0; j < kept && !near; ++j) near = std::abs(peaks[i] - peaks[j]) < sep_bins;
+        if (!near) peaks[kept++] = peaks[i];
+    }
+    peaks.resize(kept);
     return !peaks.empty();
 }
 

@@ -333,3 +333,37 @@ TEST(GrooveDetector, AWideBevelsFarEdgeIsNotARivalOfItsFacingEdge) {
     EXPECT_GE(right, 11);
     EXPECT_GE(asserted, 10);
 }
+
+// A band of strong parallel streaks (grinding marks) beside faint lines (sweep sequence 86,
+// where a band of parallel scratches held the six strongest peaks of the offset profile):
+// every starting point of the offset search sat in the band, and no search reached the
+// lines. Peaks within a few percent of the spacing of a stronger one are now one place, so
+// the lines get starting points of their own.
+TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
+    int right = 0, checked = 0;
+    for (std::uint64_t seed : {21u, 22u, 23u, 24u}) {
+        SceneSpec s;
+        s.camera = centred_camera(768, 576, 0, 260);
+        seamtrack::test::remove_distractors(s);
+        s.calibration_contrast = 22;
+        s.groove_contrast = 30;
+        s.noise_sigma = 3;
+        SceneGenerator gen(s, seed);
+        GrooveDetector det(detector_config_for(s));
+        SceneFrame f = gen.render(0);
+        const double xg = f.truth_x[kGroove][288];
+        ASSERT_TRUE(std::isfinite(xg));
+        // Eight bright streaks 9 px apart, from 40 px right of the groove.
+        for (int i = 0; i < 8; ++i) {
+            const int x = static_cast<int>(xg) + 40 + 9 * i;
+            if (x >= 766) break;
+            cv::line(f.image, {x, 0}, {x, 575}, cv::Scalar(255), 2);
+        }
+        const Measurement m = det.detect(f.image, 0);
+        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        right += ok;
+        ++checked;
+    }
+    ASSERT_EQ(checked, 4);
+    EXPECT_EQ(right, 4);
+}

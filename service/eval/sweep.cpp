@@ -813,12 +813,12 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     char buf[256];
     shared_checks(r, failed);
     struct Floor { const char* mode; double min_acc, max_cw, max_ece; };
-    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.88, 0.003, 0.05}, {"track", 0.93, 0.003, 0.05}};
+    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.89, 0.003, 0.05}, {"track", 0.945, 0.003, 0.05}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const SweepStats& st = r.stats[kAll][static_cast<std::size_t>(mode)];
         const Floor& f = kFloors[mode];
         if (!(st.acc_both >= f.min_acc)) {
-            std::snprintf(buf, sizeof buf, "floor: %s acc_both %.4f < %.2f overall", f.mode, st.acc_both, f.min_acc);
+            std::snprintf(buf, sizeof buf, "floor: %s acc_both %.4f < %.3f overall", f.mode, st.acc_both, f.min_acc);
             failed.emplace_back(buf);
         }
         if (!(st.confident_wrong <= f.max_cw)) {

@@ -1,5 +1,6 @@
 #include "dataset/recording.hpp"
 
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -189,8 +190,9 @@ std::string format_engine_state(const vision::EngineState& s) {
     j["lik_ref"] = hex(s.lik_ref);
     j["lik_ref_valid"] = s.lik_ref_valid;
     if (s.pending_valid) {
-        const auto& m = s.pending;
-        j["pending"] = {hex(m.y0), hex(m.xc), hex(m.eps), hex(m.a[0]), hex(m.a[1]), hex(m.b), hex(m.k)};
+        json p = json::array();
+        for (double d : s.pending.flat()) p.push_back(hex(d));
+        j["pending"] = p;
         j["pending_supported"] = s.pending_supported;
         j["pending_run"] = s.pending_run;
     }
@@ -224,9 +226,9 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
         // Absent in states written before the acquiring engine kept an unsure pair.
         if (j.contains("pending")) {
             const auto& p = j.at("pending");
-            double* dst[] = {&s.pending.y0, &s.pending.xc, &s.pending.eps, &s.pending.a[0],
-                             &s.pending.a[1], &s.pending.b,  &s.pending.k};
-            for (std::size_t i = 0; i < std::size(dst); ++i) *dst[i] = unhex_double(p.at(i).get<std::string>(), file);
+            std::array<double, vision::LinePairModel::kFlatSize> f{};
+            for (std::size_t i = 0; i < f.size(); ++i) f[i] = unhex_double(p.at(i).get<std::string>(), file);
+            s.pending = vision::LinePairModel::from_flat(f.data());
             s.pending_valid = true;
             s.pending_supported = j.at("pending_supported").get<bool>();
             s.pending_run = j.at("pending_run").get<int>();

@@ -240,7 +240,7 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
         if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
     std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
-    // Distinct places: a peak within a tenth of the spacing of a stronger one is the same
+    // Distinct places: a peak within 6% of the spacing of a stronger one is the same
     // structure (a band of grinding streaks or parallel scratches has many peaks, and
     // would take every starting point).
     const double sep_bins = std::max(3.0, 0.06 * mu_px / profile.bin_width());

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 
 #include "vision/camera_geometry.hpp"
 
@@ -59,6 +60,21 @@ struct LinePairModel {
     // Eq 1 with eps != 0 only.
     Eq1Params to_eq1() const;
     static LinePairModel from_eq1(const Eq1Params& p, double y0, double xc);
+
+    // Every member as doubles in one fixed order (y0, xc, eps, a0, a1, b, k), for saved
+    // engine state that must come back bit for bit; from_flat() reads kFlatSize of them.
+    static constexpr std::size_t kFlatSize = 7;
+    std::array<double, kFlatSize> flat() const { return {y0, xc, eps, a[0], a[1], b, k}; }
+    static LinePairModel from_flat(const double* d) {
+        LinePairModel m;
+        m.y0 = d[0];
+        m.xc = d[1];
+        m.eps = d[2];
+        m.a = {d[3], d[4]};
+        m.b = d[5];
+        m.k = d[6];
+        return m;
+    }
 };
 
 }  // namespace seamtrack::vision

@@ -261,19 +261,10 @@ void ParticleTracker::recentre(const LinePairModel& m) {
 
 namespace {
 void put_model(std::vector<double>& v, const LinePairModel& m) {
-    v.insert(v.end(), {m.y0, m.xc, m.eps, m.a[0], m.a[1], m.b, m.k});
+    const auto f = m.flat();
+    v.insert(v.end(), f.begin(), f.end());
 }
-LinePairModel get_model(const double* d) {
-    LinePairModel m;
-    m.y0 = d[0];
-    m.xc = d[1];
-    m.eps = d[2];
-    m.a = {d[3], d[4]};
-    m.b = d[5];
-    m.k = d[6];
-    return m;
-}
-constexpr std::size_t kModelDoubles = 7;
+constexpr std::size_t kModelDoubles = LinePairModel::kFlatSize;
 }  // namespace
 
 // Layout: n, then n particles (k, w, u, b), n log weights, n weights; mean, prediction
@@ -305,9 +296,9 @@ bool ParticleTracker::restore(const std::vector<double>& v) {
     d += n;
     w_.assign(d, d + n);
     d += n;
-    mean_ = get_model(d);
+    mean_ = LinePairModel::from_flat(d);
     d += kModelDoubles;
-    predicted_ = get_model(d);
+    predicted_ = LinePairModel::from_flat(d);
     d += kModelDoubles;
     vel_ = P{d[0], d[1], d[2], d[3]};
     surprise_ = P{d[4], d[5], d[6], d[7]};

@@ -54,8 +54,8 @@ struct TrackingConfig {
     double surprise_floor_px = 1.0;    // prediction errors below this are measurement noise, not motion
     double edge_share = 0.85;          // a result beyond this share of the range may be cut off by it
     double jump_px = 2.5;              // a poorly seen line moving more than this is not followed
-    double likelihood_drop = 1.5;
-    double prefer_margin = 0.05;       // neither sure: another report replaces the prediction by this much confidence      // best particle's ln L1 + ln L2 this far below its recent level: lost?
+    double likelihood_drop = 1.5;      // best particle's ln L1 + ln L2 this far below its recent level: lost?
+    double prefer_margin = 0.05;       // neither sure: another report replaces the prediction by this much confidence
 };
 
 struct EngineStats {

@@ -53,6 +53,8 @@ struct GrooveDetector::Impl {
     int max_line_px = 0;
     // The offset profile's noise floor of this frame's detection (search_and_verify).
     double profile_fl = 0;
+    // The noise of the profile's rise over its local background (search_offsets).
+    double prominence_fl = 0;
 
     explicit Impl(const DetectorConfig& c) : cfg(c) {
         y0 = 0.5 * (cfg.camera.height - 1);
@@ -143,8 +145,9 @@ struct GrooveDetector::Impl {
     Measurement search_and_verify(const cv::Mat& gray, const LinePairModel& m, const Measurement& out);
     // peaks: the strongest peaks of the offset profile above `fl`; false when there are none.
     bool find_profile_peaks(double fl);
-    // hypotheses: MAP Tabu searches over the two offsets from the peaks (mu: prior spacing).
-    void search_offsets(double mu, double fl);
+    // hypotheses: MAP Tabu searches over the two offsets from the peaks (mu: prior spacing),
+    // on the profile's prominence (build_prominence() first).
+    void search_offsets(double mu);
     // hypotheses: only the distinct local optima, best first, at most kMaxHypotheses.
     void keep_distinct_hypotheses();
     // The best-supported of the hypotheses verified at full resolution; `out` when none is found.
@@ -171,6 +174,9 @@ struct GrooveDetector::Impl {
     void set_plate_quantities(const LinePairModel& m, Measurement& out) const;
 
     static constexpr double kR4 = 3.0;          // level px at 1/4: S(D) is negligible beyond
+    // Half the window (mm on the plate) of the offset profile's local background: wider than
+    // a line's structure (a groove with its kerf) so that a line's own peaks stay above it.
+    static constexpr double kBackgroundHalfMm = 10.0;
     static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
     std::vector<TabuResult> hypotheses;
     bool prepared = false;
@@ -227,8 +233,16 @@ Measurement GrooveDetector::Impl::search_and_verify(const cv::Mat& gray, const L
     profile.build(e2, m, -0.25 * W, 1.25 * W, kR4, 1.5f * e2.threshold());
     const double fl = std::max(1e-3, profile.noise_floor()) + 1e-3 * cap;
     profile_fl = fl;
+    // The offset search weighs each offset by its rise over the local background (docs/
+    // algorithm.md section 5): a line is a peak a few bins wide, while rust, scratches or a
+    // glare's soft flank raise the profile over a wide stretch. Against a global floor, a line
+    // seen on a quarter of its rows (the rest inside a clipped glare) lost to a textured stretch
+    // elsewhere and was placed where the spacing prior alone put it.
+    profile.build_prominence(std::max(3, static_cast<int>(std::lround(
+                                             kBackgroundHalfMm / cfg.camera.mm_per_px(y0) / profile.bin_width()))));
+    prominence_fl = std::max(1e-3, profile.prominence_mad()) + 1e-3 * cap;
     if (!find_profile_peaks(fl)) return out;
-    search_offsets(spacing_for(m), fl);
+    search_offsets(spacing_for(m));
     keep_distinct_hypotheses();
     return verify_hypotheses(gray, m, cap, fl, out);
 }
@@ -239,7 +253,9 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     peaks.clear();
     for (int i = 1; i + 1 < static_cast<int>(v.size()); ++i)
         if (v[i] > v[i - 1] && v[i] >= v[i + 1] && v[i] > fl) peaks.push_back(i);
-    std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return v[a] > v[b]; });
+    // Ranked by their rise over the local background, as the search weighs them.
+    const auto& pv = profile.prominence();
+    std::sort(peaks.begin(), peaks.end(), [&](int a, int b) { return pv[a] > pv[b]; });
     // Distinct places: a peak within 6% of the spacing of a stronger one is the same
     // structure (a band of grinding streaks or parallel scratches has many peaks, and
     // would take every starting point).
@@ -254,11 +270,12 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     return !peaks.empty();
 }
 
-void GrooveDetector::Impl::search_offsets(double mu, double fl) {
+void GrooveDetector::Impl::search_offsets(double mu) {
     const double W = cfg.camera.width;
-    // log1p(profile / fl) from a per-bin table, interpolated between bins (the profile's
-    // own bins: no resolution is lost, and no log1p per evaluation).
-    profile.log_table(fl);
+    // log1p(prominence / its noise) from a per-bin table, interpolated between bins (the
+    // profile's own bins: no resolution is lost, and no log1p per evaluation). The profile's
+    // own floor still decides which peaks may be starting points (find_profile_peaks).
+    profile.prominence_log_table(prominence_fl);
     auto E = [&](const std::array<double, 2>& o) {
         if (o[1] - o[0] < 0.4 * mu) return -1e9;
         return profile.log_at(o[0]) + profile.log_at(o[1]) + spacing_log_prior(o[0], o[1], mu, sigma_px);

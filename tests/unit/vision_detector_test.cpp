@@ -367,3 +367,62 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
     ASSERT_EQ(checked, 4);
     EXPECT_EQ(right, 4);
 }
+
+// A glare clips the plate around the groove on all but the top quarter of its rows, beside
+// a rusted plate, with the spacing 14.5% wider than its prior (sweep sequence 258). On the
+// offset profile the groove's peak was weaker than the rust's broad stretches: it was never a
+// starting point, and the search put the groove where the prior alone puts it, inside the
+// glare. The search now weighs each offset's rise over its local background (docs/
+// algorithm.md section 5): before, 0 of 30 frames were right.
+TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
+    SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1744.095286;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 246.543905;
+    s.camera.pitch_deg = 7.519660452;
+    s.line_spacing_mm = 34.91918912;
+    s.calibration_x_mm = -22.02736897;
+    s.drift_mm_per_frame = 0.02943291325;
+    s.travel_mm_per_frame = 4.643954998;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_bright = false;
+    s.calibration_wear = 0.207326094;
+    s.rust = 0.8974619813;
+    s.scratches = 0.3645036863;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.9800004126;
+    s.noise_sigma = 3.09172024;
+    s.texture = 0.8151540673;
+    s.nicks = 0.1628514237;
+    s.blur_px = 0.418716454;
+    s.plate_level = 89.43189509;
+    s.calibration_width_mm = 0.2800941373;
+    s.calibration_contrast = 35.48515209;
+    s.groove_width_mm = 1.186499043;
+    s.groove_contrast = 83.60604715;
+    s.bevel_width_mm = 4.619926519;
+    s.gap_width_mm = 3.3016925;
+    s.bevel_contrast = 40.06948425;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.8;
+    s.grinding = 0.295366197;
+    s.motion_blur_px = 2.710669473;
+    SceneGenerator gen(s, 17158635048186640148ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 30.49381159;  // the prior: the plate is 14.5% wider
+    GrooveDetector det(cfg);
+    int right = 0, wrong_asserted = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
+        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        right += ok;
+        wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+    }
+    std::printf("right on %d of 30 frames\n", right);
+    EXPECT_GE(right, 5);
+    EXPECT_EQ(wrong_asserted, 0);
+}

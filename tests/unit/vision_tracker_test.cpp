@@ -214,8 +214,9 @@ TEST(TrackingEngine, GrooveHiddenByFlameIsCarriedAndSaysHowMuchWasSeen) {
 }
 
 TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTrack) {
-    // The track follows pair A; from frame 1 a second, stronger pair B (same spacing)
-    // appears 100 px to the right, which a fresh detection prefers. Re-detections run every
+    // The track follows pair A; from frame 1 a second, stronger pair B (same spacing, near
+    // black, 2 px wide like the scene's own lines) appears 100 px to the right, which a fresh
+    // detection prefers. Re-detections run every
     // 3 frames; a confident disagreeing one must repeat 3 times before it replaces the
     // healthy track on A.
     SceneSpec s = spec();
@@ -229,7 +230,7 @@ TEST(TrackingEngine, DisagreeingReDetectionMustRepeatBeforeItReplacesAHealthyTra
         for (int line = 0; line < 2; ++line) {
             const cv::Point p0(static_cast<int>(std::lround(f.truth_x[line][0] + 100)), 0);
             const cv::Point p1(static_cast<int>(std::lround(f.truth_x[line][479] + 100)), 479);
-            cv::line(f.image, p0, p1, cv::Scalar(15), 4, cv::LINE_AA);
+            cv::line(f.image, p0, p1, cv::Scalar(15), 2, cv::LINE_AA);
         }
         return f;
     };
@@ -489,7 +490,7 @@ TEST(TrackingEngine, ASpacingChangeMustRepeatBeforeItIsAsserted) {
         }
         const cv::Point p0(static_cast<int>(std::lround(f.truth_x[kGroove][0])), 0);
         const cv::Point p1(static_cast<int>(std::lround(f.truth_x[kGroove][479])), 479);
-        cv::line(f.image, p0, p1, cv::Scalar(15), 3, cv::LINE_AA);
+        cv::line(f.image, p0, p1, cv::Scalar(15), 2, cv::LINE_AA);
         return f;
     };
     std::uint64_t n0 = 0;
@@ -647,50 +648,53 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
     EXPECT_GT(eng.stats().rescues, 0u) << "the track never failed its checks: the case did not occur";
 }
 
-// A bright bevel under grinding streaks, glare and vignetting, pitch 19.5 degrees (sweep
-// sequence 241): both lines are well seen on every frame, but a grinding streak 25 px from
-// the calibration line keeps it unsure (0.49) on frames 0-15, and detection alone takes the
-// streak on 6 of them. A detection that is well seen but unsure on two frames in a row, in
-// the same place, now starts the track (docs/algorithm.md section 9), which then follows the
-// calibration line; before, the engine kept detecting and reported the streak with it.
+// Scribed lines 0.2 mm wide under 3.3 px of motion blur, rust and scratches, on a curved
+// path, pitch 17.7 degrees (sweep sequence 187): detection alone is right on 7 of 30 frames
+// and unsure on most of them. A detection that is well seen but unsure on two frames in a
+// row, in the same place, starts the track (docs/algorithm.md section 9), which then follows
+// the pair on every frame; without that rule the engine keeps detecting and is right on 21.
+// (Until the offset search weighed the profile's prominence, this test used sequence 241's
+// scene, where detection alone now takes the grinding streak on only 2 frames, and the
+// one-sure rule starts the track there as well.)
 TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     SceneSpec s;
-    s.camera.width = 768;
-    s.camera.height = 576;
-    s.camera.focal_px = 2138.683316;
-    s.camera.cx = 383.5;
-    s.camera.cy = 287.5;
-    s.camera.height_mm = 246.1620684;
-    s.camera.pitch_deg = 19.52673475;
-    s.line_spacing_mm = 36.66500616;
-    s.calibration_x_mm = -15.17705994;
-    s.drift_mm_per_frame = 0.02802145358;
-    s.travel_mm_per_frame = 4.991793025;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_wear = 0.1796290688;
-    s.rust = 0.354042208;
-    s.scratches = 0.22783556;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1498.962625;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 250.2224573;
+    s.camera.pitch_deg = 17.73186255;
+    s.line_spacing_mm = 29.80675519;
+    s.calibration_x_mm = -14.90196442;
+    s.heading_deg = -1.201462035;
+    s.curvature_per_m = -2.295165342;
+    s.drift_mm_per_frame = 0.1425919025;
+    s.travel_mm_per_frame = 2.935842843;
+    s.groove = GrooveStyle::kEngraved;
+    s.calibration_wear = 0.270699886;
+    s.rust = 0.5173017597;
+    s.scratches = 0.6735464027;
     s.scratches_parallel = 0.35;
-    s.glare = 0.5321227916;
-    s.noise_sigma = 2.82373184;
-    s.texture = 0.9488719946;
-    s.nicks = 0.3121105337;
-    s.blur_px = 0.581313093;
-    s.plate_level = 107.3404656;
-    s.calibration_width_mm = 0.9349348679;
-    s.calibration_contrast = 29.6976464;
-    s.groove_width_mm = 0.4726197604;
-    s.groove_contrast = 61.35044256;
-    s.bevel_width_mm = 5.242328409;
-    s.gap_width_mm = 0.785666782;
-    s.bevel_contrast = 48.29636329;
-    s.bevel_sign = 1;
-    s.exposure_gain = 1.099933157;
-    s.vignetting = 0.5312104747;
-    s.grinding = 0.963484147;
-    SceneGenerator gen(s, 379121168485962268ULL);
+    s.glare = 0.2526296119;
+    s.noise_sigma = 3.949163281;
+    s.texture = 0.7082456131;
+    s.nicks = 0.1727933808;
+    s.blur_px = 0.9194557831;
+    s.plate_level = 111.7780654;
+    s.calibration_width_mm = 0.2222611915;
+    s.calibration_contrast = 30.91438159;
+    s.groove_width_mm = 0.2029955016;
+    s.groove_contrast = 50.87272196;
+    s.bevel_width_mm = 5.904291748;
+    s.gap_width_mm = 3.001400125;
+    s.bevel_contrast = 45.25873107;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.123730844;
+    s.motion_blur_px = 3.347556545;
+    SceneGenerator gen(s, 5998196370049414277ULL);
     DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 37.3880862;  // the prior, 2% off
+    cfg.line_spacing_mm = 29.61050898;  // the prior, 0.7% off
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -715,10 +719,10 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     }
     std::printf("detection alone right on %d of 30 frames (%d of them unsure), tracking on %d\n", det_right,
                 det_unsure_right, trk_right);
-    ASSERT_LE(det_right, 27) << "precondition: detection alone takes the streak on some frames";
-    ASSERT_GE(det_unsure_right, 5) << "precondition: detection alone is right but unsure on early frames";
+    ASSERT_LE(det_right, 10) << "precondition: detection alone is wrong on most frames";
+    ASSERT_GE(det_unsure_right, 2) << "precondition: detection alone is right but unsure on some frames";
     EXPECT_TRUE(tracking_by_frame_2);
-    EXPECT_GE(trk_right, 29);
+    EXPECT_GE(trk_right, 28);
     // The unsure pair waiting for its repeat is engine state: a recording that starts on
     // frame 1 replays the lock as the live engine made it.
     ASSERT_TRUE(at1.pending_valid);
@@ -730,55 +734,57 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     EXPECT_EQ(r1.offset_mm[1], live1.offset_mm[1]);
 }
 
-// A glare that washes out the calibration line on about half its rows, under grinding
-// streaks, pitch 18 degrees, 1280x1024 (sweep sequence 181): the groove is sure on every
-// frame, the calibration line is right but withheld (0.49; too few rows to support it), and
-// detection alone jumps a whole spacing or onto a streak on 5 of 30 frames. A pair that
-// repeats in place on three frames with one line sure now starts the track, which carries
-// the calibration line through those frames (still unsure) with the groove.
+// A glare that washes out a line on 62% of its rows, with flame, parallel scratches and
+// high gain noise, pitch 16 degrees, 1280x1024 (sweep sequence 105): detection alone is
+// right on 21 of 30 frames, on 20 of them with only one line sure, and jumps onto another
+// pair on the others. A pair that repeats in place on three frames with one line sure starts
+// the track, which carries the unsure line with the sure one: 25 frames right; without that
+// rule, 21. (Until the offset search weighed the profile's prominence, this test used
+// sequence 181's scene, where the rule now gains 2 frames.)
 TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
     SceneSpec s;
     s.camera.width = 1280;
     s.camera.height = 1024;
-    s.camera.focal_px = 3151.588688;
+    s.camera.focal_px = 3876.219498;
     s.camera.cx = 639.5;
     s.camera.cy = 511.5;
-    s.camera.height_mm = 238.9157999;
-    s.camera.pitch_deg = 18.29213493;
-    s.line_spacing_mm = 29.60349901;
-    s.calibration_x_mm = -11.04331133;
-    s.heading_deg = 2.930496846;
-    s.drift_mm_per_frame = -0.03268924065;
-    s.travel_mm_per_frame = 0.5834284892;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_wear = 0.4231566416;
-    s.rust = 0.5899829281;
-    s.scratches = 0.1003132929;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.9565495417;
-    s.noise_sigma = 5.05923579;
-    s.texture = 0.8620453497;
-    s.nicks = 0.2736698753;
-    s.blur_px = 0.9202674394;
-    s.plate_level = 156.419623;
-    s.calibration_width_mm = 0.8323691167;
-    s.calibration_contrast = 38.78610369;
-    s.groove_width_mm = 0.4682111068;
-    s.groove_contrast = 76.95102827;
-    s.bevel_width_mm = 3.434033306;
-    s.gap_width_mm = 2.256046145;
-    s.bevel_contrast = 35.88377816;
+    s.camera.height_mm = 247.5568342;
+    s.camera.pitch_deg = 16.4150771;
+    s.line_spacing_mm = 42.49906074;
+    s.calibration_x_mm = -21.24986261;
+    s.heading_deg = 6.523157294;
+    s.drift_mm_per_frame = -0.1387739974;
+    s.travel_mm_per_frame = 1.674872311;
+    s.groove = GrooveStyle::kEngraved;
+    s.calibration_bright = false;
+    s.calibration_wear = 0.1167169336;
+    s.rust = 0.7198296063;
+    s.scratches = 0.8857924824;
+    s.scratches_parallel = 0.8571573337;
+    s.glare = 0.8410221453;
+    s.flame = 0.8400639841;
+    s.noise_sigma = 6.699600665;
+    s.texture = 0.7621414899;
+    s.nicks = 0.0512156373;
+    s.blur_px = 0.9583221654;
+    s.plate_level = 146.1809056;
+    s.calibration_width_mm = 0.392122951;
+    s.calibration_contrast = 43.37923975;
+    s.groove_width_mm = 0.4905767062;
+    s.groove_contrast = 45.6814334;
+    s.bevel_width_mm = 5.755425858;
+    s.gap_width_mm = 1.877924758;
+    s.bevel_contrast = 35.38439221;
     s.bevel_sign = -1;
-    s.exposure_gain = 1.165509945;
-    s.grinding = 0.9172016338;
-    SceneGenerator gen(s, 13506523677711185817ULL);
+    s.exposure_gain = 1.111083712;
+    SceneGenerator gen(s, 2610728370644594649ULL);
     DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 30.33669118;  // the prior, 2% off
+    cfg.line_spacing_mm = 40.58088565;  // the prior
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
     GrooveDetector det(cfg);
-    const double tol = 2.0 * 1280 / 768;  // the scorer's tolerance at this width
+    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
     int det_right = 0, one_sure = 0, trk_right = 0, tracking_by_frame_3 = 0;
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);

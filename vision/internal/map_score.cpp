@@ -121,6 +121,54 @@ void OffsetProfile::log_table(double scale) {
     for (size_t i = 0; i < v_.size(); ++i) lv_[i] = std::log1p(v_[i] / scale);
 }
 
+void OffsetProfile::build_prominence(int half_bins) {
+    const int n = static_cast<int>(v_.size());
+    pv_.assign(v_.size(), 0.0);
+    prom_mad_ = 0;
+    if (n == 0) return;
+    // The background changes slowly (it is the median of a wide window): taken every quarter
+    // window and interpolated between. The window's values are kept sorted as it slides (a
+    // few bins leave and enter per step), so each median is a lookup.
+    half_bins = std::max(1, half_bins);
+    const int step = std::max(1, half_bins / 4);
+    tmp_.clear();  // the window [lo, hi], sorted
+    int lo = 0, hi = -1;
+    auto background_at = [&](int c) {
+        const int new_lo = std::max(0, c - half_bins), new_hi = std::min(n - 1, c + half_bins);
+        for (; hi < new_hi; ++hi) {
+            const double x = v_[static_cast<std::size_t>(hi) + 1];
+            tmp_.insert(std::upper_bound(tmp_.begin(), tmp_.end(), x), x);
+        }
+        for (; lo < new_lo; ++lo)
+            tmp_.erase(std::lower_bound(tmp_.begin(), tmp_.end(), v_[static_cast<std::size_t>(lo)]));
+        return tmp_[tmp_.size() / 2];
+    };
+    int c0 = 0;
+    double b0 = background_at(0);
+    while (c0 < n - 1) {
+        const int c1 = std::min(n - 1, c0 + step);
+        const double b1 = background_at(c1);
+        for (int i = c0; i < c1; ++i) {
+            const double f = static_cast<double>(i - c0) / (c1 - c0);
+            pv_[static_cast<std::size_t>(i)] = v_[static_cast<std::size_t>(i)] - (b0 * (1 - f) + b1 * f);
+        }
+        c0 = c1;
+        b0 = b1;
+    }
+    pv_[static_cast<std::size_t>(n - 1)] = v_[static_cast<std::size_t>(n - 1)] - b0;
+    // Its noise: the median absolute rise or fall about the background.
+    tmp_.resize(pv_.size());
+    for (std::size_t i = 0; i < pv_.size(); ++i) tmp_[i] = std::abs(pv_[i]);
+    std::nth_element(tmp_.begin(), tmp_.begin() + static_cast<std::ptrdiff_t>(tmp_.size() / 2), tmp_.end());
+    prom_mad_ = tmp_[tmp_.size() / 2];
+    for (double& p : pv_) p = std::max(0.0, p);
+}
+
+void OffsetProfile::prominence_log_table(double scale) {
+    lv_.resize(pv_.size());
+    for (std::size_t i = 0; i < pv_.size(); ++i) lv_[i] = std::log1p(pv_[i] / scale);
+}
+
 void OffsetProfile::finish() {
     tmp_ = v_;
     std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());

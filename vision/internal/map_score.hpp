@@ -59,6 +59,13 @@ public:
     // the Tabu objectives' log-likelihood, one log1p per bin instead of two per evaluation.
     void log_table(double scale);
     double log_at(double a) const { return interpolate(lv_, a); }
+    // Each bin's rise over the median of the bins within +-half_bins (its local background):
+    // a line is a narrow peak, texture and a glare's flank a broad level (prominence()).
+    void build_prominence(int half_bins);
+    const std::vector<double>& prominence() const { return pv_; }
+    double prominence_mad() const { return prom_mad_; }
+    // log1p(prominence / scale) per bin into the log table.
+    void prominence_log_table(double scale);
     double bin_width() const { return bin_; }
     double a_min() const { return a_min_; }
     const std::vector<double>& values() const { return v_; }
@@ -89,6 +96,7 @@ private:
     std::vector<double> v_;
     std::vector<double> tmp_;
     std::vector<double> lv_;
+    std::vector<double> pv_;
     struct OffsetWeight { double a; float w; };
     std::vector<OffsetWeight> aw_;  // build(): the pixels' offsets and weights
     // build_pair(): a pixel whose offset reaches a profile (in: bit 0 the first, bit 1 the second).
@@ -97,6 +105,7 @@ private:
     double a_min_ = 0, bin_ = 1, inv_bin_ = 1;
     bool inv_exact_ = true;
     double floor_ = 0;
+    double prom_mad_ = 0;
 };
 
 // Eq 11 evaluated pixel by pixel near one line (used at the finer levels, where

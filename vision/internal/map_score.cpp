@@ -139,9 +139,12 @@ void OffsetProfile::build_prominence(int half_bins) {
             const double x = v_[static_cast<std::size_t>(hi) + 1];
             tmp_.insert(std::upper_bound(tmp_.begin(), tmp_.end(), x), x);
         }
-        for (; lo < new_lo; ++lo)
-            tmp_.erase(std::lower_bound(tmp_.begin(), tmp_.end(), v_[static_cast<std::size_t>(lo)]));
-        return tmp_[tmp_.size() / 2];
+        for (; lo < new_lo; ++lo) {
+            // (The value is in the window; a non-finite profile value must not erase end().)
+            const auto it = std::lower_bound(tmp_.begin(), tmp_.end(), v_[static_cast<std::size_t>(lo)]);
+            if (it != tmp_.end()) tmp_.erase(it);
+        }
+        return tmp_.empty() ? 0.0 : tmp_[tmp_.size() / 2];
     };
     int c0 = 0;
     double b0 = background_at(0);

@@ -650,7 +650,7 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
 
 // Scribed lines 0.2 mm wide under 3.3 px of motion blur, rust and scratches, on a curved
 // path, pitch 17.7 degrees (sweep sequence 187): detection alone is right on 7 of 30 frames
-// and unsure on most of them. A detection that is well seen but unsure on two frames in a
+// (3 of them unsure). A detection that is well seen but unsure on two frames in a
 // row, in the same place, starts the track (docs/algorithm.md section 9), which then follows
 // the pair on every frame; without that rule the engine keeps detecting and is right on 21.
 // (Until the offset search weighed the profile's prominence, this test used sequence 241's

@@ -127,24 +127,34 @@ void OffsetProfile::build_prominence(int half_bins) {
     prom_mad_ = 0;
     if (n == 0) return;
     // The background changes slowly (it is the median of a wide window): taken every quarter
-    // window and interpolated between. The window's values are kept sorted as it slides (a
-    // few bins leave and enter per step), so each median is a lookup.
+    // window and interpolated between. The window's values are kept sorted as it slides: the
+    // bins that leave and the bins that enter (a few per step, sorted) are merged into it in
+    // one pass, so each median is a lookup.
     half_bins = std::max(1, half_bins);
     const int step = std::max(1, half_bins / 4);
-    tmp_.clear();  // the window [lo, hi], sorted
+    win_.clear();  // the window [lo, hi], sorted
     int lo = 0, hi = -1;
     auto background_at = [&](int c) {
         const int new_lo = std::max(0, c - half_bins), new_hi = std::min(n - 1, c + half_bins);
-        for (; hi < new_hi; ++hi) {
-            const double x = v_[static_cast<std::size_t>(hi) + 1];
-            tmp_.insert(std::upper_bound(tmp_.begin(), tmp_.end(), x), x);
+        leave_.assign(v_.begin() + lo, v_.begin() + std::max(lo, std::min(new_lo, hi + 1)));
+        enter_.assign(v_.begin() + std::max(hi + 1, new_lo), v_.begin() + new_hi + 1);
+        std::sort(leave_.begin(), leave_.end());
+        std::sort(enter_.begin(), enter_.end());
+        tmp_.clear();
+        std::size_t j = 0, k = 0;
+        for (const double x : win_) {
+            if (j < leave_.size() && x == leave_[j]) {
+                ++j;  // one copy of a value that leaves
+                continue;
+            }
+            while (k < enter_.size() && enter_[k] < x) tmp_.push_back(enter_[k++]);
+            tmp_.push_back(x);
         }
-        for (; lo < new_lo; ++lo) {
-            // (The value is in the window; a non-finite profile value must not erase end().)
-            const auto it = std::lower_bound(tmp_.begin(), tmp_.end(), v_[static_cast<std::size_t>(lo)]);
-            if (it != tmp_.end()) tmp_.erase(it);
-        }
-        return tmp_.empty() ? 0.0 : tmp_[tmp_.size() / 2];
+        while (k < enter_.size()) tmp_.push_back(enter_[k++]);
+        win_.swap(tmp_);
+        lo = new_lo;
+        hi = new_hi;
+        return win_.empty() ? 0.0 : win_[win_.size() / 2];
     };
     int c0 = 0;
     double b0 = background_at(0);
@@ -169,7 +179,8 @@ void OffsetProfile::build_prominence(int half_bins) {
 
 void OffsetProfile::prominence_log_table(double scale) {
     lv_.resize(pv_.size());
-    for (std::size_t i = 0; i < pv_.size(); ++i) lv_[i] = std::log1p(pv_[i] / scale);
+    // (Half the bins or so are below their background: log1p(0) is 0, without the call.)
+    for (std::size_t i = 0; i < pv_.size(); ++i) lv_[i] = pv_[i] > 0 ? std::log1p(pv_[i] / scale) : 0.0;
 }
 
 void OffsetProfile::finish() {

@@ -97,6 +97,7 @@ private:
     std::vector<double> tmp_;
     std::vector<double> lv_;
     std::vector<double> pv_;
+    std::vector<double> win_, leave_, enter_;  // build_prominence(): the sliding window
     struct OffsetWeight { double a; float w; };
     std::vector<OffsetWeight> aw_;  // build(): the pixels' offsets and weights
     // build_pair(): a pixel whose offset reaches a profile (in: bit 0 the first, bit 1 the second).

@@ -53,8 +53,6 @@ struct GrooveDetector::Impl {
     int max_line_px = 0;
     // The offset profile's noise floor of this frame's detection (search_and_verify).
     double profile_fl = 0;
-    // The noise of the profile's rise over its local background (search_offsets).
-    double prominence_fl = 0;
 
     explicit Impl(const DetectorConfig& c) : cfg(c) {
         y0 = 0.5 * (cfg.camera.height - 1);
@@ -146,8 +144,8 @@ struct GrooveDetector::Impl {
     // peaks: the strongest peaks of the offset profile above `fl`; false when there are none.
     bool find_profile_peaks(double fl);
     // hypotheses: MAP Tabu searches over the two offsets from the peaks (mu: prior spacing),
-    // on the profile's prominence (build_prominence() first).
-    void search_offsets(double mu);
+    // on the profile's prominence (build_prominence() first; prominence_fl: its noise).
+    void search_offsets(double mu, double prominence_fl);
     // hypotheses: only the distinct local optima, best first, at most kMaxHypotheses.
     void keep_distinct_hypotheses();
     // The best-supported of the hypotheses verified at full resolution; `out` when none is found.
@@ -240,9 +238,8 @@ Measurement GrooveDetector::Impl::search_and_verify(const cv::Mat& gray, const L
     // elsewhere and was placed where the spacing prior alone put it.
     profile.build_prominence(std::max(3, static_cast<int>(std::lround(
                                              kBackgroundHalfMm / cfg.camera.mm_per_px(y0) / profile.bin_width()))));
-    prominence_fl = std::max(1e-3, profile.prominence_mad()) + 1e-3 * cap;
     if (!find_profile_peaks(fl)) return out;
-    search_offsets(spacing_for(m));
+    search_offsets(spacing_for(m), std::max(1e-3, profile.prominence_mad()) + 1e-3 * cap);
     keep_distinct_hypotheses();
     return verify_hypotheses(gray, m, cap, fl, out);
 }
@@ -270,7 +267,7 @@ bool GrooveDetector::Impl::find_profile_peaks(double fl) {
     return !peaks.empty();
 }
 
-void GrooveDetector::Impl::search_offsets(double mu) {
+void GrooveDetector::Impl::search_offsets(double mu, double prominence_fl) {
     const double W = cfg.camera.width;
     // log1p(prominence / its noise) from a per-bin table, interpolated between bins (the
     // profile's own bins: no resolution is lost, and no log1p per evaluation). The profile's

@@ -116,10 +116,21 @@ inline void OffsetProfile::add(double a, float w, int R, double R_level) {
 #endif
 }
 
-void OffsetProfile::log_table(double scale) {
-    lv_.resize(v_.size());
-    for (size_t i = 0; i < v_.size(); ++i) lv_[i] = std::log1p(v_[i] / scale);
+void OffsetProfile::fill_log_table(const std::vector<double>& values, double scale) {
+    lv_.resize(values.size());
+    // (log1p(0) is 0 without the call: about half the prominence bins are 0.)
+    for (size_t i = 0; i < values.size(); ++i) lv_[i] = values[i] == 0 ? 0.0 : std::log1p(values[i] / scale);
 }
+
+void OffsetProfile::log_table(double scale) { fill_log_table(v_, scale); }
+
+namespace {
+// The element at size/2 of `v` in sorted order (v reordered; v not empty).
+double upper_median_in_place(std::vector<double>& v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+}
+}  // namespace
 
 void OffsetProfile::build_prominence(int half_bins) {
     const int n = static_cast<int>(v_.size());
@@ -172,21 +183,15 @@ void OffsetProfile::build_prominence(int half_bins) {
     // Its noise: the median absolute rise or fall about the background.
     tmp_.resize(pv_.size());
     for (std::size_t i = 0; i < pv_.size(); ++i) tmp_[i] = std::abs(pv_[i]);
-    std::nth_element(tmp_.begin(), tmp_.begin() + static_cast<std::ptrdiff_t>(tmp_.size() / 2), tmp_.end());
-    prom_mad_ = tmp_[tmp_.size() / 2];
+    prom_mad_ = upper_median_in_place(tmp_);
     for (double& p : pv_) p = std::max(0.0, p);
 }
 
-void OffsetProfile::prominence_log_table(double scale) {
-    lv_.resize(pv_.size());
-    // (Half the bins or so are below their background: log1p(0) is 0, without the call.)
-    for (std::size_t i = 0; i < pv_.size(); ++i) lv_[i] = pv_[i] > 0 ? std::log1p(pv_[i] / scale) : 0.0;
-}
+void OffsetProfile::prominence_log_table(double scale) { fill_log_table(pv_, scale); }
 
 void OffsetProfile::finish() {
     tmp_ = v_;
-    std::nth_element(tmp_.begin(), tmp_.begin() + tmp_.size() / 2, tmp_.end());
-    floor_ = tmp_[tmp_.size() / 2];
+    floor_ = upper_median_in_place(tmp_);
 }
 
 namespace {

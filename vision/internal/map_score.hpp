@@ -85,6 +85,7 @@ private:
         return t[i] * (1 - f) + t[i + 1] * f;
     }
     void reset(const EdgeImage& edges, double a_min, double a_max);
+    void fill_log_table(const std::vector<double>& values, double scale);  // lv_ from values
     void add(double a, float w, int R, double R_level);
     // Whether add(a, ...) with this R changes any bin.
     bool reaches(double a, int R) const;

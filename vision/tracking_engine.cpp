@@ -378,10 +378,30 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         if (mode_ == EngineMode::kLost) ++stats_.redetections;
         out = detector_.detect(gray, frame_id);
     }
+    // The pair waiting for its repeat is one more hypothesis on this frame: where the fresh
+    // detection finds another pair (a line washed out on most rows is a weak peak that the
+    // frame-wide search often misses), the pair is searched for again within max_search_px of
+    // where it was. It replaces the fresh detection only when the detector ranks it higher
+    // (the lower of its two confidences, as verify_hypotheses ranks) by prefer_margin: on a
+    // near tie the frame-wide view wins, so that a wrong pair cannot hold itself in place.
+    if (pending_valid_ && !(out.found && agrees(out.model, pending_, cfg_.agree_px))) {
+        SearchPrior near;
+        near.model = pending_;
+        near.offset_range_px = cfg_.max_search_px * px_scale_;
+        Measurement again;
+        {
+            StageSpan span(clock_, times, Stage::kSearch);
+            again = detector_.detect(gray, frame_id, near);
+        }
+        const auto rank = [](const Measurement& m) {
+            return m.found ? std::min(m.confidence[0], m.confidence[1]) : -1.0;
+        };
+        if (rank(again) > rank(out) + cfg_.prefer_margin) out = again;
+    }
     // A pair that repeats in place while unsure starts the track too: well seen (both lines
     // supported: ambiguous, or off the spacing prior) on two frames in a row, or with one line
     // sure on three. Each frame agrees with the one before within agree_px. What it outputs
-    // keeps its own confidence; detection alone would output the same on this frame.
+    // keeps the detector's own confidence (from the frame-wide or the narrowed search above).
     const bool supported = out.found && min_support(out) >= cfg_.accept_conf;
     const bool one_sure = out.found && std::max(out.confidence[0], out.confidence[1]) >= cfg_.accept_conf;
     const bool same = out.found && pending_valid_ && agrees(out.model, pending_, cfg_.agree_px);

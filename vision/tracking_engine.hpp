@@ -55,7 +55,10 @@ struct TrackingConfig {
     double edge_share = 0.85;          // a result beyond this share of the range may be cut off by it
     double jump_px = 2.5;              // a poorly seen line moving more than this is not followed
     double likelihood_drop = 1.5;      // best particle's ln L1 + ln L2 this far below its recent level: lost?
-    double prefer_margin = 0.05;       // neither sure: another report replaces the prediction by this much confidence
+    // Neither sure: another report replaces the prediction by this much confidence; and while
+    // detecting, the unsure pair waiting for its repeat, searched for again, replaces the
+    // frame-wide detection by this much (acquire()).
+    double prefer_margin = 0.05;
 };
 
 struct EngineStats {

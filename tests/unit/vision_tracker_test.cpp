@@ -807,3 +807,75 @@ TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
     EXPECT_TRUE(tracking_by_frame_3);
     EXPECT_GE(trk_right, det_right + 4);
 }
+
+// The pair waiting for its repeat is searched for again, near where it was, on a frame where
+// the frame-wide detection finds another pair, and the one the detector ranks higher (by a
+// margin) is kept. Sweep sequence 140's scene (a 5.6 mm bevel under a glare over most of the
+// frame, flame, rust, grinding and parallel scratches, 4.6 mm travel per frame): detection
+// alone is right on 15 of 30 frames and finds other pairs in between, so the pair seldom
+// repeats on consecutive frames: the track started late (17 frames tracking, 22 right).
+// With the pair searched for again: 23 frames tracking, 30 right.
+TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairWinsTheFrame) {
+    SceneSpec s;
+    s.camera.width = 768;
+    s.camera.height = 576;
+    s.camera.focal_px = 2137.457979;
+    s.camera.cx = 383.5;
+    s.camera.cy = 287.5;
+    s.camera.height_mm = 254.3918111;
+    s.camera.pitch_deg = 8.199641214;
+    s.line_spacing_mm = 30.7287664;
+    s.calibration_x_mm = -21.02922446;
+    s.drift_mm_per_frame = -0.03743906753;
+    s.travel_mm_per_frame = 4.643850335;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_wear = 0.3302345852;
+    s.rust = 0.7601472351;
+    s.scratches = 0.5373711394;
+    s.scratches_parallel = 0.853337589;
+    s.glare = 0.9364030754;
+    s.flame = 0.6899774662;
+    s.noise_sigma = 5.071663748;
+    s.texture = 0.5987248496;
+    s.nicks = 0.5364687479;
+    s.blur_px = 0.651900658;
+    s.plate_level = 122.0122292;
+    s.calibration_width_mm = 1.299457435;
+    s.calibration_contrast = 45.37420639;
+    s.groove_width_mm = 1.405560978;
+    s.groove_contrast = 58.98888711;
+    s.bevel_width_mm = 5.582822565;
+    s.gap_width_mm = 0.5310429151;
+    s.bevel_contrast = 48.50534254;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.149082534;
+    s.vignetting = 0.4086476679;
+    s.grinding = 0.5870338922;
+    s.motion_blur_px = 0.7680269114;
+    SceneGenerator gen(s, 18036326512377197536ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 30.55353728;  // the prior
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    GrooveDetector det(cfg);
+    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    int det_right = 0, trk_right = 0, tracking = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement d = det.detect(f.image, n);
+        const Measurement m = eng.process(f.image, n);
+        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
+        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        det_right += d_ok;
+        trk_right += ok;
+        tracking += m.mode == EngineMode::kTracking;
+    }
+    std::printf("detection alone right on %d of 30 frames, tracking on %d (%d frames tracking)\n", det_right,
+                trk_right, tracking);
+    ASSERT_LE(det_right, 18) << "precondition: detection alone loses the pair on many frames";
+    EXPECT_GE(tracking, 15);
+    EXPECT_GE(trk_right, det_right + 12);
+}

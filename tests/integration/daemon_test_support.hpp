@@ -188,10 +188,25 @@ inline std::optional<nlohmann::json> fetch_status(std::uint16_t http_port) {
     return nlohmann::json::parse(r->body, nullptr, false);
 }
 
+// The folders temp_dir() made, removed with everything in them when the test binary exits
+// (not at the end of the test: its failure messages may still read a daemon's log there).
+inline std::vector<std::string>& temp_dirs_made() {
+    struct Made {
+        std::vector<std::string> dirs;
+        ~Made() {
+            std::error_code ec;
+            for (const std::string& d : dirs) fs::remove_all(d, ec);
+        }
+    };
+    static Made made;
+    return made.dirs;
+}
+
 inline std::string temp_dir(const std::string& name) {
     const fs::path d = fs::temp_directory_path() / ("seamtrack-" + name + "-" + std::to_string(::getpid()));
     fs::remove_all(d);
     fs::create_directories(d);
+    temp_dirs_made().push_back(d.string());
     return d.string();
 }
 inline void write_file(const std::string& path, const std::string& text) { std::ofstream(path) << text; }

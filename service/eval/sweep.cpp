@@ -456,10 +456,23 @@ struct FrameMeasures {
         return worst;
     }
 
+    // A line whose truth is outside [0, width) on every row (score.py scores only the rows
+    // inside the image, and a line with none is missed).
+    static bool out_of_view(const vision::SceneFrame& f) {
+        for (int line = 0; line < 2; ++line) {
+            bool seen = false;
+            for (const double x : f.truth_x[static_cast<std::size_t>(line)])
+                seen = seen || (std::isfinite(x) && x >= 0 && x < f.image.cols);
+            if (!seen) return true;
+        }
+        return false;
+    }
+
     void add(const vision::SceneFrame& f, const vision::PlateTruth& pt, double torch, SweepMeasured& m) {
         grey += cv::mean(f.image)[0];
         sat += static_cast<double>(cv::countNonZero(f.image == 255)) / pixels;
         washed += washed_out_share(f);
+        m.out_of_view_frames += out_of_view(f) ? 1 : 0;
         const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
         if (std::isfinite(gx) && std::isfinite(prev_x))
             m.peak_motion_px = std::max(m.peak_motion_px, std::abs(gx - prev_x));
@@ -732,6 +745,7 @@ nlohmann::json sequence_json(const SweepSequence& q) {
     j["mean_grey"] = q.measured.mean_grey;
     j["saturated_share"] = q.measured.saturated_share;
     j["washed_out_share"] = q.measured.washed_out_share;
+    j["out_of_view_frames"] = q.measured.out_of_view_frames;
     j["peak_motion_px"] = q.measured.peak_motion_px;
     j["max_abs_heading_deg"] = q.measured.max_abs_heading_deg;
     j["seconds"] = q.seconds;

@@ -39,6 +39,9 @@ struct SweepMeasured {
     double washed_out_share = 0;    // the worse line's share of rows clipped white around it, mean over frames
     double peak_motion_px = 0;      // largest frame-to-frame groove motion at the torch row
     double max_abs_heading_deg = 0; // over the frames, at the torch row
+    // Frames where a line lies outside the image on every row: the scorer (score.py) counts
+    // them wrong whatever an engine outputs, so no engine can be right there.
+    int out_of_view_frames = 0;
 };
 
 // Draws sequence `index` of the set keyed by `seed`: every knob across its

@@ -209,6 +209,15 @@ void report_washed_out(std::ostringstream& o, const SweepResult& r) {
         o << "; on the other " << all.sequences - w.sequences << " sequences its acc_both is "
           << share((all.frames * all.acc_both - w.frames * w.acc_both) / rest);
     o << ". This is a measurement of the rendered frames, not a target: the issue's targets count every sequence.\n";
+    int out_of_view = 0, seqs = 0;
+    for (const SweepSequence& q : r.sequences) {
+        out_of_view += q.measured.out_of_view_frames;
+        seqs += q.measured.out_of_view_frames > 0 ? 1 : 0;
+    }
+    if (out_of_view > 0 && all.frames > out_of_view)
+        o << "\nOut of view: on " << out_of_view << " frames (" << seqs << " sequences) a line lies outside the image on "
+          << "every row, where `score.py` counts it missed whatever an engine outputs. On the other frames tracking "
+          << "acc_both is " << share(all.frames * all.acc_both / (all.frames - out_of_view)) << ".\n";
 }
 
 // One row per bucket and mode, then the bucket definitions.

@@ -116,6 +116,15 @@ bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, doub
     return max_offset_diff(a, b) <= px * px_scale_;
 }
 
+bool TrackingEngine::repeats(const LinePairModel& now, const LinePairModel& before) const {
+    if (max_offset_diff(now, before) > cfg_.max_search_px * px_scale_) return false;
+    const double H = det_cfg_.camera.height;
+    for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
+        if (std::abs((now.x(1, y) - now.x(0, y)) - (before.x(1, y) - before.x(0, y))) > cfg_.agree_px * px_scale_)
+            return false;
+    return true;
+}
+
 void TrackingEngine::start_track(const LinePairModel& m, double surprise_px) {
     tracker_->init(m, det_cfg_.camera.height, rng_, surprise_px);
     lik_ref_valid_ = false;
@@ -278,7 +287,11 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     }
     // An unsure detection at another spacing is no candidate: a sure one must repeat before it
     // is believed (rescue()), and this one would carry the cloud onto the other edge unchecked.
-    if (d.found && !spacing_jumps(d.model, predicted) && more_likely(d, out, cfg_.prefer_margin)) {
+    // Nor is one beyond twice the search range of a track seen or held on the frame before:
+    // the lines do not move that far in a frame, so it is another structure.
+    const bool far = max_offset_diff(d.model, predicted) > 2.0 * cfg_.max_search_px * px_scale_;
+    if (d.found && !spacing_jumps(d.model, predicted) && !(far && poor_ == 0) &&
+        more_likely(d, out, cfg_.prefer_margin)) {
         out = d;
         source = Source::kDetected;
     }
@@ -384,7 +397,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
     // where it was. It replaces the fresh detection only when the detector ranks it higher
     // (the lower of its two confidences, as verify_hypotheses ranks) by prefer_margin: on a
     // near tie the frame-wide view wins, so that a wrong pair cannot hold itself in place.
-    if (pending_valid_ && !(out.found && agrees(out.model, pending_, cfg_.agree_px))) {
+    if (pending_valid_ && !(out.found && repeats(out.model, pending_))) {
         SearchPrior near;
         near.model = pending_;
         near.offset_range_px = cfg_.max_search_px * px_scale_;
@@ -398,13 +411,14 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         };
         if (rank(again) > rank(out) + cfg_.prefer_margin) out = again;
     }
-    // A pair that repeats in place while unsure starts the track too: well seen (both lines
-    // supported: ambiguous, or off the spacing prior) on two frames in a row, or with one line
-    // sure on three. Each frame agrees with the one before within agree_px. What it outputs
+    // A pair that repeats while unsure starts the track too: well seen (both lines supported:
+    // ambiguous, or off the spacing prior) on two frames in a row, or with one line sure on
+    // three. Each frame is the one before moved by what the tracker follows (repeats()): a
+    // fast lateral correction moves the pair several pixels a frame. What it outputs
     // keeps the detector's own confidence (from the frame-wide or the narrowed search above).
     const bool supported = out.found && min_support(out) >= cfg_.accept_conf;
     const bool one_sure = out.found && std::max(out.confidence[0], out.confidence[1]) >= cfg_.accept_conf;
-    const bool same = out.found && pending_valid_ && agrees(out.model, pending_, cfg_.agree_px);
+    const bool same = out.found && pending_valid_ && repeats(out.model, pending_);
     const int run = same ? pending_run_ + 1 : 0;  // earlier frames of this pair, in a row
     const bool repeated = same && ((supported && pending_supported_) || (one_sure && run >= 2));
     if (seen(out) || repeated) {

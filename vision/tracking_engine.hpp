@@ -157,6 +157,10 @@ private:
     Measurement full_detection(const cv::Mat& gray, std::uint64_t frame_id, StageTimes& times);
     bool seen(const Measurement& m) const;
     bool agrees(const LinePairModel& a, const LinePairModel& b, double px) const;
+    // `now` is the pair `before` on the next frame: both lines moved by no more than the
+    // narrowed search follows in a frame (max_search_px), and their spacing, at the top,
+    // middle and bottom rows, within agree_px (the lines are parallel on the plate).
+    bool repeats(const LinePairModel& now, const LinePairModel& before) const;
     double max_offset_diff(const LinePairModel& a, const LinePairModel& b) const;
     bool spacing_jumps(const LinePairModel& a, const LinePairModel& b) const;
     void start_track(const LinePairModel& m, double surprise_px = 0);

@@ -879,3 +879,150 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
     EXPECT_GE(tracking, 15);
     EXPECT_GE(trk_right, det_right + 12);
 }
+
+// A pair that repeats while it moves fast across the image is the same pair: both lines
+// shift by the same few pixels and the spacing stays (TrackingEngine::repeats). Sweep
+// sequence 4's scene from its frame 14 on (a dark calibration line 0.2-0.3 in confidence,
+// the bevel groove sure, the pair moving about 5.4 px per frame at 640 px): the repeat rule
+// asked both offsets to agree within agree_px (3 px) and the track never started again.
+TEST(TrackingEngine, APairThatRepeatsWhileMovingFastStartsTheTrack) {
+    SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1616.08519;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 249.5327696;
+    s.camera.pitch_deg = 16.66176251;
+    s.line_spacing_mm = 39.64638266;
+    s.calibration_x_mm = -17.59575824;
+    s.heading_deg = -5.431465729;
+    s.curvature_per_m = 1.529309184;
+    s.drift_mm_per_frame = 0.03268686427;
+    s.travel_mm_per_frame = 4.287802478;
+    s.groove = GrooveStyle::kBevel;
+    s.calibration_bright = false;
+    s.calibration_wear = 0.07341396321;
+    s.rust = 0.801955794;
+    s.scratches = 0.5282349265;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.9190781386;
+    s.noise_sigma = 7.295398987;
+    s.texture = 0.9399970094;
+    s.nicks = 0.07439657698;
+    s.blur_px = 0.5430260799;
+    s.plate_level = 95.33423033;
+    s.calibration_width_mm = 0.2235380223;
+    s.calibration_contrast = 13.47220065;
+    s.groove_width_mm = 1.098600359;
+    s.groove_contrast = 82.71864297;
+    s.bevel_width_mm = 3.727463721;
+    s.gap_width_mm = 2.725761174;
+    s.bevel_contrast = 37.50262021;
+    s.bevel_sign = 1;
+    s.exposure_gain = 1.711396069;
+    SceneGenerator gen(s, 3973942587285126539ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 40.6975837;  // the prior
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    GrooveDetector det(cfg);
+    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    int det_right = 0, trk_right = 0, tracking = 0, moved = 0;
+    double prev_x = std::nan("");
+    for (int n = 14; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement d = det.detect(f.image, n);
+        const Measurement m = eng.process(f.image, n);
+        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
+        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        det_right += d_ok;
+        trk_right += ok;
+        tracking += m.mode == EngineMode::kTracking;
+        const double x = f.truth_x[kGroove][static_cast<std::size_t>(s.camera.height / 2)];
+        moved += std::abs(x - prev_x) > 4.0;  // false on the first frame (NaN)
+        prev_x = x;
+    }
+    std::printf("detection alone right on %d of 16 frames, tracking on %d (%d frames tracking, %d moved > 4 px)\n",
+                det_right, trk_right, tracking, moved);
+    ASSERT_GE(moved, 8) << "precondition: the pair moves more than agree_px between frames";
+    ASSERT_LE(det_right, 13) << "precondition: detection alone misses some frames";
+    EXPECT_GE(tracking, 10);
+    EXPECT_GE(trk_right, det_right + 2);
+}
+
+// An unsure detection far from a track that was seen or held on the frame before is another
+// structure, not the lines: it is no candidate for the frame (TrackingEngine::most_likely).
+// Sweep sequence 295's scene: the track is right and sure up to frame 23; on frame 24 the
+// narrowed search and the prediction are both unsure (a glare), and the frame-wide detection
+// finds a pair about 300 px away with its groove at 0.82. The most likely of the three went
+// to that detection, and the track followed it to the end of the sequence.
+TEST(TrackingEngine, AnUnsureDetectionFarFromAHealthyTrackDoesNotTakeIt) {
+    SceneSpec s;
+    s.camera.width = 640;
+    s.camera.height = 480;
+    s.camera.focal_px = 1917.783899;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    s.camera.height_mm = 252.6309333;
+    s.camera.pitch_deg = 14.85974938;
+    s.line_spacing_mm = 39.76835331;
+    s.calibration_x_mm = -19.88334255;
+    s.heading_deg = -2.1149878;
+    s.curvature_per_m = 4.724454879;
+    s.drift_mm_per_frame = 0.01107834052;
+    s.travel_mm_per_frame = 2.769540355;
+    s.groove = GrooveStyle::kEngraved;
+    s.calibration_bright = false;
+    s.calibration_wear = 0.3954419839;
+    s.rust = 0.3603362689;
+    s.scratches = 0.9781046681;
+    s.scratches_parallel = 0.35;
+    s.glare = 0.5915513828;
+    s.noise_sigma = 4.886761145;
+    s.texture = 0.5529528786;
+    s.nicks = 0.4220663964;
+    s.blur_px = 0.7951451098;
+    s.plate_level = 145.63071;
+    s.calibration_width_mm = 1.07775759;
+    s.calibration_contrast = 50.82050668;
+    s.groove_width_mm = 0.239412264;
+    s.groove_contrast = 60.90447384;
+    s.bevel_width_mm = 3.69478468;
+    s.gap_width_mm = 1.389351195;
+    s.bevel_contrast = 37.68610371;
+    s.bevel_sign = -1;
+    s.exposure_gain = 1.110631451;
+    s.vignetting = 0.4137736038;
+    s.lateral_osc_mm = 0.316603351;
+    s.lateral_osc_period_frames = 21.75209243;
+    s.lateral_osc_phase_deg = 12.89973218;
+    SceneGenerator gen(s, 8605623684506376782ULL);
+    DetectorConfig cfg = detector_config_for(s);
+    cfg.line_spacing_mm = 38.32233396;  // the prior
+    TrackingConfig tc;
+    tc.travel_mm_per_frame = s.travel_mm_per_frame;
+    TrackingEngine eng(cfg, tc);
+    GrooveDetector det(cfg);
+    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    for (int n = 0; n < 26; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
+        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
+        if (n == 23) {
+            ASSERT_TRUE(ok && sure && m.mode == EngineMode::kTracking) << "precondition: a healthy track on frame 23";
+        } else if (n == 24) {
+            const Measurement d = det.detect(f.image, n);
+            ASSERT_GT(mean_error(d.model, f, kGroove), 100.0) << "precondition: detection alone is far off on frame 24";
+            ASSERT_LT(std::min(d.confidence[kCalibration], d.confidence[kGroove]), 0.5) << "precondition: and unsure";
+        }
+        if (n >= 24) {
+            EXPECT_TRUE(ok) << "frame " << n << ": the track left the lines";
+        }
+    }
+}

@@ -392,12 +392,13 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         out = detector_.detect(gray, frame_id);
     }
     // The pair waiting for its repeat is one more hypothesis on this frame: where the fresh
-    // detection finds another pair (a line washed out on most rows is a weak peak that the
-    // frame-wide search often misses), the pair is searched for again within max_search_px of
-    // where it was. It replaces the fresh detection only when the detector ranks it higher
-    // (the lower of its two confidences, as verify_hypotheses ranks) by prefer_margin: on a
-    // near tie the frame-wide view wins, so that a wrong pair cannot hold itself in place.
-    if (pending_valid_ && !(out.found && repeats(out.model, pending_))) {
+    // detection finds another pair and is not sure of it (a line washed out on most rows is a
+    // weak peak that the frame-wide search often misses), the pair is searched for again
+    // within max_search_px of where it was. It replaces the fresh detection only when the
+    // detector ranks it higher (the lower of its two confidences, as verify_hypotheses ranks)
+    // by prefer_margin: on a near tie the frame-wide view wins, so that a wrong pair cannot
+    // hold itself in place. A sure detection is always kept, as detection alone would report it.
+    if (pending_valid_ && !seen(out) && !(out.found && repeats(out.model, pending_))) {
         SearchPrior near;
         near.model = pending_;
         near.offset_range_px = cfg_.max_search_px * px_scale_;

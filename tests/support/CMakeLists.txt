@@ -1,7 +1,8 @@
 # tests/support/: what more than one test binary needs (header-only): the one
 # Modbus client (mock PLC), the one bounded wait_until, the GVCP port lock, the
 # one-line refusal check (one_line_refusal.hpp), a command line run to completion
-# (run_command.hpp), the vision tests' cameras and scenes (vision_scenes.hpp), the
+# (run_command.hpp), the vision tests' cameras and scenes (vision_scenes.hpp), a sweep
+# sequence's scene from its synth options (sweep_scenes.hpp), the
 # one temp folder, 127.0.0.1 addresses (loopback.hpp).
 add_library(seamtrack_test_support INTERFACE)
 target_include_directories(seamtrack_test_support INTERFACE ${PROJECT_SOURCE_DIR})

@@ -16,6 +16,7 @@
 
 #include "service/eval/evaluator.hpp"
 #include "service/eval/synth.hpp"
+#include "service/eval/synth_cli.hpp"
 #include "vision/random.hpp"
 
 namespace seamtrack::eval {
@@ -53,6 +54,37 @@ TEST(Sweep, ScenarioDrawIsDeterministicAndInRange) {
     EXPECT_EQ(sweep_bucket_names()[static_cast<std::size_t>(sweep_washed_out_bucket())], "washed-out line");
     EXPECT_EQ(forced.count(sweep_washed_out_bucket()), 0u);
     EXPECT_EQ(sweep_bucket_names().size(), sweep_bucket_definitions().size());
+}
+
+// The `synth` command a sweep sequence names (--per-sequence) is parsed by synth's own
+// option table back to the same scene: written out again it is the same command. So the
+// regression tests that rebuild a sequence from that string (tests/support/sweep_scenes.hpp)
+// run the sequence the sweep ran, and a flag renamed on one side fails here.
+TEST(Sweep, EverySequencesSynthCommandParsesBackToTheSameScene) {
+    for (int i = 0; i < 300; ++i) {
+        const SweepScenario sc = draw_scenario(1, i, 30, 0.4);
+        const std::string cmd = synth_command(sc, 30, "out");
+        const std::string head = "seamtrack synth out ";
+        ASSERT_EQ(cmd.rfind(head, 0), 0u) << cmd;
+        const SynthOptions o = parse_synth_args(cmd.substr(head.size()));
+        SweepScenario back = sc;
+        back.spec = o.spec;
+        back.scene_seed = o.seed;
+        back.prior_spacing_mm = o.prior_spacing_mm;
+        EXPECT_EQ(synth_command(back, o.frames, "out"), cmd) << "sequence " << i;
+    }
+}
+
+TEST(Sweep, SynthOptionsRefuseWhatTheCommandDoesNotTake) {
+    EXPECT_THROW(parse_synth_args("--width 768 --no-such-option 1"), std::invalid_argument);
+    EXPECT_THROW(parse_synth_args("--width 5"), std::invalid_argument);  // below 16 px
+    EXPECT_THROW(parse_synth_args("--groove ridge"), std::invalid_argument);
+    const SynthOptions o = parse_synth_args("--width 1280 --height 1024 --groove bevel --calibration-dark");
+    EXPECT_EQ(o.spec.camera.width, 1280);
+    EXPECT_DOUBLE_EQ(o.spec.camera.focal_px, 1700.0 * 1280 / 640);  // synth's defaults, as the command fills them
+    EXPECT_DOUBLE_EQ(o.spec.camera.cx, 639.5);
+    EXPECT_EQ(o.spec.groove, vision::GrooveStyle::kBevel);
+    EXPECT_FALSE(o.spec.calibration_bright);
 }
 
 // The sweep's in-memory scoring is eval's: the same sequence written by synth

@@ -9,11 +9,14 @@
 
 #include "sim/scene_generator.hpp"
 #include "vision/groove_detector.hpp"
+#include "tests/support/sweep_scenes.hpp"
 #include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
 using seamtrack::test::centred_camera;
 using seamtrack::test::detector_config_for;
+using seamtrack::test::sweep_scene;
+using seamtrack::test::SweepScene;
 
 namespace {
 
@@ -375,44 +378,23 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
 // glare. The search now weighs each offset's rise over its local background (docs/
 // algorithm.md section 5): before, 0 of 30 frames were right.
 TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
-    SceneSpec s;
-    s.camera.width = 640;
-    s.camera.height = 480;
-    s.camera.focal_px = 1744.095286;
-    s.camera.cx = 319.5;
-    s.camera.cy = 239.5;
-    s.camera.height_mm = 246.543905;
-    s.camera.pitch_deg = 7.519660452;
-    s.line_spacing_mm = 34.91918912;
-    s.calibration_x_mm = -22.02736897;
-    s.drift_mm_per_frame = 0.02943291325;
-    s.travel_mm_per_frame = 4.643954998;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_bright = false;
-    s.calibration_wear = 0.207326094;
-    s.rust = 0.8974619813;
-    s.scratches = 0.3645036863;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.9800004126;
-    s.noise_sigma = 3.09172024;
-    s.texture = 0.8151540673;
-    s.nicks = 0.1628514237;
-    s.blur_px = 0.418716454;
-    s.plate_level = 89.43189509;
-    s.calibration_width_mm = 0.2800941373;
-    s.calibration_contrast = 35.48515209;
-    s.groove_width_mm = 1.186499043;
-    s.groove_contrast = 83.60604715;
-    s.bevel_width_mm = 4.619926519;
-    s.gap_width_mm = 3.3016925;
-    s.bevel_contrast = 40.06948425;
-    s.bevel_sign = -1;
-    s.exposure_gain = 1.8;
-    s.grinding = 0.295366197;
-    s.motion_blur_px = 2.710669473;
-    SceneGenerator gen(s, 17158635048186640148ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 30.49381159;  // the prior: the plate is 14.5% wider
+    // Sweep sequence 258 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 17158635048186640148 --width 640 --height 480 --focal 1744.095286 --cx 319.5 "
+        "--cy 239.5 --camera-height 246.543905 --pitch 7.519660452 --spacing 34.91918912 "
+        "--prior-spacing 30.49381159 --calibration-x -22.02736897 --heading 0 --curvature 0 "
+        "--drift 0.02943291325 --travel 4.643954998 --groove bevel --calibration-dark "
+        "--wear 0.207326094 --rust 0.8974619813 --scratches 0.3645036863 --scratches-parallel 0.35 "
+        "--glare 0.9800004126 --flame 0 --noise 3.09172024 --texture 0.8151540673 "
+        "--nicks 0.1628514237 --blur 0.418716454 --plate-level 89.43189509 "
+        "--calibration-width 0.2800941373 --calibration-contrast 35.48515209 "
+        "--groove-width 1.186499043 --groove-contrast 83.60604715 --bevel-width 4.619926519 "
+        "--kerf 3.3016925 --bevel-contrast 40.06948425 --bevel-sign -1 --exposure 1.8 --vignetting 0 "
+        "--grinding 0.295366197 --motion-blur 2.710669473 --lateral-osc 0 --lateral-osc-period 20 "
+        "--lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.49381159 mm
     GrooveDetector det(cfg);
     int right = 0, wrong_asserted = 0;
     for (int n = 0; n < 30; ++n) {

@@ -10,11 +10,14 @@
 #include "sim/scene_generator.hpp"
 #include "vision/internal/particle_tracker.hpp"
 #include "vision/tracking_engine.hpp"
+#include "tests/support/sweep_scenes.hpp"
 #include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
 using seamtrack::test::centred_camera;
 using seamtrack::test::detector_config_for;
+using seamtrack::test::sweep_scene;
+using seamtrack::test::SweepScene;
 
 namespace {
 
@@ -586,49 +589,23 @@ TEST(TrackingEngine, ABevelWashedOutOnMostRowsIsNotTrackedAtItsFarEdge) {
 // track starts a frame earlier; from frame 17 it is held, unasserted, on its motion model
 // and drifts to 8.7 px (5 px or less before). Whatever is asserted stays within 3 px.
 TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
-    SceneSpec s;
-    s.camera.width = 640;
-    s.camera.height = 480;
-    s.camera.focal_px = 1742.965388;
-    s.camera.cx = 319.5;
-    s.camera.cy = 239.5;
-    s.camera.height_mm = 274.9808515;
-    s.camera.pitch_deg = 17.37035453;
-    s.line_spacing_mm = 29.25751474;
-    s.calibration_x_mm = -14.62839387;
-    s.heading_deg = -0.4870593545;
-    s.curvature_per_m = 4.290658587;
-    s.drift_mm_per_frame = -0.1215562977;
-    s.travel_mm_per_frame = 3.208306417;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_bright = false;
-    s.calibration_wear = 0.1966633685;
-    s.rust = 0.212086935;
-    s.scratches = 0.6908569858;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.309535212;
-    s.flame = 0.847480113;
-    s.noise_sigma = 2.553955163;
-    s.texture = 0.7584197334;
-    s.nicks = 0.3481975548;
-    s.blur_px = 1.082451725;
-    s.plate_level = 123.9956311;
-    s.calibration_width_mm = 0.7629854954;
-    s.calibration_contrast = 57.63392638;
-    s.groove_width_mm = 0.3779580633;
-    s.groove_contrast = 45.44080737;
-    s.bevel_width_mm = 3.602296949;
-    s.gap_width_mm = 2.684921727;
-    s.bevel_contrast = 26.20735125;
-    s.bevel_sign = 1;
-    s.exposure_gain = 0.4942215054;
-    s.motion_blur_px = 1.448984627;
-    s.lateral_osc_mm = 0.3938681838;
-    s.lateral_osc_period_frames = 19.09352567;
-    s.lateral_osc_phase_deg = 258.2202219;
-    SceneGenerator gen(s, 8853123928752299769ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 30.18013917;  // the prior, 3% off
+    // Sweep sequence 206 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 8853123928752299769 --width 640 --height 480 --focal 1742.965388 --cx 319.5 "
+        "--cy 239.5 --camera-height 274.9808515 --pitch 17.37035453 --spacing 29.25751474 "
+        "--prior-spacing 30.18013917 --calibration-x -14.62839387 --heading -0.4870593545 "
+        "--curvature 4.290658587 --drift -0.1215562977 --travel 3.208306417 --groove bevel "
+        "--calibration-dark --wear 0.1966633685 --rust 0.212086935 --scratches 0.6908569858 "
+        "--scratches-parallel 0.35 --glare 0.309535212 --flame 0.847480113 --noise 2.553955163 "
+        "--texture 0.7584197334 --nicks 0.3481975548 --blur 1.082451725 --plate-level 123.9956311 "
+        "--calibration-width 0.7629854954 --calibration-contrast 57.63392638 "
+        "--groove-width 0.3779580633 --groove-contrast 45.44080737 --bevel-width 3.602296949 "
+        "--kerf 2.684921727 --bevel-contrast 26.20735125 --bevel-sign 1 --exposure 0.4942215054 "
+        "--vignetting 0 --grinding 0 --motion-blur 1.448984627 --lateral-osc 0.3938681838 "
+        "--lateral-osc-period 19.09352567 --lateral-osc-phase 258.2202219");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.18013917 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -652,49 +629,31 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
 // path, pitch 17.7 degrees (sweep sequence 187): detection alone is right on 7 of 30 frames
 // (3 of them unsure). A detection that is well seen but unsure on two frames in a
 // row, in the same place, starts the track (docs/algorithm.md section 9), which then follows
-// the pair on every frame; without that rule the engine keeps detecting and is right on 21.
+// the pair on every frame; without that rule the engine kept detecting and was right on 21.
 // (Until the offset search weighed the profile's prominence, this test used sequence 241's
 // scene, where detection alone now takes the grinding streak on only 2 frames, and the
-// one-sure rule starts the track there as well.)
+// one-sure rule starts the track there as well.) Since the waiting pair is searched again on
+// the next frame (TrackingEngine::acquire), that search alone also starts the track here,
+// and the rule no longer changes a frame of the full sweep: the test fails (21 right) only
+// without both.
 TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
-    SceneSpec s;
-    s.camera.width = 640;
-    s.camera.height = 480;
-    s.camera.focal_px = 1498.962625;
-    s.camera.cx = 319.5;
-    s.camera.cy = 239.5;
-    s.camera.height_mm = 250.2224573;
-    s.camera.pitch_deg = 17.73186255;
-    s.line_spacing_mm = 29.80675519;
-    s.calibration_x_mm = -14.90196442;
-    s.heading_deg = -1.201462035;
-    s.curvature_per_m = -2.295165342;
-    s.drift_mm_per_frame = 0.1425919025;
-    s.travel_mm_per_frame = 2.935842843;
-    s.groove = GrooveStyle::kEngraved;
-    s.calibration_wear = 0.270699886;
-    s.rust = 0.5173017597;
-    s.scratches = 0.6735464027;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.2526296119;
-    s.noise_sigma = 3.949163281;
-    s.texture = 0.7082456131;
-    s.nicks = 0.1727933808;
-    s.blur_px = 0.9194557831;
-    s.plate_level = 111.7780654;
-    s.calibration_width_mm = 0.2222611915;
-    s.calibration_contrast = 30.91438159;
-    s.groove_width_mm = 0.2029955016;
-    s.groove_contrast = 50.87272196;
-    s.bevel_width_mm = 5.904291748;
-    s.gap_width_mm = 3.001400125;
-    s.bevel_contrast = 45.25873107;
-    s.bevel_sign = -1;
-    s.exposure_gain = 1.123730844;
-    s.motion_blur_px = 3.347556545;
-    SceneGenerator gen(s, 5998196370049414277ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 29.61050898;  // the prior, 0.7% off
+    // Sweep sequence 187 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 5998196370049414277 --width 640 --height 480 --focal 1498.962625 --cx 319.5 "
+        "--cy 239.5 --camera-height 250.2224573 --pitch 17.73186255 --spacing 29.80675519 "
+        "--prior-spacing 29.61050898 --calibration-x -14.90196442 --heading -1.201462035 "
+        "--curvature -2.295165342 --drift 0.1425919025 --travel 2.935842843 --groove engraved "
+        "--wear 0.270699886 --rust 0.5173017597 --scratches 0.6735464027 --scratches-parallel 0.35 "
+        "--glare 0.2526296119 --flame 0 --noise 3.949163281 --texture 0.7082456131 "
+        "--nicks 0.1727933808 --blur 0.9194557831 --plate-level 111.7780654 "
+        "--calibration-width 0.2222611915 --calibration-contrast 30.91438159 "
+        "--groove-width 0.2029955016 --groove-contrast 50.87272196 --bevel-width 5.904291748 "
+        "--kerf 3.001400125 --bevel-contrast 45.25873107 --bevel-sign -1 --exposure 1.123730844 "
+        "--vignetting 0 --grinding 0 --motion-blur 3.347556545 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 29.61050898 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -740,46 +699,29 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
 // pair on the others. A pair that repeats in place on three frames with one line sure starts
 // the track, which carries the unsure line with the sure one: 25 frames right; without that
 // rule, 21. (Until the offset search weighed the profile's prominence, this test used
-// sequence 181's scene, where the rule now gains 2 frames.)
+// sequence 181's scene, where the rule now gains 2 frames.) Since the waiting pair is
+// searched again on the next frame: 27 right, and 29 without the rule, whose track starts
+// only after frame 3; the rule still gains frames elsewhere (on the full sweep, without it,
+// sequences 140, 4, 181, 295, 66 and 138 lose 14 frames, 37, 105, 227 and 156 gain 16), and this test
+// fails without it on the start by frame 3.
 TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
-    SceneSpec s;
-    s.camera.width = 1280;
-    s.camera.height = 1024;
-    s.camera.focal_px = 3876.219498;
-    s.camera.cx = 639.5;
-    s.camera.cy = 511.5;
-    s.camera.height_mm = 247.5568342;
-    s.camera.pitch_deg = 16.4150771;
-    s.line_spacing_mm = 42.49906074;
-    s.calibration_x_mm = -21.24986261;
-    s.heading_deg = 6.523157294;
-    s.drift_mm_per_frame = -0.1387739974;
-    s.travel_mm_per_frame = 1.674872311;
-    s.groove = GrooveStyle::kEngraved;
-    s.calibration_bright = false;
-    s.calibration_wear = 0.1167169336;
-    s.rust = 0.7198296063;
-    s.scratches = 0.8857924824;
-    s.scratches_parallel = 0.8571573337;
-    s.glare = 0.8410221453;
-    s.flame = 0.8400639841;
-    s.noise_sigma = 6.699600665;
-    s.texture = 0.7621414899;
-    s.nicks = 0.0512156373;
-    s.blur_px = 0.9583221654;
-    s.plate_level = 146.1809056;
-    s.calibration_width_mm = 0.392122951;
-    s.calibration_contrast = 43.37923975;
-    s.groove_width_mm = 0.4905767062;
-    s.groove_contrast = 45.6814334;
-    s.bevel_width_mm = 5.755425858;
-    s.gap_width_mm = 1.877924758;
-    s.bevel_contrast = 35.38439221;
-    s.bevel_sign = -1;
-    s.exposure_gain = 1.111083712;
-    SceneGenerator gen(s, 2610728370644594649ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 40.58088565;  // the prior
+    // Sweep sequence 105 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 2610728370644594649 --width 1280 --height 1024 --focal 3876.219498 --cx 639.5 "
+        "--cy 511.5 --camera-height 247.5568342 --pitch 16.4150771 --spacing 42.49906074 "
+        "--prior-spacing 40.58088565 --calibration-x -21.24986261 --heading 6.523157294 --curvature 0 "
+        "--drift -0.1387739974 --travel 1.674872311 --groove engraved --calibration-dark "
+        "--wear 0.1167169336 --rust 0.7198296063 --scratches 0.8857924824 "
+        "--scratches-parallel 0.8571573337 --glare 0.8410221453 --flame 0.8400639841 "
+        "--noise 6.699600665 --texture 0.7621414899 --nicks 0.0512156373 --blur 0.9583221654 "
+        "--plate-level 146.1809056 --calibration-width 0.392122951 --calibration-contrast 43.37923975 "
+        "--groove-width 0.4905767062 --groove-contrast 45.6814334 --bevel-width 5.755425858 "
+        "--kerf 1.877924758 --bevel-contrast 35.38439221 --bevel-sign -1 --exposure 1.111083712 "
+        "--vignetting 0 --grinding 0 --motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 "
+        "--lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 40.58088565 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -816,45 +758,23 @@ TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
 // repeats on consecutive frames: the track started late (17 frames tracking, 22 right).
 // With the pair searched for again: 23 frames tracking, 30 right.
 TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairWinsTheFrame) {
-    SceneSpec s;
-    s.camera.width = 768;
-    s.camera.height = 576;
-    s.camera.focal_px = 2137.457979;
-    s.camera.cx = 383.5;
-    s.camera.cy = 287.5;
-    s.camera.height_mm = 254.3918111;
-    s.camera.pitch_deg = 8.199641214;
-    s.line_spacing_mm = 30.7287664;
-    s.calibration_x_mm = -21.02922446;
-    s.drift_mm_per_frame = -0.03743906753;
-    s.travel_mm_per_frame = 4.643850335;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_wear = 0.3302345852;
-    s.rust = 0.7601472351;
-    s.scratches = 0.5373711394;
-    s.scratches_parallel = 0.853337589;
-    s.glare = 0.9364030754;
-    s.flame = 0.6899774662;
-    s.noise_sigma = 5.071663748;
-    s.texture = 0.5987248496;
-    s.nicks = 0.5364687479;
-    s.blur_px = 0.651900658;
-    s.plate_level = 122.0122292;
-    s.calibration_width_mm = 1.299457435;
-    s.calibration_contrast = 45.37420639;
-    s.groove_width_mm = 1.405560978;
-    s.groove_contrast = 58.98888711;
-    s.bevel_width_mm = 5.582822565;
-    s.gap_width_mm = 0.5310429151;
-    s.bevel_contrast = 48.50534254;
-    s.bevel_sign = -1;
-    s.exposure_gain = 1.149082534;
-    s.vignetting = 0.4086476679;
-    s.grinding = 0.5870338922;
-    s.motion_blur_px = 0.7680269114;
-    SceneGenerator gen(s, 18036326512377197536ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 30.55353728;  // the prior
+    // Sweep sequence 140 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 18036326512377197536 --width 768 --height 576 --focal 2137.457979 --cx 383.5 "
+        "--cy 287.5 --camera-height 254.3918111 --pitch 8.199641214 --spacing 30.7287664 "
+        "--prior-spacing 30.55353728 --calibration-x -21.02922446 --heading 0 --curvature 0 "
+        "--drift -0.03743906753 --travel 4.643850335 --groove bevel --wear 0.3302345852 "
+        "--rust 0.7601472351 --scratches 0.5373711394 --scratches-parallel 0.853337589 "
+        "--glare 0.9364030754 --flame 0.6899774662 --noise 5.071663748 --texture 0.5987248496 "
+        "--nicks 0.5364687479 --blur 0.651900658 --plate-level 122.0122292 "
+        "--calibration-width 1.299457435 --calibration-contrast 45.37420639 "
+        "--groove-width 1.405560978 --groove-contrast 58.98888711 --bevel-width 5.582822565 "
+        "--kerf 0.5310429151 --bevel-contrast 48.50534254 --bevel-sign -1 --exposure 1.149082534 "
+        "--vignetting 0.4086476679 --grinding 0.5870338922 --motion-blur 0.7680269114 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.55353728 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -886,44 +806,23 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
 // the bevel groove sure, the pair moving about 5.4 px per frame at 640 px): the repeat rule
 // asked both offsets to agree within agree_px (3 px) and the track never started again.
 TEST(TrackingEngine, APairThatRepeatsWhileMovingFastStartsTheTrack) {
-    SceneSpec s;
-    s.camera.width = 640;
-    s.camera.height = 480;
-    s.camera.focal_px = 1616.08519;
-    s.camera.cx = 319.5;
-    s.camera.cy = 239.5;
-    s.camera.height_mm = 249.5327696;
-    s.camera.pitch_deg = 16.66176251;
-    s.line_spacing_mm = 39.64638266;
-    s.calibration_x_mm = -17.59575824;
-    s.heading_deg = -5.431465729;
-    s.curvature_per_m = 1.529309184;
-    s.drift_mm_per_frame = 0.03268686427;
-    s.travel_mm_per_frame = 4.287802478;
-    s.groove = GrooveStyle::kBevel;
-    s.calibration_bright = false;
-    s.calibration_wear = 0.07341396321;
-    s.rust = 0.801955794;
-    s.scratches = 0.5282349265;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.9190781386;
-    s.noise_sigma = 7.295398987;
-    s.texture = 0.9399970094;
-    s.nicks = 0.07439657698;
-    s.blur_px = 0.5430260799;
-    s.plate_level = 95.33423033;
-    s.calibration_width_mm = 0.2235380223;
-    s.calibration_contrast = 13.47220065;
-    s.groove_width_mm = 1.098600359;
-    s.groove_contrast = 82.71864297;
-    s.bevel_width_mm = 3.727463721;
-    s.gap_width_mm = 2.725761174;
-    s.bevel_contrast = 37.50262021;
-    s.bevel_sign = 1;
-    s.exposure_gain = 1.711396069;
-    SceneGenerator gen(s, 3973942587285126539ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 40.6975837;  // the prior
+    // Sweep sequence 4 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 3973942587285126539 --width 640 --height 480 --focal 1616.08519 --cx 319.5 --cy 239.5 "
+        "--camera-height 249.5327696 --pitch 16.66176251 --spacing 39.64638266 "
+        "--prior-spacing 40.6975837 --calibration-x -17.59575824 --heading -5.431465729 "
+        "--curvature 1.529309184 --drift 0.03268686427 --travel 4.287802478 --groove bevel "
+        "--calibration-dark --wear 0.07341396321 --rust 0.801955794 --scratches 0.5282349265 "
+        "--scratches-parallel 0.35 --glare 0.9190781386 --flame 0 --noise 7.295398987 "
+        "--texture 0.9399970094 --nicks 0.07439657698 --blur 0.5430260799 --plate-level 95.33423033 "
+        "--calibration-width 0.2235380223 --calibration-contrast 13.47220065 "
+        "--groove-width 1.098600359 --groove-contrast 82.71864297 --bevel-width 3.727463721 "
+        "--kerf 2.725761174 --bevel-contrast 37.50262021 --bevel-sign 1 --exposure 1.711396069 "
+        "--vignetting 0 --grinding 0 --motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 "
+        "--lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 40.6975837 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);
@@ -961,48 +860,23 @@ TEST(TrackingEngine, APairThatRepeatsWhileMovingFastStartsTheTrack) {
 // finds a pair about 300 px away with its groove at 0.82. The most likely of the three went
 // to that detection, and the track followed it to the end of the sequence.
 TEST(TrackingEngine, AnUnsureDetectionFarFromAHealthyTrackDoesNotTakeIt) {
-    SceneSpec s;
-    s.camera.width = 640;
-    s.camera.height = 480;
-    s.camera.focal_px = 1917.783899;
-    s.camera.cx = 319.5;
-    s.camera.cy = 239.5;
-    s.camera.height_mm = 252.6309333;
-    s.camera.pitch_deg = 14.85974938;
-    s.line_spacing_mm = 39.76835331;
-    s.calibration_x_mm = -19.88334255;
-    s.heading_deg = -2.1149878;
-    s.curvature_per_m = 4.724454879;
-    s.drift_mm_per_frame = 0.01107834052;
-    s.travel_mm_per_frame = 2.769540355;
-    s.groove = GrooveStyle::kEngraved;
-    s.calibration_bright = false;
-    s.calibration_wear = 0.3954419839;
-    s.rust = 0.3603362689;
-    s.scratches = 0.9781046681;
-    s.scratches_parallel = 0.35;
-    s.glare = 0.5915513828;
-    s.noise_sigma = 4.886761145;
-    s.texture = 0.5529528786;
-    s.nicks = 0.4220663964;
-    s.blur_px = 0.7951451098;
-    s.plate_level = 145.63071;
-    s.calibration_width_mm = 1.07775759;
-    s.calibration_contrast = 50.82050668;
-    s.groove_width_mm = 0.239412264;
-    s.groove_contrast = 60.90447384;
-    s.bevel_width_mm = 3.69478468;
-    s.gap_width_mm = 1.389351195;
-    s.bevel_contrast = 37.68610371;
-    s.bevel_sign = -1;
-    s.exposure_gain = 1.110631451;
-    s.vignetting = 0.4137736038;
-    s.lateral_osc_mm = 0.316603351;
-    s.lateral_osc_period_frames = 21.75209243;
-    s.lateral_osc_phase_deg = 12.89973218;
-    SceneGenerator gen(s, 8605623684506376782ULL);
-    DetectorConfig cfg = detector_config_for(s);
-    cfg.line_spacing_mm = 38.32233396;  // the prior
+    // Sweep sequence 295 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 8605623684506376782 --width 640 --height 480 --focal 1917.783899 --cx 319.5 "
+        "--cy 239.5 --camera-height 252.6309333 --pitch 14.85974938 --spacing 39.76835331 "
+        "--prior-spacing 38.32233396 --calibration-x -19.88334255 --heading -2.1149878 "
+        "--curvature 4.724454879 --drift 0.01107834052 --travel 2.769540355 --groove engraved "
+        "--calibration-dark --wear 0.3954419839 --rust 0.3603362689 --scratches 0.9781046681 "
+        "--scratches-parallel 0.35 --glare 0.5915513828 --flame 0 --noise 4.886761145 "
+        "--texture 0.5529528786 --nicks 0.4220663964 --blur 0.7951451098 --plate-level 145.63071 "
+        "--calibration-width 1.07775759 --calibration-contrast 50.82050668 --groove-width 0.239412264 "
+        "--groove-contrast 60.90447384 --bevel-width 3.69478468 --kerf 1.389351195 "
+        "--bevel-contrast 37.68610371 --bevel-sign -1 --exposure 1.110631451 "
+        "--vignetting 0.4137736038 --grinding 0 --motion-blur 0 --lateral-osc 0.316603351 "
+        "--lateral-osc-period 21.75209243 --lateral-osc-phase 12.89973218");
+    const SceneSpec& s = sc.spec;
+    SceneGenerator gen(s, sc.seed);
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 38.32233396 mm
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
     TrackingEngine eng(cfg, tc);

@@ -100,16 +100,19 @@ double TrackingEngine::max_offset_diff(const LinePairModel& a, const LinePairMod
     return std::max(std::abs(a.x(0, y) - b.x(0, y)), std::abs(a.x(1, y) - b.x(1, y)));
 }
 
-bool TrackingEngine::spacing_jumps(const LinePairModel& a, const LinePairModel& b) const {
+bool TrackingEngine::spacing_differs(const LinePairModel& a, const LinePairModel& b, double px, double share) const {
     // At the top, middle and bottom rows: a line may be outside the image at some of them,
     // and a model that only the visible rows constrain may differ at the others.
     const double H = det_cfg_.camera.height;
     for (double y : {0.0, 0.5 * (H - 1), H - 1.0}) {
         const double wa = a.x(1, y) - a.x(0, y), wb = b.x(1, y) - b.x(0, y);
-        if (std::abs(wa - wb) > std::max(cfg_.spacing_jump_px * px_scale_, cfg_.spacing_jump_share * std::abs(wb)))
-            return true;
+        if (std::abs(wa - wb) > std::max(px, share * std::abs(wb))) return true;
     }
     return false;
+}
+
+bool TrackingEngine::spacing_jumps(const LinePairModel& a, const LinePairModel& b) const {
+    return spacing_differs(a, b, cfg_.spacing_jump_px * px_scale_, cfg_.spacing_jump_share);
 }
 
 bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, double px) const {
@@ -117,12 +120,8 @@ bool TrackingEngine::agrees(const LinePairModel& a, const LinePairModel& b, doub
 }
 
 bool TrackingEngine::repeats(const LinePairModel& now, const LinePairModel& before) const {
-    if (max_offset_diff(now, before) > cfg_.max_search_px * px_scale_) return false;
-    const double H = det_cfg_.camera.height;
-    for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
-        if (std::abs((now.x(1, y) - now.x(0, y)) - (before.x(1, y) - before.x(0, y))) > cfg_.agree_px * px_scale_)
-            return false;
-    return true;
+    return max_offset_diff(now, before) <= cfg_.max_search_px * px_scale_ &&
+           !spacing_differs(now, before, cfg_.agree_px * px_scale_, 0.0);
 }
 
 void TrackingEngine::start_track(const LinePairModel& m, double surprise_px) {
@@ -407,9 +406,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
             StageSpan span(clock_, times, Stage::kSearch);
             again = detector_.detect(gray, frame_id, near);
         }
-        const auto rank = [](const Measurement& m) {
-            return m.found ? std::min(m.confidence[0], m.confidence[1]) : -1.0;
-        };
+        const auto rank = [](const Measurement& m) { return m.found ? min_conf(m) : -1.0; };
         if (rank(again) > rank(out) + cfg_.prefer_margin) out = again;
     }
     // A pair that repeats while unsure starts the track too: well seen (both lines supported:

@@ -162,6 +162,9 @@ private:
     // middle and bottom rows, within agree_px (the lines are parallel on the plate).
     bool repeats(const LinePairModel& now, const LinePairModel& before) const;
     double max_offset_diff(const LinePairModel& a, const LinePairModel& b) const;
+    // The spacing of `a` differs from `b`'s by more than px (or share of b's, if larger) at
+    // the top, middle or bottom row; spacing_jumps() and repeats() ask it with their bounds.
+    bool spacing_differs(const LinePairModel& a, const LinePairModel& b, double px, double share) const;
     bool spacing_jumps(const LinePairModel& a, const LinePairModel& b) const;
     void start_track(const LinePairModel& m, double surprise_px = 0);
 

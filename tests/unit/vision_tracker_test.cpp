@@ -47,13 +47,27 @@ double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
     return n ? s / n : INFINITY;
 }
 
-// A tracking engine for `s`, told the plate's travel per frame (as the PLC's travel
-// speed reaches it); the rest of TrackingConfig as it comes.
-TrackingEngine engine_told_the_travel(const SceneSpec& s) {
+// A tracking engine for `s` with detector configuration `cfg`, told the plate's travel per
+// frame (as the PLC's travel speed reaches it); the rest of TrackingConfig as it comes.
+TrackingEngine engine_told_the_travel(const SceneSpec& s, const DetectorConfig& cfg) {
     TrackingConfig tc;
     tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    return TrackingEngine(detector_config_for(s), tc);
+    return TrackingEngine(cfg, tc);
 }
+
+// The same with the scene's own spacing as the prior.
+TrackingEngine engine_told_the_travel(const SceneSpec& s) { return engine_told_the_travel(s, detector_config_for(s)); }
+
+// The scorer's tolerance at this frame width (score.py: 2 px, scaled by width / 768 above 768).
+double scorer_tol(const SceneSpec& s) { return 2.0 * std::max(1.0, s.camera.width / 768.0); }
+
+// Both lines of `m` within `tol` of the truth on this frame, as the scorer counts it.
+bool both_right(const LinePairModel& m, const SceneFrame& f, double tol) {
+    return mean_error(m, f, kCalibration) <= tol && mean_error(m, f, kGroove) <= tol;
+}
+
+// Both confidences at 0.5 or more: a pair the PLC would act on.
+bool pair_asserted(const Measurement& m) { return std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5; }
 
 // Runs `eng` over frames 0 .. frames-1 of `gen`: from frame `from` on, both lines
 // within 1 px of the truth on every frame. Returns how many frames it tracked.
@@ -274,7 +288,7 @@ int expect_tracking_never_worse(const SceneSpec& s, const std::function<SceneFra
         const SceneFrame f = scene(n);
         const Measurement d = det.detect(f.image, n);
         const Measurement m = eng.process(f.image, n);
-        const bool d_ok = mean_error(d.model, f, kCalibration) <= 2.0 && mean_error(d.model, f, kGroove) <= 2.0;
+        const bool d_ok = both_right(d.model, f, 2.0);
         const double ec = mean_error(m.model, f, kCalibration), eg = mean_error(m.model, f, kGroove);
         const bool t_ok = m.found && ec <= 2.0 && eg <= 2.0;
         detection_right += d_ok;
@@ -560,15 +574,13 @@ TEST(TrackingEngine, ABevelWashedOutOnMostRowsIsNotTrackedAtItsFarEdge) {
     const SceneSpec s = seamtrack::test::washed_out_bright_bevel();
     SceneGenerator gen(s, seamtrack::test::kWashedOutBrightBevelSeed);
     const DetectorConfig cfg = seamtrack::test::washed_out_bright_bevel_config();
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     int right = 0;
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = eng.process(f.image, n);
-        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool ok = both_right(m.model, f, 2.0);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         right += ok;
     }
@@ -606,9 +618,7 @@ TEST(TrackingEngine, AnUnsureDetectionAtAnotherSpacingDoesNotMoveTheTrack) {
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 30.18013917 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     int far = 0;
     for (int n = 0; n < 29; ++n) {  // on frame 29 the groove leaves the image
         const SceneFrame f = gen.render(n);
@@ -654,9 +664,7 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 29.61050898 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
     int det_right = 0, det_unsure_right = 0, trk_right = 0, tracking_by_frame_2 = 0;
     EngineState at1;
@@ -667,9 +675,9 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
         if (n == 1) at1 = eng.save_state();
         const Measurement m = eng.process(f.image, n);
         if (n == 1) live1 = m;
-        const bool d_ok = mean_error(d.model, f, kCalibration) <= 2.0 && mean_error(d.model, f, kGroove) <= 2.0;
-        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool d_ok = both_right(d.model, f, 2.0);
+        const bool ok = both_right(m.model, f, 2.0);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         det_right += d_ok;
         det_unsure_right += d_ok && std::min(d.confidence[kCalibration], d.confidence[kGroove]) < 0.5;
@@ -685,7 +693,7 @@ TEST(TrackingEngine, AWellSeenUnsurePairThatRepeatsStartsTheTrack) {
     // The unsure pair waiting for its repeat is engine state: a recording that starts on
     // frame 1 replays the lock as the live engine made it.
     ASSERT_TRUE(at1.pending_valid);
-    TrackingEngine replay(cfg, tc);
+    TrackingEngine replay = engine_told_the_travel(s, cfg);
     ASSERT_TRUE(replay.restore_state(at1));
     const Measurement r1 = replay.process(gen.render(1).image, 1);
     EXPECT_EQ(r1.mode, live1.mode);
@@ -722,19 +730,17 @@ TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 40.58088565 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
-    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    const double tol = scorer_tol(s);
     int det_right = 0, one_sure = 0, trk_right = 0, tracking_by_frame_3 = 0;
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement d = det.detect(f.image, n);
         const Measurement m = eng.process(f.image, n);
-        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
-        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool d_ok = both_right(d.model, f, tol);
+        const bool ok = both_right(m.model, f, tol);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         det_right += d_ok;
         one_sure += d_ok && std::max(d.confidence[kCalibration], d.confidence[kGroove]) >= 0.5 &&
@@ -775,19 +781,17 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 30.55353728 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
-    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    const double tol = scorer_tol(s);
     int det_right = 0, trk_right = 0, tracking = 0;
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement d = det.detect(f.image, n);
         const Measurement m = eng.process(f.image, n);
-        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
-        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool d_ok = both_right(d.model, f, tol);
+        const bool ok = both_right(m.model, f, tol);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         det_right += d_ok;
         trk_right += ok;
@@ -823,20 +827,18 @@ TEST(TrackingEngine, APairThatRepeatsWhileMovingFastStartsTheTrack) {
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 40.6975837 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
-    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    const double tol = scorer_tol(s);
     int det_right = 0, trk_right = 0, tracking = 0, moved = 0;
     double prev_x = std::nan("");
     for (int n = 14; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement d = det.detect(f.image, n);
         const Measurement m = eng.process(f.image, n);
-        const bool d_ok = mean_error(d.model, f, kCalibration) <= tol && mean_error(d.model, f, kGroove) <= tol;
-        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool d_ok = both_right(d.model, f, tol);
+        const bool ok = both_right(m.model, f, tol);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         det_right += d_ok;
         trk_right += ok;
@@ -877,16 +879,14 @@ TEST(TrackingEngine, AnUnsureDetectionFarFromAHealthyTrackDoesNotTakeIt) {
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
     DetectorConfig cfg = sc.detector;  // the prior spacing: 38.32233396 mm
-    TrackingConfig tc;
-    tc.travel_mm_per_frame = s.travel_mm_per_frame;
-    TrackingEngine eng(cfg, tc);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
-    const double tol = 2.0 * std::max(1.0, s.camera.width / 768.0);  // the scorer's tolerance at this width
+    const double tol = scorer_tol(s);
     for (int n = 0; n < 26; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = eng.process(f.image, n);
-        const bool ok = mean_error(m.model, f, kCalibration) <= tol && mean_error(m.model, f, kGroove) <= tol;
-        const bool sure = std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5;
+        const bool ok = both_right(m.model, f, tol);
+        const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         if (n == 23) {
             ASSERT_TRUE(ok && sure && m.mode == EngineMode::kTracking) << "precondition: a healthy track on frame 23";

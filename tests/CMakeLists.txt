@@ -113,10 +113,10 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/CMakeLists.txt)
 endif()
 
 # The accuracy sweep's CI subset (docs/accuracy.md, service/eval/sweep.cpp): generated
-# sequences across every condition bucket, one core, about 3 minutes; fails with one
-# line per missed regression floor (accuracy and confident_wrong of both modes at today's
-# figures less a margin, no engine exception, tracking no worse than detection in any
-# bucket) and lists the issue's targets that are not met yet (docs/accuracy.md).
+# sequences across every condition bucket, and 40 plates with no line pair, one core,
+# about 2 minutes; fails with one line per missed regression floor (accuracy and
+# confident_wrong of both modes at today's figures less a margin, no engine exception,
+# tracking no worse than detection in any bucket, nothing valid without a line pair) and lists the issue's targets that are not met yet (docs/accuracy.md).
 add_test(NAME accuracy.sweep_ci COMMAND $<TARGET_FILE:seamtrack> sweep --ci --quiet)
 set_tests_properties(accuracy.sweep_ci PROPERTIES LABELS accuracy TIMEOUT 1200)
 

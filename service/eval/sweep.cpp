@@ -79,6 +79,7 @@ double thinnest_line_mm(const vision::SceneSpec& s) {
 // ---- The draw --------------------------------------------------------------
 
 constexpr std::uint64_t kScenarioKey = 0x5EE9A11CE5D3A7B1ull;
+constexpr std::uint64_t kNoPairKey = 0x0A0FA12B1A7E5EEDull;  // the set of plates with no line pair
 
 // One sequence's random stream, and the bucket it is forced into.
 struct Draw {
@@ -385,6 +386,12 @@ SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double la
     return sc;
 }
 
+SweepScenario draw_no_pair_scenario(std::uint64_t seed, int index, int frames, double large_share) {
+    SweepScenario sc = draw_scenario(seed ^ kNoPairKey, index, frames, large_share);
+    sc.lines_end = index % 2 == 0 ? 0 : frames / 3;
+    return sc;
+}
+
 // ---- One sequence ----------------------------------------------------------
 
 namespace {
@@ -546,12 +553,16 @@ SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step) {
     vision::GrooveDetector detector(dc);
     vision::TrackingEngine tracker(dc, tc);
     const vision::SceneGenerator gen(s, sc.scene_seed);
+    vision::SceneSpec blank_spec = s;
+    blank_spec.lines_visible = false;
+    const vision::SceneGenerator blank(blank_spec, sc.scene_seed);  // frames from sc.lines_end on
 
     SequenceTables tables(cam.height, row_step);
     for (auto& v : out.frames) v.resize(static_cast<std::size_t>(frames));
     FrameMeasures measures{static_cast<double>(cam.width) * cam.height};
     for (int n = 0; n < frames; ++n) {
-        const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
+        const bool lines = sc.lines_end < 0 || n < sc.lines_end;
+        const vision::SceneFrame f = (lines ? gen : blank).render(static_cast<std::uint64_t>(n));
         const vision::PlateTruth pt = vision::plate_truth_at_row(s, f, torch);
         measures.add(f, pt, torch, out.measured);
         tables.add_truth(f, n);
@@ -636,10 +647,30 @@ SweepStats stats_of(const std::vector<const SweepSequence*>& seqs, int mode) {
     return st;
 }
 
+// The frames of the no-pair set that show no line pair, and what the engine said on them.
+NoPairStats no_pair_stats_of(const std::vector<SweepSequence>& seqs, int mode) {
+    NoPairStats st;
+    for (const SweepSequence& q : seqs) {
+        ++st.sequences;
+        const auto& frames = q.frames[static_cast<std::size_t>(mode)];
+        for (auto n = static_cast<std::size_t>(std::max(0, q.scenario.lines_end)); n < frames.size(); ++n) {
+            const SweepFrame& f = frames[n];
+            ++st.frames;
+            const bool valid = asserted(f);
+            st.valid_frames += valid;
+            st.line_frames += std::max(f.conf[0], f.conf[1]) >= 0.5;
+            (q.scenario.lines_end == 0 ? st.blank_valid : st.after_end_valid) += valid;
+            const double c = std::max(f.conf[0], f.conf[1]);
+            if (c > st.max_conf || st.worst_sequence < 0) st.max_conf = c, st.worst_sequence = q.scenario.index;
+        }
+    }
+    return st;
+}
+
 }  // namespace
 
 std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int frames, double large_share, int jobs,
-                                         const std::function<void(int, int, double)>& progress) {
+                                         const std::function<void(int, int, double)>& progress, bool no_pair) {
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<SweepSequence> out(static_cast<std::size_t>(std::max(0, count)));
     // Sequences are independent: each worker takes the next index; results go to
@@ -650,12 +681,14 @@ std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int fram
     auto worker = [&] {
         for (int i = next++; i < count; i = next++) {
             try {
-                const SweepScenario sc = draw_scenario(seed, i, frames, large_share);
+                const SweepScenario sc = no_pair ? draw_no_pair_scenario(seed, i, frames, large_share)
+                                                 : draw_scenario(seed, i, frames, large_share);
                 out[static_cast<std::size_t>(i)] = run_sequence(sc, frames);
             } catch (const std::exception& e) {
                 const std::lock_guard<std::mutex> lock(mutex);
                 if (!failure)
-                    failure = std::make_exception_ptr(std::runtime_error("sequence " + std::to_string(i) + " (seed " +
+                    failure = std::make_exception_ptr(std::runtime_error(std::string(no_pair ? "no-pair " : "") +
+                                                                         "sequence " + std::to_string(i) + " (seed " +
                                                                          std::to_string(seed) + "): " + e.what()));
                 next = count;
             }
@@ -731,12 +764,14 @@ std::string synth_command(const SweepScenario& sc, int frames, const std::string
     opt("lateral-osc", s.lateral_osc_mm);
     opt("lateral-osc-period", s.lateral_osc_period_frames);
     opt("lateral-osc-phase", s.lateral_osc_phase_deg);
+    if (sc.lines_end >= 0) c += " --lines-end " + std::to_string(sc.lines_end);
     return c;
 }
 
 nlohmann::json sequence_json(const SweepSequence& q) {
     nlohmann::json j;
     j["index"] = q.scenario.index;
+    if (q.scenario.lines_end >= 0) j["lines_end"] = q.scenario.lines_end;  // the no-pair set
     j["forced"] = q.scenario.forced >= 0 ? nlohmann::json(sweep_bucket_names()[static_cast<std::size_t>(q.scenario.forced)])
                                          : nlohmann::json(nullptr);
     std::vector<std::string> b;
@@ -765,8 +800,18 @@ SweepResult run_sweep(const SweepOptions& opt) {
     if (opt.sequences < 1) throw std::invalid_argument("--sequences must be >= 1");
     if (opt.frames < 2) throw std::invalid_argument("--frames must be >= 2");
     const auto t0 = std::chrono::steady_clock::now();
+    if (opt.no_pair_sequences < 0) throw std::invalid_argument("--no-pair-sequences must be >= 0");
     SweepResult r;
-    r.sequences = run_sequences(opt.seed, opt.sequences, opt.frames, opt.large_share, opt.jobs, opt.progress);
+    const int total = opt.sequences + opt.no_pair_sequences;
+    const auto progress_from = [&](int offset) -> std::function<void(int, int, double)> {
+        if (!opt.progress) return {};
+        return [&opt, offset, total](int done, int, double sec) { opt.progress(offset + done, total, sec); };
+    };
+    r.sequences = run_sequences(opt.seed, opt.sequences, opt.frames, opt.large_share, opt.jobs, progress_from(0));
+    r.no_pair = run_sequences(opt.seed, opt.no_pair_sequences, opt.frames, opt.large_share, opt.jobs,
+                              progress_from(opt.sequences), true);
+    for (int mode = 0; mode < kSweepModes; ++mode)
+        r.no_pair_stats[static_cast<std::size_t>(mode)] = no_pair_stats_of(r.no_pair, mode);
 
     r.stats.resize(kBucketCount);
     for (int b = 0; b < kBucketCount; ++b) {
@@ -775,7 +820,8 @@ SweepResult run_sweep(const SweepOptions& opt) {
             if (std::find(q.buckets.begin(), q.buckets.end(), b) != q.buckets.end()) in.push_back(&q);
         for (int mode = 0; mode < kSweepModes; ++mode) r.stats[static_cast<std::size_t>(b)][static_cast<std::size_t>(mode)] = stats_of(in, mode);
     }
-    for (const auto& q : r.sequences) {
+    for (const auto* set : {&r.sequences, &r.no_pair})
+    for (const auto& q : *set) {
         if (r.first_error.empty()) r.first_error = q.first_error;
         for (int mode = 0; mode < kSweepModes; ++mode) r.engine_errors[static_cast<std::size_t>(mode)] += q.engine_errors[static_cast<std::size_t>(mode)];
     }
@@ -816,6 +862,23 @@ void shared_checks(const SweepResult& r, std::vector<std::string>& failed) {
         }
     }
 }
+
+// Nothing may be asserted (the Modbus valid bit) on a frame that shows no line pair, in
+// either mode: the issue's own target, and a floor too, since it holds today.
+void no_pair_checks(const SweepResult& r, std::vector<std::string>& failed) {
+    char buf[256];
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        const NoPairStats& st = r.no_pair_stats[static_cast<std::size_t>(mode)];
+        if (st.valid_frames > 0) {
+            std::snprintf(buf, sizeof buf,
+                          "%s asserted %d of %d frames that show no line pair (%d on blank plates, %d after the lines "
+                          "ended; highest confidence %.3f, no-pair sequence %d)",
+                          kSweepModeNames[static_cast<std::size_t>(mode)], st.valid_frames, st.frames, st.blank_valid,
+                          st.after_end_valid, st.max_conf, st.worst_sequence);
+            failed.emplace_back(buf);
+        }
+    }
+}
 }  // namespace
 
 std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
@@ -826,6 +889,7 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     std::vector<std::string> failed;
     char buf[256];
     shared_checks(r, failed);
+    no_pair_checks(r, failed);
     struct Floor { const char* mode; double min_acc, max_cw, max_ece; };
     constexpr Floor kFloors[kSweepModes] = {{"detect", 0.89, 0.003, 0.05}, {"track", 0.95, 0.003, 0.05}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
@@ -854,6 +918,7 @@ std::vector<std::string> sweep_ci_checks(const SweepResult& r) {
     const auto& names = sweep_bucket_names();
     char buf[256];
     shared_checks(r, failed);
+    no_pair_checks(r, failed);
     const SweepStats& det = r.stats[kAll][0];
     const SweepStats& trk = r.stats[kAll][1];
     if (!(trk.acc_both >= 0.98)) {
@@ -914,6 +979,16 @@ nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt)
         j[kSweepModeNames[static_cast<std::size_t>(mode)]] = m;
     }
     j["ece_pooled"] = finite_or_null(r.rel_pooled.ece);
+    nlohmann::json np;
+    np["sequences"] = opt.no_pair_sequences;
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        const NoPairStats& st = r.no_pair_stats[static_cast<std::size_t>(mode)];
+        np[kSweepModeNames[static_cast<std::size_t>(mode)]] = {
+            {"frames", st.frames},           {"valid_frames", st.valid_frames},
+            {"line_frames", st.line_frames}, {"max_confidence", st.max_conf},
+            {"worst_sequence", st.worst_sequence}};
+    }
+    j["no_line_pair"] = np;
     j["engine_errors"] = {{"detect", r.engine_errors[0]}, {"track", r.engine_errors[1]}};
     if (!r.first_error.empty()) j["first_engine_error"] = r.first_error;
     if (opt.ci) {

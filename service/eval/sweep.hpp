@@ -30,6 +30,9 @@ struct SweepScenario {
     std::uint64_t scene_seed = 1;
     double prior_spacing_mm = 35;   // the engine's prior (the nominal spacing)
     int forced = -1;                // the bucket this sequence was drawn into (-1: none)
+    // From this frame on the plate is rendered without its line pair (the same plate, camera,
+    // light and motion): 0 = a plate with no line pair at all, -1 = the lines on every frame.
+    int lines_end = -1;
 };
 
 // Measured on the rendered frames (the buckets use them).
@@ -49,6 +52,12 @@ struct SweepMeasured {
 // buckets) so every bucket is populated even in a small set. large_share: the
 // share of frames >= 1024 px wide among the sequences not forced there.
 SweepScenario draw_scenario(std::uint64_t seed, int index, int frames, double large_share);
+
+// Sequence `index` of the set of plates with no line pair keyed by `seed` (disjoint from
+// draw_scenario's): a scenario drawn as above, every knob across its range, rendered without
+// its lines from frame 0 (even index) or from frame frames/3 on (odd: the lines end, as at a
+// plate's edge, and a track must not outlive them).
+SweepScenario draw_no_pair_scenario(std::uint64_t seed, int index, int frames, double large_share);
 
 // ---- Per-frame results -----------------------------------------------------
 
@@ -86,8 +95,10 @@ SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step = 4
 // Sequences 0..count-1 of the set keyed by seed, on `jobs` threads (results in
 // index order, independent of jobs). progress(done, total, seconds) is called
 // under a lock after each sequence. Rethrows the first failure.
+// no_pair: the sequences of draw_no_pair_scenario instead of draw_scenario.
 std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int frames, double large_share, int jobs,
-                                         const std::function<void(int, int, double)>& progress);
+                                         const std::function<void(int, int, double)>& progress,
+                                         bool no_pair = false);
 
 // ---- Buckets and aggregates ------------------------------------------------
 
@@ -117,8 +128,22 @@ struct Reliability {
 // Per line and frame: (confidence, correct). Frames not found have confidence 0.
 Reliability reliability(const std::vector<std::pair<double, bool>>& samples);
 
+// Frames showing no line pair (draw_no_pair_scenario), per mode: what the PLC would be told.
+struct NoPairStats {
+    int sequences = 0;
+    int frames = 0;                 // frames without the lines
+    int valid_frames = 0;           // both confidences >= 0.5: the Modbus valid bit would be set
+    int line_frames = 0;            // either confidence >= 0.5
+    int blank_valid = 0;            // valid_frames on plates with no line pair at all
+    int after_end_valid = 0;        // valid_frames after the lines ended
+    double max_conf = 0;            // the highest confidence of either line on those frames
+    int worst_sequence = -1;        // index of the sequence holding max_conf
+};
+
 struct SweepResult {
     std::vector<SweepSequence> sequences;
+    std::vector<SweepSequence> no_pair;  // plates with no line pair (draw_no_pair_scenario)
+    std::array<NoPairStats, kSweepModes> no_pair_stats{};
     // [bucket][mode]
     std::vector<std::array<SweepStats, kSweepModes>> stats;
     std::array<Reliability, kSweepModes> rel{};
@@ -133,6 +158,7 @@ struct SweepResult {
 struct SweepOptions {
     int sequences = 300;
     int frames = 30;
+    int no_pair_sequences = 60;     // plates with no line pair, or whose lines end (same frames)
     std::uint64_t seed = 1;
     int jobs = 1;                   // sequences in parallel (results do not depend on it)
     double large_share = 0.4;       // see draw_scenario

@@ -19,7 +19,7 @@ namespace seamtrack::eval {
 namespace {
 
 struct SweepArgs {
-    int sequences = 300, frames = 30;
+    int sequences = 300, frames = 30, no_pair = 60;
     std::uint64_t seed = 1;
     int threads = 1, jobs = 1;
     std::string report = "docs/accuracy.md", png = "docs/accuracy-reliability.png";
@@ -27,11 +27,11 @@ struct SweepArgs {
     std::string per_sequence;
     std::string fit_file;
     int fit_sequences = 400, fit_frames = 20, test_sequences = 100, test_frames = 20;
-    CLI::Option *o_sequences = nullptr, *o_frames = nullptr, *o_report = nullptr, *o_png = nullptr;
+    CLI::Option *o_sequences = nullptr, *o_frames = nullptr, *o_no_pair = nullptr, *o_report = nullptr, *o_png = nullptr;
 };
 
 // CI subset: mostly the smaller frame sizes (the forced 'large frames' bucket still has its share).
-constexpr int kCiSequences = 200, kCiFrames = 30;
+constexpr int kCiSequences = 200, kCiFrames = 30, kCiNoPair = 40;
 constexpr double kCiLargeShare = 0.1, kFullLargeShare = 0.4;
 
 void progress_line(const char* what, int done, int total, double s) {
@@ -80,6 +80,7 @@ int run_sweep_cmd(SweepArgs& a) {
     opt.ci = a.ci;
     opt.sequences = a.ci && a.o_sequences->count() == 0 ? kCiSequences : a.sequences;
     opt.frames = a.ci && a.o_frames->count() == 0 ? kCiFrames : a.frames;
+    opt.no_pair_sequences = a.ci && a.o_no_pair->count() == 0 ? kCiNoPair : a.no_pair;
     opt.large_share = a.ci ? kCiLargeShare : kFullLargeShare;
     opt.seed = a.seed;
     opt.jobs = a.jobs;
@@ -89,7 +90,8 @@ int run_sweep_cmd(SweepArgs& a) {
     nlohmann::json j = sweep_summary_json(r, opt);
     if (!a.per_sequence.empty()) {
         std::ofstream out(a.per_sequence, std::ios::trunc);
-        for (const auto& q : r.sequences) out << sequence_json(q).dump() << "\n";
+        for (const auto* set : {&r.sequences, &r.no_pair})
+            for (const auto& q : *set) out << sequence_json(q).dump() << "\n";
         out.close();
         if (!out) throw std::runtime_error(a.per_sequence + ": cannot write");
         j["per_sequence"] = a.per_sequence;
@@ -101,6 +103,7 @@ int run_sweep_cmd(SweepArgs& a) {
         if (a.ci) cmd += " --ci";
         if (!a.ci || a.o_sequences->count()) cmd += " --sequences " + std::to_string(opt.sequences);
         if (!a.ci || a.o_frames->count()) cmd += " --frames " + std::to_string(opt.frames);
+        if (!a.ci || a.o_no_pair->count()) cmd += " --no-pair-sequences " + std::to_string(opt.no_pair_sequences);
         cmd += " --seed " + std::to_string(opt.seed) + " --report " + a.report + " --png " + a.png;
         write_reliability_png(a.png, r);
         SweepReportInfo info;
@@ -133,6 +136,10 @@ CLI::App* add_sweep_subcommand(CLI::App& app, std::function<int()>& run) {
     a->o_sequences = sw->add_option("--sequences", a->sequences, "number of sequences (default 300; --ci: 200)")
                          ->check(CLI::Range(1, 1000000));
     a->o_frames = sw->add_option("--frames", a->frames, "frames per sequence (default 30)")->check(CLI::Range(2, 100000));
+    a->o_no_pair = sw->add_option("--no-pair-sequences", a->no_pair,
+                                  "plates with no line pair, or whose lines end a third of the way in, scored on "
+                                  "what is asserted there (default 60; --ci: 40)")
+                       ->check(CLI::Range(0, 1000000));
     sw->add_option("--seed", a->seed, "seed of the sequence draw (default 1)");
     sw->add_option("--threads", a->threads, "OpenCV threads (default 1; 0 = all cores)")->check(CLI::Range(0, 1024));
     sw->add_option("--jobs", a->jobs, "sequences run in parallel (default 1; results do not depend on it)")
@@ -140,7 +147,8 @@ CLI::App* add_sweep_subcommand(CLI::App& app, std::function<int()>& run) {
     a->o_report = sw->add_option("--report", a->report, "Markdown report to write (default docs/accuracy.md; --ci: none)");
     a->o_png = sw->add_option("--png", a->png, "reliability figure (default docs/accuracy-reliability.png)");
     sw->add_flag("--ci", a->ci,
-                 "the CI subset (200 sequences x 30 frames, mostly small frames, every bucket); exit 1 with one line "
+                 "the CI subset (200 sequences x 30 frames, mostly small frames, every bucket, and 40 plates with no "
+                 "line pair); exit 1 with one line "
                  "per failed regression floor; the issue's targets not yet met are listed, not failed");
     sw->add_flag("--quiet", a->quiet, "no progress on stderr");
     sw->add_option("--per-sequence", a->per_sequence,

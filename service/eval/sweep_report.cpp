@@ -155,6 +155,8 @@ void report_run(std::ostringstream& o, const SweepResult& r, const SweepOptions&
          "`TrackingEngine` over the sequence). Frame sizes:";
     bool first = true;
     for (const auto& [k, v] : sizes) o << (first ? " " : ", ") << k << " " << v, first = false;
+    if (!r.no_pair.empty())
+        o << "; and " << r.no_pair.size() << " plates with no line pair (section \"Plates with no line pair\")";
     o << ". The results do not depend on `--jobs`; this run took " << fmt("%.1f", r.seconds / 60) << " min with "
       << info.jobs << " job(s).\n\n";
     if (r.engine_errors[0] + r.engine_errors[1] > 0)
@@ -245,6 +247,28 @@ void report_buckets(std::ostringstream& o, const SweepResult& r) {
     report_washed_out(o, r);
 }
 
+// What the engine says on the frames that show no line pair (draw_no_pair_scenario).
+void report_no_pair(std::ostringstream& o, const SweepResult& r, const SweepOptions& opt) {
+    if (r.no_pair.empty()) return;
+    const int blank = static_cast<int>((r.no_pair.size() + 1) / 2);
+    o << "\n## Plates with no line pair\n\n"
+      << r.no_pair.size() << " more sequences of " << opt.frames << " frames, drawn like the others (every knob, "
+      << "every bucket; a disjoint seed) but rendered without their lines: " << blank << " show no line pair on any "
+      << "frame, and " << r.no_pair.size() - static_cast<std::size_t>(blank) << " show it on their first "
+      << opt.frames / 3 << " frames only, then the same plate without it, as past a plate's edge (a track must not "
+      << "outlive its lines). Counted are the frames without lines: *valid* is what the Modbus valid bit would "
+      << "say (both confidences >= 0.5, the default `engine.min_confidence`), *a line* is either line's "
+      << "confidence >= 0.5 in its own register. `--ci` fails on any valid frame here.\n\n"
+      << "| mode | frames without lines | valid | of which after the lines ended | a line >= 0.5 | highest "
+         "confidence (no-pair sequence) |\n|---|---:|---:|---:|---:|---|\n";
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        const NoPairStats& st = r.no_pair_stats[static_cast<std::size_t>(mode)];
+        o << "| " << kSweepModeNames[static_cast<std::size_t>(mode)] << " | " << st.frames << " | " << st.valid_frames
+          << " | " << st.after_end_valid << " | " << st.line_frames << " | " << fmt("%.3f", st.max_conf) << " ("
+          << st.worst_sequence << ") |\n";
+    }
+}
+
 // ECE per mode, the figure, and the bins per mode.
 void report_reliability(std::ostringstream& o, const SweepResult& r, const SweepReportInfo& info) {
     o << "\n## Confidence reliability\n\n"
@@ -286,12 +310,13 @@ void report_notes(std::ostringstream& o) {
          "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 200 sequences of 30 frames, "
          "mostly at the smaller sizes, covering every bucket, on one core (about 3 minutes). It fails, with one "
          "line per check, on a regression: detection acc_both < 0.89 or tracking < 0.95 overall, confident_wrong "
-         "> 0.003 in either mode overall, ECE > 0.05 in either mode, any engine exception, or "
+         "> 0.003 in either mode overall, ECE > 0.05 in either mode, any engine exception, any frame valid "
+         "on its 40 plates with no line pair, or "
          "tracking acc_both below "
          "detection's - 0.01 in any bucket (floors: today's CI figures less a margin, `sweep_floor_checks` in "
          "service/eval/sweep.cpp; raise them as the engine improves). It also lists, without failing, the issue's "
          "targets not yet met: tracking acc_both >= 0.98 overall and >= 0.95 in every bucket with >= 5 sequences, "
-         "confident_wrong <= 0.001 in either mode, ECE <= 0.05 in either mode.\n";
+         "confident_wrong <= 0.001 in either mode, ECE <= 0.05 in either mode, nothing valid with no line pair.\n";
 
     o << "\n## Fitting the confidence model\n\n"
          "The confidence is two logistic models of the per-line features (`Measurement::features`, "
@@ -318,6 +343,7 @@ void write_sweep_report(const std::string& path, const SweepResult& r, const Swe
     report_run(o, r, opt, info);
     report_draw(o, opt);
     report_buckets(o, r);
+    report_no_pair(o, r, opt);
     report_reliability(o, r, info);
     report_notes(o);
     create_parent_directories(path);

@@ -52,8 +52,12 @@ void write_frames(const fs::path& outdir, const SynthOptions& opt, const std::ve
     const vision::SceneSpec& spec = opt.spec;
     const auto& cam = spec.camera;
     const vision::SceneGenerator gen(spec, opt.seed);
+    vision::SceneSpec blank_spec = spec;
+    blank_spec.lines_visible = false;
+    const vision::SceneGenerator blank(blank_spec, opt.seed);
     for (int n = 0; n < opt.frames; ++n) {
-        const vision::SceneFrame f = gen.render(static_cast<std::uint64_t>(n));
+        const bool lines = opt.lines_end < 0 || n < opt.lines_end;
+        const vision::SceneFrame f = (lines ? gen : blank).render(static_cast<std::uint64_t>(n));
         if (f.image.empty() || f.image.type() != CV_8UC1 || f.image.cols != cam.width || f.image.rows != cam.height)
             throw std::runtime_error("scene generator returned a frame of the wrong size/type");
         const fs::path p = frame_path(outdir, static_cast<std::uint64_t>(n));
@@ -95,6 +99,7 @@ nlohmann::json generator_json(const SynthOptions& opt) {
         {"blur_px", spec.blur_px},
         {"plate_level", spec.plate_level},
         {"lines_visible", spec.lines_visible},
+        {"lines_end", opt.lines_end},  // from this frame on, no lines (-1: never)
         {"line_spacing_mm", spec.line_spacing_mm},  // rendered (meta's line_spacing_mm is the prior)
         {"calibration_width_mm", spec.calibration_width_mm},
         {"calibration_contrast", spec.calibration_contrast},

@@ -22,6 +22,9 @@ struct SynthOptions {
     // meta.json's line_spacing_mm (the detector's prior); 0 = the rendered spec.line_spacing_mm.
     // Set it to render a spacing that departs from the prior.
     double prior_spacing_mm = 0;
+    // From this frame on, the plate without its lines (the same plate, light and motion), as
+    // past a plate's edge; -1 = the lines on every frame (spec.lines_visible still applies).
+    int lines_end = -1;
 };
 
 // Throws std::invalid_argument for bad options, std::runtime_error on I/O failure.

@@ -58,6 +58,9 @@ void add_synth_options(CLI::App& sy, SynthArgs& a) {
                   "spacing written to meta.json as the prior, mm (default --spacing: rendered = prior)")
         ->check(CLI::PositiveNumber);
     sy.add_flag("--no-lines", a.no_lines, "plate without lines (negative frames)");
+    sy.add_option("--lines-end", a.opt.lines_end,
+                  "frame from which the plate is shown without its lines, as past a plate's edge (default: never)")
+        ->check(CLI::Range(0, 100000000));
     sy.add_option("--row-step", a.opt.row_step, "truth row spacing, px")->check(CLI::Range(1, 8192));
     sy.add_option("--name", a.opt.name, "dataset name (default: OUTDIR's folder name)");
     sy.add_option("--description", a.opt.description, "free text for meta.json");

@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include "dataset/dataset.hpp"
 #include "service/eval/evaluator.hpp"
 #include "service/eval/synth.hpp"
 #include "service/eval/synth_cli.hpp"
@@ -61,8 +63,9 @@ TEST(Sweep, ScenarioDrawIsDeterministicAndInRange) {
 // regression tests that rebuild a sequence from that string (tests/support/sweep_scenes.hpp)
 // run the sequence the sweep ran, and a flag renamed on one side fails here.
 TEST(Sweep, EverySequencesSynthCommandParsesBackToTheSameScene) {
-    for (int i = 0; i < 300; ++i) {
-        const SweepScenario sc = draw_scenario(1, i, 30, 0.4);
+    for (int i = 0; i < 360; ++i) {
+        // The 300 of the full sweep, then the first 60 of its plates with no line pair.
+        const SweepScenario sc = i < 300 ? draw_scenario(1, i, 30, 0.4) : draw_no_pair_scenario(1, i - 300, 30, 0.4);
         const std::string cmd = synth_command(sc, 30, "out");
         const std::string head = "seamtrack synth out ";
         ASSERT_EQ(cmd.rfind(head, 0), 0u) << cmd;
@@ -71,7 +74,9 @@ TEST(Sweep, EverySequencesSynthCommandParsesBackToTheSameScene) {
         back.spec = o.spec;
         back.scene_seed = o.seed;
         back.prior_spacing_mm = o.prior_spacing_mm;
+        back.lines_end = o.lines_end;
         EXPECT_EQ(synth_command(back, o.frames, "out"), cmd) << "sequence " << i;
+        EXPECT_EQ(o.lines_end, sc.lines_end) << "sequence " << i;
     }
 }
 
@@ -125,6 +130,82 @@ TEST(Sweep, SequenceScoresLikeEvalOnTheWrittenDataset) {
     const std::string cmd = synth_command(sc, 4, "out");
     for (const char* k : {"--exposure", "--motion-blur", "--prior-spacing", "--lateral-osc", "--grinding", "--kerf"})
         EXPECT_NE(cmd.find(k), std::string::npos) << k;
+}
+
+// The plates with no line pair: half show none on any frame, half lose their lines a third
+// of the way in. In memory and as written by synth, the frames from lines_end on have no
+// truth, and the lines are there before it.
+TEST(Sweep, NoPairSequencesShowTheirLinesOnlyBeforeTheyEnd) {
+    std::set<std::uint64_t> seeds;
+    for (int i = 0; i < 4; ++i) {
+        const SweepScenario sc = draw_no_pair_scenario(1, i, 6, 0.0);
+        EXPECT_EQ(sc.lines_end, i % 2 == 0 ? 0 : 2) << i;
+        EXPECT_NE(sc.scene_seed, draw_scenario(1, i, 6, 0.0).scene_seed) << "a set of its own";
+        seeds.insert(sc.scene_seed);
+        const SweepSequence q = run_sequence(sc, 6);
+        for (int mode = 0; mode < kSweepModes; ++mode)
+            for (int n = 0; n < 6; ++n)
+                for (int line = 0; line < 2; ++line) {
+                    const double e = q.frames[static_cast<std::size_t>(mode)][static_cast<std::size_t>(n)]
+                                         .err[static_cast<std::size_t>(line)];
+                    // No truth: missed whatever the engine says.
+                    if (n >= sc.lines_end) {
+                        EXPECT_TRUE(std::isinf(e)) << i << " " << mode << " " << n;
+                    }
+                }
+    }
+    EXPECT_EQ(seeds.size(), 4u);
+
+    const SweepScenario sc = draw_no_pair_scenario(1, 1, 6, 0.0);
+    const fs::path dir = fs::temp_directory_path() / ("seamtrack_sweep_nopair_" + std::to_string(::getpid()));
+    SynthOptions so = parse_synth_args(synth_command(sc, 6, "out").substr(std::string("seamtrack synth out ").size()));
+    so.force = true;
+    write_synth_dataset(dir, so);
+    const SeamTable truth = read_table(dir / "truth.csv");
+    int with_lines = 0, without = 0;
+    for (const auto& [key, e] : truth.entries) {
+        const bool any = std::any_of(e.x.begin(), e.x.end(), [](double x) { return std::isfinite(x); });
+        if (key.first < sc.lines_end) {
+            EXPECT_TRUE(any) << "frame " << key.first;
+            with_lines += any;
+        } else {
+            EXPECT_FALSE(any) << "frame " << key.first;
+            without += !any;
+        }
+    }
+    EXPECT_EQ(with_lines, 2 * 2);
+    EXPECT_EQ(without, 4 * 2);
+    fs::remove_all(dir);
+}
+
+// A run counts the frames without lines, and --ci fails on any of them made valid.
+TEST(Sweep, AValidFrameWithNoLinePairFailsTheFloors) {
+    SweepOptions opt;
+    opt.sequences = 1;
+    opt.no_pair_sequences = 2;  // one blank plate, one whose lines end at frame 1 (4 / 3)
+    opt.frames = 4;
+    opt.large_share = 0;
+    SweepResult r = run_sweep(opt);
+    ASSERT_EQ(r.no_pair.size(), 2u);
+    for (int mode = 0; mode < kSweepModes; ++mode) {
+        const NoPairStats& st = r.no_pair_stats[static_cast<std::size_t>(mode)];
+        EXPECT_EQ(st.sequences, 2);
+        EXPECT_EQ(st.frames, 4 + 3);
+        EXPECT_EQ(st.valid_frames, 0);
+    }
+    const auto mentions_no_pair = [](const std::vector<std::string>& lines) {
+        return std::any_of(lines.begin(), lines.end(),
+                           [](const std::string& l) { return l.find("no line pair") != std::string::npos; });
+    };
+    EXPECT_FALSE(mentions_no_pair(sweep_floor_checks(r)));
+    EXPECT_FALSE(mentions_no_pair(sweep_ci_checks(r)));
+    r.no_pair_stats[1].valid_frames = 1;
+    r.no_pair_stats[1].after_end_valid = 1;
+    EXPECT_TRUE(mentions_no_pair(sweep_floor_checks(r)));
+    EXPECT_TRUE(mentions_no_pair(sweep_ci_checks(r)));
+    const nlohmann::json j = sweep_summary_json(r, opt);
+    EXPECT_EQ(j["no_line_pair"]["track"]["valid_frames"], 1);
+    EXPECT_EQ(j["no_line_pair"]["detect"]["frames"], 7);
 }
 
 TEST(Sweep, ReliabilityBinsAndEce) {

@@ -176,6 +176,11 @@ struct GrooveDetector::Impl {
     // a line's structure (a groove with its kerf) so that a line's own peaks stay above it.
     static constexpr double kBackgroundHalfMm = 10.0;
     static constexpr size_t kMaxHypotheses = 3;  // coarse pairs verified at full resolution at most
+    // A frame-wide result whose better line is below this is searched again on shared terms
+    // voted at 1/2 (detect()). At 0.5 (every unsure result) the second vote also reached
+    // frames with a line nearly sure, and made a bevel's far edge sure on sequence 206 of the
+    // sweep (docs/accuracy-status.md, fifth session).
+    static constexpr double kRevoteBelow = 0.2;
     std::vector<TabuResult> hypotheses;
     bool prepared = false;
     std::uint64_t prepared_frame = 0;
@@ -200,8 +205,29 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
     // its edges drown in the texture there: the vote finds no cluster. Then the shared terms
     // are voted on the 1/2-level edges (4-5x the pixels, only on such frames).
     quarter_edges();
-    if (!vote_shared_terms(m, false) && !vote_shared_terms(m, true)) return out;  // no coherent line evidence
-    return search_and_verify(gray, m, out);
+    if (!vote_shared_terms(m, false)) {
+        if (!vote_shared_terms(m, true)) return out;  // no coherent line evidence
+        return search_and_verify(gray, m, out);
+    }
+    Measurement r = search_and_verify(gray, m, out);
+    // The 1/4-level vote is taken by the strongest coherent structure: where a band of grinding
+    // streaks or a slanted scratch field outvotes two thin lines, it gives the shared terms of
+    // the streaks, and no offset search under them finds the lines. Where neither line of the
+    // result is even half way to sure (kRevoteBelow), the shared terms are voted again on the
+    // 1/2-level edges (the thin lines stand out there, as for the offset profile) and searched
+    // again; the better result by the rank verify_hypotheses uses (the lower confidence) is
+    // kept. A result with a line near sure is kept as it is: its shared terms are that line's.
+    if (std::max(r.confidence[0], r.confidence[1]) < kRevoteBelow) {
+        LinePairModel mh = LinePairModel::for_geometry(cam, y0);
+        if (vote_shared_terms(mh, true)) {
+            const Measurement rh = search_and_verify(gray, mh, out);
+            const auto rank = [](const Measurement& x) {
+                return x.found ? std::min(x.confidence[0], x.confidence[1]) : -1.0;
+            };
+            if (rank(rh) > rank(r)) r = rh;
+        }
+    }
+    return r;
 }
 
 void GrooveDetector::Impl::quarter_edges() {

@@ -408,3 +408,42 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
     EXPECT_GE(right, 5);
     EXPECT_EQ(wrong_asserted, 0);
 }
+
+// Two scribed lines 0.24 and 0.28 mm wide (contrast 23 and 50 grey, noise 5.9) across a
+// plate with strong grinding streaks (0.84) that run at a slant (sweep sequence 250). On
+// many frames the streaks take the 1/4-level vote of the shared terms, and no offset search
+// under the streaks' slant finds the straight lines: detection alone was right on 20 of 30
+// frames, wrong on the first five. Where neither line of the result is near sure, the
+// shared terms are voted again on the 1/2-level edges and searched again
+// (GrooveDetector::Impl::detect, kRevoteBelow; docs/algorithm.md section 4): right on 26,
+// none asserted wrong.
+TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf) {
+    // Sweep sequence 250 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 11201552595257910402 --width 640 --height 480 --focal 1779.405528 --cx 319.5 "
+        "--cy 239.5 --camera-height 267.1343692 --pitch 0 --spacing 32.91042789 "
+        "--prior-spacing 32.01033869 --calibration-x -17.99492365 --heading 0 --curvature 0 "
+        "--drift -0.007903520969 --travel 3.861342258 --groove engraved --wear 0.1201624133 "
+        "--rust 0.5397791505 --scratches 0.5828347919 --scratches-parallel 0.35 --glare 0.1425280227 "
+        "--flame 0 --noise 5.860034084 --texture 0.6238691108 --nicks 0.07124768522 "
+        "--blur 0.9461893886 --plate-level 129.9683743 --calibration-width 0.24161829 "
+        "--calibration-contrast 23.28618139 --groove-width 0.2835116289 --groove-contrast 49.80953059 "
+        "--bevel-width 7.199300283 --kerf 3.13057834 --bevel-contrast 31.18697957 --bevel-sign 1 "
+        "--exposure 1.075324992 --vignetting 0 --grinding 0.8380941786 --motion-blur 0.5604081474 "
+        "--lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0");
+    SceneGenerator gen(sc.spec, sc.seed);
+    GrooveDetector det(sc.detector);  // the prior spacing: 32.01033869 mm
+    int right = 0, first_five = 0, wrong_asserted = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
+        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        right += ok;
+        first_five += ok && n < 5;
+        wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+    }
+    std::printf("right on %d of 30 frames, %d of the first five\n", right, first_five);
+    EXPECT_GE(right, 24);  // 20 with the 1/4-level vote alone
+    EXPECT_GE(first_five, 2);  // 0 with it
+    EXPECT_EQ(wrong_asserted, 0);
+}

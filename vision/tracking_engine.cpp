@@ -289,8 +289,12 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     // Nor is one beyond twice the search range of a track seen or held on the frame before:
     // the lines do not move that far in a frame, so it is another structure.
     const bool far = max_offset_diff(d.model, predicted) > 2.0 * cfg_.max_search_px * px_scale_;
+    // Where the gate's scores are a near tie, the calibrated confidences may still separate
+    // them: a detection both of whose lines sit at the withheld cap (probably right, not
+    // asserted) beats a track that slid onto another structure after a fast lateral move.
+    const bool surer = d.found && min_conf(d) > min_conf(out) + cfg_.prefer_conf_margin;
     if (d.found && !spacing_jumps(d.model, predicted) && !(far && poor_ == 0) &&
-        more_likely(d, out, cfg_.prefer_margin)) {
+        (more_likely(d, out, cfg_.prefer_margin) || surer)) {
         out = d;
         source = Source::kDetected;
     }

@@ -59,6 +59,10 @@ struct TrackingConfig {
     // detecting, the unsure pair waiting for its repeat, searched for again, replaces the
     // frame-wide detection by this much (acquire()).
     double prefer_margin = 0.05;
+    // Neither sure: the detection also replaces the prediction (or this frame's measurement)
+    // when its lower confidence is higher by this much, where the gate's evidence scores alone
+    // do not separate them (most_likely()).
+    double prefer_conf_margin = 0.1;
 };
 
 struct EngineStats {

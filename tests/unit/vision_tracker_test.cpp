@@ -900,3 +900,53 @@ TEST(TrackingEngine, AnUnsureDetectionFarFromAHealthyTrackDoesNotTakeIt) {
         }
     }
 }
+
+// Two scribed lines about 0.3 mm wide on a 1280 x 1024 plate with strong grinding streaks,
+// vignetting 0.94 and quick lateral corrections of 6.7 mm over 10 frames (sweep sequence
+// 280). On frame 3 the young track's narrowed search lands 27 px off, on the streaks, and
+// neither it (0.46 / 0.33) nor the same-frame detection, right with both lines at the
+// withheld cap (0.49 / 0.49), is sure; the gate's evidence scores are a near tie and the
+// track kept its own. The detection now also wins when its lower confidence is higher by
+// prefer_conf_margin (TrackingEngine::most_likely). With the rule switched off
+// (prefer_conf_margin 2) the engine is wrong on that frame: the test runs both.
+TEST(TrackingEngine, ASurerDetectionReplacesATrackThatSlidOntoTheStreaks) {
+    // Sweep sequence 280 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 16794229764372917841 --width 1280 --height 1024 --focal 3204.37663 --cx 639.5 "
+        "--cy 511.5 --camera-height 285.750395 --pitch 1.943743531 --spacing 32.30770485 "
+        "--prior-spacing 32.66076321 --calibration-x -18.54637804 --heading 0 --curvature 0 "
+        "--drift 0.04014497397 --travel 3.47741189 --groove engraved --wear 0.3125710713 "
+        "--rust 0.2944876872 --scratches 0.9101391386 --scratches-parallel 0.35 --glare 0.2793477048 "
+        "--flame 0 --noise 4.424252588 --texture 0.9549272501 --nicks 0.002852812512 "
+        "--blur 0.6664476135 --plate-level 94.11830559 --calibration-width 0.3097680499 "
+        "--calibration-contrast 44.24968018 --groove-width 0.3158634651 --groove-contrast 48.61648892 "
+        "--bevel-width 3.442077533 --kerf 3.82679687 --bevel-contrast 53.5762975 --bevel-sign 1 "
+        "--exposure 1.596690342 --vignetting 0.9358252406 --grinding 0.8624193819 --motion-blur 0 "
+        "--lateral-osc 6.684002103 --lateral-osc-period 10.20717592 --lateral-osc-phase 233.5741794");
+    const SceneSpec& s = sc.spec;
+    const double tol = scorer_tol(s);
+    const auto run = [&](double conf_margin, int& wrong_asserted) {
+        SceneGenerator gen(s, sc.seed);
+        TrackingConfig tc;
+        tc.travel_mm_per_frame = s.travel_mm_per_frame;
+        tc.prefer_conf_margin = conf_margin;
+        TrackingEngine eng(sc.detector, tc);
+        int right = 0;
+        wrong_asserted = 0;
+        for (int n = 0; n < 30; ++n) {
+            const SceneFrame f = gen.render(n);
+            const Measurement m = eng.process(f.image, n);
+            const bool ok = both_right(m.model, f, tol);
+            right += ok;
+            wrong_asserted += !ok && pair_asserted(m);
+        }
+        return right;
+    };
+    int wrong_with = 0, wrong_without = 0;
+    const int with_rule = run(TrackingConfig{}.prefer_conf_margin, wrong_with);
+    const int without = run(2.0, wrong_without);
+    std::printf("right on %d of 30 frames (%d without the rule)\n", with_rule, without);
+    EXPECT_EQ(with_rule, 30);
+    EXPECT_LT(without, with_rule) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(wrong_with, 0);
+}

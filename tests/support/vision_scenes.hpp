@@ -4,7 +4,10 @@
 // scene. Each test keeps its own parameters and seeds; only the building is here.
 #pragma once
 
+#include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "vision/camera_geometry.hpp"
 #include "vision/groove_detector.hpp"
@@ -110,6 +113,22 @@ inline vision::DetectorConfig washed_out_bright_bevel_config() {
     vision::DetectorConfig c = detector_config_for(washed_out_bright_bevel());
     c.line_spacing_mm = 33.42428549;
     return c;
+}
+
+// Mean |x - truth| of `line` over every `row_step`-th row where the truth is in the image,
+// as the scorer measures it (score.py reads the datasets' rows, every 4th); infinite when
+// no such row exists.
+inline double mean_error(const vision::LinePairModel& m, const vision::SceneFrame& f, int line, int row_step = 1) {
+    const auto& truth = f.truth_x[static_cast<std::size_t>(line)];
+    double sum = 0;
+    int n = 0;
+    for (std::size_t y = 0; y < truth.size(); y += static_cast<std::size_t>(row_step)) {
+        const double t = truth[y];
+        if (!std::isfinite(t) || t < 0 || t >= f.image.cols) continue;
+        sum += std::abs(m.x(line, static_cast<double>(y)) - t);
+        ++n;
+    }
+    return n > 0 ? sum / n : std::numeric_limits<double>::infinity();
 }
 
 }  // namespace seamtrack::test

@@ -15,25 +15,9 @@
 using namespace seamtrack::vision;
 using seamtrack::test::centred_camera;
 using seamtrack::test::detector_config_for;
+using seamtrack::test::mean_error;
 using seamtrack::test::sweep_scene;
 using seamtrack::test::SweepScene;
-
-namespace {
-
-// Mean |x - truth| over the rows where the truth is in the image (the scorer's metric).
-double mean_error(const Measurement& m, const SceneFrame& f, int line) {
-    double s = 0;
-    int n = 0;
-    for (size_t y = 0; y < f.truth_x[line].size(); ++y) {
-        const double t = f.truth_x[line][y];
-        if (!std::isfinite(t) || t < 0 || t >= f.image.cols) continue;
-        s += std::abs(m.model.x(line, static_cast<double>(y)) - t);
-        ++n;
-    }
-    return n ? s / n : INFINITY;
-}
-
-}  // namespace
 
 TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
     for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel})
@@ -47,8 +31,8 @@ TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
             const SceneFrame f = gen.render(0);
             const Measurement m = det.detect(f.image, 0);
             ASSERT_TRUE(m.found);
-            EXPECT_LT(mean_error(m, f, kCalibration), 0.3) << "pitch " << pitch << " style " << int(style);
-            EXPECT_LT(mean_error(m, f, kGroove), 0.3) << "pitch " << pitch << " style " << int(style);
+            EXPECT_LT(mean_error(m.model, f, kCalibration), 0.3) << "pitch " << pitch << " style " << int(style);
+            EXPECT_LT(mean_error(m.model, f, kGroove), 0.3) << "pitch " << pitch << " style " << int(style);
             EXPECT_GT(m.confidence[kCalibration], 0.8);
             EXPECT_GT(m.confidence[kGroove], 0.8);
         }
@@ -64,8 +48,8 @@ TEST(GrooveDetector, CurvedPathAndHighResolution) {
     const SceneFrame f = gen.render(5);
     const Measurement m = det.detect(f.image, 5);
     ASSERT_TRUE(m.found);
-    EXPECT_LT(mean_error(m, f, kCalibration), 1.0);
-    EXPECT_LT(mean_error(m, f, kGroove), 1.0);
+    EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0);
+    EXPECT_LT(mean_error(m.model, f, kGroove), 1.0);
 }
 
 TEST(GrooveDetector, MillimetreOutputsAtTheTorchRow) {
@@ -151,7 +135,7 @@ TEST(GrooveDetector, ParallelScratchBesideTheLineIsNotAssertedAsTheLine) {
         cv::line(f.image, {x0, 40}, {x1, 330}, cv::Scalar(250), 3, cv::LINE_AA);
         const Measurement m = det.detect(f.image, n);
         // Every frame: on the line, or not claiming it.
-        const double e = mean_error(m, f, kCalibration);
+        const double e = mean_error(m.model, f, kCalibration);
         EXPECT_TRUE(e <= 2.0 || m.confidence[kCalibration] < 0.5)
             << "frame " << n << ": calibration error " << e << " px at confidence " << m.confidence[kCalibration];
         on_line += e <= 2.0;
@@ -181,8 +165,8 @@ TEST(GrooveDetector, WideEngravedGrooveAndWideScribedLineAreCentred) {
                 const SceneFrame f = gen.render(0);
                 const Measurement m = det.detect(f.image, 0);
                 ASSERT_TRUE(m.found) << width << " mm, seed " << seed;
-                EXPECT_LT(mean_error(m, f, kCalibration), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
-                EXPECT_LT(mean_error(m, f, kGroove), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
+                EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
+                EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
                 ++checked;
             }
     EXPECT_EQ(checked, 8);
@@ -206,8 +190,8 @@ TEST(GrooveDetector, AWideLinesOtherEdgeIsNotARival) {
         const SceneFrame f = gen.render(0);
         const Measurement m = det.detect(f.image, 0);
         ASSERT_TRUE(m.found) << "seed " << seed;
-        EXPECT_LT(mean_error(m, f, kCalibration), 1.0) << "seed " << seed;
-        EXPECT_LT(mean_error(m, f, kGroove), 1.0) << "seed " << seed;
+        EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << "seed " << seed;
+        EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << "seed " << seed;
         EXPECT_GE(m.confidence[kCalibration], 0.5) << "seed " << seed;
         EXPECT_GE(m.confidence[kGroove], 0.5) << "seed " << seed;
         ++checked;
@@ -258,7 +242,7 @@ TEST(GrooveDetector, ThinLinesUnderMotionBlurAreFoundFromTheHalfLevelVote) {
     for (std::uint64_t n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, n);
-        const bool ok = mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
         right += ok;
@@ -286,8 +270,8 @@ TEST(GrooveDetector, ABevelWashedOutOnMostRowsIsNotTakenAtItsFarEdge) {
     for (std::uint64_t n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, n);
-        const double eg = mean_error(m, f, kGroove);
-        const bool ok = mean_error(m, f, kCalibration) <= 2.0 && eg <= 2.0;
+        const double eg = mean_error(m.model, f, kGroove);
+        const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && eg <= 2.0;
         const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair (groove " << eg << " px off)";
         right += ok;
@@ -324,7 +308,7 @@ TEST(GrooveDetector, AWideBevelsFarEdgeIsNotARivalOfItsFacingEdge) {
         for (std::uint64_t n = 0; n < 4; ++n) {
             const SceneFrame f = gen.render(n);
             const Measurement m = det.detect(f.image, n);
-            const bool ok = mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+            const bool ok = mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
             const bool sure = m.confidence[kCalibration] >= 0.5 && m.confidence[kGroove] >= 0.5;
             EXPECT_TRUE(ok || !sure) << "seed " << seed << " frame " << n << ": a wrong pair asserted";
             right += ok;
@@ -363,7 +347,7 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
             cv::line(f.image, {x, 0}, {x, 575}, cv::Scalar(255), 2);
         }
         const Measurement m = det.detect(f.image, 0);
-        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         ++checked;
     }
@@ -400,7 +384,7 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
     }
@@ -437,7 +421,7 @@ TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf)
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && mean_error(m, f, kCalibration) <= 2.0 && mean_error(m, f, kGroove) <= 2.0;
+        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         first_five += ok && n < 5;
         wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;

@@ -35,16 +35,9 @@ SceneSpec plain_spec(double pitch) {
     return s;
 }
 
+// Over every 4th row, as the scorer reads the datasets.
 double mean_error(const LinePairModel& m, const SceneFrame& f, int line) {
-    double s = 0;
-    int n = 0;
-    for (size_t y = 0; y < f.truth_x[line].size(); y += 4) {
-        const double t = f.truth_x[line][y];
-        if (!std::isfinite(t) || t < 0 || t >= f.image.cols) continue;
-        s += std::abs(m.x(line, static_cast<double>(y)) - t);
-        ++n;
-    }
-    return n ? s / n : INFINITY;
+    return seamtrack::test::mean_error(m, f, line, 4);
 }
 
 // A tracking engine for `s` with detector configuration `cfg`, told the plate's travel per

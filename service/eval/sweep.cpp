@@ -821,10 +821,11 @@ SweepResult run_sweep(const SweepOptions& opt) {
         for (int mode = 0; mode < kSweepModes; ++mode) r.stats[static_cast<std::size_t>(b)][static_cast<std::size_t>(mode)] = stats_of(in, mode);
     }
     for (const auto* set : {&r.sequences, &r.no_pair})
-    for (const auto& q : *set) {
-        if (r.first_error.empty()) r.first_error = q.first_error;
-        for (int mode = 0; mode < kSweepModes; ++mode) r.engine_errors[static_cast<std::size_t>(mode)] += q.engine_errors[static_cast<std::size_t>(mode)];
-    }
+        for (const auto& q : *set) {
+            if (r.first_error.empty()) r.first_error = q.first_error;
+            for (int mode = 0; mode < kSweepModes; ++mode)
+                r.engine_errors[static_cast<std::size_t>(mode)] += q.engine_errors[static_cast<std::size_t>(mode)];
+        }
     std::vector<std::pair<double, bool>> pooled;
     for (int mode = 0; mode < kSweepModes; ++mode) {
         std::vector<std::pair<double, bool>> samples;
@@ -983,10 +984,11 @@ nlohmann::json sweep_summary_json(const SweepResult& r, const SweepOptions& opt)
     np["sequences"] = opt.no_pair_sequences;
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const NoPairStats& st = r.no_pair_stats[static_cast<std::size_t>(mode)];
-        np[kSweepModeNames[static_cast<std::size_t>(mode)]] = {
-            {"frames", st.frames},           {"valid_frames", st.valid_frames},
-            {"line_frames", st.line_frames}, {"max_confidence", st.max_conf},
-            {"worst_sequence", st.worst_sequence}};
+        np[kSweepModeNames[static_cast<std::size_t>(mode)]] = {{"frames", st.frames},
+                                                               {"valid_frames", st.valid_frames},
+                                                               {"line_frames", st.line_frames},
+                                                               {"max_confidence", st.max_conf},
+                                                               {"worst_sequence", st.worst_sequence}};
     }
     j["no_line_pair"] = np;
     j["engine_errors"] = {{"detect", r.engine_errors[0]}, {"track", r.engine_errors[1]}};

@@ -97,8 +97,7 @@ SweepSequence run_sequence(const SweepScenario& sc, int frames, int row_step = 4
 // under a lock after each sequence. Rethrows the first failure.
 // no_pair: the sequences of draw_no_pair_scenario instead of draw_scenario.
 std::vector<SweepSequence> run_sequences(std::uint64_t seed, int count, int frames, double large_share, int jobs,
-                                         const std::function<void(int, int, double)>& progress,
-                                         bool no_pair = false);
+                                         const std::function<void(int, int, double)>& progress, bool no_pair = false);
 
 // ---- Buckets and aggregates ------------------------------------------------
 
@@ -131,13 +130,13 @@ Reliability reliability(const std::vector<std::pair<double, bool>>& samples);
 // Frames showing no line pair (draw_no_pair_scenario), per mode: what the PLC would be told.
 struct NoPairStats {
     int sequences = 0;
-    int frames = 0;                 // frames without the lines
-    int valid_frames = 0;           // both confidences >= 0.5: the Modbus valid bit would be set
-    int line_frames = 0;            // either confidence >= 0.5
-    int blank_valid = 0;            // valid_frames on plates with no line pair at all
-    int after_end_valid = 0;        // valid_frames after the lines ended
-    double max_conf = 0;            // the highest confidence of either line on those frames
-    int worst_sequence = -1;        // index of the sequence holding max_conf
+    int frames = 0;           // frames without the lines
+    int valid_frames = 0;     // both confidences >= 0.5: the Modbus valid bit would be set
+    int line_frames = 0;      // either confidence >= 0.5
+    int blank_valid = 0;      // valid_frames on plates with no line pair at all
+    int after_end_valid = 0;  // valid_frames after the lines ended
+    double max_conf = 0;      // the highest confidence of either line on those frames
+    int worst_sequence = -1;  // index of the sequence holding max_conf
 };
 
 struct SweepResult {
@@ -158,7 +157,7 @@ struct SweepResult {
 struct SweepOptions {
     int sequences = 300;
     int frames = 30;
-    int no_pair_sequences = 60;     // plates with no line pair, or whose lines end (same frames)
+    int no_pair_sequences = 60;  // plates with no line pair, or whose lines end (same frames)
     std::uint64_t seed = 1;
     int jobs = 1;                   // sequences in parallel (results do not depend on it)
     double large_share = 0.4;       // see draw_scenario

@@ -27,7 +27,8 @@ struct SweepArgs {
     std::string per_sequence;
     std::string fit_file;
     int fit_sequences = 400, fit_frames = 20, test_sequences = 100, test_frames = 20;
-    CLI::Option *o_sequences = nullptr, *o_frames = nullptr, *o_no_pair = nullptr, *o_report = nullptr, *o_png = nullptr;
+    CLI::Option *o_sequences = nullptr, *o_frames = nullptr, *o_no_pair = nullptr, *o_report = nullptr,
+                *o_png = nullptr;
 };
 
 // CI subset: mostly the smaller frame sizes (the forced 'large frames' bucket still has its share).

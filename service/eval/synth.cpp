@@ -99,7 +99,7 @@ nlohmann::json generator_json(const SynthOptions& opt) {
         {"blur_px", spec.blur_px},
         {"plate_level", spec.plate_level},
         {"lines_visible", spec.lines_visible},
-        {"lines_end", opt.lines_end},  // from this frame on, no lines (-1: never)
+        {"lines_end", opt.lines_end},               // from this frame on, no lines (-1: never)
         {"line_spacing_mm", spec.line_spacing_mm},  // rendered (meta's line_spacing_mm is the prior)
         {"calibration_width_mm", spec.calibration_width_mm},
         {"calibration_contrast", spec.calibration_contrast},

@@ -165,8 +165,10 @@ TEST(GrooveDetector, WideEngravedGrooveAndWideScribedLineAreCentred) {
                 const SceneFrame f = gen.render(0);
                 const Measurement m = det.detect(f.image, 0);
                 ASSERT_TRUE(m.found) << width << " mm, seed " << seed;
-                EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
-                EXPECT_LT(mean_error(m.model, f, kGroove), 1.0) << width << " mm, bright " << bright << ", seed " << seed;
+                EXPECT_LT(mean_error(m.model, f, kCalibration), 1.0)
+                    << width << " mm, bright " << bright << ", seed " << seed;
+                EXPECT_LT(mean_error(m.model, f, kGroove), 1.0)
+                    << width << " mm, bright " << bright << ", seed " << seed;
                 ++checked;
             }
     EXPECT_EQ(checked, 8);
@@ -347,7 +349,8 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
             cv::line(f.image, {x, 0}, {x, 575}, cv::Scalar(255), 2);
         }
         const Measurement m = det.detect(f.image, 0);
-        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok =
+            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         ++checked;
     }
@@ -384,7 +387,8 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok =
+            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
     }
@@ -421,13 +425,14 @@ TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf)
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok =
+            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
         right += ok;
         first_five += ok && n < 5;
         wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
     }
     std::printf("right on %d of 30 frames, %d of the first five\n", right, first_five);
-    EXPECT_GE(right, 24);  // 20 with the 1/4-level vote alone
+    EXPECT_GE(right, 24);      // 20 with the 1/4-level vote alone
     EXPECT_GE(first_five, 2);  // 0 with it
     EXPECT_EQ(wrong_asserted, 0);
 }

@@ -221,10 +221,7 @@ Measurement GrooveDetector::Impl::detect(const cv::Mat& gray, std::uint64_t fram
         LinePairModel mh = LinePairModel::for_geometry(cam, y0);
         if (vote_shared_terms(mh, true)) {
             const Measurement rh = search_and_verify(gray, mh, out);
-            const auto rank = [](const Measurement& x) {
-                return x.found ? std::min(x.confidence[0], x.confidence[1]) : -1.0;
-            };
-            if (rank(rh) > rank(r)) r = rh;
+            if (pair_rank(rh) > pair_rank(r)) r = rh;
         }
     }
     return r;

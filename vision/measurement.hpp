@@ -1,6 +1,7 @@
 // What the engine says about one frame. Plain data; no OpenCV types.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 
@@ -37,5 +38,10 @@ struct Measurement {
     double torch_row = 0;                 // image row the mm figures refer to
     StageTimes stage_ms{};                // per stage, when the caller passed a StageClock
 };
+
+// How two candidate pairs for one frame are ranked (the detector's second vote, the tracker's
+// re-search of a waiting pair): the lower of the two confidences, as verify_hypotheses ranks
+// its own; -1 when no pair was placed.
+inline double pair_rank(const Measurement& m) { return m.found ? std::min(m.confidence[0], m.confidence[1]) : -1.0; }
 
 }  // namespace seamtrack::vision

@@ -410,8 +410,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
             StageSpan span(clock_, times, Stage::kSearch);
             again = detector_.detect(gray, frame_id, near);
         }
-        const auto rank = [](const Measurement& m) { return m.found ? min_conf(m) : -1.0; };
-        if (rank(again) > rank(out) + cfg_.prefer_margin) out = again;
+        if (pair_rank(again) > pair_rank(out) + cfg_.prefer_margin) out = again;
     }
     // A pair that repeats while unsure starts the track too: well seen (both lines supported:
     // ambiguous, or off the spacing prior) on two frames in a row, or with one line sure on

@@ -657,10 +657,10 @@ NoPairStats no_pair_stats_of(const std::vector<SweepSequence>& seqs, int mode) {
             const SweepFrame& f = frames[n];
             ++st.frames;
             const bool valid = asserted(f);
-            st.valid_frames += valid;
-            st.line_frames += std::max(f.conf[0], f.conf[1]) >= 0.5;
-            (q.scenario.lines_end == 0 ? st.blank_valid : st.after_end_valid) += valid;
             const double c = std::max(f.conf[0], f.conf[1]);
+            st.valid_frames += valid;
+            st.line_frames += c >= 0.5;
+            (q.scenario.lines_end == 0 ? st.blank_valid : st.after_end_valid) += valid;
             if (c > st.max_conf || st.worst_sequence < 0) st.max_conf = c, st.worst_sequence = q.scenario.index;
         }
     }

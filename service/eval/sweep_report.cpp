@@ -250,12 +250,19 @@ void report_buckets(std::ostringstream& o, const SweepResult& r) {
 // What the engine says on the frames that show no line pair (draw_no_pair_scenario).
 void report_no_pair(std::ostringstream& o, const SweepResult& r, const SweepOptions& opt) {
     if (r.no_pair.empty()) return;
-    const int blank = static_cast<int>((r.no_pair.size() + 1) / 2);
+    // The split as drawn (draw_no_pair_scenario), read from the scenarios.
+    int blank = 0, lines_end = 0;
+    for (const SweepSequence& q : r.no_pair) {
+        if (q.scenario.lines_end == 0)
+            ++blank;
+        else
+            lines_end = q.scenario.lines_end;
+    }
     o << "\n## Plates with no line pair\n\n"
       << r.no_pair.size() << " more sequences of " << opt.frames << " frames, drawn like the others (every knob, "
       << "every bucket; a disjoint seed) but rendered without their lines: " << blank << " show no line pair on any "
-      << "frame, and " << r.no_pair.size() - static_cast<std::size_t>(blank) << " show it on their first "
-      << opt.frames / 3 << " frames only, then the same plate without it, as past a plate's edge (a track must not "
+      << "frame, and " << r.no_pair.size() - static_cast<std::size_t>(blank) << " show it on their first " << lines_end
+      << " frames only, then the same plate without it, as past a plate's edge (a track must not "
       << "outlive its lines). Counted are the frames without lines: *valid* is what the Modbus valid bit would "
       << "say (both confidences >= 0.5, the default `engine.min_confidence`), *a line* is either line's "
       << "confidence >= 0.5 in its own register. `--ci` fails on any valid frame here.\n\n"

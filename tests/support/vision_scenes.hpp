@@ -4,6 +4,7 @@
 // scene. Each test keeps its own parameters and seeds; only the building is here.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -129,6 +130,16 @@ inline double mean_error(const vision::LinePairModel& m, const vision::SceneFram
         ++n;
     }
     return n > 0 ? sum / n : std::numeric_limits<double>::infinity();
+}
+
+// Both lines of `m` within `tol` of the truth on this frame (mean_error over every row).
+inline bool both_right(const vision::LinePairModel& m, const vision::SceneFrame& f, double tol) {
+    return mean_error(m, f, vision::kCalibration) <= tol && mean_error(m, f, vision::kGroove) <= tol;
+}
+
+// Both confidences at 0.5 or more: a pair the PLC would act on (the Modbus valid bit).
+inline bool pair_asserted(const vision::Measurement& m) {
+    return std::min(m.confidence[vision::kCalibration], m.confidence[vision::kGroove]) >= 0.5;
 }
 
 }  // namespace seamtrack::test

@@ -13,9 +13,11 @@
 #include "tests/support/vision_scenes.hpp"
 
 using namespace seamtrack::vision;
+using seamtrack::test::both_right;
 using seamtrack::test::centred_camera;
 using seamtrack::test::detector_config_for;
 using seamtrack::test::mean_error;
+using seamtrack::test::pair_asserted;
 using seamtrack::test::sweep_scene;
 using seamtrack::test::SweepScene;
 
@@ -349,8 +351,7 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
             cv::line(f.image, {x, 0}, {x, 575}, cv::Scalar(255), 2);
         }
         const Measurement m = det.detect(f.image, 0);
-        const bool ok =
-            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok = m.found && both_right(m.model, f, 2.0);
         right += ok;
         ++checked;
     }
@@ -387,10 +388,9 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok =
-            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok = m.found && both_right(m.model, f, 2.0);
         right += ok;
-        wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+        wrong_asserted += !ok && m.found && pair_asserted(m);
     }
     std::printf("right on %d of 30 frames\n", right);
     EXPECT_GE(right, 5);
@@ -425,11 +425,10 @@ TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf)
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok =
-            m.found && mean_error(m.model, f, kCalibration) <= 2.0 && mean_error(m.model, f, kGroove) <= 2.0;
+        const bool ok = m.found && both_right(m.model, f, 2.0);
         right += ok;
         first_five += ok && n < 5;
-        wrong_asserted += !ok && m.found && std::min(m.confidence[0], m.confidence[1]) >= 0.5;
+        wrong_asserted += !ok && m.found && pair_asserted(m);
     }
     std::printf("right on %d of 30 frames, %d of the first five\n", right, first_five);
     EXPECT_GE(right, 24);      // 20 with the 1/4-level vote alone

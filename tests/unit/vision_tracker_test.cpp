@@ -16,6 +16,7 @@
 using namespace seamtrack::vision;
 using seamtrack::test::centred_camera;
 using seamtrack::test::detector_config_for;
+using seamtrack::test::pair_asserted;
 using seamtrack::test::sweep_scene;
 using seamtrack::test::SweepScene;
 
@@ -54,13 +55,11 @@ TrackingEngine engine_told_the_travel(const SceneSpec& s) { return engine_told_t
 // The scorer's tolerance at this frame width (score.py: 2 px, scaled by width / 768 above 768).
 double scorer_tol(const SceneSpec& s) { return 2.0 * std::max(1.0, s.camera.width / 768.0); }
 
-// Both lines of `m` within `tol` of the truth on this frame, as the scorer counts it.
+// Both lines of `m` within `tol` of the truth on this frame, as the scorer counts it (every
+// 4th row).
 bool both_right(const LinePairModel& m, const SceneFrame& f, double tol) {
     return mean_error(m, f, kCalibration) <= tol && mean_error(m, f, kGroove) <= tol;
 }
-
-// Both confidences at 0.5 or more: a pair the PLC would act on.
-bool pair_asserted(const Measurement& m) { return std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= 0.5; }
 
 // Runs `eng` over frames 0 .. frames-1 of `gen`: from frame `from` on, both lines
 // within 1 px of the truth on every frame. Returns how many frames it tracked.

@@ -397,6 +397,44 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
     EXPECT_EQ(wrong_asserted, 0);
 }
 
+// A glare clips the plate white around the calibration line on 70% of its rows, with both
+// lines dark, 0.3 mm wide and motion-blurred, and the spacing 11% under its prior (sweep
+// sequence 93). Each line's template is the median of its rows' profiles: the clipped rows
+// flattened it, the right pair's verification found no template and was refused, and the
+// detector took the pair shifted by one line (the groove as calibration line). Rows clipped
+// white across the whole span are now left out of a template where they are a quarter of
+// its rows or more (SubpixelFitter::build_template; docs/algorithm.md section 7): before,
+// 6 of 30 frames were right.
+TEST(GrooveDetector, ALineClippedWhiteOnMostRowsIsPlacedFromTheOthers) {
+    // Sweep sequence 93 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 17413792222138572479 --width 768 --height 576 --focal 1815.841435 --cx 383.5 "
+        "--cy 287.5 --camera-height 244.1370741 --pitch 0 --spacing 30.48385865 "
+        "--prior-spacing 34.2438233 --calibration-x -20.00349786 --heading -7.083053194 "
+        "--curvature 0 --drift 0.3810136441 --travel 2.9083314 --groove engraved --calibration-dark "
+        "--wear 0.0005409022596 --rust 0.3252731223 --scratches 0.7416677204 --scratches-parallel 0.35 "
+        "--glare 0.8409192356 --flame 0 --noise 2.134767502 --texture 0.863996253 "
+        "--nicks 0.2059961034 --blur 0.9477997724 --plate-level 142.2132461 "
+        "--calibration-width 0.3085289198 --calibration-contrast 28.33533726 "
+        "--groove-width 0.3052804342 --groove-contrast 68.11707327 --bevel-width 9.678186849 "
+        "--kerf 4.026436749 --bevel-contrast 35.05412351 --bevel-sign -1 --exposure 1.386266033 "
+        "--vignetting 0 --grinding 0 --motion-blur 3.559225482 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    SceneGenerator gen(sc.spec, sc.seed);
+    GrooveDetector det(sc.detector);  // the prior spacing: 34.2438233 mm
+    int right = 0, wrong_asserted = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
+        const bool ok = m.found && both_right(m.model, f, 2.0);
+        right += ok;
+        wrong_asserted += !ok && m.found && pair_asserted(m);
+    }
+    std::printf("right on %d of 30 frames\n", right);
+    EXPECT_GE(right, 24);  // 6 with the clipped rows in the templates
+    EXPECT_EQ(wrong_asserted, 0);
+}
+
 // Two scribed lines 0.24 and 0.28 mm wide (contrast 23 and 50 grey, noise 5.9) across a
 // plate with strong grinding streaks (0.84) that run at a slant (sweep sequence 250). On
 // many frames the streaks take the 1/4-level vote of the shared terms, and no offset search

@@ -217,3 +217,32 @@ TEST(SubpixelFitter, DegenerateProfileWindowsAreRefusedNotThrown) {
     EXPECT_NO_THROW(shift = f.groove_facing_edge(img, m, -3, 1, 1, 2));
     EXPECT_EQ(shift, 0.0);
 }
+
+// A glare that clips plate and lines white on 340 of the 480 rows: the 140 rows left show
+// both lines plainly. The clipped rows flattened each line's median template, and the fit
+// was refused (no template, no rows matched). Rows clipped white across the whole span are
+// now left out of the template when they are a quarter of the rows or more, and every row
+// left is matched at its own row (a row index that ran over the skipped rows put the bottom
+// rows' positions on the rows below the top ones, and bent the fit).
+TEST(SubpixelFitter, RowsClippedWhiteAcrossTheLineAreLeftOutOfItsTemplate) {
+    LinePairModel truth;
+    truth.y0 = 239.5;
+    truth.xc = 319.5;
+    truth.a = {250, 400};
+    truth.b = 0.08;
+    cv::Mat img = render(truth, 640, 480, 3, 2.0);
+    img.rowRange(60, 400).setTo(255);
+    LinePairModel m = truth;
+    m.a = {251.5, 398.8};
+    m.b = 0.075;
+    SubpixelFitter f;
+    SubpixelOptions so;
+    std::array<LineEvidence, 2> ev;
+    ASSERT_TRUE(f.refine(img, m, so, ev));
+    for (int line = 0; line < 2; ++line) {
+        EXPECT_EQ(ev[line].rows_in_view, 480) << "line " << line;
+        EXPECT_GT(ev[line].rows_matched, 120) << "line " << line;
+        EXPECT_LE(ev[line].rows_matched, 140) << "line " << line;  // none of the clipped rows
+        for (double y : {10.0, 239.5, 470.0}) EXPECT_NEAR(m.x(line, y), truth.x(line, y), 0.3) << line << " @" << y;
+    }
+}

@@ -752,9 +752,10 @@ TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
 // the frame-wide detection finds another pair, and the one the detector ranks higher (by a
 // margin) is kept. Sweep sequence 140's scene (a 5.6 mm bevel under a glare over most of the
 // frame, flame, rust, grinding and parallel scratches, 4.6 mm travel per frame): detection
-// alone is right on 15 of 30 frames and finds other pairs in between, so the pair seldom
-// repeats on consecutive frames: the track started late (17 frames tracking, 22 right).
-// With the pair searched for again: 23 frames tracking, 30 right.
+// alone is right on 20 of 30 frames (15 before the clipped rows were left out of the
+// templates) and finds other pairs in between, so the pair seldom repeats on consecutive
+// frames: the track started late (19 frames tracking, 24 right; before, 17 and 22). With the
+// pair searched for again: 28 frames tracking, 30 right.
 TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairWinsTheFrame) {
     // Sweep sequence 140 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
     const SweepScene sc = sweep_scene(
@@ -791,9 +792,9 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
     }
     std::printf("detection alone right on %d of 30 frames, tracking on %d (%d frames tracking)\n", det_right,
                 trk_right, tracking);
-    ASSERT_LE(det_right, 18) << "precondition: detection alone loses the pair on many frames";
-    EXPECT_GE(tracking, 15);
-    EXPECT_GE(trk_right, det_right + 12);
+    ASSERT_LE(det_right, 20) << "precondition: detection alone loses the pair on many frames";
+    EXPECT_GE(tracking, 24);
+    EXPECT_GE(trk_right, det_right + 8);
 }
 
 // A pair that repeats while it moves fast across the image is the same pair: both lines

@@ -16,6 +16,11 @@ namespace {
 // The 8-bit sensor's ceiling: a sample within a grey level and a half of 255 is clipped (what
 // lay there is unknown). A property of the pixel format, not a contrast threshold.
 constexpr float kClippedGrey = 253.5f;
+// A template row needs at least this many unclipped samples: a thin dark line on a clipped
+// plate still has them, a line inside the clipped area has none.
+constexpr int kMinUnclipped = 3;
+// Such rows are left out of a template when they are at least 1/kClippedShareDen of its rows.
+constexpr int kClippedShareDen = 4;
 
 inline float sample_row(const std::uint8_t* row, int cols, double x) {
     if (x <= 0) return row[0];
@@ -434,13 +439,15 @@ inline double match_noise(double pn, double num, double tn, int W) {
 }  // namespace
 
 int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                                      LineEvidence& ev) {
+                                      LineEvidence& ev, bool skip_clipped, int& clipped_rows) {
+    clipped_rows = 0;
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const int cols = gray.cols;
     // Written in place (no push_back): at most one profile per visited row.
     const int max_rows = (gray.rows + opt.row_step - 1) / opt.row_step;
     if (prof_.size() < static_cast<size_t>(max_rows) * n + kProfileSlack)
         prof_.resize(static_cast<size_t>(max_rows) * n + kProfileSlack);
+    if (prof_y_.size() < static_cast<size_t>(max_rows)) prof_y_.resize(static_cast<size_t>(max_rows));
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);
@@ -449,6 +456,13 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         float* out = &prof_[static_cast<size_t>(rows) * n];
         sample_span(row, cols, [xl, S](int j) { return xl + (j - S); }, n, out);
+        int unclipped = 0;
+        for (int j = 0; j < n; ++j) unclipped += out[j] < kClippedGrey ? 1 : 0;
+        if (unclipped < kMinUnclipped) {
+            ++clipped_rows;
+            if (skip_clipped) continue;
+        }
+        prof_y_[static_cast<size_t>(rows)] = y;
         double mean = sum_in_order(out + (S - W), 2 * W + 1);
         mean /= (2 * W + 1);
         const float fm = static_cast<float>(mean);
@@ -471,11 +485,26 @@ void SubpixelFitter::column_medians(int rows, int n, int first, int count, float
     }
 }
 
-bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m, int line,
-                                    const SubpixelOptions& opt, LineEvidence& ev) {
-    const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
+bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
+                                    LineEvidence& ev) {
     ev = LineEvidence{};
-    const int rows = template_profiles(gray, m, line, opt, ev);
+    int clipped_rows = 0;
+    const int rows = template_profiles(gray, m, line, opt, ev, false, clipped_rows);
+    if (kClippedShareDen * clipped_rows < rows && template_from_profiles(rows, line, opt, ev)) return true;
+    if (clipped_rows == 0) return false;
+    // A row clipped white across the whole span shows nothing of the line (a glare or an
+    // over-exposure that saturates plate and line alike), and the median drifts towards such
+    // rows' flat profile: where they are a quarter of the rows or more, it flattens the line's
+    // shape or leaves no template at all, although the line may be plain on the other rows.
+    // Then, and where no template stands from every row, the template is built from the
+    // other rows alone, and only they are matched (docs/algorithm.md section 7). Fewer, the
+    // median is robust to them, and the line is placed as before.
+    ev = LineEvidence{};
+    return template_from_profiles(template_profiles(gray, m, line, opt, ev, true, clipped_rows), line, opt, ev);
+}
+
+bool SubpixelFitter::template_from_profiles(int rows, int line, const SubpixelOptions& opt, LineEvidence& ev) {
+    const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     auto& T = tmpl_line_[line];
     T.assign(2 * W + 1, 0.0f);
     if (rows < 8) return false;
@@ -649,8 +678,7 @@ double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, 
     return own > 0 ? static_cast<double>(rival) / own : 1.0;
 }
 
-void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                                LineEvidence& ev) {
+void SubpixelFitter::match_rows(const LinePairModel& m, int line, const SubpixelOptions& opt, LineEvidence& ev) {
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const auto& T = tmpl_line_[line];
     double tm = 0, tn = 0;
@@ -689,11 +717,10 @@ void SubpixelFitter::match_rows(const cv::Mat& gray, const LinePairModel& m, int
     int pend_y = -1;
     double pend_xl = 0;
     const float* pend_P = nullptr;
-    for (int y = 0; y < gray.rows && r < rows; y += opt.row_step) {
+    for (; r < rows; ++r) {
+        const int y = prof_y_[static_cast<size_t>(r)];
         const double xl = m.x(line, y);
-        if (xl - S < 0 || xl + S > gray.cols - 1) continue;
         const float* P = &prof_[static_cast<size_t>(r) * n];
-        ++r;
         if (pend_P == nullptr) {
             pend_y = y;
             pend_xl = xl;
@@ -777,7 +804,7 @@ bool SubpixelFitter::refine(const cv::Mat& gray, LinePairModel& m, const Subpixe
     // The stack buffers of match_rows().
     if (W < 1 || W > kMaxHalf || opt.max_shift < 1 || opt.max_shift > kMaxHalf) return false;
     for (int line = 0; line < 2; ++line)
-        if (build_template(gray, m, line, opt, ev[line])) match_rows(gray, m, line, opt, ev[line]);
+        if (build_template(gray, m, line, opt, ev[line])) match_rows(m, line, opt, ev[line]);
     if (obs_.size() < 10) return false;
     if (!fit_jointly(0.5 * gray.rows, m, opt)) return false;
     fit_residuals(m, opt.inlier_px, ev);

@@ -77,16 +77,21 @@ private:
     void column_medians(int rows, int n, int first, int count, float* out);
     // prof_ = the rows' profiles across the line (the template's window plus the shifts,
     // less each window's mean); counts ev.rows_in_view. Returns the number of rows.
+    // skip_clipped: rows with fewer than kMinUnclipped unclipped samples are left out;
+    // otherwise they are kept, and counted in `clipped_rows`.
     int template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                          LineEvidence& ev);
+                          LineEvidence& ev, bool skip_clipped, int& clipped_rows);
     // The line's template (tmpl_line_[line], the median of its profiles) and what it says
     // the line is (ev.shape, feature_d, half_width, contrast). False: no usable template.
+    // Rows clipped white across the whole span are left out when they are a quarter of the
+    // rows or more, or when no template stands from every row.
     bool build_template(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
                         LineEvidence& ev);
+    // build_template() from the profiles now in prof_ (rows of them).
+    bool template_from_profiles(int rows, int line, const SubpixelOptions& opt, LineEvidence& ev);
     // Each profile row matched to the line's template: obs_ (a sub-pixel position per
     // well-matched row), ev.rows_matched and ev.noise.
-    void match_rows(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                    LineEvidence& ev);
+    void match_rows(const LinePairModel& m, int line, const SubpixelOptions& opt, LineEvidence& ev);
     // Robust joint fit of the line-pair model to obs_ (h2: half the image height); moves `m`
     // when opt.fit. False when the fit diverges.
     bool fit_jointly(double h2, LinePairModel& m, const SubpixelOptions& opt);
@@ -96,6 +101,7 @@ private:
     float smoothed_gradient();
     std::vector<float> prof_;      // prof_rows_ x width samples (may be longer: reused between calls)
     int prof_rows_ = 0;
+    std::vector<int> prof_y_;      // the row of each profile in prof_
     std::vector<float> colmaj_;    // median_profile's samples, column-major
     std::vector<float> row_tmp_;
     std::vector<float> col_;

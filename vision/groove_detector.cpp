@@ -587,8 +587,12 @@ void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel
         out.features[line] = {f, std::log(std::max(1e-3, snr)), std::min(e.residual_rms, 5.0), ambiguity[line],
                               std::min(close[line], 2.0), std::min(z, 6.0), prior ? 1.0 : 0.0, std::min(moved, 20.0),
                               fo, std::clamp(c, 0.0, 1.0)};
-        // The documented meaning, from one fitted model in every mode (docs/accuracy.md).
-        out.confidence[line] = calibrated_confidence(out.features[line]);
+        // The documented meaning, from one fitted model in every mode (docs/accuracy.md). A
+        // line placed wholly outside the image has nothing to be seen by, and is scored wrong
+        // wherever its truth lies in the image (score.py): its probability is 0, not what the
+        // model makes of its partner's evidence (a pair shifted by one line, its groove beyond
+        // the image edge, outranked the right pair whose calibration line was barely seen).
+        out.confidence[line] = e.rows_in_view > 0 ? calibrated_confidence(out.features[line]) : 0.0f;
     }
 }
 

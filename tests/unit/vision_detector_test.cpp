@@ -359,6 +359,36 @@ TEST(GrooveDetector, ABandOfStreaksDoesNotTakeEveryStartingPoint) {
     EXPECT_EQ(right, 4);
 }
 
+// A pair shifted by one line: its calibration line on the groove, its groove one spacing
+// further right, beyond the image edge. No row of that groove is in the image, and score.py
+// scores such a line wrong wherever its truth is in the image: its confidence is 0. The
+// fitted model alone gave it 0.49 here (0.36 on sweep sequence 272) from its partner's
+// evidence, and on that sequence such a pair outranked the right one, whose calibration
+// line is seen on a fifth of its rows at 0.2-0.3 (GrooveDetector::Impl::assess_lines).
+TEST(GrooveDetector, ALineWhollyOutsideTheImageHasNoConfidence) {
+    SceneSpec s;
+    s.camera = centred_camera(640, 480, 8.0, 260);
+    s.rust = 0;
+    s.scratches = 0;
+    s.glare = 0;
+    s.calibration_wear = 0;
+    s.noise_sigma = 2;
+    SceneGenerator gen(s, 3);
+    GrooveDetector det(detector_config_for(s));
+    const SceneFrame f = gen.render(0);
+    const Measurement m = det.detect(f.image, 0);
+    ASSERT_TRUE(m.found);
+    ASSERT_TRUE(both_right(m.model, f, 2.0));
+    LinePairModel shifted = m.model;
+    shifted.a = {m.model.a[kGroove], 2.0 * m.model.a[kGroove] - m.model.a[kCalibration]};
+    for (double y : {0.0, 239.5, 479.0}) ASSERT_GE(shifted.x(kGroove, y), 640.0) << "precondition: out of view";
+    const Measurement a = det.assess(f.image, 1, shifted);
+    ASSERT_TRUE(a.found);
+    EXPECT_GT(a.confidence[kCalibration], 0.5);  // the groove, seen on every row
+    EXPECT_EQ(a.confidence[kGroove], 0.0f);
+    EXPECT_LT(pair_rank(a), pair_rank(m));
+}
+
 // A glare clips the plate around the groove on all but the top quarter of its rows, beside
 // a rusted plate, with the spacing 14.5% wider than its prior (sweep sequence 258). On the
 // offset profile the groove's peak was weaker than the rust's broad stretches: it was never a

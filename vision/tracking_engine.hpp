@@ -63,6 +63,11 @@ struct TrackingConfig {
     // when its lower confidence is higher by this much, where the gate's evidence scores alone
     // do not separate them (most_likely()).
     double prefer_conf_margin = 0.1;
+    // A frame whose report is the track's own (not a detection's), with both lines at this
+    // calibrated confidence or more, is not a poor frame: the lines are probably there though
+    // not asserted (the withheld cap, 0.49, holds lines right about 85% of the time). It
+    // neither counts toward lost_after nor clears the count (update_track()).
+    double keep_conf = 0.45;
 };
 
 struct EngineStats {

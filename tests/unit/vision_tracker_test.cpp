@@ -943,3 +943,57 @@ TEST(TrackingEngine, ASurerDetectionReplacesATrackThatSlidOntoTheStreaks) {
     EXPECT_LT(without, with_rule) << "the case did not occur: the rule decides nothing here";
     EXPECT_EQ(wrong_with, 0);
 }
+
+// A faint calibration line (contrast 19 under noise 6.4, seen on about a fifth of its rows
+// beside a glare, the rest clipped) and a clear engraved groove, the spacing 11% over its
+// prior (sweep sequence 272). The track holds the pair with the calibration line at the
+// withheld cap (0.49) and the groove sure: no frame is "seen" (both >= 0.5), and after
+// lost_after such frames the track was dropped; detection alone then placed the calibration
+// line 13-45 px off on most frames, and the track restarted on one of those. A frame whose
+// report is the track's own with both lines at keep_conf (0.45) or more is no longer a poor
+// frame (TrackingEngine::update_track). With the rule switched off (keep_conf 2) the track
+// is dropped: the test runs both.
+TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
+    // Sweep sequence 272 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 12483170459401667060 --width 768 --height 576 --focal 1968.462584 --cx 383.5 "
+        "--cy 287.5 --camera-height 237.5265957 --pitch 18.8038046 --spacing 38.96653771 "
+        "--prior-spacing 35.07921038 --calibration-x -14.82221106 --heading 0 --curvature 0 "
+        "--drift 0.01468116212 --travel 3.002057351 --groove engraved --wear 0.2525399708 "
+        "--rust 0.677653907 --scratches 0.930241705 --scratches-parallel 0.7095885114 "
+        "--glare 0.8509808652 --flame 0 --noise 6.409559467 --texture 0.5631202867 "
+        "--nicks 0.4824802194 --blur 0.5893799423 --plate-level 120.0158134 "
+        "--calibration-width 0.8505644514 --calibration-contrast 18.87307552 "
+        "--groove-width 0.4093224647 --groove-contrast 53.22647767 --bevel-width 5.783865781 "
+        "--kerf 3.822641631 --bevel-contrast 30.20600631 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0.7914891047 --grinding 0.4482298987 --motion-blur 0 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    const SceneSpec& s = sc.spec;
+    const double tol = scorer_tol(s);
+    const auto run = [&](double keep_conf, int& wrong_asserted, int& lost) {
+        SceneGenerator gen(s, sc.seed);
+        TrackingConfig tc;
+        tc.travel_mm_per_frame = s.travel_mm_per_frame;
+        tc.keep_conf = keep_conf;
+        TrackingEngine eng(sc.detector, tc);
+        int right = 0;
+        wrong_asserted = 0;
+        for (int n = 0; n < 30; ++n) {
+            const SceneFrame f = gen.render(n);
+            const Measurement m = eng.process(f.image, n);
+            const bool ok = both_right(m.model, f, tol);
+            right += ok;
+            wrong_asserted += !ok && pair_asserted(m);
+        }
+        lost = static_cast<int>(eng.stats().frames_lost);
+        return right;
+    };
+    int wrong_with = 0, wrong_without = 0, lost_with = 0, lost_without = 0;
+    const int with_rule = run(TrackingConfig{}.keep_conf, wrong_with, lost_with);
+    const int without = run(2.0, wrong_without, lost_without);
+    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule, lost_with,
+                without, lost_without);
+    EXPECT_GE(with_rule, 26);
+    EXPECT_LE(without, with_rule - 8) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(wrong_with, 0);
+}

@@ -892,7 +892,7 @@ std::vector<std::string> sweep_floor_checks(const SweepResult& r) {
     shared_checks(r, failed);
     no_pair_checks(r, failed);
     struct Floor { const char* mode; double min_acc, max_cw, max_ece; };
-    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.91, 0.003, 0.05}, {"track", 0.955, 0.003, 0.05}};
+    constexpr Floor kFloors[kSweepModes] = {{"detect", 0.93, 0.003, 0.05}, {"track", 0.975, 0.003, 0.05}};
     for (int mode = 0; mode < kSweepModes; ++mode) {
         const SweepStats& st = r.stats[kAll][static_cast<std::size_t>(mode)];
         const Floor& f = kFloors[mode];

@@ -316,7 +316,7 @@ void report_notes(std::ostringstream& o) {
     o << "## The CI subset\n\n"
          "`seamtrack sweep --ci` (CTest `accuracy.sweep_ci`, label accuracy) runs 200 sequences of 30 frames, "
          "mostly at the smaller sizes, covering every bucket, on one core (about 2 minutes). It fails, with one "
-         "line per check, on a regression: detection acc_both < 0.91 or tracking < 0.955 overall, confident_wrong "
+         "line per check, on a regression: detection acc_both < 0.93 or tracking < 0.975 overall, confident_wrong "
          "> 0.003 in either mode overall, ECE > 0.05 in either mode, any engine exception, any frame valid "
          "on its 40 plates with no line pair, or "
          "tracking acc_both below "

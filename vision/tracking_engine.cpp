@@ -352,21 +352,22 @@ void TrackingEngine::update_track(const Measurement& out, Source source, bool re
         ++stats_.held;  // well seen but ambiguous: the track stays, unasserted
         poor_ = 0;
         tracker_->coast(predicted);
-    } else if (source != Source::kDetected && out.found && min_conf(out) >= cfg_.keep_conf) {
+    } else {
         // Probably right though unsure (a calibration line seen on a fifth of its rows beside
         // a sure groove): dropping it after lost_after such frames handed the frame to
         // detection alone, which placed that line worse. Not counted as a poor frame, nor as a
         // good one: over a poor track a detection still wins at once (rescue(), most_likely()).
-        tracker_->coast(out.model);
-    } else if (++poor_ >= cfg_.lost_after) {
-        mode_ = EngineMode::kLost;
-        poor_ = 0;
-    } else if (out.found) {
-        // Partly seen (e.g. the groove under the flame): follow what was measured, without
-        // teaching the velocity from it.
-        tracker_->coast(out.model);
-    } else {
-        tracker_->coast(predicted);
+        const bool probably_right = source != Source::kDetected && out.found && min_conf(out) >= cfg_.keep_conf;
+        if (!probably_right && ++poor_ >= cfg_.lost_after) {
+            mode_ = EngineMode::kLost;
+            poor_ = 0;
+        } else if (out.found) {
+            // Partly seen (e.g. the groove under the flame): follow what was measured, without
+            // teaching the velocity from it.
+            tracker_->coast(out.model);
+        } else {
+            tracker_->coast(predicted);
+        }
     }
 }
 

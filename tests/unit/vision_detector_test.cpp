@@ -21,6 +21,31 @@ using seamtrack::test::pair_asserted;
 using seamtrack::test::sweep_scene;
 using seamtrack::test::SweepScene;
 
+namespace {
+
+// Detection alone, a fresh frame id per frame, over frames 0..29 of a sweep sequence's scene
+// with its own prior spacing: the frames with both lines right (2 px, as the scorer counts at
+// 640-768 px), those among the first five, and the frames asserted while wrong.
+struct SweepDetection {
+    int right = 0, first_five = 0, wrong_asserted = 0;
+};
+SweepDetection detect_sweep_scene(const SweepScene& sc) {
+    SceneGenerator gen(sc.spec, sc.seed);
+    GrooveDetector det(sc.detector);
+    SweepDetection r;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
+        const bool ok = m.found && both_right(m.model, f, 2.0);
+        r.right += ok;
+        r.first_five += ok && n < 5;
+        r.wrong_asserted += !ok && m.found && pair_asserted(m);
+    }
+    return r;
+}
+
+}  // namespace
+
 TEST(GrooveDetector, PlacesBothLinesSubPixelOnCleanScenes) {
     for (GrooveStyle style : {GrooveStyle::kEngraved, GrooveStyle::kBevel})
         for (double pitch : {0.0, 10.0}) {
@@ -410,21 +435,10 @@ TEST(GrooveDetector, ALineSeenOnAQuarterOfItsRowsIsNotPlacedByThePriorAlone) {
         "--kerf 3.3016925 --bevel-contrast 40.06948425 --bevel-sign -1 --exposure 1.8 --vignetting 0 "
         "--grinding 0.295366197 --motion-blur 2.710669473 --lateral-osc 0 --lateral-osc-period 20 "
         "--lateral-osc-phase 0");
-    const SceneSpec& s = sc.spec;
-    SceneGenerator gen(s, sc.seed);
-    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.49381159 mm
-    GrooveDetector det(cfg);
-    int right = 0, wrong_asserted = 0;
-    for (int n = 0; n < 30; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && both_right(m.model, f, 2.0);
-        right += ok;
-        wrong_asserted += !ok && m.found && pair_asserted(m);
-    }
-    std::printf("right on %d of 30 frames\n", right);
-    EXPECT_GE(right, 5);
-    EXPECT_EQ(wrong_asserted, 0);
+    const SweepDetection r = detect_sweep_scene(sc);  // the prior spacing: 30.49381159 mm
+    std::printf("right on %d of 30 frames\n", r.right);
+    EXPECT_GE(r.right, 5);
+    EXPECT_EQ(r.wrong_asserted, 0);
 }
 
 // A glare clips the plate white around the calibration line on 70% of its rows, with both
@@ -450,19 +464,10 @@ TEST(GrooveDetector, ALineClippedWhiteOnMostRowsIsPlacedFromTheOthers) {
         "--kerf 4.026436749 --bevel-contrast 35.05412351 --bevel-sign -1 --exposure 1.386266033 "
         "--vignetting 0 --grinding 0 --motion-blur 3.559225482 --lateral-osc 0 "
         "--lateral-osc-period 20 --lateral-osc-phase 0");
-    SceneGenerator gen(sc.spec, sc.seed);
-    GrooveDetector det(sc.detector);  // the prior spacing: 34.2438233 mm
-    int right = 0, wrong_asserted = 0;
-    for (int n = 0; n < 30; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && both_right(m.model, f, 2.0);
-        right += ok;
-        wrong_asserted += !ok && m.found && pair_asserted(m);
-    }
-    std::printf("right on %d of 30 frames\n", right);
-    EXPECT_GE(right, 24);  // 6 with the clipped rows in the templates
-    EXPECT_EQ(wrong_asserted, 0);
+    const SweepDetection r = detect_sweep_scene(sc);  // the prior spacing: 34.2438233 mm
+    std::printf("right on %d of 30 frames\n", r.right);
+    EXPECT_GE(r.right, 24);  // 6 with the clipped rows in the templates
+    EXPECT_EQ(r.wrong_asserted, 0);
 }
 
 // Two scribed lines 0.24 and 0.28 mm wide (contrast 23 and 50 grey, noise 5.9) across a
@@ -487,19 +492,9 @@ TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf)
         "--bevel-width 7.199300283 --kerf 3.13057834 --bevel-contrast 31.18697957 --bevel-sign 1 "
         "--exposure 1.075324992 --vignetting 0 --grinding 0.8380941786 --motion-blur 0.5604081474 "
         "--lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0");
-    SceneGenerator gen(sc.spec, sc.seed);
-    GrooveDetector det(sc.detector);  // the prior spacing: 32.01033869 mm
-    int right = 0, first_five = 0, wrong_asserted = 0;
-    for (int n = 0; n < 30; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && both_right(m.model, f, 2.0);
-        right += ok;
-        first_five += ok && n < 5;
-        wrong_asserted += !ok && m.found && pair_asserted(m);
-    }
-    std::printf("right on %d of 30 frames, %d of the first five\n", right, first_five);
-    EXPECT_GE(right, 24);      // 20 with the 1/4-level vote alone
-    EXPECT_GE(first_five, 2);  // 0 with it
-    EXPECT_EQ(wrong_asserted, 0);
+    const SweepDetection r = detect_sweep_scene(sc);  // the prior spacing: 32.01033869 mm
+    std::printf("right on %d of 30 frames, %d of the first five\n", r.right, r.first_five);
+    EXPECT_GE(r.right, 24);      // 20 with the 1/4-level vote alone
+    EXPECT_GE(r.first_five, 2);  // 0 with it
+    EXPECT_EQ(r.wrong_asserted, 0);
 }

@@ -77,6 +77,29 @@ int track_within_a_pixel(TrackingEngine& eng, const SceneGenerator& gen, int fra
     return tracked;
 }
 
+// A TrackingEngine with `tc`, told the plate's travel, over frames 0..29 of a sweep
+// sequence's scene with its own prior spacing: the frames with both lines right (the
+// scorer's tolerance), the frames asserted while wrong, and the frames spent lost.
+struct SweepTracking {
+    int right = 0, wrong_asserted = 0, lost = 0;
+};
+SweepTracking track_sweep_scene(const SweepScene& sc, TrackingConfig tc) {
+    const double tol = scorer_tol(sc.spec);
+    SceneGenerator gen(sc.spec, sc.seed);
+    tc.travel_mm_per_frame = sc.spec.travel_mm_per_frame;
+    TrackingEngine eng(sc.detector, tc);
+    SweepTracking r;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        const bool ok = both_right(m.model, f, tol);
+        r.right += ok;
+        r.wrong_asserted += !ok && pair_asserted(m);
+    }
+    r.lost = static_cast<int>(eng.stats().frames_lost);
+    return r;
+}
+
 // The plate of the parallel-scratch tests: pitch 0 and none of the generator's own
 // scratches, so that the one draw_parallel_scratch() draws is the only one.
 SceneSpec spec_for_a_drawn_scratch() {
@@ -916,32 +939,14 @@ TEST(TrackingEngine, ASurerDetectionReplacesATrackThatSlidOntoTheStreaks) {
         "--bevel-width 3.442077533 --kerf 3.82679687 --bevel-contrast 53.5762975 --bevel-sign 1 "
         "--exposure 1.596690342 --vignetting 0.9358252406 --grinding 0.8624193819 --motion-blur 0 "
         "--lateral-osc 6.684002103 --lateral-osc-period 10.20717592 --lateral-osc-phase 233.5741794");
-    const SceneSpec& s = sc.spec;
-    const double tol = scorer_tol(s);
-    const auto run = [&](double conf_margin, int& wrong_asserted) {
-        SceneGenerator gen(s, sc.seed);
-        TrackingConfig tc;
-        tc.travel_mm_per_frame = s.travel_mm_per_frame;
-        tc.prefer_conf_margin = conf_margin;
-        TrackingEngine eng(sc.detector, tc);
-        int right = 0;
-        wrong_asserted = 0;
-        for (int n = 0; n < 30; ++n) {
-            const SceneFrame f = gen.render(n);
-            const Measurement m = eng.process(f.image, n);
-            const bool ok = both_right(m.model, f, tol);
-            right += ok;
-            wrong_asserted += !ok && pair_asserted(m);
-        }
-        return right;
-    };
-    int wrong_with = 0, wrong_without = 0;
-    const int with_rule = run(TrackingConfig{}.prefer_conf_margin, wrong_with);
-    const int without = run(2.0, wrong_without);
-    std::printf("right on %d of 30 frames (%d without the rule)\n", with_rule, without);
-    EXPECT_EQ(with_rule, 30);
-    EXPECT_LT(without, with_rule) << "the case did not occur: the rule decides nothing here";
-    EXPECT_EQ(wrong_with, 0);
+    TrackingConfig without_rule;
+    without_rule.prefer_conf_margin = 2.0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames (%d without the rule)\n", with_rule.right, without.right);
+    EXPECT_EQ(with_rule.right, 30);
+    EXPECT_LT(without.right, with_rule.right) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
 // A faint calibration line (contrast 19 under noise 6.4, seen on about a fifth of its rows
@@ -968,32 +973,13 @@ TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
         "--kerf 3.822641631 --bevel-contrast 30.20600631 --bevel-sign -1 --exposure 1.8 "
         "--vignetting 0.7914891047 --grinding 0.4482298987 --motion-blur 0 --lateral-osc 0 "
         "--lateral-osc-period 20 --lateral-osc-phase 0");
-    const SceneSpec& s = sc.spec;
-    const double tol = scorer_tol(s);
-    const auto run = [&](double keep_conf, int& wrong_asserted, int& lost) {
-        SceneGenerator gen(s, sc.seed);
-        TrackingConfig tc;
-        tc.travel_mm_per_frame = s.travel_mm_per_frame;
-        tc.keep_conf = keep_conf;
-        TrackingEngine eng(sc.detector, tc);
-        int right = 0;
-        wrong_asserted = 0;
-        for (int n = 0; n < 30; ++n) {
-            const SceneFrame f = gen.render(n);
-            const Measurement m = eng.process(f.image, n);
-            const bool ok = both_right(m.model, f, tol);
-            right += ok;
-            wrong_asserted += !ok && pair_asserted(m);
-        }
-        lost = static_cast<int>(eng.stats().frames_lost);
-        return right;
-    };
-    int wrong_with = 0, wrong_without = 0, lost_with = 0, lost_without = 0;
-    const int with_rule = run(TrackingConfig{}.keep_conf, wrong_with, lost_with);
-    const int without = run(2.0, wrong_without, lost_without);
-    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule, lost_with,
-                without, lost_without);
-    EXPECT_GE(with_rule, 26);
-    EXPECT_LE(without, with_rule - 8) << "the case did not occur: the rule decides nothing here";
-    EXPECT_EQ(wrong_with, 0);
+    TrackingConfig without_rule;
+    without_rule.keep_conf = 2.0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule.right,
+                with_rule.lost, without.right, without.lost);
+    EXPECT_GE(with_rule.right, 26);
+    EXPECT_LE(without.right, with_rule.right - 8) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
 }

@@ -439,7 +439,7 @@ inline double match_noise(double pn, double num, double tn, int W) {
 }  // namespace
 
 int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                                      LineEvidence& ev, bool skip_clipped, int& clipped_rows) {
+                                      LineEvidence& ev, int& clipped_rows) {
     clipped_rows = 0;
     const int W = opt.half_window, S = opt.half_window + opt.max_shift, n = 2 * S + 1;
     const int cols = gray.cols;
@@ -447,7 +447,10 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
     const int max_rows = (gray.rows + opt.row_step - 1) / opt.row_step;
     if (prof_.size() < static_cast<size_t>(max_rows) * n + kProfileSlack)
         prof_.resize(static_cast<size_t>(max_rows) * n + kProfileSlack);
-    if (prof_y_.size() < static_cast<size_t>(max_rows)) prof_y_.resize(static_cast<size_t>(max_rows));
+    if (prof_y_.size() < static_cast<size_t>(max_rows)) {
+        prof_y_.resize(static_cast<size_t>(max_rows));
+        prof_clipped_.resize(static_cast<size_t>(max_rows));
+    }
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);
@@ -458,10 +461,9 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         sample_span(row, cols, [xl, S](int j) { return xl + (j - S); }, n, out);
         int unclipped = 0;
         for (int j = 0; j < n; ++j) unclipped += out[j] < kClippedGrey ? 1 : 0;
-        if (unclipped < kMinUnclipped) {
-            ++clipped_rows;
-            if (skip_clipped) continue;
-        }
+        const bool clipped = unclipped < kMinUnclipped;
+        clipped_rows += clipped ? 1 : 0;
+        prof_clipped_[static_cast<size_t>(rows)] = clipped ? 1 : 0;
         prof_y_[static_cast<size_t>(rows)] = y;
         double mean = sum_in_order(out + (S - W), 2 * W + 1);
         mean /= (2 * W + 1);
@@ -489,7 +491,7 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
                                     LineEvidence& ev) {
     ev = LineEvidence{};
     int clipped_rows = 0;
-    const int rows = template_profiles(gray, m, line, opt, ev, false, clipped_rows);
+    const int rows = template_profiles(gray, m, line, opt, ev, clipped_rows);
     if (kClippedShareDen * clipped_rows < rows && template_from_profiles(rows, line, opt, ev)) return true;
     if (clipped_rows == 0) return false;
     // A row clipped white across the whole span shows nothing of the line (a glare or an
@@ -499,8 +501,25 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
     // Then, and where no template stands from every row, the template is built from the
     // other rows alone, and only they are matched (docs/algorithm.md section 7). Fewer, the
     // median is robust to them, and the line is placed as before.
+    const int in_view = ev.rows_in_view;
     ev = LineEvidence{};
-    return template_from_profiles(template_profiles(gray, m, line, opt, ev, true, clipped_rows), line, opt, ev);
+    ev.rows_in_view = in_view;
+    return template_from_profiles(drop_clipped_profiles(rows, 2 * (opt.half_window + opt.max_shift) + 1), line, opt,
+                                  ev);
+}
+
+int SubpixelFitter::drop_clipped_profiles(int rows, int n) {
+    int kept = 0;
+    for (int r = 0; r < rows; ++r) {
+        if (prof_clipped_[static_cast<size_t>(r)] != 0) continue;
+        if (kept != r) {
+            std::copy_n(&prof_[static_cast<size_t>(r) * n], n, &prof_[static_cast<size_t>(kept) * n]);
+            prof_y_[static_cast<size_t>(kept)] = prof_y_[static_cast<size_t>(r)];
+        }
+        ++kept;
+    }
+    prof_rows_ = kept;
+    return kept;
 }
 
 bool SubpixelFitter::template_from_profiles(int rows, int line, const SubpixelOptions& opt, LineEvidence& ev) {

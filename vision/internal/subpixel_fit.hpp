@@ -77,10 +77,13 @@ private:
     void column_medians(int rows, int n, int first, int count, float* out);
     // prof_ = the rows' profiles across the line (the template's window plus the shifts,
     // less each window's mean); counts ev.rows_in_view. Returns the number of rows.
-    // skip_clipped: rows with fewer than kMinUnclipped unclipped samples are left out;
-    // otherwise they are kept, and counted in `clipped_rows`.
+    // Rows with fewer than kMinUnclipped unclipped samples are marked in prof_clipped_ and
+    // counted in `clipped_rows`.
     int template_profiles(const cv::Mat& gray, const LinePairModel& m, int line, const SubpixelOptions& opt,
-                          LineEvidence& ev, bool skip_clipped, int& clipped_rows);
+                          LineEvidence& ev, int& clipped_rows);
+    // Removes the marked rows from prof_ (n samples each) and prof_y_, keeping the others in
+    // order; returns how many are left (prof_rows_).
+    int drop_clipped_profiles(int rows, int n);
     // The line's template (tmpl_line_[line], the median of its profiles) and what it says
     // the line is (ev.shape, feature_d, half_width, contrast). False: no usable template.
     // Rows clipped white across the whole span are left out when they are a quarter of the
@@ -101,7 +104,8 @@ private:
     float smoothed_gradient();
     std::vector<float> prof_;      // prof_rows_ x width samples (may be longer: reused between calls)
     int prof_rows_ = 0;
-    std::vector<int> prof_y_;      // the row of each profile in prof_
+    std::vector<int> prof_y_;         // the row of each profile in prof_
+    std::vector<char> prof_clipped_;  // 1: that profile is clipped white across its whole span
     std::vector<float> colmaj_;    // median_profile's samples, column-major
     std::vector<float> row_tmp_;
     std::vector<float> col_;

@@ -196,6 +196,10 @@ std::string format_engine_state(const vision::EngineState& s) {
         j["pending_supported"] = s.pending_supported;
         j["pending_run"] = s.pending_run;
     }
+    if (s.rival_run > 0) {
+        j["rival_run"] = s.rival_run;
+        j["rival_off"] = {hex(s.rival_off[0]), hex(s.rival_off[1])};
+    }
     j["rng"] = {hex(s.rng[0]), hex(s.rng[1]), hex(s.rng[2]), hex(s.rng[3])};
     const auto& st = s.stats;
     j["stats"] = {st.frames, st.frames_detecting, st.frames_tracking, st.frames_lost, st.redetections,
@@ -233,6 +237,13 @@ vision::EngineState parse_engine_state(const std::string& text, const std::strin
             s.pending_supported = j.at("pending_supported").get<bool>();
             s.pending_run = j.at("pending_run").get<int>();
             if (s.pending_run < 0) recording_fail(file, "bad pending_run");
+        }
+        // Absent in states written before the track followed a repeating rival, or with none.
+        if (j.contains("rival_run")) {
+            s.rival_run = j.at("rival_run").get<int>();
+            if (s.rival_run < 0) recording_fail(file, "bad rival_run");
+            for (std::size_t i = 0; i < 2; ++i)
+                s.rival_off[i] = unhex_double(j.at("rival_off").at(i).get<std::string>(), file);
         }
         for (std::size_t i = 0; i < 4; ++i) s.rng[i] = unhex(j.at("rng").at(i).get<std::string>(), file);
         const auto& st = j.at("stats");

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace seamtrack::vision {
 
@@ -50,6 +51,8 @@ void TrackingEngine::reset() {
     lik_ref_valid_ = false;
     pending_valid_ = false;
     pending_run_ = 0;
+    rival_run_ = 0;
+    switch_to_rival_ = false;
 }
 
 EngineState TrackingEngine::save_state() const {
@@ -67,6 +70,8 @@ EngineState TrackingEngine::save_state() const {
     s.pending_supported = pending_supported_;
     s.pending_run = pending_run_;
     s.pending = pending_;
+    s.rival_run = rival_run_;
+    s.rival_off = rival_off_;
     s.rng = rng_.state();
     s.tracker = tracker_->save();
     return s;
@@ -89,6 +94,9 @@ bool TrackingEngine::restore_state(const EngineState& s) {
     pending_supported_ = s.pending_supported;
     pending_run_ = s.pending_run;
     pending_ = s.pending;
+    rival_run_ = s.rival_run;
+    rival_off_ = s.rival_off;
+    switch_to_rival_ = false;
     rng_.set_state(s.rng);
     return true;
 }
@@ -293,10 +301,34 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     // them: a detection both of whose lines sit at the withheld cap (probably right, not
     // asserted) beats a track that slid onto another structure after a fast lateral move.
     const bool surer = d.found && min_conf(d) > min_conf(out) + cfg_.prefer_conf_margin;
-    if (d.found && !spacing_jumps(d.model, predicted) && !(far && poor_ == 0) &&
-        (more_likely(d, out, cfg_.prefer_margin) || surer)) {
+    const bool refused = d.found && (spacing_jumps(d.model, predicted) || (far && poor_ == 0));
+    if (d.found && !refused && (more_likely(d, out, cfg_.prefer_margin) || surer)) {
         out = d;
         source = Source::kDetected;
+        return out;
+    }
+    // A refused detection beyond twice the search range (another pair, not another edge of a
+    // line's structure or a scratch beside it, where ties go to the track), with one line sure,
+    // no less likely than what the track reports, that repeats on rival_to_switch frames in a
+    // row: the frame-wide view keeps finding that pair while the track cannot assert its own,
+    // so it relocks there (TrackingConfig::rival_to_switch).
+    const bool one_sure = d.found && std::max(d.confidence[0], d.confidence[1]) >= cfg_.accept_conf;
+    if (cfg_.rival_to_switch > 0 && refused && far && one_sure && !more_likely(out, d, cfg_.prefer_margin) &&
+        min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out)) {
+        // The same pair is where it was relative to the track, both lines within agree_px (the
+        // track and its rival move with the plate; a detection that wanders is no pair).
+        const double y = 0.5 * (det_cfg_.camera.height - 1);
+        const std::array<double, 2> off = {d.model.x(0, y) - predicted.x(0, y), d.model.x(1, y) - predicted.x(1, y)};
+        const bool same = rival_before_ > 0 && std::abs(off[0] - rival_off_[0]) <= cfg_.agree_px * px_scale_ &&
+                          std::abs(off[1] - rival_off_[1]) <= cfg_.agree_px * px_scale_;
+        rival_run_ = same ? rival_before_ + 1 : 1;
+        rival_off_ = off;
+        if (rival_run_ >= cfg_.rival_to_switch) {
+            out = d;
+            source = Source::kDetected;
+            switch_to_rival_ = true;
+            rival_run_ = 0;
+        }
     }
     return out;
 }
@@ -335,6 +367,12 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
 
 void TrackingEngine::update_track(const Measurement& out, Source source, bool relocked) {
     const LinePairModel& predicted = diag_.prediction;
+    if (std::exchange(switch_to_rival_, false)) {
+        start_track(out.model);
+        poor_ = 0;
+        ++stats_.relocks;
+        return;
+    }
     if (seen(out)) {
         poor_ = 0;
         // A detection far from the prediction is a new track (the lines were lost, or a
@@ -380,6 +418,7 @@ Measurement TrackingEngine::track_frame(const cv::Mat& gray, std::uint64_t frame
     }
     diag_ = TrackDiagnostics{};
     diag_.prediction = tracker_->prediction();
+    rival_before_ = std::exchange(rival_run_, 0);
     Source source = Source::kMeasured;
     bool relocked = false;
     Measurement out;
@@ -432,7 +471,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
     if (seen(out) || repeated) {
         start_track(out.model);
         mode_ = EngineMode::kTracking;
-        poor_ = since_redetect_ = disagree_ = 0;
+        poor_ = since_redetect_ = disagree_ = rival_run_ = 0;
         pending_valid_ = false;
         pending_run_ = 0;
     } else {

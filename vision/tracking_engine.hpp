@@ -68,6 +68,13 @@ struct TrackingConfig {
     // not asserted (the withheld cap, 0.49, holds lines right about 85% of the time). It
     // neither counts toward lost_after nor clears the count (update_track()).
     double keep_conf = 0.45;
+    // Neither sure, and the detection refused for its spacing or its distance, and beyond twice
+    // max_search_px (another pair, not another edge beside a line; most_likely()): where it has
+    // a line sure, is no less likely than what the track reports (by the gate's
+    // scores, and its lower confidence within prefer_conf_margin), and repeats at the same
+    // offsets from the track on this many frames in a row, the track relocks onto it: the
+    // frame-wide view keeps finding that pair while the track cannot assert its own. 0: never.
+    int rival_to_switch = 3;
 };
 
 struct EngineStats {
@@ -95,6 +102,8 @@ struct EngineState {
     bool pending_supported = false;
     int pending_run = 0;
     LinePairModel pending;
+    int rival_run = 0;                  // a refused detection's repeats (most_likely())
+    std::array<double, 2> rival_off{};  // its offsets from the track's prediction
     std::array<std::uint64_t, 4> rng{};
     std::vector<double> tracker;  // the particle filter, flattened (its own layout)
 };
@@ -196,6 +205,11 @@ private:
     bool pending_valid_ = false, pending_supported_ = false;
     int pending_run_ = 0;
     LinePairModel pending_;
+    // A detection refused for its spacing or distance, not less likely than the track, that
+    // repeats frame after frame (most_likely()); rival_before_ is the run on the frame before.
+    int rival_run_ = 0, rival_before_ = 0;
+    std::array<double, 2> rival_off_{};  // its offsets from the track's prediction, mid-image
+    bool switch_to_rival_ = false;       // this frame's report is that rival: start the track on it
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null
 };

@@ -297,6 +297,16 @@ TEST(RecordingFormat, ResultsAndEngineStateReadBackExactly) {
     EXPECT_EQ(u.pending.k, -1e-7);
     EXPECT_TRUE(u.pending_supported);
     EXPECT_EQ(u.pending_run, 1);
+    EXPECT_EQ(u.rival_run, 0);  // none written, none read
+
+    // A tracking engine's refused detection, repeating, travels bit for bit too.
+    s.mode = seamtrack::vision::EngineMode::kTracking;
+    s.rival_run = 2;
+    s.rival_off = {-231.125, 1.0 / 7.0};
+    const auto v = seamtrack::eval::parse_engine_state(seamtrack::eval::format_engine_state(s), "s.json");
+    EXPECT_EQ(v.rival_run, 2);
+    EXPECT_EQ(v.rival_off[0], -231.125);
+    EXPECT_EQ(v.rival_off[1], 1.0 / 7.0);
 }
 
 TEST(TarArchive, TarListsAndExtractsTheFolder) {

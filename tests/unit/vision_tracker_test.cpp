@@ -81,7 +81,7 @@ int track_within_a_pixel(TrackingEngine& eng, const SceneGenerator& gen, int fra
 // sequence's scene with its own prior spacing: the frames with both lines right (the
 // scorer's tolerance), the frames asserted while wrong, and the frames spent lost.
 struct SweepTracking {
-    int right = 0, wrong_asserted = 0, lost = 0;
+    int right = 0, wrong_asserted = 0, lost = 0, relocks = 0;
 };
 SweepTracking track_sweep_scene(const SweepScene& sc, TrackingConfig tc) {
     const double tol = scorer_tol(sc.spec);
@@ -97,6 +97,7 @@ SweepTracking track_sweep_scene(const SweepScene& sc, TrackingConfig tc) {
         r.wrong_asserted += !ok && pair_asserted(m);
     }
     r.lost = static_cast<int>(eng.stats().frames_lost);
+    r.relocks = static_cast<int>(eng.stats().relocks);
     return r;
 }
 
@@ -981,5 +982,43 @@ TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
                 with_rule.lost, without.right, without.lost);
     EXPECT_GE(with_rule.right, 26);
     EXPECT_LE(without.right, with_rule.right - 8) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
+// A bright over-exposed plate (gain 1.8, a glare over most of it, vignetting) whose
+// calibration line and engraved groove each have a coherent rival one spacing over: two
+// pairs, each with one line sure and the other at the withheld cap (sweep sequence 53 of
+// seed 2, a seed the engine was not tuned on). Detection alone takes the right pair on 20
+// of 30 frames; the track started on the other, and as it still found its pair on every
+// frame, the right pair was refused as a detection at another spacing beyond the search
+// range, frame after frame. A refused detection no less likely than the track that repeats
+// at the same offsets from it on rival_to_switch (3) frames in a row now relocks the
+// track (TrackingEngine::most_likely): 18 frames right, one relock. With the rule switched
+// off (0) the track holds the other pair longer, 14 right: the test runs both. (Still
+// below detection alone: on frames 4 and 8 it alone takes the right pair, for one frame.)
+TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
+    // Sweep sequence 53 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 9323605631686908825 --width 768 --height 576 --focal 1873.798451 --cx 383.5 "
+        "--cy 287.5 --camera-height 280.4225702 --pitch 1.010398851 --spacing 34.65109661 "
+        "--prior-spacing 33.61759987 --calibration-x -15.95413774 --heading -4.317014409 "
+        "--curvature 0 --drift 0.2617148629 --travel 3.874613209 --groove engraved "
+        "--calibration-dark --wear 0.448290694 --rust 0.4485292576 --scratches 0.5011684321 "
+        "--scratches-parallel 0.35 --glare 0.8683828828 --flame 0 --noise 6.118017723 "
+        "--texture 0.6126545194 --nicks 0.3294720701 --blur 0.9862629577 --plate-level 116.9748094 "
+        "--calibration-width 0.6720206108 --calibration-contrast 43.1553207 "
+        "--groove-width 0.9430654421 --groove-contrast 55.49679587 --bevel-width 5.522028937 "
+        "--kerf 1.940689359 --bevel-contrast 44.44595747 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0.8493002571 --grinding 0 --motion-blur 2.606704384 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    TrackingConfig without_rule;
+    without_rule.rival_to_switch = 0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d relocks (without the rule: %d right, %d relocks)\n", with_rule.right,
+                with_rule.relocks, without.right, without.relocks);
+    EXPECT_GE(with_rule.right, 17);
+    EXPECT_GE(with_rule.relocks, 1);
+    EXPECT_LE(without.right, with_rule.right - 3) << "the case did not occur: the rule decides nothing here";
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }

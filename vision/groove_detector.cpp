@@ -575,7 +575,12 @@ void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel
         const LineEvidence& e = ev[line];
         const double f = e.rows_in_view > 0 ? static_cast<double>(e.rows_inlier) / e.rows_in_view : 0.0;
         const double snr = e.contrast / std::max(0.5, e.noise);
-        const double seen = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) * smoothstep(1.2, 0.5, e.residual_rms);
+        // A line placed on a short stretch of the image (a groove leaving it at a corner, seen
+        // on a tenth of the rows read) is less seen however well those rows match: the track
+        // asserted such a groove 4 px off at 0.99 (seed 2, sequence 146, frame 19).
+        const double len = e.rows_read > 0 ? static_cast<double>(e.rows_inlier) / e.rows_read : 0.0;
+        const double seen = smoothstep(0.15, 0.45, f) * smoothstep(0.5, 1.5, snr) *
+                            smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.08, 0.25, len);
         const double c = seen * smoothstep(0.9, 0.6, ambiguity[line]) * smoothstep(0.3, 0.15, close[line]) * c_spacing;
         out.support[line] = std::clamp(seen, 0.0, 1.0);
         double moved = 0;

@@ -874,45 +874,54 @@ TEST(TrackingEngine, APairThatRepeatsWhileMovingFastStartsTheTrack) {
 
 // An unsure detection far from a track that was seen or held on the frame before is another
 // structure, not the lines: it is no candidate for the frame (TrackingEngine::most_likely).
-// Sweep sequence 295's scene: the track is right and sure up to frame 23; on frame 24 the
-// narrowed search and the prediction are both unsure (a glare), and the frame-wide detection
-// finds a pair about 300 px away with its groove at 0.82. The most likely of the three went
-// to that detection, and the track followed it to the end of the sequence.
+// Sweep sequence 227's scene (an over-exposed plate, a flame, a glare, a 0.2 mm groove): the
+// track is right up to frame 4, there with the calibration line at the withheld cap and the
+// groove sure (kept, not a poor frame: keep_conf); on frame 5 the narrowed search and the
+// prediction are both unsure (the flame), and the frame-wide detection finds the pair
+// shifted by one line, about 236 px away, with its calibration line at 0.83. Without the
+// rule the track followed that detection and stayed on it on frames 6 and 7.
+// (Until 2026-12-24, seventh session, this test used sequence 295, frames 23-25: since
+// the gate's length factor its groove, leaving the image, is withheld from frame 21, and
+// there the rule no longer decides anything.)
 TEST(TrackingEngine, AnUnsureDetectionFarFromAHealthyTrackDoesNotTakeIt) {
-    // Sweep sequence 295 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    // Sweep sequence 227 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
     const SweepScene sc = sweep_scene(
-        "--seed 8605623684506376782 --width 640 --height 480 --focal 1917.783899 --cx 319.5 "
-        "--cy 239.5 --camera-height 252.6309333 --pitch 14.85974938 --spacing 39.76835331 "
-        "--prior-spacing 38.32233396 --calibration-x -19.88334255 --heading -2.1149878 "
-        "--curvature 4.724454879 --drift 0.01107834052 --travel 2.769540355 --groove engraved "
-        "--calibration-dark --wear 0.3954419839 --rust 0.3603362689 --scratches 0.9781046681 "
-        "--scratches-parallel 0.35 --glare 0.5915513828 --flame 0 --noise 4.886761145 "
-        "--texture 0.5529528786 --nicks 0.4220663964 --blur 0.7951451098 --plate-level 145.63071 "
-        "--calibration-width 1.07775759 --calibration-contrast 50.82050668 --groove-width 0.239412264 "
-        "--groove-contrast 60.90447384 --bevel-width 3.69478468 --kerf 1.389351195 "
-        "--bevel-contrast 37.68610371 --bevel-sign -1 --exposure 1.110631451 "
-        "--vignetting 0.4137736038 --grinding 0 --motion-blur 0 --lateral-osc 0.316603351 "
-        "--lateral-osc-period 21.75209243 --lateral-osc-phase 12.89973218");
+        "--seed 1384441750564418292 --width 768 --height 576 --focal 1911.499705 --cx 383.5 "
+        "--cy 287.5 --camera-height 239.6030456 --pitch 0.9257523726 --spacing 29.62436579 "
+        "--prior-spacing 30.67126377 --calibration-x -16.52176852 --heading 0 --curvature 0 "
+        "--drift -0.04695529472 --travel 2.447479883 --groove engraved --wear 0.158128872 "
+        "--rust 0.4681615072 --scratches 0.9981887781 --scratches-parallel 0.35 "
+        "--glare 0.7659092002 --flame 0.5696166331 --noise 2.916608384 --texture 0.8840556545 "
+        "--nicks 0.5591335951 --blur 0.6411182412 --plate-level 148.3956346 "
+        "--calibration-width 0.4884163257 --calibration-contrast 29.86947117 "
+        "--groove-width 0.2046592834 --groove-contrast 53.34855249 --bevel-width 3.161887472 "
+        "--kerf 1.235186957 --bevel-contrast 42.2689414 --bevel-sign 1 --exposure 1.277260121 "
+        "--vignetting 0.5923618952 --grinding 0 --motion-blur 0 --lateral-osc 2.646785002 "
+        "--lateral-osc-period 21.16303602 --lateral-osc-phase 49.05016442");
     const SceneSpec& s = sc.spec;
     SceneGenerator gen(s, sc.seed);
-    DetectorConfig cfg = sc.detector;  // the prior spacing: 38.32233396 mm
+    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.67126377 mm
     TrackingEngine eng = engine_told_the_travel(s, cfg);
     GrooveDetector det(cfg);
     const double tol = scorer_tol(s);
-    for (int n = 0; n < 26; ++n) {
+    const double keep = TrackingConfig{}.keep_conf;
+    for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
         const Measurement m = eng.process(f.image, n);
         const bool ok = both_right(m.model, f, tol);
         const bool sure = pair_asserted(m);
         EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
-        if (n == 23) {
-            ASSERT_TRUE(ok && sure && m.mode == EngineMode::kTracking) << "precondition: a healthy track on frame 23";
-        } else if (n == 24) {
+        if (n == 4) {
+            ASSERT_TRUE(ok && m.mode == EngineMode::kTracking &&
+                        std::min(m.confidence[kCalibration], m.confidence[kGroove]) >= keep)
+                << "precondition: a track right and kept on frame 4";
+        } else if (n == 5) {
             const Measurement d = det.detect(f.image, n);
-            ASSERT_GT(mean_error(d.model, f, kGroove), 100.0) << "precondition: detection alone is far off on frame 24";
+            ASSERT_GT(mean_error(d.model, f, kCalibration), 100.0)
+                << "precondition: detection alone is far off on frame 5";
             ASSERT_LT(std::min(d.confidence[kCalibration], d.confidence[kGroove]), 0.5) << "precondition: and unsure";
         }
-        if (n >= 24) {
+        if (n >= 6) {
             EXPECT_TRUE(ok) << "frame " << n << ": the track left the lines";
         }
     }
@@ -1021,4 +1030,34 @@ TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
     EXPECT_GE(with_rule.relocks, 1);
     EXPECT_LE(without.right, with_rule.right - 3) << "the case did not occur: the rule decides nothing here";
     EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
+// A bevel groove on a path curving at 2.8 /m under pitch 19.8 degrees, 1280x1024, fast
+// lateral motion (sweep sequence 146 of seed 2, a seed the engine was not tuned on): the
+// groove leaves the image at its bottom right corner from frame 19. On frame 19 the track
+// placed it on the 13 of 21 rows it still read there (a tenth of the image height, under
+// an SNR of 1.3) 4 px off, and asserted it at 0.99; detection alone withheld it. A line
+// seen along less than a quarter of the rows read is now less "seen" by the gate
+// (GrooveDetector, assess_lines: smoothstep(0.08, 0.25) of the inlier rows' share), and
+// nothing wrong is asserted: 22 frames right, none asserted wrong (without it, 19 right
+// and frame 19 asserted 4 px off).
+TEST(TrackingEngine, AGrooveSeenOnlyInAnImageCornerIsNotAssertedOff) {
+    // Sweep sequence 146 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 3334599867911508391 --width 1280 --height 1024 --focal 3674.528039 --cx 639.5 "
+        "--cy 511.5 --camera-height 243.9795548 --pitch 19.804954 --spacing 38.85109366 "
+        "--prior-spacing 40.01112992 --calibration-x -19.42707966 --heading -1.937649187 "
+        "--curvature 2.798601207 --drift 0.0005290052512 --travel 4.275190661 --groove bevel "
+        "--calibration-dark --wear 0.04446049757 --rust 0.4472469142 --scratches 0.3672830734 "
+        "--scratches-parallel 0.35 --glare 0.5486206841 --flame 0 --noise 6.885957279 "
+        "--texture 0.5552082783 --nicks 0.2896759977 --blur 0.4712820096 --plate-level 113.7751707 "
+        "--calibration-width 0.3465676188 --calibration-contrast 49.91680593 "
+        "--groove-width 0.4409755806 --groove-contrast 54.45839213 --bevel-width 3.496088503 "
+        "--kerf 2.970404051 --bevel-contrast 50.95522981 --bevel-sign 1 --exposure 0.5565747572 "
+        "--vignetting 0 --grinding 0 --motion-blur 3.879294245 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    const SweepTracking r = track_sweep_scene(sc, TrackingConfig{});
+    std::printf("right on %d of 30 frames, %d asserted while wrong\n", r.right, r.wrong_asserted);
+    EXPECT_EQ(r.wrong_asserted, 0);
+    EXPECT_GE(r.right, 21);
 }

@@ -454,6 +454,7 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
     int rows = 0;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);
+        ++ev.rows_read;
         if (xl >= 0 && xl < cols) ++ev.rows_in_view;
         if (xl - S < 0 || xl + S > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
@@ -501,9 +502,10 @@ bool SubpixelFitter::build_template(const cv::Mat& gray, const LinePairModel& m,
     // Then, and where no template stands from every row, the template is built from the
     // other rows alone, and only they are matched (docs/algorithm.md section 7). Fewer, the
     // median is robust to them, and the line is placed as before.
-    const int in_view = ev.rows_in_view;
+    const int in_view = ev.rows_in_view, read = ev.rows_read;
     ev = LineEvidence{};
     ev.rows_in_view = in_view;
+    ev.rows_read = read;
     return template_from_profiles(drop_clipped_profiles(rows, 2 * (opt.half_window + opt.max_shift) + 1), line, opt,
                                   ev);
 }

@@ -23,6 +23,7 @@ struct LineEvidence {
     double half_width = 0;     // ridge: half the distance between its two edges; step: 0
     double contrast = 0;       // grey levels: ridge height or step height
     double noise = 1;          // robust per-row deviation from the template, grey levels
+    int rows_read = 0;         // rows visited (every row_step-th of the image)
     int rows_in_view = 0;      // rows where the line is inside the image
     int rows_matched = 0;      // rows whose match to the template is good
     int rows_inlier = 0;       // matched rows within the fit's inlier band

@@ -326,7 +326,8 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
         if (rival_run_ >= cfg_.rival_to_switch) {
             out = d;
             source = Source::kDetected;
-            switch_to_rival_ = true;
+            switch_to_rival_ = true;  // a relock (track_frame() hands it to update_track())
+            ++stats_.relocks;
             rival_run_ = 0;
         }
     }
@@ -367,22 +368,19 @@ Measurement TrackingEngine::periodic_redetection(const cv::Mat& gray, std::uint6
 
 void TrackingEngine::update_track(const Measurement& out, Source source, bool relocked) {
     const LinePairModel& predicted = diag_.prediction;
-    if (std::exchange(switch_to_rival_, false)) {
+    if (relocked) {  // a confident re-detection or a repeating rival: a new track there
         start_track(out.model);
         poor_ = 0;
-        ++stats_.relocks;
         return;
     }
     if (seen(out)) {
         poor_ = 0;
-        // A detection far from the prediction is a new track (the lines were lost, or a
-        // relock), which searches wide on its first frames; one within twice the search
-        // bound is the same lines moving faster than predicted (a reversal of a quick
-        // correction is twice its speed off): the velocity learns from it.
+        // A detection far from the prediction is a new track (the lines were lost), which
+        // searches wide on its first frames; one within twice the search bound is the same
+        // lines moving faster than predicted (a reversal of a quick correction is twice its
+        // speed off): the velocity learns from it.
         const double off = max_offset_diff(out.model, predicted);
-        if (relocked)
-            start_track(out.model);
-        else if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
+        if (source == Source::kDetected && off > 2.0 * cfg_.max_search_px * px_scale_)
             start_track(out.model, std::min(off, cfg_.max_search_px * px_scale_));
         else
             tracker_->observe(out.model);
@@ -429,6 +427,7 @@ Measurement TrackingEngine::track_frame(const cv::Mat& gray, std::uint64_t frame
         out = from_track(gray, frame_id, times, nullptr, source);
         if (diag_.rescued) ++stats_.rescued;
     }
+    if (std::exchange(switch_to_rival_, false)) relocked = true;
     update_track(out, source, relocked);
     return out;
 }

@@ -209,7 +209,7 @@ private:
     // repeats frame after frame (most_likely()); rival_before_ is the run on the frame before.
     int rival_run_ = 0, rival_before_ = 0;
     std::array<double, 2> rival_off_{};  // its offsets from the track's prediction, mid-image
-    bool switch_to_rival_ = false;       // this frame's report is that rival: start the track on it
+    bool switch_to_rival_ = false;       // this frame's report is that rival: a relock
     double mu_px_ = 0, sigma_px_ = 1, px_scale_ = 1;
     const StageClock* clock_ = nullptr;  // this frame's, may be null
 };

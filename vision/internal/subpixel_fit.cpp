@@ -452,9 +452,9 @@ int SubpixelFitter::template_profiles(const cv::Mat& gray, const LinePairModel& 
         prof_clipped_.resize(static_cast<size_t>(max_rows));
     }
     int rows = 0;
+    ev.rows_read = max_rows;
     for (int y = 0; y < gray.rows; y += opt.row_step) {
         const double xl = m.x(line, y);
-        ++ev.rows_read;
         if (xl >= 0 && xl < cols) ++ev.rows_in_view;
         if (xl - S < 0 || xl + S > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);

@@ -16,6 +16,9 @@ struct ParticleOptions {
     // Constant-velocity motion: velocity += velocity_gain * (measured - predicted).
     double velocity_gain = 0.7;
     double velocity_decay = 0.7;  // per frame without a measurement
+    // On a frame seen through one line only (the other unsure), the lateral velocity still
+    // learns that line's move with this gain (ParticleTracker::coast); 0: it only decays.
+    double partial_velocity_gain = 0.7;
     // The lines are parallel on the plate: their spacing in the image changes only with the
     // heading and the perspective, by at most this share per frame (the spacing's velocity is
     // capped there). An innovation of over 3 times that in the spacing is a measurement on

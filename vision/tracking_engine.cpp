@@ -398,9 +398,12 @@ void TrackingEngine::update_track(const Measurement& out, Source source, bool re
             mode_ = EngineMode::kLost;
             poor_ = 0;
         } else if (out.found) {
-            // Partly seen (e.g. the groove under the flame): follow what was measured, without
-            // teaching the velocity from it.
-            tracker_->coast(out.model);
+            // Partly seen (e.g. the groove under the flame): follow what was measured. Only a
+            // sure line teaches the velocity, and only its lateral part: on a quick lateral
+            // reversal seen through one line, a velocity that only decayed carried the
+            // prediction on the wrong way, beyond the narrowed search of the next frame.
+            const int sure = out.confidence[0] >= cfg_.accept_conf ? 0 : out.confidence[1] >= cfg_.accept_conf ? 1 : -1;
+            tracker_->coast(out.model, sure);
         } else {
             tracker_->coast(predicted);
         }

@@ -1061,3 +1061,38 @@ TEST(TrackingEngine, AGrooveSeenOnlyInAnImageCornerIsNotAssertedOff) {
     EXPECT_EQ(r.wrong_asserted, 0);
     EXPECT_GE(r.right, 21);
 }
+
+// A wide bevel groove and a faint scribed line 0.3 mm wide under a glare, the spacing 15%
+// over its prior, the path weaving sideways by 5.1 mm every 14 frames: up to 15 px a frame
+// (sweep sequence 265 of seed 2, a seed the engine was not tuned on). On frame 21 the weave
+// reverses while only the calibration line is sure: the groove's frame was partly seen, and
+// the velocity, taught nothing, only decayed, so the next prediction went on the old way,
+// 13 px from the lines, beyond the narrowed search; the track was lost for 7 frames while
+// detection alone took a pair 75-120 px off. The sure line's move now teaches the lateral
+// velocity on such a frame (ParticleTracker::coast, ParticleOptions::partial_velocity_gain).
+// With it switched off (0) the test runs the old engine too.
+TEST(TrackingEngine, ALateralReversalSeenThroughOneSureLineIsFollowed) {
+    // Sweep sequence 265 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 2337576286022733576 --width 768 --height 576 --focal 1841.503642 --cx 383.5 --cy "
+        "287.5 --camera-height 272.4443236 --pitch 11.59261125 --spacing 35.77482119 --prior-spacing "
+        "31.23111323 --calibration-x -12.64395766 --heading 0 --curvature 0 --drift -0.03360973831 "
+        "--travel 1.237703075 --groove bevel --wear 0.1455622033 --rust 0.7649823407 --scratches "
+        "0.7023049649 --scratches-parallel 0.35 --glare 0.7161647073 --flame 0 --noise 4.746633443 "
+        "--texture 0.903625817 --nicks 0.2648846073 --blur 0.5324609841 --plate-level 128.8429769 "
+        "--calibration-width 0.3061997797 --calibration-contrast 40.52827785 --groove-width "
+        "0.8161573192 --groove-contrast 87.86181906 --bevel-width 10.82550767 --kerf 0.8482839809 "
+        "--bevel-contrast 25.28738508 --bevel-sign -1 --exposure 1.476047399 --vignetting "
+        "0.7132051094 --grinding 0 --motion-blur 0 --lateral-osc 5.118102807 --lateral-osc-period "
+        "14.45423516 --lateral-osc-phase 317.2139022");
+    TrackingConfig without_rule;
+    without_rule.particles.partial_velocity_gain = 0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule.right,
+                with_rule.lost, without.right, without.lost);
+    EXPECT_GE(with_rule.right, 26);
+    EXPECT_LE(without.right, with_rule.right - 4) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+

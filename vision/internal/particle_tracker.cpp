@@ -242,9 +242,17 @@ void ParticleTracker::observe(const LinePairModel& m) {
     recentre(m);
 }
 
-void ParticleTracker::coast(const LinePairModel& m) {
+void ParticleTracker::coast(const LinePairModel& m, int sure_line) {
     const double d = opt_.velocity_decay;
+    const double u = vel_.u;
     vel_ = P{d * vel_.k, d * vel_.w, d * vel_.u, d * vel_.b};
+    if ((sure_line == 0 || sure_line == 1) && opt_.partial_velocity_gain > 0) {
+        const auto i = static_cast<std::size_t>(sure_line);
+        const double r = m.a[i] - predicted_.a[i];
+        const double s = opt_.surprise_smoothing;
+        vel_.u = u + opt_.partial_velocity_gain * r;
+        surprise_.u = (1 - s) * surprise_.u + s * std::abs(r);
+    }
     recentre(m);
 }
 

@@ -70,8 +70,11 @@ public:
     // its difference to the prediction, and moves the cloud onto it.
     void observe(const LinePairModel& m);
     // No measurement this frame (held on the motion model, or nothing seen): the cloud
-    // moves to `m` without teaching the velocity, which decays.
-    void coast(const LinePairModel& m);
+    // moves to `m` without teaching the velocity, which decays. With `sure_line` (0 or 1) the
+    // frame is partly seen: that line's move from the prediction is the pair's lateral move
+    // (both lines move together sideways), and teaches the lateral velocity and the recent
+    // error as observe() would; the rest of the motion decays.
+    void coast(const LinePairModel& m, int sure_line = -1);
     // Moves the cloud so that its mean is `m` (no change to the motion state).
     void recentre(const LinePairModel& m);
     bool initialised() const { return !p_.empty(); }

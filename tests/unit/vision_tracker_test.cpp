@@ -1096,3 +1096,48 @@ TEST(TrackingEngine, ALateralReversalSeenThroughOneSureLineIsFollowed) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// An engraved groove 1.2 mm (about 10 px) wide on a path curving at -4.4 /m, seen at a
+// 19 degree pitch and gain 1.8, moving sideways 9-12 px a frame; the plate's spacing is 13%
+// under its prior, 20-25% under it at the middle row once the heading has grown (sweep
+// sequence 179 of seed 2, a seed the engine was not tuned on). The track, lagging the
+// quickening lateral move, found the groove on its right edge, 6 px off; the ridge-centre
+// step (GrooveDetector, recentre_lines) moved it onto the centre, but checked the spacing
+// that left against the prior's, more than twice the prior's width away, and undid it; the
+// track held the edge for 10 frames. While tracking, the check is now against the track's
+// own spacing: frames 16-18, which the lag made wrong, are right.
+TEST(TrackingEngine, AWideGrooveTrackedOnItsEdgeIsCentredThoughTheSpacingIsFarFromItsPrior) {
+    // Sweep sequence 179 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 6456584142178805378 --width 768 --height 576 --focal 2083.320321 --cx 383.5 --cy "
+        "287.5 --camera-height 249.4437229 --pitch 18.94791185 --spacing 29.91036828 --prior-spacing "
+        "34.54999976 --calibration-x -14.95577577 --heading 1.871039714 --curvature -4.396388399 "
+        "--drift -0.005905245293 --travel 2.626127357 --groove engraved --wear 0.2706521129 --rust "
+        "0.4474558012 --scratches 0.1833448887 --scratches-parallel 0.35 --glare 0.252049225 --flame "
+        "0 --noise 6.651855852 --texture 0.9529141803 --nicks 0.4237650926 --blur 0.7022819439 "
+        "--plate-level 108.9487706 --calibration-width 0.9739906239 --calibration-contrast "
+        "29.94011828 --groove-width 1.207742405 --groove-contrast 57.69994023 --bevel-width "
+        "5.210795036 --kerf 4.050239485 --bevel-contrast 38.23341016 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0.7177948062 --grinding 0 --motion-blur 2.036539806 --lateral-osc 0.1431603933 "
+        "--lateral-osc-period 15.11665142 --lateral-osc-phase 137.2534803");
+    const SceneSpec& s = sc.spec;
+    const DetectorConfig& cfg = sc.detector;
+    SceneGenerator gen(s, sc.seed);
+    TrackingEngine eng = engine_told_the_travel(s, cfg);
+    const double tol = scorer_tol(s);
+    const double y0 = 0.5 * (s.camera.height - 1);
+    ASSERT_GE(s.groove_width_mm / cfg.camera.mm_per_px(y0), 8.0)
+        << "precondition: a groove wider than its edges' reach";
+    for (int n = 0; n <= 18; ++n) {
+        const SceneFrame f = gen.render(n);
+        const Measurement m = eng.process(f.image, n);
+        if (n < 16) continue;
+        // The prior's horizontal spacing at the middle row, at the slope of the lines there
+        // (GrooveDetector's spacing_for), against the spacing reported, in the prior's widths.
+        const double mu = cfg.line_spacing_mm / cfg.camera.mm_per_px(y0) * std::sqrt(1 + m.model.b * m.model.b);
+        const double sigma = std::max(3.0, cfg.spacing_sigma_rel * mu);
+        ASSERT_GT(std::abs(m.model.a[kGroove] - m.model.a[kCalibration] - mu), 2.0 * sigma)
+            << "precondition: frame " << n << ": the spacing within twice the prior's width of it";
+        EXPECT_LE(mean_error(m.model, f, kGroove), tol) << "frame " << n << ": the groove held off its centre";
+        EXPECT_TRUE(both_right(m.model, f, tol)) << "frame " << n;
+    }
+}

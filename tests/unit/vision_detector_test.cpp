@@ -498,3 +498,54 @@ TEST(GrooveDetector, AStreakFieldThatTakesTheQuarterLevelVoteIsVotedAgainAtHalf)
     EXPECT_GE(r.first_five, 2);  // 0 with it
     EXPECT_EQ(r.wrong_asserted, 0);
 }
+
+// A dark calibration line 1.45 mm (17 px) wide under a glare that clips the plate white
+// around it on most of its rows (62% on average; over half on 24 of 30 frames), at gain 1.8 with grinding streaks, 1280x1024 (sweep
+// sequence 46 of seed 2, a seed the engine was not tuned on). The coarse levels sit on one
+// edge of so wide a line, and the ridge centring (SubpixelFitter::ridge_centre) moves it onto
+// the centre from the line-aligned median of the rows: the clipped rows, flat, made that
+// median flat, and the line stayed on its edge, 9 px off, on 28 of 30 frames. Where every
+// row's median shows no pair of edges, the ridge is now looked for again without the rows
+// clipped white across its whole span.
+TEST(GrooveDetector, AWideLineSeenOnlyBetweenGlaresIsCentred) {
+    // Sweep sequence 46 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 13808437454230283989 --width 1280 --height 1024 --focal 3348.065459 --cx 639.5 --cy "
+        "511.5 --camera-height 249.3274265 --pitch 17.99627874 --spacing 34.15051742 --prior-spacing "
+        "35.36567398 --calibration-x -18.42806376 --heading 0 --curvature 0 --drift -0.04717317567 "
+        "--travel 2.17998241 --groove bevel --calibration-dark --wear 0.3794010051 --rust "
+        "0.3139100965 --scratches 0.9255853099 --scratches-parallel 0.35 --glare 0.6744179545 --flame "
+        "0 --noise 4.537237938 --texture 0.8428128602 --nicks 0.08705272089 --blur 0.9313068975 "
+        "--plate-level 132.1939414 --calibration-width 1.453726611 --calibration-contrast 35.11956093 "
+        "--groove-width 0.6075745917 --groove-contrast 64.89439433 --bevel-width 3.245418505 --kerf "
+        "4.884158937 --bevel-contrast 38.07598132 --bevel-sign -1 --exposure 1.8 --vignetting "
+        "0.7019546507 --grinding 0.9686614622 --motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 "
+        "--lateral-osc-phase 0");
+    SceneGenerator gen(sc.spec, sc.seed);
+    GrooveDetector det(sc.detector);
+    const double tol = 2.0 * sc.spec.camera.width / 768.0;  // score.py's, at 1280 px
+    int right = 0, wrong_asserted = 0, mostly_clipped = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        // The share of the calibration line's rows (every 4th) clipped white within 4 px of it.
+        int rows = 0, clipped = 0;
+        for (int y = 0; y < f.image.rows; y += 4) {
+            const double x = f.truth_x[kCalibration][static_cast<std::size_t>(y)];
+            if (!std::isfinite(x) || x < 4 || x >= f.image.cols - 5) continue;
+            const int c = static_cast<int>(std::lround(x));
+            int hi = 0;
+            for (int i = c - 4; i <= c + 4; ++i) hi += f.image.at<std::uint8_t>(y, i) >= 250;
+            ++rows;
+            clipped += hi >= 5;
+        }
+        mostly_clipped += 2 * clipped > rows;
+        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
+        const bool ok = m.found && both_right(m.model, f, tol);
+        right += ok;
+        wrong_asserted += !ok && m.found && pair_asserted(m);
+    }
+    std::printf("right on %d of 30 frames; the calibration line clipped on most rows on %d\n", right, mostly_clipped);
+    ASSERT_GE(mostly_clipped, 20) << "precondition: the line clipped white on most of its rows";
+    EXPECT_GE(right, 15);
+    EXPECT_EQ(wrong_asserted, 0);
+}

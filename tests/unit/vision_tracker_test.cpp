@@ -776,9 +776,10 @@ TEST(TrackingEngine, AOneLineSurePairThatRepeatsThreeTimesStartsTheTrack) {
 // the frame-wide detection finds another pair, and the one the detector ranks higher (by a
 // margin) is kept. Sweep sequence 140's scene (a 5.6 mm bevel under a glare over most of the
 // frame, flame, rust, grinding and parallel scratches, 4.6 mm travel per frame): detection
-// alone is right on 20 of 30 frames (15 before the clipped rows were left out of the
-// templates) and finds other pairs in between, so the pair seldom repeats on consecutive
-// frames: the track started late (19 frames tracking, 24 right; before, 17 and 22). With the
+// alone is right on 23 of 30 frames (20 before the ridge centring looked past clipped rows,
+// 15 before the clipped rows were left out of the templates) and finds other pairs in
+// between, so the pair seldom repeats on consecutive frames: without the search the track
+// starts late (19 frames tracking, 24 right; 17 and 22 before the templates). With the
 // pair searched for again: 28 frames tracking, 30 right.
 TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairWinsTheFrame) {
     // Sweep sequence 140 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
@@ -816,9 +817,9 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
     }
     std::printf("detection alone right on %d of 30 frames, tracking on %d (%d frames tracking)\n", det_right,
                 trk_right, tracking);
-    ASSERT_LE(det_right, 20) << "precondition: detection alone loses the pair on many frames";
+    ASSERT_LE(det_right, 23) << "precondition: detection alone loses the pair on many frames";
     EXPECT_GE(tracking, 24);
-    EXPECT_GE(trk_right, det_right + 8);
+    EXPECT_GE(trk_right, det_right + 6);
 }
 
 // A pair that repeats while it moves fast across the image is the same pair: both lines
@@ -990,7 +991,11 @@ TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
     std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule.right,
                 with_rule.lost, without.right, without.lost);
     EXPECT_GE(with_rule.right, 26);
-    EXPECT_LE(without.right, with_rule.right - 8) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.lost, 0);
+    // (Without the rule, 12 right before the ridge centring looked past clipped rows: since
+    // then detection alone places the calibration line better after each drop.)
+    EXPECT_GE(without.lost, 6) << "the case did not occur: the track is not dropped without the rule";
+    EXPECT_LE(without.right, with_rule.right - 5) << "the case did not occur: the rule decides nothing here";
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 

@@ -642,28 +642,43 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
 double SubpixelFitter::ridge_centre(const cv::Mat& gray, const LinePairModel& m, int line, int thin_px,
                                     int row_step) {
     const int reach = thin_px + 3;
-    if (thin_px < 3 || median_profile(gray, m, line, -reach, reach, row_step, wide_) < 8) return 0.0;
+    if (thin_px < 3) return 0.0;
+    // Every row first. Where that median shows no pair of edges around the line, again without
+    // the rows clipped white across the whole span: under a glare over a washed-out line they
+    // are most rows, and flat, they outvote the few where the line's two edges can be seen.
+    for (const int clipped_skip : {0, 2 * reach + 1}) {
+        if (median_profile(gray, m, line, -reach, reach, row_step, wide_, clipped_skip) < 8) return 0.0;
+        double pos = 0;
+        if (ridge_pair(reach, thin_px, pos)) {
+            const double shift = pos - reach;
+            return std::abs(shift) > 1.0 ? shift : 0.0;
+        }
+    }
+    return 0.0;
+}
+
+bool SubpixelFitter::ridge_pair(int here, int thin_px, double& pos) {
     const int n = static_cast<int>(wide_.size());
     const float gmax = smoothed_gradient();
-    if (gmax <= 0) return 0.0;
+    if (gmax <= 0) return false;
     auto is_edge = [&](int i) {
         const float a = std::abs(grad_[i]);
         return a >= 0.4f * gmax && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1]);
     };
-    const int here = reach;
-    double best_pos = here;
     float best = 0;
     for (int i = 3; i + 3 < n; ++i) {
         if (!is_edge(i)) continue;
         for (int j = i + 2; j + 3 < n && j - i <= thin_px; ++j) {
             if (!is_edge(j) || (grad_[j] > 0) == (grad_[i] > 0)) continue;
             const float s = std::min(std::abs(grad_[i]), std::abs(grad_[j]));
-            if (i - 2 <= here && here <= j + 2 && s > best) { best = s; best_pos = 0.5 * (i + j); }
+            if (i - 2 <= here && here <= j + 2 && s > best) {
+                best = s;
+                pos = 0.5 * (i + j);
+            }
             break;  // the nearest opposite edge to the right pairs with i
         }
     }
-    const double shift = best_pos - here;
-    return std::abs(shift) > 1.0 ? shift : 0.0;
+    return best > 0;
 }
 
 double SubpixelFitter::close_rival(const cv::Mat& gray, const LinePairModel& m, int line, const LineEvidence& ev,

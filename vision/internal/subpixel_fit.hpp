@@ -74,6 +74,9 @@ private:
     // Rows whose first `clipped_skip` samples are 90% or more clipped (kClippedGrey) are left out.
     int median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi, int row_step,
                        std::vector<float>& out, int clipped_skip = 0);
+    // ridge_centre's search on wide_: the strongest pair of opposite edges at most `thin_px`
+    // apart whose span holds sample `here`; its centre into `pos`. False if none.
+    bool ridge_pair(int here, int thin_px, double& pos);
     // Median of columns [first, first + count) of prof_ (rows x n samples) into out.
     void column_medians(int rows, int n, int first, int count, float* out);
     // prof_ = the rows' profiles across the line (the template's window plus the shifts,

@@ -517,9 +517,10 @@ double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& 
     // A line wider than the template (an engraved groove, a wide scribed line): the
     // coarse levels, which see edges, may sit on one of its edges; its centre is the
     // truth. (Detecting, the groove was placed by its facing edge above.) The spacing it
-    // leaves is checked against the prior's when detecting; while tracking, against the
-    // track's own (a plate 13% under its prior, seen at a 19 degree pitch, is 20% under it
-    // at the middle row, and a groove found on its edge there stayed on it).
+    // leaves is checked against the prior's when detecting; with a search prior (tracking,
+    // or a waiting pair searched for again), against that pair's own (a plate 13% under its
+    // prior, seen at a 19 degree pitch, is 20% under it at the middle row, and a groove
+    // found on its edge there stayed on it).
     const double spacing_ref = prior ? prior->model.a[1] - prior->model.a[0] : spacing_for(m);
     for (int line = prior ? 1 : 0; line >= 0; --line) {
         const double shift = fitter.ridge_centre(gray, m, line, so.max_line_px, median_step);

@@ -541,7 +541,7 @@ bool SubpixelFitter::template_from_profiles(int rows, int line, const SubpixelOp
 }
 
 int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,
-                                   int row_step, std::vector<float>& out, int clipped_skip) {
+                                   int row_step, std::vector<float>& out, int clipped_skip, int* clipped_rows) {
     const int n = d_hi - d_lo + 1, cols = gray.cols;
     if (n < 8) {  // too narrow to say anything (e.g. a pair whose lines have crossed)
         out.assign(static_cast<size_t>(std::max(n, 0)), 0.0f);
@@ -559,18 +559,22 @@ int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, 
         rowbuf = row_tmp_.data();
     }
     int rows = 0;
+    if (clipped_rows) *clipped_rows = 0;
     for (int y = 0; y < gray.rows; y += row_step) {
         const double xl = m.x(line, y);
         if (xl + d_lo < 0 || xl + d_hi > cols - 1) continue;
         const std::uint8_t* row = gray.ptr<std::uint8_t>(y);
         sample_span(row, cols, [xl, d_lo](int j) { return xl + d_lo + j; }, n, rowbuf);
-        if (clipped_skip > 0) {
-            // A row whose first `clipped_skip` samples are (nearly) all clipped says nothing
-            // about what lies there: skip it rather than let it flatten the median.
+        // A row whose first `count` samples are (nearly) all clipped says nothing about what
+        // lies there.
+        const auto all_clipped = [rowbuf](int count) {
             int clipped = 0;
-            for (int j = 0; j < clipped_skip; ++j) clipped += rowbuf[j] >= kClippedGrey ? 1 : 0;
-            if (10 * clipped >= 9 * clipped_skip) continue;
-        }
+            for (int j = 0; j < count; ++j) clipped += rowbuf[j] >= kClippedGrey ? 1 : 0;
+            return 10 * clipped >= 9 * count;
+        };
+        // Skip it rather than let it flatten the median.
+        if (clipped_skip > 0 && all_clipped(clipped_skip)) continue;
+        if (clipped_rows && all_clipped(n)) ++*clipped_rows;
         double mean = sum_in_order(rowbuf, n);
         mean /= n;
         const float fm = static_cast<float>(mean);
@@ -646,15 +650,19 @@ double SubpixelFitter::ridge_centre(const cv::Mat& gray, const LinePairModel& m,
     // Every row first. Where that median shows no pair of edges around the line, again without
     // the rows clipped white across the whole span: under a glare over a washed-out line they
     // are most rows, and flat, they outvote the few where the line's two edges can be seen.
-    for (const int clipped_skip : {0, 2 * reach + 1}) {
-        if (median_profile(gray, m, line, -reach, reach, row_step, wide_, clipped_skip) < 8) return 0.0;
-        double pos = 0;
-        if (ridge_pair(reach, thin_px, pos)) {
-            const double shift = pos - reach;
-            return std::abs(shift) > 1.0 ? shift : 0.0;
-        }
+    // (With no such row the second median would be the first.)
+    const int span = 2 * reach + 1;
+    int clipped_rows = 0;
+    double pos = 0;
+    if (median_profile(gray, m, line, -reach, reach, row_step, wide_, 0, &clipped_rows) < 8) return 0.0;
+    bool found = ridge_pair(reach, thin_px, pos);
+    if (!found && clipped_rows > 0) {
+        if (median_profile(gray, m, line, -reach, reach, row_step, wide_, span) < 8) return 0.0;
+        found = ridge_pair(reach, thin_px, pos);
     }
-    return 0.0;
+    if (!found) return 0.0;
+    const double shift = pos - reach;
+    return std::abs(shift) > 1.0 ? shift : 0.0;
 }
 
 bool SubpixelFitter::ridge_pair(int here, int thin_px, double& pos) {

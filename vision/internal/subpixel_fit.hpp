@@ -72,8 +72,9 @@ public:
 private:
     // Line-aligned median profile over d in [d_lo, d_hi]; returns the number of rows used.
     // Rows whose first `clipped_skip` samples are 90% or more clipped (kClippedGrey) are left out.
+    // `clipped_rows`, if given, counts the rows used whose whole span is that clipped.
     int median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi, int row_step,
-                       std::vector<float>& out, int clipped_skip = 0);
+                       std::vector<float>& out, int clipped_skip = 0, int* clipped_rows = nullptr);
     // ridge_centre's search on wide_: the strongest pair of opposite edges at most `thin_px`
     // apart whose span holds sample `here`; its centre into `pos`. False if none.
     bool ridge_pair(int here, int thin_px, double& pos);

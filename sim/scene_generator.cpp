@@ -1036,4 +1036,20 @@ SceneFrame SceneGenerator::render(std::uint64_t n) const {
     return f;
 }
 
+double washed_out_share(const SceneFrame& f, int line) {
+    int rows = 0, clipped = 0;
+    for (int y = 0; y < f.image.rows; y += 4) {
+        const double x = f.truth_x[static_cast<std::size_t>(line)][static_cast<std::size_t>(y)];
+        if (!std::isfinite(x) || x < 0 || x >= f.image.cols) continue;
+        const int x0 = std::max(0, static_cast<int>(std::lround(x)) - 4);
+        const int x1 = std::min(f.image.cols - 1, static_cast<int>(std::lround(x)) + 4);
+        const std::uint8_t* row = f.image.ptr<std::uint8_t>(y);
+        int hi = 0;
+        for (int c = x0; c <= x1; ++c) hi += row[c] >= 250;
+        ++rows;
+        clipped += 2 * hi > x1 - x0 + 1;
+    }
+    return rows > 0 ? static_cast<double>(clipped) / rows : 0.0;
+}
+
 }  // namespace seamtrack::vision

@@ -109,4 +109,9 @@ private:
     std::uint64_t seed_;
 };
 
+// The share of `line`'s rows (every 4th, where its truth is inside the image) on which most
+// pixels within 4 px of it are clipped white (>= 250): there the line cannot be seen. The
+// sweep's "washed-out line" bucket takes the worse line (service/eval/sweep.cpp).
+double washed_out_share(const SceneFrame& f, int line);
+
 }  // namespace seamtrack::vision

@@ -441,26 +441,9 @@ struct FrameMeasures {
     double pixels;  // per frame
     double grey = 0, sat = 0, washed = 0, prev_x = kNaN;
 
-    // The larger share, of the two lines, of the rows (every 4th, inside the image) where most
-    // pixels within 4 px of the line are clipped white: there the line cannot be seen.
+    // The larger share, of the two lines, of the rows where the line cannot be seen.
     static double washed_out_share(const vision::SceneFrame& f) {
-        double worst = 0;
-        for (int line = 0; line < 2; ++line) {
-            int rows = 0, clipped = 0;
-            for (int y = 0; y < f.image.rows; y += 4) {
-                const double x = f.truth_x[static_cast<std::size_t>(line)][static_cast<std::size_t>(y)];
-                if (!std::isfinite(x) || x < 0 || x >= f.image.cols) continue;
-                const int x0 = std::max(0, static_cast<int>(std::lround(x)) - 4);
-                const int x1 = std::min(f.image.cols - 1, static_cast<int>(std::lround(x)) + 4);
-                const std::uint8_t* row = f.image.ptr<std::uint8_t>(y);
-                int hi = 0;
-                for (int c = x0; c <= x1; ++c) hi += row[c] >= 250;
-                ++rows;
-                clipped += 2 * hi > x1 - x0 + 1;
-            }
-            if (rows > 0) worst = std::max(worst, static_cast<double>(clipped) / rows);
-        }
-        return worst;
+        return std::max(vision::washed_out_share(f, 0), vision::washed_out_share(f, 1));
     }
 
     // A line whose truth is outside [0, width) on every row (score.py scores only the rows

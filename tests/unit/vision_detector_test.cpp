@@ -8,9 +8,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "sim/scene_generator.hpp"
-#include "vision/groove_detector.hpp"
 #include "tests/support/sweep_scenes.hpp"
 #include "tests/support/vision_scenes.hpp"
+#include "vision/groove_detector.hpp"
 
 using namespace seamtrack::vision;
 using seamtrack::test::both_right;
@@ -527,18 +527,8 @@ TEST(GrooveDetector, AWideLineSeenOnlyBetweenGlaresIsCentred) {
     int right = 0, wrong_asserted = 0, mostly_clipped = 0;
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
-        // The share of the calibration line's rows (every 4th) clipped white within 4 px of it.
-        int rows = 0, clipped = 0;
-        for (int y = 0; y < f.image.rows; y += 4) {
-            const double x = f.truth_x[kCalibration][static_cast<std::size_t>(y)];
-            if (!std::isfinite(x) || x < 4 || x >= f.image.cols - 5) continue;
-            const int c = static_cast<int>(std::lround(x));
-            int hi = 0;
-            for (int i = c - 4; i <= c + 4; ++i) hi += f.image.at<std::uint8_t>(y, i) >= 250;
-            ++rows;
-            clipped += hi >= 5;
-        }
-        mostly_clipped += 2 * clipped > rows;
+        // As the sweep's washed-out bucket measures it (rows clipped white within 4 px).
+        mostly_clipped += washed_out_share(f, kCalibration) > 0.5;
         const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
         const bool ok = m.found && both_right(m.model, f, tol);
         right += ok;

@@ -461,7 +461,10 @@ struct FrameMeasures {
     void add(const vision::SceneFrame& f, const vision::PlateTruth& pt, double torch, SweepMeasured& m) {
         grey += cv::mean(f.image)[0];
         sat += static_cast<double>(cv::countNonZero(f.image == 255)) / pixels;
-        washed += washed_out_share(f);
+        const double w = washed_out_share(f);
+        washed += w;
+        m.line_unseen.push_back(w >= kSweepUnseenShare ? 1 : 0);
+        m.unseen_line_frames += w >= kSweepUnseenShare ? 1 : 0;
         m.out_of_view_frames += out_of_view(f) ? 1 : 0;
         const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
         if (std::isfinite(gx) && std::isfinite(prev_x))
@@ -764,6 +767,7 @@ nlohmann::json sequence_json(const SweepSequence& q) {
     j["saturated_share"] = q.measured.saturated_share;
     j["washed_out_share"] = q.measured.washed_out_share;
     j["out_of_view_frames"] = q.measured.out_of_view_frames;
+    j["unseen_line_frames"] = q.measured.unseen_line_frames;
     j["peak_motion_px"] = q.measured.peak_motion_px;
     j["max_abs_heading_deg"] = q.measured.max_abs_heading_deg;
     j["seconds"] = q.seconds;

@@ -45,7 +45,13 @@ struct SweepMeasured {
     // Frames where a line lies outside the image on every row: the scorer (score.py) counts
     // them wrong whatever an engine outputs, so no engine can be right there.
     int out_of_view_frames = 0;
+    // Per frame: a line is clipped white on kSweepUnseenShare of its rows or more, so its
+    // pixels are not in the image (only extrapolation from the rest could place it).
+    std::vector<char> line_unseen;
+    int unseen_line_frames = 0;
 };
+
+inline constexpr double kSweepUnseenShare = 0.95;
 
 // Draws sequence `index` of the set keyed by `seed`: every knob across its
 // range; sequence i is also forced into condition bucket (i mod forcible

@@ -1,5 +1,6 @@
 // docs/accuracy.md and the reliability figure of `seamtrack sweep`.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -196,6 +197,45 @@ void report_draw(std::ostringstream& o, const SweepOptions& opt) {
          "0..0.5, scratches 0..1 (near-parallel share 0.35 or 0.5..0.9), grinding streaks 0 or 0.2..1 (25%) |\n\n";
 }
 
+// The frames where a line is clipped white on nearly every row: its pixels are not in the
+// image, so the honest answer there is "not sure". What each mode asserted and got right on
+// them, and the washed-out bucket's tracking acc_both on its other frames.
+void report_unseen(std::ostringstream& o, const SweepResult& r) {
+    const int wb = sweep_washed_out_bucket();
+    int frames = 0, seqs = 0, w_frames = 0, w_right = 0;
+    std::array<int, kSweepModes> as{}, right{};
+    for (const SweepSequence& q : r.sequences) {
+        const bool in_w = std::find(q.buckets.begin(), q.buckets.end(), wb) != q.buckets.end();
+        seqs += q.measured.unseen_line_frames > 0 ? 1 : 0;
+        for (std::size_t n = 0; n < q.measured.line_unseen.size(); ++n) {
+            const bool unseen = q.measured.line_unseen[n] != 0;
+            for (int mode = 0; mode < kSweepModes; ++mode) {
+                const auto& fs = q.frames[static_cast<std::size_t>(mode)];
+                if (n >= fs.size()) continue;
+                const SweepFrame& f = fs[n];
+                const bool ok = f.err[0] <= q.tol_px && f.err[1] <= q.tol_px;
+                if (unseen) {
+                    as[static_cast<std::size_t>(mode)] += std::min(f.conf[0], f.conf[1]) >= 0.5 ? 1 : 0;
+                    right[static_cast<std::size_t>(mode)] += ok ? 1 : 0;
+                } else if (in_w && mode == 1) {
+                    ++w_frames;
+                    w_right += ok ? 1 : 0;
+                }
+            }
+            frames += unseen ? 1 : 0;
+        }
+    }
+    if (frames == 0) return;
+    o << "\nA line not in the image: on " << frames << " frames (" << seqs << " sequences) a line is clipped white "
+      << "on " << fmt("%.0f", 100 * kSweepUnseenShare) << "% of its rows or more, so nothing of it is left to see; "
+      << "\"not sure\" is the right answer there. Detection asserted " << as[0] << " of them (right on " << right[0]
+      << "), tracking " << as[1] << " (right on " << right[1] << ").";
+    if (w_frames > 0)
+        o << " On the washed-out bucket's other " << w_frames << " frames tracking acc_both is "
+          << share(static_cast<double>(w_right) / w_frames) << ".";
+    o << " The targets still count these frames.\n";
+}
+
 // How much of what tracking gets wrong is on sequences where a line is washed out (the
 // bucket of that name): there most of the line is not in the image to be seen.
 void report_washed_out(std::ostringstream& o, const SweepResult& r) {
@@ -216,6 +256,7 @@ void report_washed_out(std::ostringstream& o, const SweepResult& r) {
         out_of_view += q.measured.out_of_view_frames;
         seqs += q.measured.out_of_view_frames > 0 ? 1 : 0;
     }
+    report_unseen(o, r);
     if (out_of_view > 0 && all.frames > out_of_view)
         o << "\nOut of view: on " << out_of_view << " frames (" << seqs << " sequences) a line lies outside the image on "
           << "every row, where `score.py` counts it missed whatever an engine outputs. On the other frames tracking "

@@ -132,6 +132,41 @@ TEST(Sweep, SequenceScoresLikeEvalOnTheWrittenDataset) {
         EXPECT_NE(cmd.find(k), std::string::npos) << k;
 }
 
+// A plate clipped white across both lines (seed 1's sequence 15: exposure 1.75, glare 0.9)
+// leaves nothing of the calibration line to see: the sweep flags those frames, and neither
+// mode asserts them. A scene with its lines in view has none flagged.
+TEST(Sweep, FramesWhereALineIsClippedWhiteEverywhereAreFlaggedAndNotAsserted) {
+    const auto scenario = [](const std::string& args) {
+        const SynthOptions so = parse_synth_args(args);
+        SweepScenario sc;
+        sc.spec = so.spec;
+        sc.scene_seed = so.seed;
+        sc.prior_spacing_mm = so.prior_spacing_mm;
+        return sc;
+    };
+    const SweepSequence q = run_sequence(
+        scenario("--force --frames 3 --seed 12660530794406084121 --width 1024 --height 768 --focal 2514.76256 "
+                 "--cx 511.5 --cy 383.5 --camera-height 260.3401725 --pitch 6.957560247 --spacing 36.42188455 "
+                 "--prior-spacing 36.64120886 --calibration-x -23.80680866 --heading 0 --curvature 0 "
+                 "--drift 0.03543059518 --travel 2.060423796 --groove bevel --wear 0.01382284749 --rust 0.5549950725 "
+                 "--scratches 0.6321274489 --scratches-parallel 0.6543151738 --glare 0.9111808743 "
+                 "--flame 0.4918650546 --noise 3.460705074 --texture 0.5463998776 --nicks 0.1291833468 "
+                 "--blur 0.6074676598 --plate-level 88.85244038 --calibration-width 0.842331962 "
+                 "--calibration-contrast 54.05827739 --groove-width 0.31172478 --groove-contrast 83.20645782 "
+                 "--bevel-width 6.897358863 --kerf 4.300440989 --bevel-contrast 29.59521706 --bevel-sign 1 "
+                 "--exposure 1.749343953"),
+        3);
+    ASSERT_EQ(q.measured.line_unseen.size(), 3u);
+    EXPECT_EQ(q.measured.unseen_line_frames, 3);
+    for (int mode = 0; mode < kSweepModes; ++mode)
+        for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)])
+            EXPECT_LT(std::min(f.conf[0], f.conf[1]), 0.5) << kSweepModeNames[static_cast<std::size_t>(mode)];
+
+    const SweepSequence clean = run_sequence(draw_scenario(1, 0, 3, 0.0), 3);
+    ASSERT_EQ(clean.measured.line_unseen.size(), 3u);
+    EXPECT_EQ(clean.measured.unseen_line_frames, 0);
+}
+
 // The plates with no line pair: half show none on any frame, half lose their lines a third
 // of the way in. In memory and as written by synth, the frames from lines_end on have no
 // truth, and the lines are there before it.

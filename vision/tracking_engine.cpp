@@ -313,8 +313,13 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     // row: the frame-wide view keeps finding that pair while the track cannot assert its own,
     // so it relocks there (TrackingConfig::rival_to_switch).
     const bool one_sure = d.found && std::max(d.confidence[0], d.confidence[1]) >= cfg_.accept_conf;
+    // The calibrated comparison ranks nothing where the track's unsure line has no pixel of its
+    // own (TrackingConfig::unseen_coverage) and the rival sees something of both of its lines.
+    const int weak = out.confidence[0] <= out.confidence[1] ? 0 : 1;
+    const bool out_unseen = out.features[static_cast<std::size_t>(weak)][0] < cfg_.unseen_coverage;
+    const bool d_seen = d.found && std::min(d.features[0][0], d.features[1][0]) >= cfg_.rival_seen_coverage;
     if (cfg_.rival_to_switch > 0 && refused && far && one_sure && !more_likely(out, d, cfg_.prefer_margin) &&
-        min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out)) {
+        (min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out) || (out_unseen && d_seen))) {
         // The same pair is where it was relative to the track, both lines within agree_px (the
         // track and its rival move with the plate; a detection that wanders is no pair).
         const double y = 0.5 * (det_cfg_.camera.height - 1);

@@ -75,6 +75,13 @@ struct TrackingConfig {
     // offsets from the track on this many frames in a row, the track relocks onto it: the
     // frame-wide view keeps finding that pair while the track cannot assert its own. 0: never.
     int rival_to_switch = 3;
+    // ...and where the track's unsure line has nothing seen of it (coverage under
+    // unseen_coverage: its probability is its partner's evidence, not its own) while the
+    // rival's lines are both seen on rival_seen_coverage of their rows or more, the rival's
+    // lower confidence need not match the track's: a pair shifted by one line, its groove
+    // placed beyond the image edge, holds 0.49 there on no pixel of its own. 0: off.
+    double unseen_coverage = 0.02;
+    double rival_seen_coverage = 0.1;
 };
 
 struct EngineStats {

@@ -1037,6 +1037,52 @@ TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// A pair shifted by one line (sweep sequence 266 of seed 2, a seed the engine was not tuned
+// on: 768x576, pitch 19 degrees, glare 0.94 over a bright plate). On its first frames
+// detection takes the engraved groove for the calibration line and puts the groove one
+// spacing further, beyond the image's right edge on most rows, where nothing of it is seen
+// (coverage 0); the track starts there. From frame 3 detection finds the right pair, its
+// groove sure and its calibration line seen in the glare on a fifth of its rows (0.2-0.37),
+// and the rival rule refused it: the track's unseen groove held the withheld cap, 0.49, on
+// its partner's evidence alone, above the rival's lower confidence. A track line with no
+// pixel of its own no longer ranks the rival out (TrackingConfig::unseen_coverage): the
+// track relocks and is right on 23 of 30 frames (detection alone: 11). With the rule off
+// it held the shifted pair to the end, right on none. The test runs both.
+TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToTheRightPair) {
+    // Sweep sequence 266 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 9503584284968147553 --width 768 --height 576 --focal 2097.36653 --cx 383.5 "
+        "--cy 287.5 --camera-height 269.4859761 --pitch 19.11221171 --spacing 35.60159984 "
+        "--prior-spacing 35.1960794 --calibration-x -15.76278951 --heading 0 --curvature 0 "
+        "--drift 0.02441402547 --travel 4.14004187 --groove engraved --wear 0.4055868332 "
+        "--rust 0.4881768212 --scratches 0.812601768 --scratches-parallel 0.35 --glare 0.9437789035 "
+        "--flame 0 --noise 2.269945194 --texture 0.6010963839 --nicks 0.4145717606 "
+        "--blur 1.089211678 --plate-level 145.4590489 --calibration-width 1.143324056 "
+        "--calibration-contrast 42.46378321 --groove-width 0.3144557207 --groove-contrast 47.36618594 "
+        "--bevel-width 2.833283111 --kerf 1.087354171 --bevel-contrast 26.25614409 --bevel-sign 1 "
+        "--exposure 1.330333293 --vignetting 0 --grinding 0 --motion-blur 5.334234845 "
+        "--lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0");
+    int det_right = 0;
+    {
+        GrooveDetector det(sc.detector);
+        const SceneGenerator gen(sc.spec, sc.seed);
+        for (int n = 0; n < 30; ++n) {
+            const SceneFrame f = gen.render(n);
+            det_right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
+        }
+    }
+    TrackingConfig without_rule;
+    without_rule.unseen_coverage = 0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d relocks (detection alone %d; without the rule: %d right, %d relocks)\n",
+                with_rule.right, with_rule.relocks, det_right, without.right, without.relocks);
+    EXPECT_LE(without.right, 3) << "the case did not occur: the track did not hold the shifted pair";
+    EXPECT_GE(with_rule.relocks, 1);
+    EXPECT_GE(with_rule.right, det_right + 5);
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
 // A bevel groove on a path curving at 2.8 /m under pitch 19.8 degrees, 1280x1024, fast
 // lateral motion (sweep sequence 146 of seed 2, a seed the engine was not tuned on): the
 // groove leaves the image at its bottom right corner from frame 19. On frame 19 the track

@@ -343,6 +343,22 @@ void GrooveDetector::Impl::keep_distinct_hypotheses() {
     hypotheses.resize(std::min<size_t>(kept, kMaxHypotheses));
 }
 
+namespace {
+// Ranks verified hypotheses by their lower calibrated confidence. Where neither asserts and
+// the two are within `tie` (DetectorConfig::withheld_tie), the probabilities sit in the
+// withheld model's cap region, which weighs coverage and the partner's evidence and hardly
+// the line's own contrast: there the pair whose weaker line is better seen by the gate
+// (Measurement::support: coverage, contrast over noise, fit, length) wins.
+bool better_hypothesis(const Measurement& r, double score, const Measurement& best, double best_score, double tie) {
+    if (tie > 0 && r.found && best.found && score < kGateAsserts && best_score < kGateAsserts &&
+        std::abs(score - best_score) <= tie) {
+        const double sr = std::min(r.support[0], r.support[1]), sb = std::min(best.support[0], best.support[1]);
+        if (std::abs(sr - sb) > 0.05) return sr > sb;
+    }
+    return score > best_score;
+}
+}  // namespace
+
 Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap, double fl,
                                                     const Measurement& out) {
     // The MAP winner is verified at full resolution; when its evidence is poor (a bright
@@ -357,7 +373,10 @@ Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const L
         coarse_post(mh, ambiguity, cap, fl);
         const Measurement r = finish(gray, mh, ambiguity, std::nullopt, out);
         const double score = r.found ? std::min(r.confidence[0], r.confidence[1]) : -0.5;
-        if (score > best_score) { best = r; best_score = score; }
+        if (better_hypothesis(r, score, best, best_score, cfg.withheld_tie)) {
+            best = r;
+            best_score = score;
+        }
         if (best_score >= 0.5) break;
     }
     return best_score > -1 ? best : out;

@@ -29,6 +29,13 @@ struct DetectorConfig {
     // the calibration line, so the detector looks this far left of the strongest groove
     // edge for it (at most 0.35 of the spacing).
     double max_bevel_width_mm = 13.0;
+    // Of the verified hypotheses none asserts and their lower confidences are within this:
+    // the one whose weaker line the gate sees better (Measurement::support) wins, not the
+    // higher probability (docs/algorithm.md section 8). A pair shifted by one line, its second
+    // line placed where the plate shows nothing (contrast under the noise), held 0.35-0.46
+    // against the right pair's 0.22-0.44, whose calibration line stood in a glare (seed 2,
+    // sweep sequence 53). 0: off.
+    double withheld_tie = 0.15;
     std::uint64_t seed = 1;
 };
 

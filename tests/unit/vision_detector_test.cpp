@@ -539,3 +539,36 @@ TEST(GrooveDetector, AWideLineSeenOnlyBetweenGlaresIsCentred) {
     EXPECT_GE(right, 15);
     EXPECT_EQ(wrong_asserted, 0);
 }
+
+// Two pairs, each with one line sure (sweep sequence 53 of seed 2, a seed the engine was not
+// tuned on: an over-exposed plate, gain 1.8, glare 0.87, vignetting 0.85). The right pair's
+// calibration line stands in the glare, seen on a fifth of its rows at 2-4 times the noise;
+// the pair shifted by one line puts its groove one spacing right of the real one, where the
+// plate shows nothing (its inlier rows at a fifth to a third of the noise). The withheld
+// model weighs coverage and hardly the contrast, so both weaker lines stood at 0.22-0.46 and
+// verify_hypotheses took the shifted pair on 10 of 30 frames. Within
+// DetectorConfig::withheld_tie the pair whose weaker line the gate sees better now wins:
+// detection right on 22 of 30 frames, 20 with the tie-break off. The test runs both.
+TEST(GrooveDetector, OfTwoUnsurePairsTheOneWhoseWeakerLineIsSeenWins) {
+    // Sweep sequence 53 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    SweepScene sc = sweep_scene(
+        "--seed 9323605631686908825 --width 768 --height 576 --focal 1873.798451 --cx 383.5 "
+        "--cy 287.5 --camera-height 280.4225702 --pitch 1.010398851 --spacing 34.65109661 "
+        "--prior-spacing 33.61759987 --calibration-x -15.95413774 --heading -4.317014409 "
+        "--curvature 0 --drift 0.2617148629 --travel 3.874613209 --groove engraved "
+        "--calibration-dark --wear 0.448290694 --rust 0.4485292576 --scratches 0.5011684321 "
+        "--scratches-parallel 0.35 --glare 0.8683828828 --flame 0 --noise 6.118017723 "
+        "--texture 0.6126545194 --nicks 0.3294720701 --blur 0.9862629577 --plate-level 116.9748094 "
+        "--calibration-width 0.6720206108 --calibration-contrast 43.1553207 "
+        "--groove-width 0.9430654421 --groove-contrast 55.49679587 --bevel-width 5.522028937 "
+        "--kerf 1.940689359 --bevel-contrast 44.44595747 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0.8493002571 --grinding 0 --motion-blur 2.606704384 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    const SweepDetection with_tie = detect_sweep_scene(sc);
+    sc.detector.withheld_tie = 0;
+    const SweepDetection without = detect_sweep_scene(sc);
+    std::printf("right on %d of 30 frames (without the tie-break: %d)\n", with_tie.right, without.right);
+    EXPECT_GE(with_tie.right, 22);
+    EXPECT_LE(without.right, with_tie.right - 2) << "the case did not occur: the tie-break decides nothing here";
+    EXPECT_EQ(with_tie.wrong_asserted, 0);
+}

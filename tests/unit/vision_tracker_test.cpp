@@ -1007,12 +1007,18 @@ TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
 // frame, the right pair was refused as a detection at another spacing beyond the search
 // range, frame after frame. A refused detection no less likely than the track that repeats
 // at the same offsets from it on rival_to_switch (3) frames in a row now relocks the
-// track (TrackingEngine::most_likely): 18 frames right, one relock. With the rule switched
-// off (0) the track holds the other pair longer, 14 right: the test runs both. (Still
-// below detection alone: on frames 4 and 8 it alone takes the right pair, for one frame.)
+// track (TrackingEngine::most_likely): 18 frames right, one relock, when it was written
+// (20 now, with the track's unseen groove no longer ranking the rival out); with the rule
+// switched off (0) the track held the other pair longer, 14 right (0 now: it holds it to the
+// end). The test runs both. Since the
+// detector breaks near ties of unsure pairs by how well their weaker line is seen
+// (DetectorConfig::withheld_tie, GrooveDetector.OfTwoUnsurePairsTheOneWhoseWeakerLineIsSeenWins)
+// detection takes the right pair from the first frame and the track never holds the other:
+// 30 right, no relock. This test turns that tie-break off, so that the track starts on the
+// shifted pair as it did, to keep the rule checked on the case it was written for.
 TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
     // Sweep sequence 53 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
-    const SweepScene sc = sweep_scene(
+    SweepScene sc = sweep_scene(
         "--seed 9323605631686908825 --width 768 --height 576 --focal 1873.798451 --cx 383.5 "
         "--cy 287.5 --camera-height 280.4225702 --pitch 1.010398851 --spacing 34.65109661 "
         "--prior-spacing 33.61759987 --calibration-x -15.95413774 --heading -4.317014409 "
@@ -1025,6 +1031,7 @@ TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
         "--kerf 1.940689359 --bevel-contrast 44.44595747 --bevel-sign -1 --exposure 1.8 "
         "--vignetting 0.8493002571 --grinding 0 --motion-blur 2.606704384 --lateral-osc 0 "
         "--lateral-osc-period 20 --lateral-osc-phase 0");
+    sc.detector.withheld_tie = 0;  // the detection of before the tie-break (above)
     TrackingConfig without_rule;
     without_rule.rival_to_switch = 0;
     const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});

@@ -328,7 +328,13 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
                           std::abs(off[1] - rival_off_[1]) <= cfg_.agree_px * px_scale_;
         rival_run_ = same ? rival_before_ + 1 : 1;
         rival_off_ = off;
-        if (rival_run_ >= cfg_.rival_to_switch) {
+        // A rival both of whose lines the gate sees, against a track whose unsure line it does
+        // not (Measurement::support), relocks sooner (TrackingConfig::rival_clear_to_switch).
+        const bool clearer = std::min(d.support[0], d.support[1]) >= cfg_.rival_clear_support &&
+                             out.support[static_cast<std::size_t>(weak)] < cfg_.track_unseen_support;
+        const int needed =
+            clearer && cfg_.rival_clear_to_switch > 0 ? cfg_.rival_clear_to_switch : cfg_.rival_to_switch;
+        if (rival_run_ >= needed) {
             out = d;
             source = Source::kDetected;
             switch_to_rival_ = true;  // a relock (track_frame() hands it to update_track())

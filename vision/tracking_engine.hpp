@@ -82,6 +82,14 @@ struct TrackingConfig {
     // placed beyond the image edge, holds 0.49 there on no pixel of its own. 0: off.
     double unseen_coverage = 0.02;
     double rival_seen_coverage = 0.1;
+    // ...and such a rival relocks on rival_clear_to_switch frames (1: its first) where the gate
+    // sees both of its lines (support >= rival_clear_support) and not the track's unsure line
+    // (support < track_unseen_support): a track started on a grinding streak 75 px beside a
+    // faint calibration line held it at the withheld cap while detection found the line well
+    // seen on every other frame (seed 2, sweep sequence 96). 0: as rival_to_switch.
+    double rival_clear_support = 0.5;
+    double track_unseen_support = 0.1;
+    int rival_clear_to_switch = 1;
 };
 
 struct EngineStats {

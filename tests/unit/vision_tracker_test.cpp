@@ -1090,6 +1090,43 @@ TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToT
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// A faint calibration line 0.2 mm wide beside grinding streaks, the plate's spacing 14%
+// over the prior, flame 0.82 (sweep sequence 96 of seed 2, a seed the engine was not tuned
+// on). On frames 1-3 detection took a streak 75 px right of the line (at 0.09-0.20, its
+// groove sure) and the track started there; the streak then held the withheld cap, 0.49,
+// as a tracked line the gate does not see (support 0.02-0.37), while detection found the
+// line itself, seen on three quarters of its rows, on every other frame: never three
+// frames in a row, so the rival rule never relocked. A rival both of whose lines the gate
+// sees, against a track whose unsure line it does not, now relocks on its first frame
+// (TrackingConfig::rival_clear_to_switch): 26 of 30 right, 6 with it off (as
+// rival_to_switch, 3). The test runs both.
+TEST(TrackingEngine, ATrackOnAStreakGivesWayToARivalWhoseLinesAreBothSeen) {
+    // Sweep sequence 96 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 11109520323767623527 --width 1024 --height 768 --focal 2709.521765 --cx 511.5 "
+        "--cy 383.5 --camera-height 260.0560046 --pitch 13.72864944 --spacing 33.73828939 "
+        "--prior-spacing 29.64119575 --calibration-x -20.00085537 --heading 0 --curvature 0 "
+        "--drift 0.02223662189 --travel 1.002893681 --groove bevel --wear 0.1312443933 "
+        "--rust 0.1386992276 --scratches 0.7519761408 --scratches-parallel 0.6645681276 "
+        "--glare 0.1474787718 --flame 0.8179558233 --noise 2.843554804 --texture 0.5323955551 "
+        "--nicks 0.2322175392 --blur 0.4626143238 --plate-level 148.4002716 "
+        "--calibration-width 0.2036314664 --calibration-contrast 26.13712243 "
+        "--groove-width 0.2988049522 --groove-contrast 45.29637358 --bevel-width 3.970307565 "
+        "--kerf 3.833378704 --bevel-contrast 35.67652249 --bevel-sign 1 --exposure 1.15345937 "
+        "--vignetting 0 --grinding 0.8391996943 --motion-blur 1.865447794 --lateral-osc 0 "
+        "--lateral-osc-period 20 --lateral-osc-phase 0");
+    TrackingConfig without_rule;
+    without_rule.rival_clear_to_switch = 0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d relocks (without the rule: %d right, %d relocks)\n", with_rule.right,
+                with_rule.relocks, without.right, without.relocks);
+    EXPECT_GE(with_rule.right, 24);
+    EXPECT_GE(with_rule.relocks, 1);
+    EXPECT_LE(without.right, with_rule.right - 10) << "the case did not occur: the rule decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
 // A bevel groove on a path curving at 2.8 /m under pitch 19.8 degrees, 1280x1024, fast
 // lateral motion (sweep sequence 146 of seed 2, a seed the engine was not tuned on): the
 // groove leaves the image at its bottom right corner from frame 19. On frame 19 the track

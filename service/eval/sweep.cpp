@@ -464,7 +464,6 @@ struct FrameMeasures {
         const double w = washed_out_share(f);
         washed += w;
         m.line_unseen.push_back(w >= kSweepUnseenShare ? 1 : 0);
-        m.unseen_line_frames += w >= kSweepUnseenShare ? 1 : 0;
         m.out_of_view_frames += out_of_view(f) ? 1 : 0;
         const double gx = f.truth_x[vision::kGroove][static_cast<std::size_t>(torch)];
         if (std::isfinite(gx) && std::isfinite(prev_x))
@@ -600,9 +599,6 @@ Reliability reliability(const std::vector<std::pair<double, bool>>& samples) {
 
 namespace {
 
-bool line_ok(const SweepFrame& f, int line, double tol) { return f.err[static_cast<std::size_t>(line)] <= tol; }
-bool asserted(const SweepFrame& f) { return std::min(f.conf[0], f.conf[1]) >= 0.5; }
-
 SweepStats stats_of(const std::vector<const SweepSequence*>& seqs, int mode) {
     SweepStats st;
     int both = 0, as = 0, cw = 0;
@@ -611,9 +607,9 @@ SweepStats stats_of(const std::vector<const SweepSequence*>& seqs, int mode) {
         ++st.sequences;
         for (const SweepFrame& f : q->frames[static_cast<std::size_t>(mode)]) {
             ++st.frames;
-            const bool ok = line_ok(f, 0, q->tol_px) && line_ok(f, 1, q->tol_px);
+            const bool ok = sweep_line_ok(f, 0, q->tol_px) && sweep_line_ok(f, 1, q->tol_px);
             both += ok;
-            if (asserted(f)) {
+            if (sweep_asserted(f)) {
                 ++as;
                 cw += !ok;
                 gmm.push_back(f.groove_torch_mm);
@@ -642,7 +638,7 @@ NoPairStats no_pair_stats_of(const std::vector<SweepSequence>& seqs, int mode) {
         for (auto n = static_cast<std::size_t>(std::max(0, q.scenario.lines_end)); n < frames.size(); ++n) {
             const SweepFrame& f = frames[n];
             ++st.frames;
-            const bool valid = asserted(f);
+            const bool valid = sweep_asserted(f);
             const double c = std::max(f.conf[0], f.conf[1]);
             st.valid_frames += valid;
             st.line_frames += c >= 0.5;
@@ -767,7 +763,7 @@ nlohmann::json sequence_json(const SweepSequence& q) {
     j["saturated_share"] = q.measured.saturated_share;
     j["washed_out_share"] = q.measured.washed_out_share;
     j["out_of_view_frames"] = q.measured.out_of_view_frames;
-    j["unseen_line_frames"] = q.measured.unseen_line_frames;
+    j["unseen_line_frames"] = q.measured.unseen_line_frames();
     j["peak_motion_px"] = q.measured.peak_motion_px;
     j["max_abs_heading_deg"] = q.measured.max_abs_heading_deg;
     j["seconds"] = q.seconds;
@@ -818,7 +814,8 @@ SweepResult run_sweep(const SweepOptions& opt) {
         std::vector<std::pair<double, bool>> samples;
         for (const auto& q : r.sequences)
             for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)])
-                for (int line = 0; line < 2; ++line) samples.emplace_back(f.conf[static_cast<std::size_t>(line)], line_ok(f, line, q.tol_px));
+                for (int line = 0; line < 2; ++line)
+                    samples.emplace_back(f.conf[static_cast<std::size_t>(line)], sweep_line_ok(f, line, q.tol_px));
         r.rel[static_cast<std::size_t>(mode)] = reliability(samples);
         pooled.insert(pooled.end(), samples.begin(), samples.end());
     }

@@ -7,6 +7,7 @@
 // (not of --jobs or --threads).
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -48,7 +49,7 @@ struct SweepMeasured {
     // Per frame: a line is clipped white on kSweepUnseenShare of its rows or more, so its
     // pixels are not in the image (only extrapolation from the rest could place it).
     std::vector<char> line_unseen;
-    int unseen_line_frames = 0;
+    int unseen_line_frames() const { return static_cast<int>(std::count(line_unseen.begin(), line_unseen.end(), 1)); }
 };
 
 inline constexpr double kSweepUnseenShare = 0.95;
@@ -79,6 +80,13 @@ struct SweepFrame {
     double curvature_err_per_m = 0;
     std::array<vision::ConfidenceFeatures, 2> features{};
 };
+
+// The scorer's verdicts on one frame: the line within `tol` px; both confidences >= 0.5
+// (what the Modbus valid bit says at the default engine.min_confidence).
+inline bool sweep_line_ok(const SweepFrame& f, int line, double tol) {
+    return f.err[static_cast<std::size_t>(line)] <= tol;
+}
+inline bool sweep_asserted(const SweepFrame& f) { return std::min(f.conf[0], f.conf[1]) >= 0.5; }
 
 struct SweepSequence {
     SweepScenario scenario;

@@ -206,16 +206,16 @@ void report_unseen(std::ostringstream& o, const SweepResult& r) {
     std::array<int, kSweepModes> as{}, right{};
     for (const SweepSequence& q : r.sequences) {
         const bool in_w = std::find(q.buckets.begin(), q.buckets.end(), wb) != q.buckets.end();
-        seqs += q.measured.unseen_line_frames > 0 ? 1 : 0;
+        seqs += q.measured.unseen_line_frames() > 0 ? 1 : 0;
         for (std::size_t n = 0; n < q.measured.line_unseen.size(); ++n) {
             const bool unseen = q.measured.line_unseen[n] != 0;
             for (int mode = 0; mode < kSweepModes; ++mode) {
                 const auto& fs = q.frames[static_cast<std::size_t>(mode)];
                 if (n >= fs.size()) continue;
                 const SweepFrame& f = fs[n];
-                const bool ok = f.err[0] <= q.tol_px && f.err[1] <= q.tol_px;
+                const bool ok = sweep_line_ok(f, 0, q.tol_px) && sweep_line_ok(f, 1, q.tol_px);
                 if (unseen) {
-                    as[static_cast<std::size_t>(mode)] += std::min(f.conf[0], f.conf[1]) >= 0.5 ? 1 : 0;
+                    as[static_cast<std::size_t>(mode)] += sweep_asserted(f) ? 1 : 0;
                     right[static_cast<std::size_t>(mode)] += ok ? 1 : 0;
                 } else if (in_w && mode == 1) {
                     ++w_frames;

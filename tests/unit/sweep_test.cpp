@@ -157,14 +157,14 @@ TEST(Sweep, FramesWhereALineIsClippedWhiteEverywhereAreFlaggedAndNotAsserted) {
                  "--exposure 1.749343953"),
         3);
     ASSERT_EQ(q.measured.line_unseen.size(), 3u);
-    EXPECT_EQ(q.measured.unseen_line_frames, 3);
+    EXPECT_EQ(q.measured.unseen_line_frames(), 3);
     for (int mode = 0; mode < kSweepModes; ++mode)
         for (const SweepFrame& f : q.frames[static_cast<std::size_t>(mode)])
             EXPECT_LT(std::min(f.conf[0], f.conf[1]), 0.5) << kSweepModeNames[static_cast<std::size_t>(mode)];
 
     const SweepSequence clean = run_sequence(draw_scenario(1, 0, 3, 0.0), 3);
     ASSERT_EQ(clean.measured.line_unseen.size(), 3u);
-    EXPECT_EQ(clean.measured.unseen_line_frames, 0);
+    EXPECT_EQ(clean.measured.unseen_line_frames(), 0);
 }
 
 // The plates with no line pair: half show none on any frame, half lose their lines a third

@@ -31,6 +31,7 @@ inline constexpr std::array<const char*, kConfidenceFeatures> kConfidenceFeature
     "partner_coverage",  // the other line's coverage (both share slope and bend)
     "gate",         // the hand-set product of smooth steps of the above (docs/algorithm.md 8)
 };
+inline constexpr int kCoverageFeature = 0;
 inline constexpr int kGateFeature = kConfidenceFeatures - 1;
 inline constexpr double kGateAsserts = 0.5;     // the gate's own decision
 inline constexpr double kWithheldMax = 0.49;    // a withheld line's probability stays below this

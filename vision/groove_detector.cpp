@@ -352,7 +352,7 @@ namespace {
 bool better_hypothesis(const Measurement& r, double score, const Measurement& best, double best_score, double tie) {
     if (tie > 0 && r.found && best.found && score < kGateAsserts && best_score < kGateAsserts &&
         std::abs(score - best_score) <= tie) {
-        const double sr = std::min(r.support[0], r.support[1]), sb = std::min(best.support[0], best.support[1]);
+        const double sr = min_support(r), sb = min_support(best);
         if (std::abs(sr - sb) > 0.05) return sr > sb;
     }
     return score > best_score;

@@ -43,5 +43,7 @@ struct Measurement {
 // re-search of a waiting pair): the lower of the two confidences, as verify_hypotheses ranks
 // its own; -1 when no pair was placed.
 inline double pair_rank(const Measurement& m) { return m.found ? std::min(m.confidence[0], m.confidence[1]) : -1.0; }
+// The gate's support of the less seen line (Measurement::support).
+inline double min_support(const Measurement& m) { return std::min(m.support[0], m.support[1]); }
 
 }  // namespace seamtrack::vision

@@ -11,7 +11,6 @@ namespace seamtrack::vision {
 
 namespace {
 double min_conf(const Measurement& m) { return std::min(m.confidence[0], m.confidence[1]); }
-double min_support(const Measurement& m) { return std::min(m.support[0], m.support[1]); }
 // Per line, the gate's score (vision/confidence_model.hpp): candidates that do not assert are
 // ranked by the evidence, not by their calibrated probabilities, which sit at the withheld cap.
 double score(const Measurement& m, int line) { return gate_score(m.features[static_cast<std::size_t>(line)]); }
@@ -316,8 +315,11 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     // The calibrated comparison ranks nothing where the track's unsure line has no pixel of its
     // own (TrackingConfig::unseen_coverage) and the rival sees something of both of its lines.
     const int weak = out.confidence[0] <= out.confidence[1] ? 0 : 1;
-    const bool out_unseen = out.features[static_cast<std::size_t>(weak)][0] < cfg_.unseen_coverage;
-    const bool d_seen = d.found && std::min(d.features[0][0], d.features[1][0]) >= cfg_.rival_seen_coverage;
+    const auto coverage = [](const Measurement& x, int line) {
+        return x.features[static_cast<std::size_t>(line)][kCoverageFeature];
+    };
+    const bool out_unseen = coverage(out, weak) < cfg_.unseen_coverage;
+    const bool d_seen = d.found && std::min(coverage(d, 0), coverage(d, 1)) >= cfg_.rival_seen_coverage;
     if (cfg_.rival_to_switch > 0 && refused && far && one_sure && !more_likely(out, d, cfg_.prefer_margin) &&
         (min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out) || (out_unseen && d_seen))) {
         // The same pair is where it was relative to the track, both lines within agree_px (the
@@ -330,7 +332,7 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
         rival_off_ = off;
         // A rival both of whose lines the gate sees, against a track whose unsure line it does
         // not (Measurement::support), relocks sooner (TrackingConfig::rival_clear_to_switch).
-        const bool clearer = std::min(d.support[0], d.support[1]) >= cfg_.rival_clear_support &&
+        const bool clearer = min_support(d) >= cfg_.rival_clear_support &&
                              out.support[static_cast<std::size_t>(weak)] < cfg_.track_unseen_support;
         const int needed =
             clearer && cfg_.rival_clear_to_switch > 0 ? cfg_.rival_clear_to_switch : cfg_.rival_to_switch;

@@ -607,6 +607,7 @@ void GrooveDetector::Impl::assess_lines(const cv::Mat& gray, const LinePairModel
                             smoothstep(1.2, 0.5, e.residual_rms) * smoothstep(0.08, 0.25, len);
         const double c = seen * smoothstep(0.9, 0.6, ambiguity[line]) * smoothstep(0.3, 0.15, close[line]) * c_spacing;
         out.support[line] = std::clamp(seen, 0.0, 1.0);
+        out.half_width_px[line] = e.half_width;
         double moved = 0;
         if (prior)
             for (double y : {0.0, 0.5 * (cam.height - 1), cam.height - 1.0})

@@ -31,6 +31,9 @@ struct Measurement {
     // Per line: how well the line itself was seen (coverage, contrast, fit), leaving out
     // rivals and the spacing. Low confidence with high support = seen, but ambiguous.
     std::array<double, 2> support{0, 0};
+    // Per line: half the distance between its two edges as the full-resolution fit measured it
+    // (a ridge; 0 for a step such as a bevel's facing edge), px.
+    std::array<double, 2> half_width_px{0, 0};
     std::array<double, 2> offset_mm{0, 0};   // lateral plate position at the torch row, + = right of cx
     double spacing_mm = 0;                // groove minus calibration at the torch row
     double heading_deg = 0;               // groove direction on the plate vs travel, + = drifting right

@@ -169,7 +169,7 @@ bool TrackingEngine::check_track(const Measurement& m, const TrackEstimate& est,
     diag_.at_edge = false;
     bool jumped = false;
     if (!m.found) return jumped;
-    const double H = det_cfg_.camera.height;
+    const double H = det_cfg_.camera.height, W = det_cfg_.camera.width;
     for (int line = 0; line < 2; ++line) {
         // (Measured against the cloud's estimate, or against the motion model's prediction:
         // the cloud weighs edges, and on a wide engraved groove it may sit on one of its two
@@ -177,12 +177,28 @@ bool TrackingEngine::check_track(const Measurement& m, const TrackEstimate& est,
         const double da = std::min(std::abs(m.model.a[line] - est.model.a[line]),
                                    std::abs(m.model.a[line] - predicted.a[line]));
         diag_.at_edge = diag_.at_edge || da >= cfg_.edge_share * range_px;
-        double jump = 0;
-        for (double y : {0.0, 0.5 * (H - 1), H - 1.0})
-            jump = std::max(jump, std::abs(m.model.x(line, y) - est.model.x(line, y)));
+        // At the top, middle and bottom rows where the measured line is in the image: beyond
+        // the image edge only the visible rows constrain the model, and its extrapolation
+        // there is no move (a calibration line leaving the image at a corner, seed 2's sweep
+        // sequence 179). With the line in none of them, all three.
+        double jump = 0, jump_all = 0;
+        bool in_view = false;
+        for (double y : {0.0, 0.5 * (H - 1), H - 1.0}) {
+            const double d = std::abs(m.model.x(line, y) - est.model.x(line, y));
+            jump_all = std::max(jump_all, d);
+            const double x = m.model.x(line, y);
+            if (cfg_.jump_width_share > 0 && x >= 0 && x <= W - 1) {
+                jump = std::max(jump, d);
+                in_view = true;
+            }
+        }
+        if (!in_view) jump = jump_all;
         // A line that moved further than the motion model allows while its own evidence is
-        // poor is not followed (it slid onto something else).
-        jumped = jumped || (m.confidence[line] < cfg_.accept_conf && jump > cfg_.jump_px * px_scale_);
+        // poor is not followed (it slid onto something else). Within a wide line's own width
+        // the cloud is no reference (TrackingConfig::jump_width_share).
+        const double allowed =
+            cfg_.jump_px * px_scale_ + cfg_.jump_width_share * m.half_width_px[static_cast<std::size_t>(line)];
+        jumped = jumped || (m.confidence[line] < cfg_.accept_conf && jump > allowed);
     }
     return jumped;
 }

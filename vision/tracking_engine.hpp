@@ -54,6 +54,11 @@ struct TrackingConfig {
     double surprise_floor_px = 1.0;    // prediction errors below this are measurement noise, not motion
     double edge_share = 0.85;          // a result beyond this share of the range may be cut off by it
     double jump_px = 2.5;              // a poorly seen line moving more than this is not followed
+    // ...plus this share of the line's measured half width (Measurement::half_width_px): the
+    // cloud weighs edges, and across a wide line (an engraved groove 1.2 mm wide, 11 px) its
+    // likelihood is nearly flat, so the cloud drifts within the line while the measurement is
+    // its centre (seed 2, sweep sequence 179). 0: off.
+    double jump_width_share = 1.0;
     double likelihood_drop = 1.5;      // best particle's ln L1 + ln L2 this far below its recent level: lost?
     // Neither sure: another report replaces the prediction by this much confidence; and while
     // detecting, the unsure pair waiting for its repeat, searched for again, replaces the

@@ -1114,6 +1114,51 @@ TEST(TrackingEngine, ATrackOnAStreakGivesWayToARivalWhoseLinesAreBothSeen) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// Two wide lines (calibration 0.97 mm, engraved groove 1.21 mm: 9-12 px) on a path curving at
+// -4.4 /m under pitch 18.9 degrees, the spacing 13% under its prior (sweep sequence 179 of
+// seed 2, a seed the engine was not tuned on). The calibration line leaves the image at its
+// top left corner from frame 14, and the pair is unsure from there. The particle cloud
+// weighs edges, and across a line that wide its likelihood is nearly flat: the cloud slid onto
+// the groove's left edge while the measurement found its centre, 4 px from it, and the jump
+// check (a poorly seen line that moved more than jump_px is not followed) refused the
+// measurement frame after frame, also on the top row, where the calibration line was only an
+// extrapolation beyond the image. The report was the cloud, 2 to 5 px off from frame 20.
+// The check now reads only the rows where the line is in the image, and allows for the
+// line's measured half width (TrackingConfig::jump_width_share): 25 frames right, 20 with
+// the change off. The test runs both, and checks that the calibration line does leave the
+// image.
+TEST(TrackingEngine, AWideLineWhoseCloudSitsOnItsEdgeIsFollowedByItsCentre) {
+    // Sweep sequence 179 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
+    const SweepScene sc = sweep_scene(
+        "--seed 6456584142178805378 --width 768 --height 576 --focal 2083.320321 --cx 383.5 "
+        "--cy 287.5 --camera-height 249.4437229 --pitch 18.94791185 --spacing 29.91036828 "
+        "--prior-spacing 34.54999976 --calibration-x -14.95577577 --heading 1.871039714 "
+        "--curvature -4.396388399 --drift -0.005905245293 --travel 2.626127357 --groove engraved "
+        "--wear 0.2706521129 --rust 0.4474558012 --scratches 0.1833448887 --scratches-parallel 0.35 "
+        "--glare 0.252049225 --flame 0 --noise 6.651855852 --texture 0.9529141803 "
+        "--nicks 0.4237650926 --blur 0.7022819439 --plate-level 108.9487706 "
+        "--calibration-width 0.9739906239 --calibration-contrast 29.94011828 "
+        "--groove-width 1.207742405 --groove-contrast 57.69994023 --bevel-width 5.210795036 "
+        "--kerf 4.050239485 --bevel-contrast 38.23341016 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0.7177948062 --grinding 0 --motion-blur 2.036539806 --lateral-osc 0.1431603933 "
+        "--lateral-osc-period 15.11665142 --lateral-osc-phase 137.2534803");
+    {
+        // The case: on the last frame the calibration line is outside the image on most rows.
+        const SceneFrame last = SceneGenerator(sc.spec, sc.seed).render(29);
+        int outside = 0;
+        for (double x : last.truth_x[kCalibration]) outside += !(x >= 0 && x < sc.spec.camera.width);
+        ASSERT_GT(outside, static_cast<int>(last.truth_x[kCalibration].size()) / 2);
+    }
+    TrackingConfig without_rule;
+    without_rule.jump_width_share = 0;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames (without the change: %d)\n", with_rule.right, without.right);
+    EXPECT_GE(with_rule.right, 24);
+    EXPECT_LE(without.right, with_rule.right - 3) << "the case did not occur: the change decides nothing here";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
 // A bevel groove on a path curving at 2.8 /m under pitch 19.8 degrees, 1280x1024, fast
 // lateral motion (sweep sequence 146 of seed 2, a seed the engine was not tuned on): the
 // groove leaves the image at its bottom right corner from frame 19. On frame 19 the track

@@ -451,6 +451,7 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, s
     SubpixelOptions so;
     so.half_window = std::clamp(static_cast<int>(std::lround(1.2 / cam.mm_per_px(y0))), 5, 16);
     so.max_line_px = max_line_px;
+    so.wide_second_look = cfg.wide_second_look;
     // Every row matters for the final fit; the first pass only re-centres, so it may skip rows.
     // Tracking reads every other row of what a detection reads: the prediction is close,
     // and the fit and the medians still see well over a hundred rows.

@@ -36,6 +36,9 @@ struct DetectorConfig {
     // against the right pair's 0.22-0.44, whose calibration line stood in a glare (seed 2,
     // sweep sequence 53). 0: off.
     double withheld_tie = 0.15;
+    // The full-resolution template's lone edge looked at again for the other edge of a wide
+    // line beyond the template's end (SubpixelOptions::wide_second_look). false: off.
+    bool wide_second_look = true;
     std::uint64_t seed = 1;
 };
 

@@ -218,6 +218,42 @@ TEST(SubpixelFitter, DegenerateProfileWindowsAreRefusedNotThrown) {
     EXPECT_EQ(shift, 0.0);
 }
 
+// An engraved groove 12 px wide (edges at 394 and 406) with the model 4 px left of its
+// centre: the template, 10 px either side of the model, ends before the groove's right edge
+// and shows one edge, which the fit took for a step (the groove placed on its left edge,
+// 6 px off). A lone edge is looked at again over the profiles' whole span (the template
+// and the per-row search, 13 px either side): the right edge lies there, and the groove is
+// the ridge between the two (sweep sequence 91 of seed 1, where the step was asserted).
+// With the second look off, the step: the test runs both.
+TEST(SubpixelFitter, AWideGroovesFarEdgeBeyondTheTemplateMakesItARidge) {
+    cv::Mat img(480, 640, CV_8UC1, cv::Scalar(150));
+    img.colRange(249, 252).setTo(90);  // calibration line, 3 px
+    img.colRange(394, 406).setTo(80);  // groove, 12 px: centre 399.5
+    for (bool second_look : {true, false}) {
+        LinePairModel m;
+        m.y0 = 239.5;
+        m.xc = 319.5;
+        m.a = {250, 395.5};
+        SubpixelFitter f;
+        SubpixelOptions so;
+        so.half_window = 10;
+        so.max_shift = 3;
+        so.max_line_px = 15;
+        so.wide_second_look = second_look;
+        std::array<LineEvidence, 2> ev;
+        ASSERT_TRUE(f.refine(img, m, so, ev));
+        if (second_look) {
+            EXPECT_EQ(ev[1].shape, LineShape::kRidge);
+            EXPECT_NEAR(ev[1].half_width, 6.0, 0.6);
+            EXPECT_NEAR(m.x(1, 239.5), 399.5, 0.5);
+        } else {
+            EXPECT_EQ(ev[1].shape, LineShape::kStep) << "the case did not occur: the template saw both edges";
+            EXPECT_GT(std::abs(m.x(1, 239.5) - 399.5), 4.0);
+        }
+        EXPECT_NEAR(m.x(0, 239.5), 250.0, 0.5);
+    }
+}
+
 // A glare that clips plate and lines white on 340 of the 480 rows: the 140 rows left show
 // both lines plainly. The clipped rows flattened each line's median template, and the fit
 // was refused (no template, no rows matched). Rows clipped white across the whole span are

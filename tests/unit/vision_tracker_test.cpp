@@ -1159,6 +1159,41 @@ TEST(TrackingEngine, AWideLineWhoseCloudSitsOnItsEdgeIsFollowedByItsCentre) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// An engraved groove 1.49 mm (12 px) wide, the widest the sweep draws, on an over-exposed
+// plate (gain 1.8) with noise 7.4 (sweep sequence 91 of seed 1). On frame 27 the ridge
+// centring left the track's groove 2 px left of its centre; the full-resolution template
+// (10 px either side of the model) then ended before the groove's right edge, showed a
+// lone edge, and the fit took the left edge as a step: 5.5 px off, asserted at 0.99, and
+// the track followed it off the line on the last frames. A lone edge is now looked at again
+// over the profiles' whole span for an opposite edge beyond the template's end
+// (SubpixelFitter::other_edge_beyond, DetectorConfig::wide_second_look): 30 frames right,
+// none asserted wrong; without it 25, and frame 27 asserted wrong. The test runs both.
+TEST(TrackingEngine, AWideGrooveWhoseFarEdgeLiesBeyondTheTemplateIsNotTakenForAStep) {
+    // Sweep sequence 91 (seed 1): its `synth` options from `seamtrack sweep --per-sequence`.
+    SweepScene sc = sweep_scene(
+        "--seed 15145564300737877135 --width 640 --height 480 --focal 1887.461169 --cx 319.5 "
+        "--cy 239.5 --camera-height 235.8495495 --pitch 16.85323857 --spacing 31.80257778 "
+        "--prior-spacing 31.33821815 --calibration-x -17.64257625 --heading -8.298504389 "
+        "--curvature 0 --drift 0.5854818093 --travel 3.878819068 --groove engraved "
+        "--wear 0.2722654964 --rust 0.02604769798 --scratches 0.1460053945 --scratches-parallel 0.35 "
+        "--glare 0.6351995626 --flame 0 --noise 7.355764523 --texture 0.921418203 "
+        "--nicks 0.05650150825 --blur 0.741793491 --plate-level 84.65305488 "
+        "--calibration-width 0.2109452162 --calibration-contrast 50.59718059 "
+        "--groove-width 1.486710338 --groove-contrast 57.13040948 --bevel-width 7.45784016 "
+        "--kerf 4.343840446 --bevel-contrast 27.79722763 --bevel-sign -1 --exposure 1.8 "
+        "--vignetting 0 --grinding 0 --motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 "
+        "--lateral-osc-phase 0");
+    const SweepTracking with_look = track_sweep_scene(sc, TrackingConfig{});
+    sc.detector.wide_second_look = false;
+    const SweepTracking without = track_sweep_scene(sc, TrackingConfig{});
+    std::printf("right on %d of 30 frames, %d asserted wrong (without the second look: %d right, %d asserted wrong)\n",
+                with_look.right, with_look.wrong_asserted, without.right, without.wrong_asserted);
+    EXPECT_GE(with_look.right, 29);
+    EXPECT_EQ(with_look.wrong_asserted, 0);
+    EXPECT_GE(without.wrong_asserted, 1) << "the case did not occur: no step was asserted on the groove's edge";
+    EXPECT_LE(without.right, with_look.right - 3);
+}
+
 // A bevel groove on a path curving at 2.8 /m under pitch 19.8 degrees, 1280x1024, fast
 // lateral motion (sweep sequence 146 of seed 2, a seed the engine was not tuned on): the
 // groove leaves the image at its bottom right corner from frame 19. On frame 19 the track

@@ -536,8 +536,47 @@ bool SubpixelFitter::template_from_profiles(int rows, int line, const SubpixelOp
     if (gmax <= 0) return false;
     // A scribed or engraved line is narrower than this (edge to edge).
     const int thin_max = std::max(3, opt.max_line_px > 0 ? opt.max_line_px : W);
-    return line == kCalibration ? calibration_feature(tmpl_, gmax, W, thin_max, ev)
-                                : groove_feature(tmpl_, gmax, W, thin_max, ev);
+    const bool found = line == kCalibration ? calibration_feature(tmpl_, gmax, W, thin_max, ev)
+                                            : groove_feature(tmpl_, gmax, W, thin_max, ev);
+    if (found && ev.shape == LineShape::kStep && opt.wide_second_look && S > W)
+        other_edge_beyond(rows, line, n, S, W, gmax, thin_max, ev);
+    return found;
+}
+
+void SubpixelFitter::other_edge_beyond(int rows, int line, int n, int S, int W, float gmax, int thin_max,
+                                       LineEvidence& ev) {
+    // A lone edge may be one side of a wide line whose other edge lies just beyond the
+    // template's end: a groove 12 px wide, the model 2 px off its centre, leaves its far edge
+    // 8 px out, where the template (W either side) has no derivative left to show it. The
+    // profiles span the search shifts too (S either side): their median over that span is
+    // looked at for an opposite edge of at least the same significance within a thin
+    // line's width of the lone one (seed 1, sweep sequence 91: the step taken on an engraved
+    // groove's left edge, asserted 5.5 px off at 0.99). Found: the line is that ridge.
+    wtmpl_.assign(static_cast<size_t>(n), 0.0f);
+    column_medians(rows, n, 0, n, wtmpl_.data());
+    central_difference(wtmpl_, wgrad_);
+    const int e1 = static_cast<int>(std::lround(ev.feature_d)) + S;
+    if (e1 < 2 || e1 + 2 >= n || !is_significant_edge(wgrad_, gmax, e1)) return;
+    int e2 = -1;
+    double best = 1e9;
+    // The groove's own structure lies to the right of its facing edge (groove_feature): only
+    // there; the calibration line's, on either side.
+    const int j_lo = line == kGroove ? e1 + 1 : std::max(2, e1 - thin_max);
+    for (int j = j_lo; j + 2 < n && j <= e1 + thin_max; ++j) {
+        if (j == e1 || (wgrad_[j] > 0) == (wgrad_[e1] > 0) || !is_significant_edge(wgrad_, gmax, j)) continue;
+        // Only an edge the template could not show (beyond its end), nearest the lone one.
+        if (j >= S - W + 2 && j + 2 < S + W + 1) continue;
+        if (std::abs(j - e1) < best) {
+            best = std::abs(j - e1);
+            e2 = j;
+        }
+    }
+    if (e2 < 0) return;
+    const double p1 = parabolic(wgrad_.data(), std::min(e1, e2)), p2 = parabolic(wgrad_.data(), std::max(e1, e2));
+    ev.shape = LineShape::kRidge;
+    ev.feature_d = 0.5 * (p1 + p2) - S;
+    ev.half_width = 0.5 * (p2 - p1);
+    ev.contrast = std::min(std::abs(wgrad_[e1]), std::abs(wgrad_[e2])) * 2.0;
 }
 
 int SubpixelFitter::median_profile(const cv::Mat& gray, const LinePairModel& m, int line, int d_lo, int d_hi,

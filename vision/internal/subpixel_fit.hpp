@@ -41,6 +41,9 @@ struct SubpixelOptions {
     // Widest line (edge to edge, px) read as one line whose centre is the truth; two
     // opposite edges farther apart are two structures (a bevel band). 0: half_window.
     int max_line_px = 0;
+    // A lone edge is looked at again over the profiles' whole span for the other edge of a
+    // wide line beyond the template's end (SubpixelFitter::other_edge_beyond). false: off.
+    bool wide_second_look = true;
 };
 
 class SubpixelFitter {
@@ -97,6 +100,10 @@ private:
                         LineEvidence& ev);
     // build_template() from the profiles now in prof_ (rows of them).
     bool template_from_profiles(int rows, int line, const SubpixelOptions& opt, LineEvidence& ev);
+    // A step feature (ev) looked at again over the profiles' whole span (n = 2 S + 1 samples,
+    // the template is 2 W + 1): an opposite edge beyond the template's end, within thin_max,
+    // makes it a ridge.
+    void other_edge_beyond(int rows, int line, int n, int S, int W, float gmax, int thin_max, LineEvidence& ev);
     // Each profile row matched to the line's template: obs_ (a sub-pixel position per
     // well-matched row), ev.rows_matched and ev.noise.
     void match_rows(const LinePairModel& m, int line, const SubpixelOptions& opt, LineEvidence& ev);
@@ -122,6 +129,7 @@ private:
     std::vector<std::array<double, 4>> design_;  // fit_jointly: each observation's design row
     std::vector<double> noise_;
     std::vector<float> wide_, grad_;
+    std::vector<float> wtmpl_, wgrad_;  // other_edge_beyond's median over the profiles' span
 };
 
 }  // namespace seamtrack::vision

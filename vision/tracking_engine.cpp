@@ -184,9 +184,9 @@ bool TrackingEngine::check_track(const Measurement& m, const TrackEstimate& est,
         double jump = 0, jump_all = 0;
         bool in_view = false;
         for (double y : {0.0, 0.5 * (H - 1), H - 1.0}) {
-            const double d = std::abs(m.model.x(line, y) - est.model.x(line, y));
-            jump_all = std::max(jump_all, d);
             const double x = m.model.x(line, y);
+            const double d = std::abs(x - est.model.x(line, y));
+            jump_all = std::max(jump_all, d);
             if (cfg_.jump_width_share > 0 && x >= 0 && x <= W - 1) {
                 jump = std::max(jump, d);
                 in_view = true;

@@ -57,7 +57,9 @@ struct TrackingConfig {
     // ...plus this share of the line's measured half width (Measurement::half_width_px): the
     // cloud weighs edges, and across a wide line (an engraved groove 1.2 mm wide, 11 px) its
     // likelihood is nearly flat, so the cloud drifts within the line while the measurement is
-    // its centre (seed 2, sweep sequence 179). 0: off.
+    // its centre (seed 2, sweep sequence 179). Above 0 the move is also read only on the
+    // rows where the line is in the image (TrackingEngine::check_track). 0: both off, the
+    // move read on the top, middle and bottom rows and held to jump_px alone.
     double jump_width_share = 1.0;
     double likelihood_drop = 1.5;      // best particle's ln L1 + ln L2 this far below its recent level: lost?
     // Neither sure: another report replaces the prediction by this much confidence; and while

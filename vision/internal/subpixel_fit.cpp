@@ -552,8 +552,14 @@ void SubpixelFitter::other_edge_beyond(int rows, int line, int n, int S, int W, 
     // looked at for an opposite edge of at least the same significance within a thin
     // line's width of the lone one (seed 1, sweep sequence 91: the step taken on an engraved
     // groove's left edge, asserted 5.5 px off at 0.99). Found: the line is that ridge.
+    // The template (tmpl_line_[line]) is that median over the middle 2 W + 1 columns already:
+    // only the columns either side of it are taken here.
+    const int side = S - W;
     wtmpl_.assign(static_cast<size_t>(n), 0.0f);
-    column_medians(rows, n, 0, n, wtmpl_.data());
+    column_medians(rows, n, 0, side, wtmpl_.data());
+    const auto& T = tmpl_line_[line];
+    std::copy(T.begin(), T.end(), wtmpl_.begin() + side);
+    column_medians(rows, n, S + W + 1, side, wtmpl_.data() + S + W + 1);
     central_difference(wtmpl_, wgrad_);
     const int e1 = static_cast<int>(std::lround(ev.feature_d)) + S;
     if (e1 < 2 || e1 + 2 >= n || !is_significant_edge(wgrad_, gmax, e1)) return;
@@ -563,7 +569,7 @@ void SubpixelFitter::other_edge_beyond(int rows, int line, int n, int S, int W, 
     // there; the calibration line's, on either side.
     const int j_lo = line == kGroove ? e1 + 1 : std::max(2, e1 - thin_max);
     for (int j = j_lo; j + 2 < n && j <= e1 + thin_max; ++j) {
-        if (j == e1 || (wgrad_[j] > 0) == (wgrad_[e1] > 0) || !is_significant_edge(wgrad_, gmax, j)) continue;
+        if ((wgrad_[j] > 0) == (wgrad_[e1] > 0) || !is_significant_edge(wgrad_, gmax, j)) continue;
         // Only an edge the template could not show (beyond its end), nearest the lone one.
         if (j >= S - W + 2 && j + 2 < S + W + 1) continue;
         if (std::abs(j - e1) < best) {

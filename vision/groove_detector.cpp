@@ -182,6 +182,10 @@ struct GrooveDetector::Impl {
     // sweep (docs/accuracy-status.md, fifth session).
     static constexpr double kRevoteBelow = 0.2;
     std::vector<TabuResult> hypotheses;
+    // Set by recentre_lines(): a barely seen edge left of the groove may be its bevel's facing
+    // edge (DetectorConfig::weak_facing_edge); weak_facing_a: where (the groove's offset there).
+    bool weak_facing = false;
+    double weak_facing_a = 0;
     bool prepared = false;
     std::uint64_t prepared_frame = 0;
     std::vector<std::pair<int, int>> bands;
@@ -472,10 +476,15 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, s
         // edge where it is now (the profile's peak there), not of the far edge it left.
         if (recentre_lines(gray, m, prior, so, median_step) < 0)
             ambiguity[kGroove] = line_ambiguity(m, kGroove, profile_fl, true);
+        // Which of the two is the groove, the strong edge or the barely seen one left of it
+        // where a bevel's facing edge would be, one frame cannot tell: as ambiguous as a
+        // rival as strong as the line itself.
+        if (weak_facing) ambiguity[kGroove] = std::max(ambiguity[kGroove], 1.0);
         if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
     }
 
     assess_lines(gray, m, ev, ambiguity, prior, so.half_window, median_step, out);
+    if (!hold && weak_facing) out.groove_alternative_px = weak_facing_a - m.a[1];
     set_plate_quantities(m, out);
     return out;
 }
@@ -519,6 +528,7 @@ double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& 
                                           const SubpixelOptions& so, int median_step) {
     const CameraGeometry& cam = cfg.camera;
     double facing_shift = 0;
+    weak_facing = false;
     if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
@@ -526,12 +536,20 @@ double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& 
         const double mu0 = spacing_for(m);
         const int left = std::max(
             0, static_cast<int>(std::min(cfg.max_bevel_width_mm / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]))));
-        const double shift = fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3),
-                                                       so.max_line_px, median_step);
+        double weak = 0;
+        const double shift =
+            fitter.groove_facing_edge(gray, m, left, std::max(so.half_window, so.max_line_px + 3), so.max_line_px,
+                                      median_step, cfg.weak_facing_edge ? &weak : nullptr);
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
         if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px) {
             m.a[1] += shift;
             facing_shift = shift;
+        }
+        // A barely seen edge further left where the prior would accept the groove: this
+        // may be a bevel's far edge or kerf, and the facing edge, the truth, that one.
+        if (weak != 0 && std::abs(m.a[1] + weak - facing_shift - m.a[0] - mu0) <= 2.0 * sigma_px) {
+            weak_facing = true;
+            weak_facing_a = m.a[1] + weak - facing_shift;
         }
     }
     // A line wider than the template (an engraved groove, a wide scribed line): the

@@ -39,6 +39,13 @@ struct DetectorConfig {
     // The full-resolution template's lone edge looked at again for the other edge of a wide
     // line beyond the template's end (SubpixelOptions::wide_second_look). false: off.
     bool wide_second_look = true;
+    // A groove found on a strong edge with a barely seen edge left of it where a bevel's facing
+    // edge would be (too weak to move to, well above the ripple: SubpixelFitter::
+    // groove_facing_edge) is as ambiguous as a rival as strong as itself (ambiguity 1), when
+    // detecting. A deep kerf beside a faint bevel band (seed 3, sweep sequence 157), or a
+    // bevel washed out by a glare (sequence 23), was asserted on its far side at 0.75-0.99.
+    // false: off.
+    bool weak_facing_edge = true;
     std::uint64_t seed = 1;
 };
 

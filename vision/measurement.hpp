@@ -34,6 +34,10 @@ struct Measurement {
     // Per line: half the distance between its two edges as the full-resolution fit measured it
     // (a ridge; 0 for a step such as a bevel's facing edge), px.
     std::array<double, 2> half_width_px{0, 0};
+    // Detecting: how far from the groove (px, negative = left) a barely seen edge lies that may
+    // be its bevel's facing edge, the groove found being the bevel's far edge or kerf
+    // (DetectorConfig::weak_facing_edge; the groove's ambiguity is 1 then); 0: none.
+    double groove_alternative_px = 0;
     std::array<double, 2> offset_mm{0, 0};   // lateral plate position at the torch row, + = right of cx
     double spacing_mm = 0;                // groove minus calibration at the torch row
     double heading_deg = 0;               // groove direction on the plate vs travel, + = drifting right

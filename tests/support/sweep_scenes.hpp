@@ -46,4 +46,22 @@ inline constexpr const char* kSeed2Sequence53 =
     "--vignetting 0.8493002571 --grinding 0 --motion-blur 2.606704384 --lateral-osc 0 "
     "--lateral-osc-period 20 --lateral-osc-phase 0";
 
+// Sweep sequence 23 of seed 3 (a seed the engine was not tuned on): a 6.2 mm bright bevel
+// with a 3.9 mm kerf on an over-exposed plate (gain 1.39, glare 0.57), the bevel washed out
+// white on most rows, so that its facing edge (the groove's truth) shows at a tenth of its
+// far edge, bevel to kerf. Its `synth` options, for the detector's and the tracker's tests.
+inline constexpr const char* kSeed3Sequence23 =
+    "--seed 1699890835619159035 --width 768 --height 576 --focal 2134.210693 --cx 383.5 "
+    "--cy 287.5 --camera-height 274.4951534 --pitch 12.16057331 --spacing 24.4738411 "
+    "--prior-spacing 25.67838722 --calibration-x -18.1499728 --heading -3.47560225 "
+    "--curvature 0 --drift 0.1824403877 --travel 3.358993262 --groove bevel --wear "
+    "0.3350090525 --rust 0.1173030546 --scratches 0.2967904416 --scratches-parallel 0.35 "
+    "--glare 0.5676875861 --flame 0 --noise 4.881465483 --texture 0.8315361963 --nicks "
+    "0.5109183424 --blur 0.7889715009 --plate-level 88.70975889 --calibration-width "
+    "0.9221171413 --calibration-contrast 50.4553431 --groove-width 0.4494768099 "
+    "--groove-contrast 42.44831964 --bevel-width 6.190382386 --kerf 3.853468779 "
+    "--bevel-contrast 34.44844324 --bevel-sign 1 --exposure 1.388835338 --vignetting "
+    "0.1952409882 --grinding 0 --motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 "
+    "--lateral-osc-phase 0";
+
 }  // namespace seamtrack::test

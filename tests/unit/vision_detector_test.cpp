@@ -559,3 +559,31 @@ TEST(GrooveDetector, OfTwoUnsurePairsTheOneWhoseWeakerLineIsSeenWins) {
     EXPECT_LE(without.right, with_tie.right - 2) << "the case did not occur: the tie-break decides nothing here";
     EXPECT_EQ(with_tie.wrong_asserted, 0);
 }
+
+// A bevel's far edge taken for the groove, with its facing edge barely seen (sweep sequence 23
+// of seed 3, a seed the engine was not tuned on): a 6.2 mm bright bevel and a 3.9 mm kerf on an
+// over-exposed plate, the groove's 9 px at its truth clipped white on most rows
+// (vision::washed_out_share). Across the line-aligned median the facing edge, plate to bevel,
+// stands at a tenth of the far edge, bevel to kerf: too weak for the groove to move to (under
+// 0.15 of the strongest edge), well above the profile's ripple. On 6 of 30 frames
+// detection placed the groove on the far edge, 48 px right, and asserted it at 0.87-0.99.
+// Such an edge now makes the groove as ambiguous as a rival as strong as itself
+// (DetectorConfig::weak_facing_edge): none asserted wrong, and the frames right unchanged.
+// The test runs both.
+TEST(GrooveDetector, ABevelsFarEdgeBesideABarelySeenFacingEdgeIsNotAsserted) {
+    SweepScene sc = sweep_scene(seamtrack::test::kSeed3Sequence23);  // tests/support/sweep_scenes.hpp
+    int washed = 0;
+    {
+        SceneGenerator gen(sc.spec, sc.seed);
+        for (int n = 0; n < 30; n += 5) washed += washed_out_share(gen.render(n), kGroove) > 0.5;
+    }
+    const SweepDetection with_rule = detect_sweep_scene(sc);
+    sc.detector.weak_facing_edge = false;
+    const SweepDetection without = detect_sweep_scene(sc);
+    std::printf("right on %d of 30 frames, %d asserted wrong (without the rule: %d right, %d asserted wrong)\n",
+                with_rule.right, with_rule.wrong_asserted, without.right, without.wrong_asserted);
+    ASSERT_GE(washed, 4) << "precondition: the groove clipped white on most of its rows";
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+    EXPECT_GE(with_rule.right, without.right - 1);
+    EXPECT_GE(without.wrong_asserted, 3) << "the case did not occur: the rule decides nothing here";
+}

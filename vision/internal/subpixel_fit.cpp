@@ -647,7 +647,8 @@ float SubpixelFitter::smoothed_gradient() {
 }
 
 double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px,
-                                          int thin_px, int row_step) {
+                                          int thin_px, int row_step, double* weak_left) {
+    if (weak_left) *weak_left = 0.0;
     // Rows whose facing side is all clipped (a glare or an over-exposure that saturates
     // both the plate and a bright bevel) are left out: they cannot show a facing edge, and
     // where they are many, the rows that can would be outvoted by flat ones, and the bevel's
@@ -673,19 +674,41 @@ double SubpixelFitter::groove_facing_edge(const cv::Mat& gray, const LinePairMod
     };
     // Leftmost coherent edge (a share of the strongest, well above the ripple). An opposite edge right after it makes it a thin line,
     // whose centre is the truth; otherwise it is the bevel edge itself.
+    double shift = 0.0;
+    int found = -1;
     for (int i = 3; i + 3 < n && i <= here + thin; ++i) {
         if (!is_edge(i)) continue;
+        found = i;
+        bool thin_line = false;
         for (int j = i + 2; j + 3 < n && j - i <= thin; ++j)
             if (is_edge(j) && (grad_[j] > 0) != (grad_[i] > 0)) {
                 // An engraved groove: its centre, on whichever side (the coarse levels may
                 // sit on either of its edges, and the template only sees one of them then).
-                const double shift = 0.5 * (i + j) - here;
-                return std::abs(shift) > 1.0 ? shift : 0.0;
+                const double centre = 0.5 * (i + j) - here;
+                shift = std::abs(centre) > 1.0 ? centre : 0.0;
+                thin_line = true;
+                break;
             }
-        const double shift = i - here;
-        return shift < -2.0 ? shift : 0.0;  // small corrections are the template's job
+        if (!thin_line) shift = i - here < -2.0 ? i - here : 0.0;  // small corrections are the template's job
+        break;
     }
-    return 0.0;
+    // Left of what was found (and of the groove line), every edge is under floor_g. One that still stands as far
+    // above the ripple as a move needs, short only of the share of the strongest edge, may be
+    // the facing edge of a bevel whose far edge or kerf is what was found: a faint bevel band
+    // beside a deep kerf, or one washed out by a glare, shows its facing edge at a tenth of
+    // the kerf's.
+    if (weak_left && found > 0) {
+        const float weak_floor = 6.0f * ripple;
+        float best = 0;
+        for (int i = 3; i + 3 < n && i < std::min(found, here) - thin; ++i) {
+            const float a = std::abs(grad_[i]);
+            if (a >= weak_floor && a > best && a >= std::abs(grad_[i - 1]) && a >= std::abs(grad_[i + 1])) {
+                best = a;
+                *weak_left = i - here;
+            }
+        }
+    }
+    return shift;
 }
 
 double SubpixelFitter::ridge_centre(const cv::Mat& gray, const LinePairModel& m, int line, int thin_px,

@@ -57,8 +57,13 @@ public:
     // median profile for the leftmost coherent edge; returns how far to move the groove:
     // left onto a facing edge, or either way onto the centre of an engraved groove the
     // coarse levels placed on one of its edges; 0 if none.
+    // `weak_left`, when given, receives the position (relative to the groove line) of the
+    // strongest edge left of the structure found that is too weak to move to (under the
+    // share of the strongest edge a move needs) but well above the profile's ripple: a
+    // bevel's facing edge that the glare or a faint bevel leaves barely seen, while the
+    // kerf or the bevel's far edge is what stands out. 0: none.
     double groove_facing_edge(const cv::Mat& gray, const LinePairModel& m, int left_px, int right_px, int thin_px,
-                              int row_step);
+                              int row_step, double* weak_left = nullptr);
 
     // A line wider than the template sees (an engraved groove or a wide scribed line up to
     // `thin_px` edge to edge) on which the coarse levels sit at one edge: the shift onto

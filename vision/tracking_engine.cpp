@@ -336,7 +336,15 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     };
     const bool out_unseen = coverage(out, weak) < cfg_.unseen_coverage;
     const bool d_seen = d.found && std::min(coverage(d, 0), coverage(d, 1)) >= cfg_.rival_seen_coverage;
-    if (cfg_.rival_to_switch > 0 && refused && far && one_sure && !more_likely(out, d, cfg_.prefer_margin) &&
+    // Nor is a detection a rival whose groove may be the far edge of the track's own bevel: the
+    // barely seen edge it reports as the groove's alternative (Measurement::groove_alternative_px)
+    // is where the track's groove is. It found the track's groove structure, from its other side.
+    const double ym = 0.5 * (det_cfg_.camera.height - 1);
+    const bool own_structure =
+        cfg_.alternative_is_own && d.found && d.groove_alternative_px != 0 &&
+        std::abs(d.model.x(1, ym) + d.groove_alternative_px - predicted.x(1, ym)) <= cfg_.agree_px * px_scale_;
+    if (cfg_.rival_to_switch > 0 && refused && far && one_sure && !own_structure &&
+        !more_likely(out, d, cfg_.prefer_margin) &&
         (min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out) || (out_unseen && d_seen))) {
         // The same pair is where it was relative to the track, both lines within agree_px (the
         // track and its rival move with the plate; a detection that wanders is no pair).

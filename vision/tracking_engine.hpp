@@ -97,6 +97,12 @@ struct TrackingConfig {
     double rival_clear_support = 0.5;
     double track_unseen_support = 0.1;
     int rival_clear_to_switch = 1;
+    // ...and no detection is such a rival whose groove's alternative (a barely seen edge where
+    // its bevel's facing edge would be, Measurement::groove_alternative_px) lies where the
+    // track's groove is, within agree_px: it found the track's own groove structure from its far
+    // side (a bevel washed out by a glare, its far edge at a kerf; seed 3, sweep sequence 23).
+    // false: such a detection is a rival like any other.
+    bool alternative_is_own = true;
 };
 
 struct EngineStats {

@@ -1031,6 +1031,32 @@ TEST(TrackingEngine, ARefusedDetectionThatKeepsRepeatingRelocksTheTrack) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
 }
 
+// A rival that is the track's own groove seen from its far side (sweep sequence 23 of seed 3:
+// a bevel washed out white, its far edge at a kerf 48 px right of the facing edge, the
+// groove's truth; GrooveDetector.ABevelsFarEdgeBesideABarelySeenFacingEdgeIsNotAsserted). The
+// track holds the facing edge, unsure on every other frame. Detection, no longer sure of the far
+// edge, reports it with the facing edge as its alternative (Measurement::groove_alternative_px);
+// taken for another pair with its calibration line sure, it relocked the track onto the far
+// edge on frame 25, which the track then asserted at 0.98-0.99 to the end. A detection whose
+// groove's alternative is where the track's groove is is no rival
+// (TrackingConfig::alternative_is_own): none asserted wrong. The test runs both.
+TEST(TrackingEngine, ARivalWhoseGroovesAlternativeIsTheTracksGrooveDoesNotRelockIt) {
+    const SweepScene sc = sweep_scene(seamtrack::test::kSeed3Sequence23);  // tests/support/sweep_scenes.hpp
+    TrackingConfig without_rule;
+    without_rule.alternative_is_own = false;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf(
+        "right on %d of 30 frames, %d asserted wrong, %d relocks (without the rule: %d right, %d asserted "
+        "wrong, %d relocks)\n",
+        with_rule.right, with_rule.wrong_asserted, with_rule.relocks, without.right, without.wrong_asserted,
+        without.relocks);
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+    EXPECT_GE(with_rule.right, 24);
+    EXPECT_GE(without.wrong_asserted, 3) << "the case did not occur: the rule decides nothing here";
+    EXPECT_GE(without.relocks, with_rule.relocks + 1);
+}
+
 // A pair shifted by one line (sweep sequence 266 of seed 2, a seed the engine was not tuned
 // on: 768x576, pitch 19 degrees, glare 0.94 over a bright plate). On its first frames
 // detection takes the engraved groove for the calibration line and puts the groove one

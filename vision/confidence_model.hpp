@@ -32,6 +32,8 @@ inline constexpr std::array<const char*, kConfidenceFeatures> kConfidenceFeature
     "gate",         // the hand-set product of smooth steps of the above (docs/algorithm.md 8)
 };
 inline constexpr int kCoverageFeature = 0;
+inline constexpr int kTrackedFeature = 6;
+inline constexpr int kMovedFeature = 7;
 inline constexpr int kGateFeature = kConfidenceFeatures - 1;
 inline constexpr double kGateAsserts = 0.5;     // the gate's own decision
 inline constexpr double kWithheldMax = 0.49;    // a withheld line's probability stays below this

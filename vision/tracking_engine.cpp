@@ -26,6 +26,23 @@ bool more_likely(const Measurement& a, const Measurement& b, double margin) {
     const double sb = b.found ? score(b, 0) + score(b, 1) : 0.0;
     return sa > sb + margin;
 }
+// The lower of a pair's two confidences as a frame-wide detection would give them. A
+// narrowed search's `tracked` and `moved_px` features shift a withheld line's probability by
+// what running tracks showed on the training set (vision/confidence_coefficients.inc: the
+// `tracked` weight alone is a factor of about 100 in odds), which a pair with no track yet
+// has not shown (TrackingConfig::rank_pending_frame_wide).
+double frame_wide_rank(const Measurement& m) {
+    if (!m.found) return -1.0;
+    double r = 1.0;
+    for (std::size_t line = 0; line < 2; ++line) {
+        if (!(m.confidence[line] > 0)) return 0.0;  // a line wholly off the image stays at 0
+        ConfidenceFeatures f = m.features[line];
+        f[kTrackedFeature] = 0.0;
+        f[kMovedFeature] = 0.0;
+        r = std::min(r, calibrated_confidence(f));
+    }
+    return r;
+}
 }  // namespace
 
 TrackingEngine::TrackingEngine(const DetectorConfig& det, const TrackingConfig& trk)
@@ -303,7 +320,20 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     const bool ambiguous = (m.found && min_support(m) >= cfg_.accept_conf) ||
                            (d.found && min_support(d) >= cfg_.accept_conf);
     source = ambiguous ? Source::kHeld : Source::kPredicted;
-    if (m.found && !jumped && more_likely(m, out, cfg_.prefer_margin)) {
+    // Nor is the measurement taken where it moves a line beyond jump_px onto a clearly lower
+    // calibrated confidence than the prediction has there: the gate's scores may favour it on
+    // its other line alone (TrackingConfig::measured_keeps_confidence).
+    bool loses_a_line = false;
+    if (cfg_.measured_keeps_confidence && m.found) {
+        const double ym = 0.5 * (det_cfg_.camera.height - 1);
+        for (int line = 0; line < 2; ++line) {
+            const auto i = static_cast<std::size_t>(line);
+            loses_a_line =
+                loses_a_line || (std::abs(m.model.x(line, ym) - out.model.x(line, ym)) > cfg_.jump_px * px_scale_ &&
+                                 m.confidence[i] + cfg_.prefer_conf_margin < out.confidence[i]);
+        }
+    }
+    if (m.found && !jumped && !loses_a_line && more_likely(m, out, cfg_.prefer_margin)) {
         out = m;  // e.g. the groove under the flame, carried by the calibration line
         source = Source::kMeasured;
     }
@@ -495,7 +525,8 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
             StageSpan span(clock_, times, Stage::kSearch);
             again = detector_.detect(gray, frame_id, near);
         }
-        if (pair_rank(again) > pair_rank(out) + cfg_.prefer_margin) out = again;
+        const double rank_again = cfg_.rank_pending_frame_wide ? frame_wide_rank(again) : pair_rank(again);
+        if (rank_again > pair_rank(out) + cfg_.prefer_margin) out = again;
     }
     // A pair that repeats while unsure starts the track too: well seen (both lines supported:
     // ambiguous, or off the spacing prior) on two frames in a row, or with one line sure on

@@ -103,6 +103,18 @@ struct TrackingConfig {
     // side (a bevel washed out by a glare, its far edge at a kerf; seed 3, sweep sequence 23).
     // false: such a detection is a rival like any other.
     bool alternative_is_own = true;
+    // While acquiring, the pair waiting for its repeat, searched again near where it was, is
+    // ranked against the fresh detection by the confidences a frame-wide detection would give it
+    // (its `tracked` and `moved_px` features at 0): a narrowed search's withheld probabilities
+    // carry what running tracks showed on the training set, and a pair shifted by one line, its
+    // groove on no pixel of its own, outranked the right pair on that alone and started the track
+    // (seed 3, sweep sequence 289). false: ranked by its own confidences.
+    bool rank_pending_frame_wide = true;
+    // Where neither is sure, this frame's measurement replaces the prediction only if it moves
+    // no line beyond jump_px onto a calibrated confidence prefer_conf_margin below the
+    // prediction's there: the gate's scores favoured a measurement on its other line alone and
+    // moved a washed-out calibration line 7 px, from 0.49 to 0 (seed 1, sweep sequence 272).
+    bool measured_keeps_confidence = true;
 };
 
 struct EngineStats {

@@ -1057,6 +1057,59 @@ TEST(TrackingEngine, ARivalWhoseGroovesAlternativeIsTheTracksGrooveDoesNotRelock
     EXPECT_GE(without.relocks, with_rule.relocks + 1);
 }
 
+// A pair shifted by one line that started the track on the narrowed search's own confidence
+// (sweep sequence 289 of seed 3, a seed the engine was not tuned on). On frames 0-1 detection
+// takes the engraved groove for the calibration line (sure) and puts the groove one spacing
+// further on plain plate (coverage 0); on frame 2 it finds the right pair, the groove sure and
+// the calibration line, clipped white on most rows, at 0.11. The waiting shifted pair,
+// searched again near where it was, held 0.35 there only because a narrowed search's
+// `tracked` feature lifts a withheld line's probability: it won, started the track, and held it
+// (right on 3 of 30 frames, detection alone on 7). Ranked as a frame-wide detection would rank
+// it (TrackingConfig::rank_pending_frame_wide), it loses, and the track starts on the right
+// pair. The test runs both, and detection alone.
+TEST(TrackingEngine, APendingPairIsRankedAsAFrameWideDetectionWouldRankIt) {
+    const SweepScene sc = sweep_scene(seamtrack::test::kSeed3Sequence289);  // tests/support/sweep_scenes.hpp
+    int det_right = 0;
+    {
+        GrooveDetector det(sc.detector);
+        const SceneGenerator gen(sc.spec, sc.seed);
+        for (int n = 0; n < 30; ++n) {
+            const SceneFrame f = gen.render(n);
+            det_right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
+        }
+    }
+    TrackingConfig without_rule;
+    without_rule.rank_pending_frame_wide = false;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d asserted wrong (detection alone %d; without the rule: %d right)\n",
+                with_rule.right, with_rule.wrong_asserted, det_right, without.right);
+    EXPECT_LT(without.right, det_right) << "the case did not occur: tracking was not below detection without the rule";
+    EXPECT_GE(with_rule.right, det_right + 10);
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
+// A measurement that moves a washed-out line onto less confidence than the prediction has
+// there (sweep sequence 272 of seed 1). The calibration line is clipped white on most rows;
+// the track holds it at 0.49 on its partner's evidence. On frame 18 the narrowed search put
+// it 7 px off, at 0, and was taken over the prediction because the gate scored its groove
+// better (0.98 against 0.62, the groove itself in the same place): the track then held the
+// line 8 px off to the end. Where a measurement moves a line beyond jump_px onto a clearly
+// lower confidence, the prediction stays (TrackingConfig::measured_keeps_confidence). The
+// test runs both.
+TEST(TrackingEngine, AMeasurementDoesNotMoveAWashedOutLineOntoLessConfidence) {
+    const SweepScene sc = sweep_scene(seamtrack::test::kSeed1Sequence272);  // tests/support/sweep_scenes.hpp
+    TrackingConfig without_rule;
+    without_rule.measured_keeps_confidence = false;
+    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    std::printf("right on %d of 30 frames, %d asserted wrong (without the rule: %d right, %d asserted wrong)\n",
+                with_rule.right, with_rule.wrong_asserted, without.right, without.wrong_asserted);
+    EXPECT_LE(without.right, with_rule.right - 5) << "the case did not occur: the rule decides nothing here";
+    EXPECT_GE(with_rule.right, 27);
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+}
+
 // A pair shifted by one line (sweep sequence 266 of seed 2, a seed the engine was not tuned
 // on: 768x576, pitch 19 degrees, glare 0.94 over a bright plate). On its first frames
 // detection takes the engraved groove for the calibration line and puts the groove one
@@ -1067,7 +1120,8 @@ TEST(TrackingEngine, ARivalWhoseGroovesAlternativeIsTheTracksGrooveDoesNotRelock
 // its partner's evidence alone, above the rival's lower confidence. A track line with no
 // pixel of its own no longer ranks the rival out (TrackingConfig::unseen_coverage): the
 // track relocks and is right on 23 of 30 frames (detection alone: 11). With the rule off
-// it held the shifted pair to the end, right on none. The test runs both.
+// it held the shifted pair to the end, right on none. The test runs both (with the
+// acquisition's frame-wide ranking off, which since keeps the track off the shifted pair).
 TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToTheRightPair) {
     // Sweep sequence 266 (seed 2): its `synth` options from `seamtrack sweep --per-sequence`.
     const SweepScene sc = sweep_scene(
@@ -1091,16 +1145,26 @@ TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToT
             det_right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
         }
     }
-    TrackingConfig without_rule;
+    // Since TrackingConfig::rank_pending_frame_wide the track no longer starts on the shifted
+    // pair here at all; that rule is off in the two runs that test the relock, so that the
+    // relock still has a shifted track to leave. The engine as configured runs too.
+    TrackingConfig with_cfg;
+    with_cfg.rank_pending_frame_wide = false;
+    TrackingConfig without_rule = with_cfg;
     without_rule.unseen_coverage = 0;
-    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
+    const SweepTracking with_rule = track_sweep_scene(sc, with_cfg);
     const SweepTracking without = track_sweep_scene(sc, without_rule);
-    std::printf("right on %d of 30 frames, %d relocks (detection alone %d; without the rule: %d right, %d relocks)\n",
-                with_rule.right, with_rule.relocks, det_right, without.right, without.relocks);
+    const SweepTracking as_configured = track_sweep_scene(sc, TrackingConfig{});
+    std::printf(
+        "right on %d of 30 frames, %d relocks (detection alone %d; without the rule: %d right, %d relocks; as "
+        "configured: %d right)\n",
+        with_rule.right, with_rule.relocks, det_right, without.right, without.relocks, as_configured.right);
     EXPECT_LE(without.right, 3) << "the case did not occur: the track did not hold the shifted pair";
     EXPECT_GE(with_rule.relocks, 1);
     EXPECT_GE(with_rule.right, det_right + 5);
     EXPECT_EQ(with_rule.wrong_asserted, 0);
+    EXPECT_GE(as_configured.right, det_right + 5);
+    EXPECT_EQ(as_configured.wrong_asserted, 0);
 }
 
 // A faint calibration line 0.2 mm wide beside grinding streaks, the plate's spacing 14%

@@ -320,20 +320,7 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     const bool ambiguous = (m.found && min_support(m) >= cfg_.accept_conf) ||
                            (d.found && min_support(d) >= cfg_.accept_conf);
     source = ambiguous ? Source::kHeld : Source::kPredicted;
-    // Nor is the measurement taken where it moves a line beyond jump_px onto a clearly lower
-    // calibrated confidence than the prediction has there: the gate's scores may favour it on
-    // its other line alone (TrackingConfig::measured_keeps_confidence).
-    bool loses_a_line = false;
-    if (cfg_.measured_keeps_confidence && m.found) {
-        const double ym = 0.5 * (det_cfg_.camera.height - 1);
-        for (int line = 0; line < 2; ++line) {
-            const auto i = static_cast<std::size_t>(line);
-            loses_a_line =
-                loses_a_line || (std::abs(m.model.x(line, ym) - out.model.x(line, ym)) > cfg_.jump_px * px_scale_ &&
-                                 m.confidence[i] + cfg_.prefer_conf_margin < out.confidence[i]);
-        }
-    }
-    if (m.found && !jumped && !loses_a_line && more_likely(m, out, cfg_.prefer_margin)) {
+    if (m.found && !jumped && more_likely(m, out, cfg_.prefer_margin)) {
         out = m;  // e.g. the groove under the flame, carried by the calibration line
         source = Source::kMeasured;
     }
@@ -525,7 +512,13 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
             StageSpan span(clock_, times, Stage::kSearch);
             again = detector_.detect(gray, frame_id, near);
         }
-        const double rank_again = cfg_.rank_pending_frame_wide ? frame_wide_rank(again) : pair_rank(again);
+        // Where its less sure line has no pixel of its own (coverage under unseen_coverage: its
+        // probability is its partner's evidence), the narrowed search's own confidences carry
+        // what running tracks showed, and the pair is ranked as a frame-wide detection would
+        // rank it (TrackingConfig::rank_pending_frame_wide).
+        const auto weak = static_cast<std::size_t>(again.confidence[0] <= again.confidence[1] ? 0 : 1);
+        const bool unseen = again.found && again.features[weak][kCoverageFeature] < cfg_.unseen_coverage;
+        const double rank_again = cfg_.rank_pending_frame_wide && unseen ? frame_wide_rank(again) : pair_rank(again);
         if (rank_again > pair_rank(out) + cfg_.prefer_margin) out = again;
     }
     // A pair that repeats while unsure starts the track too: well seen (both lines supported:

@@ -105,16 +105,14 @@ struct TrackingConfig {
     bool alternative_is_own = true;
     // While acquiring, the pair waiting for its repeat, searched again near where it was, is
     // ranked against the fresh detection by the confidences a frame-wide detection would give it
-    // (its `tracked` and `moved_px` features at 0): a narrowed search's withheld probabilities
-    // carry what running tracks showed on the training set, and a pair shifted by one line, its
-    // groove on no pixel of its own, outranked the right pair on that alone and started the track
-    // (seed 3, sweep sequence 289). false: ranked by its own confidences.
+    // (its `tracked` and `moved_px` features at 0) where its less sure line has no pixel of its
+    // own (coverage under unseen_coverage): a narrowed search's withheld probabilities carry
+    // what running tracks showed on the training set, and a pair shifted by one line, its groove
+    // on plain plate, outranked the right pair on that alone and started the track (seed 3,
+    // sweep sequence 289). Elsewhere the narrowed search's own confidences rank it: ranked
+    // frame-wide everywhere, the right waiting pair lost to a shifted fresh one (seed 2, 53: 30
+    // to 22). false: always by its own confidences.
     bool rank_pending_frame_wide = true;
-    // Where neither is sure, this frame's measurement replaces the prediction only if it moves
-    // no line beyond jump_px onto a calibrated confidence prefer_conf_margin below the
-    // prediction's there: the gate's scores favoured a measurement on its other line alone and
-    // moved a washed-out calibration line 7 px, from 0.49 to 0 (seed 1, sweep sequence 272).
-    bool measured_keeps_confidence = true;
 };
 
 struct EngineStats {

@@ -81,20 +81,4 @@ inline constexpr const char* kSeed3Sequence289 =
     "--bevel-sign -1 --exposure 1.373329666 --vignetting 0 --grinding 0 --motion-blur "
     "4.26426237 --lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0";
 
-// Sweep sequence 272 of seed 1: 768x576, pitch 19 degrees, the exposure at its top (1.8)
-// under a glare of 0.85 and vignetting, a faint calibration line (contrast 19) washed out on
-// most rows, the plate's spacing 11% over the prior. Its `synth` options.
-inline constexpr const char* kSeed1Sequence272 =
-    "--seed 12483170459401667060 --width 768 --height 576 --focal 1968.462584 --cx 383.5 --cy "
-    "287.5 --camera-height 237.5265957 --pitch 18.8038046 --spacing 38.96653771 "
-    "--prior-spacing 35.07921038 --calibration-x -14.82221106 --heading 0 --curvature 0 "
-    "--drift 0.01468116212 --travel 3.002057351 --groove engraved --wear 0.2525399708 --rust "
-    "0.677653907 --scratches 0.930241705 --scratches-parallel 0.7095885114 --glare "
-    "0.8509808652 --flame 0 --noise 6.409559467 --texture 0.5631202867 --nicks 0.4824802194 "
-    "--blur 0.5893799423 --plate-level 120.0158134 --calibration-width 0.8505644514 "
-    "--calibration-contrast 18.87307552 --groove-width 0.4093224647 --groove-contrast "
-    "53.22647767 --bevel-width 5.783865781 --kerf 3.822641631 --bevel-contrast 30.20600631 "
-    "--bevel-sign -1 --exposure 1.8 --vignetting 0.7914891047 --grinding 0.4482298987 "
-    "--motion-blur 0 --lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0";
-
 }  // namespace seamtrack::test

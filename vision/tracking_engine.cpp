@@ -26,6 +26,9 @@ bool more_likely(const Measurement& a, const Measurement& b, double margin) {
     const double sb = b.found ? score(b, 0) + score(b, 1) : 0.0;
     return sa > sb + margin;
 }
+// The line with the lower confidence, and a line's coverage (the share of its rows it is seen on).
+int weaker_line(const Measurement& m) { return m.confidence[0] <= m.confidence[1] ? 0 : 1; }
+double coverage(const Measurement& m, int line) { return m.features[static_cast<std::size_t>(line)][kCoverageFeature]; }
 // The lower of a pair's two confidences as a frame-wide detection would give them. A
 // narrowed search's `tracked` and `moved_px` features shift a withheld line's probability by
 // what running tracks showed on the training set (vision/confidence_coefficients.inc: the
@@ -347,10 +350,7 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
     const bool one_sure = d.found && std::max(d.confidence[0], d.confidence[1]) >= cfg_.accept_conf;
     // The calibrated comparison ranks nothing where the track's unsure line has no pixel of its
     // own (TrackingConfig::unseen_coverage) and the rival sees something of both of its lines.
-    const int weak = out.confidence[0] <= out.confidence[1] ? 0 : 1;
-    const auto coverage = [](const Measurement& x, int line) {
-        return x.features[static_cast<std::size_t>(line)][kCoverageFeature];
-    };
+    const int weak = weaker_line(out);
     const bool out_unseen = coverage(out, weak) < cfg_.unseen_coverage;
     const bool d_seen = d.found && std::min(coverage(d, 0), coverage(d, 1)) >= cfg_.rival_seen_coverage;
     // Nor is a detection a rival whose groove may be the far edge of the track's own bevel: the
@@ -365,8 +365,8 @@ Measurement TrackingEngine::most_likely(const cv::Mat& gray, std::uint64_t frame
         (min_conf(d) + cfg_.prefer_conf_margin >= min_conf(out) || (out_unseen && d_seen))) {
         // The same pair is where it was relative to the track, both lines within agree_px (the
         // track and its rival move with the plate; a detection that wanders is no pair).
-        const double y = 0.5 * (det_cfg_.camera.height - 1);
-        const std::array<double, 2> off = {d.model.x(0, y) - predicted.x(0, y), d.model.x(1, y) - predicted.x(1, y)};
+        const std::array<double, 2> off = {d.model.x(0, ym) - predicted.x(0, ym),
+                                           d.model.x(1, ym) - predicted.x(1, ym)};
         const bool same = rival_before_ > 0 && std::abs(off[0] - rival_off_[0]) <= cfg_.agree_px * px_scale_ &&
                           std::abs(off[1] - rival_off_[1]) <= cfg_.agree_px * px_scale_;
         rival_run_ = same ? rival_before_ + 1 : 1;
@@ -516,8 +516,7 @@ Measurement TrackingEngine::acquire(const cv::Mat& gray, std::uint64_t frame_id,
         // probability is its partner's evidence), the narrowed search's own confidences carry
         // what running tracks showed, and the pair is ranked as a frame-wide detection would
         // rank it (TrackingConfig::rank_pending_frame_wide).
-        const auto weak = static_cast<std::size_t>(again.confidence[0] <= again.confidence[1] ? 0 : 1);
-        const bool unseen = again.found && again.features[weak][kCoverageFeature] < cfg_.unseen_coverage;
+        const bool unseen = again.found && coverage(again, weaker_line(again)) < cfg_.unseen_coverage;
         const double rank_again = cfg_.rank_pending_frame_wide && unseen ? frame_wide_rank(again) : pair_rank(again);
         if (rank_again > pair_rank(out) + cfg_.prefer_margin) out = again;
     }

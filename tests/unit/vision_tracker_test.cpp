@@ -101,6 +101,19 @@ SweepTracking track_sweep_scene(const SweepScene& sc, TrackingConfig tc) {
     return r;
 }
 
+// Detection alone (one GrooveDetector) over frames 0..29 of the same scene: the frames with
+// both lines right.
+int detect_sweep_scene(const SweepScene& sc) {
+    GrooveDetector det(sc.detector);
+    const SceneGenerator gen(sc.spec, sc.seed);
+    int right = 0;
+    for (int n = 0; n < 30; ++n) {
+        const SceneFrame f = gen.render(n);
+        right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
+    }
+    return right;
+}
+
 // The plate of the parallel-scratch tests: pitch 0 and none of the generator's own
 // scratches, so that the one draw_parallel_scratch() draws is the only one.
 SceneSpec spec_for_a_drawn_scratch() {
@@ -1070,15 +1083,7 @@ TEST(TrackingEngine, ARivalWhoseGroovesAlternativeIsTheTracksGrooveDoesNotRelock
 // detection alone.
 TEST(TrackingEngine, APendingPairIsRankedAsAFrameWideDetectionWouldRankIt) {
     const SweepScene sc = sweep_scene(seamtrack::test::kSeed3Sequence289);  // tests/support/sweep_scenes.hpp
-    int det_right = 0;
-    {
-        GrooveDetector det(sc.detector);
-        const SceneGenerator gen(sc.spec, sc.seed);
-        for (int n = 0; n < 30; ++n) {
-            const SceneFrame f = gen.render(n);
-            det_right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
-        }
-    }
+    const int det_right = detect_sweep_scene(sc);
     TrackingConfig without_rule;
     without_rule.rank_pending_frame_wide = false;
     const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
@@ -1116,15 +1121,7 @@ TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToT
         "--bevel-width 2.833283111 --kerf 1.087354171 --bevel-contrast 26.25614409 --bevel-sign 1 "
         "--exposure 1.330333293 --vignetting 0 --grinding 0 --motion-blur 5.334234845 "
         "--lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0");
-    int det_right = 0;
-    {
-        GrooveDetector det(sc.detector);
-        const SceneGenerator gen(sc.spec, sc.seed);
-        for (int n = 0; n < 30; ++n) {
-            const SceneFrame f = gen.render(n);
-            det_right += both_right(det.detect(f.image, n).model, f, scorer_tol(sc.spec));
-        }
-    }
+    const int det_right = detect_sweep_scene(sc);
     // Since TrackingConfig::rank_pending_frame_wide the track no longer starts on the shifted
     // pair here at all; that rule is off in the two runs that test the relock, so that the
     // relock still has a shifted track to leave. The engine as configured runs too.

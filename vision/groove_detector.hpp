@@ -46,6 +46,12 @@ struct DetectorConfig {
     // bevel washed out by a glare (sequence 23), was asserted on its far side at 0.75-0.99.
     // false: off.
     bool weak_facing_edge = true;
+    // A hypothesis whose groove the 1/4-level groove-complex step moved left, onto a
+    // structure the full-resolution gate sees less than this of (Measurement::support), is
+    // verified where the search placed it as well, when nothing asserts yet: a grinding streak
+    // in front of a wide bevel, where the prior likes the groove better, took the groove off its
+    // facing edge on every frame (seed 2, sweep sequence 251). 0: off.
+    double verify_unmoved_below_support = 0.1;
     std::uint64_t seed = 1;
 };
 

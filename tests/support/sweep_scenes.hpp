@@ -81,4 +81,22 @@ inline constexpr const char* kSeed3Sequence289 =
     "--bevel-sign -1 --exposure 1.373329666 --vignetting 0 --grinding 0 --motion-blur "
     "4.26426237 --lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0";
 
+// Sweep sequence 251 of seed 2: 1280x1024, a bevel groove 11 mm wide with a 4 mm kerf, the
+// plate 14% wider than its prior spacing, grinding streaks parallel to the lines. A streak in
+// front of the groove sits where the prior puts it, and the 1/4-level groove-complex step took
+// it for the bevel's facing edge on every frame. Its `synth` options.
+inline constexpr const char* kSeed2Sequence251 =
+    "--seed 13757601382684972003 --width 1280 --height 1024 --focal 3243.288054 --cx 639.5 "
+    "--cy 511.5 --camera-height 241.3507294 --pitch 0 --spacing 37.09560792 --prior-spacing "
+    "32.54502485 --calibration-x -21.98156876 --heading 0 --curvature 0 --drift "
+    "0.03133406316 --travel 3.335342149 --groove bevel --wear 0.09511308161 --rust "
+    "0.1142146155 --scratches 0.121869266 --scratches-parallel 0.35 --glare 0.5933271856 "
+    "--flame 0 --noise 4.322513118 --texture 0.7188729911 --nicks 0.3337850575 --blur "
+    "0.632740292 --plate-level 114.6574294 --calibration-width 1.324470152 "
+    "--calibration-contrast 53.24999466 --groove-width 0.7016138508 --groove-contrast "
+    "79.55905448 --bevel-width 11.02092545 --kerf 4.179499752 --bevel-contrast 27.45132452 "
+    "--bevel-sign -1 --exposure 1.042724052 --vignetting 0.9814737294 --grinding "
+    "0.7837323763 --motion-blur 0 --lateral-osc 3.109420952 --lateral-osc-period "
+    "18.37251445 --lateral-osc-phase 211.6684062";
+
 }  // namespace seamtrack::test

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -29,20 +31,27 @@ namespace {
 struct SweepDetection {
     int right = 0, first_five = 0, wrong_asserted = 0;
 };
-SweepDetection detect_sweep_scene(const SweepScene& sc) {
+// The same for several detector configurations on one rendering of the frames (a 1280x1024
+// scene takes longer to render than to detect).
+std::vector<SweepDetection> detect_sweep_scene(const SweepScene& sc, const std::vector<DetectorConfig>& cfgs) {
     SceneGenerator gen(sc.spec, sc.seed);
-    GrooveDetector det(sc.detector);
-    SweepDetection r;
+    std::vector<std::unique_ptr<GrooveDetector>> dets;
+    dets.reserve(cfgs.size());
+    for (const DetectorConfig& c : cfgs) dets.push_back(std::make_unique<GrooveDetector>(c));
+    std::vector<SweepDetection> rs(cfgs.size());
     for (int n = 0; n < 30; ++n) {
         const SceneFrame f = gen.render(n);
-        const Measurement m = det.detect(f.image, static_cast<std::uint64_t>(n));
-        const bool ok = m.found && both_right(m.model, f, 2.0);
-        r.right += ok;
-        r.first_five += ok && n < 5;
-        r.wrong_asserted += !ok && m.found && pair_asserted(m);
+        for (std::size_t i = 0; i < dets.size(); ++i) {
+            const Measurement m = dets[i]->detect(f.image, static_cast<std::uint64_t>(n));
+            const bool ok = m.found && both_right(m.model, f, 2.0);
+            rs[i].right += ok;
+            rs[i].first_five += ok && n < 5;
+            rs[i].wrong_asserted += !ok && m.found && pair_asserted(m);
+        }
     }
-    return r;
+    return rs;
 }
+SweepDetection detect_sweep_scene(const SweepScene& sc) { return detect_sweep_scene(sc, {sc.detector}).front(); }
 
 }  // namespace
 
@@ -586,4 +595,24 @@ TEST(GrooveDetector, ABevelsFarEdgeBesideABarelySeenFacingEdgeIsNotAsserted) {
     EXPECT_EQ(with_rule.wrong_asserted, 0);
     EXPECT_GE(with_rule.right, without.right - 1);
     EXPECT_GE(without.wrong_asserted, 3) << "the case did not occur: the rule decides nothing here";
+}
+
+// Seed 2's sweep sequence 251 (tests/support/sweep_scenes.hpp): the search places the groove
+// on its bevel's facing edge, 14% beyond the prior spacing, and the 1/4-level groove-complex
+// step moves it left onto a grinding streak that the prior likes better. The pair as the
+// search placed it is verified too (DetectorConfig::verify_unmoved_below_support).
+TEST(GrooveDetector, AStreakInFrontOfABevelIsNotTakenForItsFacingEdge) {
+    const SweepScene sc = sweep_scene(seamtrack::test::kSeed2Sequence251);
+    ASSERT_GE(sc.spec.grinding, 0.5) << "precondition: grinding streaks beside the lines";
+    ASSERT_GE(sc.spec.bevel_width_mm, 10.0) << "precondition: a wide bevel band";
+    DetectorConfig off = sc.detector;
+    off.verify_unmoved_below_support = 0;
+    const std::vector<SweepDetection> r = detect_sweep_scene(sc, {sc.detector, off});
+    const SweepDetection& with_rule = r[0];
+    const SweepDetection& without = r[1];
+    std::printf("right on %d of 30 frames, %d asserted wrong (without the rule: %d right, %d asserted wrong)\n",
+                with_rule.right, with_rule.wrong_asserted, without.right, without.wrong_asserted);
+    EXPECT_GE(with_rule.right, 20);
+    EXPECT_EQ(with_rule.wrong_asserted, 0);
+    EXPECT_LE(without.right, 3) << "the case did not occur: the rule decides nothing here";
 }

@@ -101,6 +101,15 @@ SweepTracking track_sweep_scene(const SweepScene& sc, TrackingConfig tc) {
     return r;
 }
 
+// The same scene with the detector's second look at a groove the 1/4-level step moved onto
+// an unseen structure switched off (DetectorConfig::verify_unmoved_below_support): since it,
+// detection alone handles some of the scenes a tracker rule was tested on, and the tests run
+// their rule on the detector they were written against as well as on the engine as configured.
+SweepScene without_unmoved_groove_check(SweepScene sc) {
+    sc.detector.verify_unmoved_below_support = 0;
+    return sc;
+}
+
 // Detection alone (one GrooveDetector) over frames 0..29 of the same scene: the frames with
 // both lines right.
 int detect_sweep_scene(const SweepScene& sc) {
@@ -810,29 +819,39 @@ TEST(TrackingEngine, APairWaitingForItsRepeatIsSearchedForAgainWhereAnotherPairW
         "--vignetting 0.4086476679 --grinding 0.5870338922 --motion-blur 0.7680269114 --lateral-osc 0 "
         "--lateral-osc-period 20 --lateral-osc-phase 0");
     const SceneSpec& s = sc.spec;
-    SceneGenerator gen(s, sc.seed);
-    DetectorConfig cfg = sc.detector;  // the prior spacing: 30.55353728 mm
-    TrackingEngine eng = engine_told_the_travel(s, cfg);
-    GrooveDetector det(cfg);
     const double tol = scorer_tol(s);
-    int det_right = 0, trk_right = 0, tracking = 0;
-    for (int n = 0; n < 30; ++n) {
-        const SceneFrame f = gen.render(n);
-        const Measurement d = det.detect(f.image, n);
-        const Measurement m = eng.process(f.image, n);
-        const bool d_ok = both_right(d.model, f, tol);
-        const bool ok = both_right(m.model, f, tol);
-        const bool sure = pair_asserted(m);
-        EXPECT_TRUE(ok || !sure) << "frame " << n << ": asserted a wrong pair";
-        det_right += d_ok;
-        trk_right += ok;
-        tracking += m.mode == EngineMode::kTracking;
-    }
-    std::printf("detection alone right on %d of 30 frames, tracking on %d (%d frames tracking)\n", det_right,
-                trk_right, tracking);
-    ASSERT_LE(det_right, 23) << "precondition: detection alone loses the pair on many frames";
-    EXPECT_GE(tracking, 24);
-    EXPECT_GE(trk_right, det_right + 6);
+    struct Run {
+        int det_right = 0, trk_right = 0, tracking = 0;
+    };
+    auto run = [&](const DetectorConfig& cfg) {  // the prior spacing: 30.55353728 mm
+        SceneGenerator gen(s, sc.seed);
+        TrackingEngine eng = engine_told_the_travel(s, cfg);
+        GrooveDetector det(cfg);
+        Run r;
+        for (int n = 0; n < 30; ++n) {
+            const SceneFrame f = gen.render(n);
+            const Measurement d = det.detect(f.image, n);
+            const Measurement m = eng.process(f.image, n);
+            const bool ok = both_right(m.model, f, tol);
+            EXPECT_TRUE(ok || !pair_asserted(m)) << "frame " << n << ": asserted a wrong pair";
+            r.det_right += both_right(d.model, f, tol);
+            r.trk_right += ok;
+            r.tracking += m.mode == EngineMode::kTracking;
+        }
+        return r;
+    };
+    // On the detector this was written against (since the unmoved-groove check detection
+    // alone loses the pair on fewer frames here), and as configured.
+    const Run old = run(without_unmoved_groove_check(sc).detector);
+    const Run now = run(sc.detector);
+    std::printf(
+        "detection alone right on %d of 30 frames, tracking on %d (%d frames tracking); as configured: %d, %d (%d)\n",
+        old.det_right, old.trk_right, old.tracking, now.det_right, now.trk_right, now.tracking);
+    ASSERT_LE(old.det_right, 23) << "precondition: detection alone loses the pair on many frames";
+    EXPECT_GE(old.tracking, 24);
+    EXPECT_GE(old.trk_right, old.det_right + 6);
+    EXPECT_GE(now.tracking, 24);
+    EXPECT_GE(now.trk_right, std::max(old.trk_right, now.det_right));
 }
 
 // A pair that repeats while it moves fast across the image is the same pair: both lines
@@ -999,10 +1018,17 @@ TEST(TrackingEngine, ATrackProbablyRightThoughUnsureIsNotDropped) {
         "--lateral-osc-period 20 --lateral-osc-phase 0");
     TrackingConfig without_rule;
     without_rule.keep_conf = 2.0;
-    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
-    const SweepTracking without = track_sweep_scene(sc, without_rule);
-    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule.right,
-                with_rule.lost, without.right, without.lost);
+    // The rule on the detector it was written against (since the unmoved-groove check,
+    // detection alone places the calibration line better after each drop), and as configured.
+    const SweepScene old = without_unmoved_groove_check(sc);
+    const SweepTracking with_rule = track_sweep_scene(old, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(old, without_rule);
+    const SweepTracking as_configured = track_sweep_scene(sc, TrackingConfig{});
+    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost; as configured: %d, %d)\n",
+                with_rule.right, with_rule.lost, without.right, without.lost, as_configured.right, as_configured.lost);
+    EXPECT_GE(as_configured.right, with_rule.right);
+    EXPECT_EQ(as_configured.lost, 0);
+    EXPECT_EQ(as_configured.wrong_asserted, 0);
     EXPECT_GE(with_rule.right, 26);
     EXPECT_EQ(with_rule.lost, 0);
     // (Without the rule, 12 right before the ridge centring looked past clipped rows: since
@@ -1123,14 +1149,16 @@ TEST(TrackingEngine, APairShiftedByOneLineWithItsGrooveBeyondTheImageGivesWayToT
         "--lateral-osc 0 --lateral-osc-period 20 --lateral-osc-phase 0");
     const int det_right = detect_sweep_scene(sc);
     // Since TrackingConfig::rank_pending_frame_wide the track no longer starts on the shifted
-    // pair here at all; that rule is off in the two runs that test the relock, so that the
-    // relock still has a shifted track to leave. The engine as configured runs too.
+    // pair here at all, and since the detector's unmoved-groove check it leaves it earlier;
+    // both are off in the two runs that test the relock, so that the relock still has a
+    // shifted track to leave. The engine as configured runs too.
+    const SweepScene old = without_unmoved_groove_check(sc);
     TrackingConfig with_cfg;
     with_cfg.rank_pending_frame_wide = false;
     TrackingConfig without_rule = with_cfg;
     without_rule.unseen_coverage = 0;
-    const SweepTracking with_rule = track_sweep_scene(sc, with_cfg);
-    const SweepTracking without = track_sweep_scene(sc, without_rule);
+    const SweepTracking with_rule = track_sweep_scene(old, with_cfg);
+    const SweepTracking without = track_sweep_scene(old, without_rule);
     const SweepTracking as_configured = track_sweep_scene(sc, TrackingConfig{});
     std::printf(
         "right on %d of 30 frames, %d relocks (detection alone %d; without the rule: %d right, %d relocks; as "
@@ -1316,10 +1344,17 @@ TEST(TrackingEngine, ALateralReversalSeenThroughOneSureLineIsFollowed) {
         "14.45423516 --lateral-osc-phase 317.2139022");
     TrackingConfig without_rule;
     without_rule.particles.partial_velocity_gain = 0;
-    const SweepTracking with_rule = track_sweep_scene(sc, TrackingConfig{});
-    const SweepTracking without = track_sweep_scene(sc, without_rule);
-    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost)\n", with_rule.right,
-                with_rule.lost, without.right, without.lost);
+    // The rule on the detector it was written against (since the unmoved-groove check,
+    // detection alone finds the groove on the frames where the weave reverses), and as
+    // configured.
+    const SweepScene old = without_unmoved_groove_check(sc);
+    const SweepTracking with_rule = track_sweep_scene(old, TrackingConfig{});
+    const SweepTracking without = track_sweep_scene(old, without_rule);
+    const SweepTracking as_configured = track_sweep_scene(sc, TrackingConfig{});
+    std::printf("right on %d of 30 frames, %d lost (without the rule: %d right, %d lost; as configured: %d right)\n",
+                with_rule.right, with_rule.lost, without.right, without.lost, as_configured.right);
+    EXPECT_GE(as_configured.right, with_rule.right);
+    EXPECT_EQ(as_configured.wrong_asserted, 0);
     EXPECT_GE(with_rule.right, 26);
     EXPECT_LE(without.right, with_rule.right - 4) << "the case did not occur: the rule decides nothing here";
     EXPECT_EQ(with_rule.wrong_asserted, 0);

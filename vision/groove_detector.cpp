@@ -165,9 +165,15 @@ struct GrooveDetector::Impl {
                        const std::optional<SearchPrior>& prior, Measurement out, bool hold = false);
     // The stages of finish(), in its order.
     void half_level_search(LinePairModel& m, const std::optional<SearchPrior>& prior);
-    // Returns how far the groove was moved onto its facing edge (0: not moved there).
-    double recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                        const SubpixelOptions& so, int median_step);
+    // What recentre_lines() did to the groove: how far it moved it onto its facing edge (0: not
+    // moved there), and a barely seen edge left of it that may be its bevel's facing edge
+    // (DetectorConfig::weak_facing_edge): the groove's offset there.
+    struct Recentred {
+        double facing_shift = 0;
+        std::optional<double> weak_facing_a;
+    };
+    Recentred recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
+                             const SubpixelOptions& so, int median_step);
     bool refine_full(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
                      SubpixelOptions& so, int row_base, std::array<LineEvidence, 2>& ev);
     void assess_lines(const cv::Mat& gray, const LinePairModel& m, const std::array<LineEvidence, 2>& ev,
@@ -186,10 +192,6 @@ struct GrooveDetector::Impl {
     // sweep (docs/accuracy-status.md, fifth session).
     static constexpr double kRevoteBelow = 0.2;
     std::vector<TabuResult> hypotheses;
-    // Set by recentre_lines(): a barely seen edge left of the groove may be its bevel's facing
-    // edge (DetectorConfig::weak_facing_edge); weak_facing_a: where (the groove's offset there).
-    bool weak_facing = false;
-    double weak_facing_a = 0;
     bool prepared = false;
     std::uint64_t prepared_frame = 0;
     std::vector<std::pair<int, int>> bands;
@@ -489,6 +491,7 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, s
     // docs/performance.md).
     const int median_step = (prior ? 2 : 4) * kTrackRowSparsity * row_unit;
     std::array<LineEvidence, 2> ev;
+    Recentred rc;
     if (hold) {
         so.row_step = row_base;
         so.fit = false;
@@ -496,17 +499,17 @@ Measurement GrooveDetector::Impl::finish(const cv::Mat& gray, LinePairModel m, s
     } else {
         // The groove moved left onto its bevel's facing edge: its ambiguity is that of the
         // edge where it is now (the profile's peak there), not of the far edge it left.
-        if (recentre_lines(gray, m, prior, so, median_step) < 0)
-            ambiguity[kGroove] = line_ambiguity(m, kGroove, profile_fl, true);
+        rc = recentre_lines(gray, m, prior, so, median_step);
+        if (rc.facing_shift < 0) ambiguity[kGroove] = line_ambiguity(m, kGroove, profile_fl, true);
         // Which of the two is the groove, the strong edge or the barely seen one left of it
         // where a bevel's facing edge would be, one frame cannot tell: as ambiguous as a
         // rival as strong as the line itself.
-        if (weak_facing) ambiguity[kGroove] = std::max(ambiguity[kGroove], 1.0);
+        if (rc.weak_facing_a) ambiguity[kGroove] = std::max(ambiguity[kGroove], 1.0);
         if (!refine_full(gray, m, prior, so, row_base, ev)) return out;
     }
 
     assess_lines(gray, m, ev, ambiguity, prior, so.half_window, median_step, out);
-    if (!hold && weak_facing) out.groove_alternative_px = weak_facing_a - m.a[1];
+    if (rc.weak_facing_a) out.groove_alternative_px = *rc.weak_facing_a - m.a[1];
     set_plate_quantities(m, out);
     return out;
 }
@@ -546,11 +549,11 @@ void GrooveDetector::Impl::half_level_search(LinePairModel& m, const std::option
 
 // Full resolution, before the fit: move each line onto its truth where the coarse levels
 // see only edges (the bevel's facing edge, a wide line's centre).
-double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m, const std::optional<SearchPrior>& prior,
-                                          const SubpixelOptions& so, int median_step) {
+GrooveDetector::Impl::Recentred GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& m,
+                                                                     const std::optional<SearchPrior>& prior,
+                                                                     const SubpixelOptions& so, int median_step) {
     const CameraGeometry& cam = cfg.camera;
-    double facing_shift = 0;
-    weak_facing = false;
+    Recentred rc;
     if (!prior) {
         // Bevel groove: the coarse levels may have locked onto the darker gap beside the
         // bevel; the truth is the bevel's edge facing the calibration line. (A tracked
@@ -565,14 +568,12 @@ double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& 
         // Spacing sanity only: the calibration offset itself may still be wrong at this point.
         if (shift != 0 && std::abs(m.a[1] + shift - m.a[0] - mu0) <= 2.0 * sigma_px) {
             m.a[1] += shift;
-            facing_shift = shift;
+            rc.facing_shift = shift;
         }
         // A barely seen edge further left where the prior would accept the groove: this
         // may be a bevel's far edge or kerf, and the facing edge, the truth, that one.
-        if (weak != 0 && std::abs(m.a[1] + weak - facing_shift - m.a[0] - mu0) <= 2.0 * sigma_px) {
-            weak_facing = true;
-            weak_facing_a = m.a[1] + weak - facing_shift;
-        }
+        if (weak != 0 && std::abs(m.a[1] + weak - rc.facing_shift - m.a[0] - mu0) <= 2.0 * sigma_px)
+            rc.weak_facing_a = m.a[1] + weak - rc.facing_shift;
     }
     // A line wider than the template (an engraved groove, a wide scribed line): the
     // coarse levels, which see edges, may sit on one of its edges; its centre is the
@@ -587,7 +588,7 @@ double GrooveDetector::Impl::recentre_lines(const cv::Mat& gray, LinePairModel& 
         const double sp = (m.a[1] - m.a[0]) + (line == kGroove ? shift : -shift);
         if (shift != 0 && std::abs(sp - spacing_ref) <= 2.0 * sigma_px) m.a[line] += shift;
     }
-    return facing_shift;
+    return rc;
 }
 
 // Full resolution: the sub-pixel fit passes (one while tracking, two when detecting).

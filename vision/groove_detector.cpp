@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <numbers>
 
 #include <Eigen/Dense>
@@ -153,10 +152,9 @@ struct GrooveDetector::Impl {
     Measurement verify_hypotheses(const cv::Mat& gray, const LinePairModel& m, float cap, double fl,
                                   const Measurement& out);
     bool prepare(const cv::Mat& gray, std::uint64_t frame_id, const LinePairModel* around, double margin_px);
-    // `unmoved_a`: the groove's offset before the groove-complex step moved it left (NaN when
-    // it did not move).
-    void coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl,
-                     double* unmoved_a = nullptr) const;
+    // Returns the groove's offset before the groove-complex step moved it left (none when it
+    // did not move).
+    std::optional<double> coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl) const;
     // near_peak: the line's own value is the profile's highest within two bins of it (a
     // position from the full-resolution step, not from a search of the profile).
     double line_ambiguity(const LinePairModel& m, int line, double fl, bool near_peak = false) const;
@@ -376,31 +374,28 @@ Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const L
     // too and the best-supported pair is kept.
     Measurement best;
     double best_score = -1;
-    for (const TabuResult& h : hypotheses) {
-        LinePairModel mh = m;
-        mh.a = h.best;
-        std::array<double, 2> ambiguity{0, 0};
-        double unmoved = std::numeric_limits<double>::quiet_NaN();
-        coarse_post(mh, ambiguity, cap, fl, cfg.verify_unmoved_below_support > 0 ? &unmoved : nullptr);
-        const Measurement r = finish(gray, mh, ambiguity, std::nullopt, out);
+    // Keeps `r` when it ranks above the best so far; returns it.
+    auto consider = [&](const Measurement& r) -> const Measurement& {
         const double score = r.found ? std::min(r.confidence[0], r.confidence[1]) : -0.5;
         if (better_hypothesis(r, score, best, best_score, cfg.withheld_tie)) {
             best = r;
             best_score = score;
         }
+        return r;
+    };
+    for (const TabuResult& h : hypotheses) {
+        LinePairModel mh = m;
+        mh.a = h.best;
+        std::array<double, 2> ambiguity{0, 0};
+        const std::optional<double> unmoved = coarse_post(mh, ambiguity, cap, fl);
+        const Measurement r = consider(finish(gray, mh, ambiguity, std::nullopt, out));
         // The groove-complex step moved the groove onto what the full-resolution gate does not
         // see as a line at all (a grinding streak in front of a bevel, where the prior likes the
         // groove better): the pair as the search placed it is verified too.
-        if (std::isfinite(unmoved) && best_score < 0.5 && r.found &&
-            r.support[kGroove] < cfg.verify_unmoved_below_support) {
-            mh.a[kGroove] = unmoved;
+        if (unmoved && best_score < 0.5 && r.found && r.support[kGroove] < cfg.verify_unmoved_below_support) {
+            mh.a[kGroove] = *unmoved;
             for (int line = 0; line < 2; ++line) ambiguity[line] = line_ambiguity(mh, line, fl);
-            const Measurement ru = finish(gray, mh, ambiguity, std::nullopt, out);
-            const double su = ru.found ? std::min(ru.confidence[0], ru.confidence[1]) : -0.5;
-            if (better_hypothesis(ru, su, best, best_score, cfg.withheld_tie)) {
-                best = ru;
-                best_score = su;
-            }
+            consider(finish(gray, mh, ambiguity, std::nullopt, out));
         }
         if (best_score >= 0.5) break;
     }
@@ -408,9 +403,8 @@ Measurement GrooveDetector::Impl::verify_hypotheses(const cv::Mat& gray, const L
 }
 
 // After the 1/4-level search: refit, groove-complex check and ambiguity for one hypothesis.
-void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap, double fl,
-                                       double* unmoved_a) const {
-    if (unmoved_a != nullptr) *unmoved_a = std::numeric_limits<double>::quiet_NaN();
+std::optional<double> GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& ambiguity, float cap,
+                                                        double fl) const {
     const CameraGeometry& cam = cfg.camera;
     const double R4 = kR4;
     // Pull the shared terms onto the pixels of both lines (the ARHT vote is coarse).
@@ -429,6 +423,7 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
     // passes for a bevel edge; the full-resolution facing-edge step reaches max_bevel_width_mm.)
     const double complex_px = std::min(10.0 / cam.mm_per_px(y0), 0.35 * (m.a[1] - m.a[0]));
     const double peak_g = profile.at(m.a[1]) - fl;
+    std::optional<double> unmoved;
     for (double a = m.a[1] - complex_px; a < m.a[1] - 2 * R4 * bin; a += bin) {
         const double va = profile.at(a);
         // ...and that the spacing prior likes at least as well (a bevel edge is where the
@@ -436,12 +431,13 @@ void GrooveDetector::Impl::coarse_post(LinePairModel& m, std::array<double, 2>& 
         const double mu0 = spacing_for(m);
         if (std::abs(a - m.a[0] - mu0) > std::abs(m.a[1] - m.a[0] - mu0) + 0.25 * sigma_px) continue;
         if (va - fl >= 0.3 * peak_g && va >= profile.at(a - bin) && va >= profile.at(a + bin)) {
-            if (unmoved_a != nullptr) *unmoved_a = m.a[1];
+            unmoved = m.a[1];
             m.a[1] = a;
             break;
         }
     }
     for (int line = 0; line < 2; ++line) ambiguity[line] = line_ambiguity(m, line, fl);
+    return unmoved;
 }
 
 // Ambiguity of one line on the offset profile: the best rival peak where the prior would
